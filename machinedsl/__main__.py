@@ -1,0 +1,3 @@
+from machinedsl.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,73 @@
+"""Command-line front end: argparse only, no mathematics here. Each command lives in its own module."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+import traceback
+
+from machinedsl import __version__
+from machinedsl.errors import MachineDSLError, MachineFileError
+
+
+def command_modules() -> list:
+    """Every module of this package with ``register(subparsers)``, in the order of their ``ORDER``."""
+    modules = [importlib.import_module(f"{__name__}.{info.name}") for info in pkgutil.iter_modules(__path__)]
+    return sorted((m for m in modules if hasattr(m, "register")), key=lambda m: (getattr(m, "ORDER", 100), m.__name__))
+
+EPILOG = """examples:
+  machinedsl check machines/vmc3.machine
+  machinedsl derive machines/vmc3.machine --format json
+  machinedsl models
+
+exit codes: 0 success, 1 a finding you asked about (e.g. check found errors), 2 bad input or usage."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="machinedsl",
+        description="Machine-tool error models: from a .machine description to closed-form errors, "
+                    "fits against measurements, a diagnosis, and compensation code.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"machinedsl {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show Python tracebacks (for developers)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in command_modules():
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args.run(args) or 0)
+    except MachineFileError as err:
+        if args.debug:
+            traceback.print_exc()
+        print(err.format(), file=sys.stderr)
+        return getattr(args, "file_error_exit", 2)
+    except MachineDSLError as err:
+        if args.debug:
+            traceback.print_exc()
+        print(f"machinedsl {args.command}: {err}", file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print("machinedsl: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as err:  # the last line of defence: never a traceback for a user
+        if args.debug:
+            raise
+        print(f"machinedsl {args.command}: internal error: {type(err).__name__}: {err} "
+              "(please report it; --debug shows the traceback)", file=sys.stderr)
+        return 2

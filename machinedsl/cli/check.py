@@ -1,0 +1,100 @@
+"""``machinedsl check FILE``: validate a machine file, print its tree and error terms."""
+
+from __future__ import annotations
+
+import argparse
+
+from machinedsl.language import load_machine
+from machinedsl.language.iso import describe, split_iso_name
+from machinedsl.model import Joint, Machine
+
+ORDER = 10
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "check", help="validate a .machine file; print the tree and the error terms",
+        description="Validate a machine file. Prints the kinematic tree (bodies, joints, which side — tool or "
+                    "workpiece — each axis is on) and the error terms with their parameter counts. Exit 1 if "
+                    "the file has errors, each reported as FILE:LINE:COL: what is wrong — what would be right.",
+        epilog="example:\n  machinedsl check machines/vmc3.machine",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("file", metavar="FILE.machine")
+    p.set_defaults(run=run, file_error_exit=1)
+
+
+def _number(expr) -> str:
+    try:
+        value = float(expr)
+        return f"{value:g}"
+    except TypeError:
+        return str(expr)
+
+
+def joint_summary(machine: Machine, joint: Joint) -> str:
+    parts = [joint.kind]
+    if joint.is_axis:
+        word = "along" if joint.kind == "linear" else "about"
+        direction = ", ".join(_number(c) for c in joint.direction)
+        parts = [f"{joint.kind} {joint.axis} {word} ({direction})"]
+        if joint.range:
+            unit = machine.units.position_unit(joint.kind)
+            parts.append(f"range {joint.range[0]:g} .. {joint.range[1]:g} {unit}")
+    if any(c != 0 for c in joint.at):
+        parts.append("at (" + ", ".join(_number(c) for c in joint.at) + ")")
+    if joint.turn:
+        parts.append("turn " + ", ".join(f"{a} {_number(v)}" for a, v in joint.turn))
+    return ", ".join(parts)
+
+
+def tree_lines(machine: Machine) -> list[str]:
+    lines: list[str] = []
+
+    def walk(body: str, prefix: str, last: bool, root: bool) -> None:
+        joint = machine.joint(body)
+        side = machine.side(body)
+        branch = "" if root else ("└─ " if last else "├─ ")
+        label = f"{prefix}{branch}{body}"
+        note = f"[{side} side]" if joint.is_axis else ""
+        lines.append(f"  {label:<28} {joint_summary(machine, joint):<58} {note}".rstrip())
+        kids = machine.children(body)
+        for i, child in enumerate(kids):
+            walk(child.body, prefix + ("" if root else ("   " if last else "│  ")), i == len(kids) - 1, False)
+
+    walk(machine.base, "", True, True)
+    return lines
+
+
+def term_lines(machine: Machine) -> list[str]:
+    lines = []
+    for term in machine.terms:
+        iso = split_iso_name(term.name, machine.axis_names)
+        axis = machine.axis(term.axis)
+        models = " + ".join(u.text or u.model for u in term.models)
+        n = sum(u.basis.n_params for u in term.models)
+        known = sum(u.basis.n_params for u in term.models if u.values is not None)
+        side = machine.axis_side(term.axis)
+        counts = f"{n} param{'s' if n != 1 else ''}" + (f" ({known} known)" if known else "")
+        flag = "" if side in ("tool", "workpiece") else f"  (no effect: axis on {side} chain)"
+        lines.append(f"  {term.name:<7} {describe(term.name, iso, axis.kind):<36} {models:<40} {counts}{flag}")
+    return lines
+
+
+def run(args) -> int:
+    machine = load_machine(args.file)
+    print(f"{machine.name}: {machine.title}" if machine.title else machine.name)
+    print(f"  file:   {args.file}")
+    print(f"  units:  {machine.units.line()}")
+    if machine.params:
+        print("  params: " + ", ".join(f"{p.name} = {p.value:g}" for p in machine.params))
+    print(f"  inputs: {', '.join(machine.inputs)}")
+    print("\ntree (tool relative to workpiece):")
+    print("\n".join(tree_lines(machine)))
+    n_params = len(machine.parameters)
+    n_known = sum(p.known for p in machine.parameters)
+    print(f"\nerror terms: {len(machine.terms)} terms, {n_params} parameters ({n_params - n_known} to fit, "
+          f"{n_known} known)")
+    print("\n".join(term_lines(machine)) or "  (none)")
+    print("\nOK: no problems found.")
+    return 0

@@ -1,0 +1,112 @@
+"""The machine's tree as elementary transforms (like an ETS), and the frames where errors are inserted.
+
+Each joint contributes its placement ``P = Trans(at)·Rot(turn)`` and, for an axis, its motion
+``Tr(q·u)`` or ``Rot(u, q)``. A frame is the tuple of steps from the base; the pose of one frame in
+another is the product of the steps after their common prefix, so rotations shared by both never
+appear as R·Rᵀ in the expressions.
+
+Error insertion frames (DESIGN.md §2): location errors L of an axis sit after its P; motion
+errors E of a linear axis after P·Tr(q·u) (the carriage's current origin), of a rotary axis after
+P (the stationary frame, as ISO 230-7 measures them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import sympy as sp
+
+from machinedsl.kinematics.transforms import rigid_inverse, rotation, translation
+from machinedsl.model import Joint, Machine
+
+_AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
+
+
+@dataclass(frozen=True)
+class Step:
+    """One elementary transform of the tree; ``key`` identifies it for common-prefix detection."""
+
+    key: tuple[str, str]
+    matrix: sp.ImmutableMatrix
+
+    @cached_property
+    def inverse(self) -> sp.ImmutableMatrix:
+        return rigid_inverse(self.matrix)
+
+
+Frame = tuple[Step, ...]
+
+
+def axis_symbol(name: str) -> sp.Symbol:
+    return sp.Symbol(name, real=True)
+
+
+def placement_matrix(joint: Joint, units_angle_to_rad: sp.Expr) -> sp.ImmutableMatrix:
+    """``Trans(at) · Rot(turn...)`` with the turn angles converted to rad."""
+    m = translation(joint.at)
+    for axis, angle in joint.turn:
+        m = m * rotation(_AXES[axis], angle * units_angle_to_rad)
+    return sp.ImmutableMatrix(m)
+
+
+def motion_matrix(joint: Joint, units_angle_to_rad: sp.Expr) -> sp.ImmutableMatrix:
+    q = axis_symbol(joint.axis)
+    if joint.kind == "linear":
+        return translation([c * q for c in joint.direction])
+    return rotation(joint.direction, q * units_angle_to_rad)
+
+
+class Chains:
+    """Symbolic frames of a machine: body frames and error insertion frames."""
+
+    def __init__(self, machine: Machine):
+        self.machine = machine
+        f = machine.units.angle_to_rad
+        self._steps: dict[str, tuple[Step, ...]] = {}
+        for joint in machine.joints:
+            steps = []
+            if joint.kind != "base":
+                place = placement_matrix(joint, f)
+                if place != sp.eye(4):
+                    steps.append(Step((joint.body, "P"), place))
+            if joint.is_axis:
+                steps.append(Step((joint.body, "move"), motion_matrix(joint, f)))
+            self._steps[joint.body] = tuple(steps)
+
+    def body(self, body: str) -> Frame:
+        """The frame of ``body``: every step from the base down to and including its own joint."""
+        return tuple(s for joint in self.machine.chain_to(body) for s in self._steps[joint.body])
+
+    def insertion(self, axis: str, location: bool) -> Frame:
+        """The frame J at which the location (``location=True``) or motion errors of ``axis`` act."""
+        joint = self.machine.axis(axis)
+        own = self.body(joint.body)
+        move_last = joint.kind == "linear" and not location
+        return own if move_last else own[:-1]
+
+    @staticmethod
+    def relative(a: Frame, b: Frame) -> sp.ImmutableMatrix:
+        """Pose of frame ``b`` expressed in frame ``a`` (4×4), without the steps they share."""
+        k = 0
+        while k < min(len(a), len(b)) and a[k].key == b[k].key:
+            k += 1
+        m = sp.eye(4)
+        for step in reversed(a[k:]):
+            m = m * step.inverse
+        for step in b[k:]:
+            m = m * step.matrix
+        return sp.ImmutableMatrix(m)
+
+    @cached_property
+    def tool(self) -> Frame:
+        return self.body(self.machine.tool)
+
+    @cached_property
+    def workpiece(self) -> Frame:
+        return self.body(self.machine.workpiece)
+
+    @cached_property
+    def nominal(self) -> sp.ImmutableMatrix:
+        """T_wt: the tool's pose in the workpiece frame (lengths in the file's unit)."""
+        return self.relative(self.workpiece, self.tool)

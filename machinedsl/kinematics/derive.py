@@ -1,0 +1,199 @@
+"""Closed-form first-order volumetric error by the adjoint (differential) method, and Jacobians.
+
+For an error term acting at frame J with small transform [δ; ε] (DESIGN.md §2, functional sign
+convention), the tool tip moves relative to the workpiece by R_WJ (δ + ε × r) and turns by R_WJ ε,
+where R_WJ is J's orientation in the workpiece frame W and r the tool tip in J. The error is the
+sum of these columns times the term values: linear in the terms, built from products of nominal
+transforms and cross products — never by differentiating the multiplied error chain (§7).
+
+Units: term values in the file's error/tilt units; position error out in µm, orientation in µrad.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import sympy as sp
+
+from machinedsl.kinematics.chain import Chains, axis_symbol
+from machinedsl.kinematics.transforms import differential_transform
+from machinedsl.model import ErrorTerm, Machine
+from machinedsl.terms import DIRECTION, TIME
+
+POSITION = ("ex", "ey", "ez")
+ORIENTATION = ("ea", "eb", "ec")
+COMPONENT_NAMES = POSITION + ORIENTATION
+TIME_SYMBOL = sp.Symbol("t", real=True)
+
+
+def direction_symbol(axis: str) -> sp.Symbol:
+    return sp.Symbol(f"dir_{axis}", real=True)
+
+
+def term_symbol(name: str) -> sp.Symbol:
+    return sp.Symbol(name, real=True)
+
+
+def parameter_symbols(machine: Machine) -> dict[str, sp.Symbol]:
+    """Symbols of the error-model parameters, by qualified name (``EXX_a1``)."""
+    return {p.symbol: sp.Symbol(p.symbol, real=True) for p in machine.parameters}
+
+
+def param_symbols(machine: Machine) -> dict[str, sp.Symbol]:
+    """Symbols of the machine's named params (``L``)."""
+    return {p.name: sp.Symbol(p.name, real=True) for p in machine.params}
+
+
+def known_values(machine: Machine) -> dict[sp.Symbol, sp.Expr]:
+    """Known error-model parameter values (from ``[...]`` or bare numbers) as exact numbers."""
+    return {sp.Symbol(p.symbol, real=True): sp.nsimplify(p.value, rational=True)
+            for p in machine.parameters if p.value is not None}
+
+
+def term_value(machine: Machine, term: ErrorTerm) -> sp.Expr:
+    """A term's value (file's error/tilt unit) in axis positions, dir_, t and its parameter symbols."""
+    symbols = parameter_symbols(machine)
+    params = [p for p in machine.parameters if p.term == term.name]
+    total = sp.Integer(0)
+    for index, use in enumerate(term.models):
+        own = [symbols[p.symbol] for p in params if p.model_index == index]
+        total += use.basis.value(axis_symbol(use.variable), direction_symbol(use.variable), TIME_SYMBOL, tuple(own))
+    return total
+
+
+@dataclass(frozen=True)
+class Derivation:
+    """The first-order error of a machine, in the workpiece frame (default) or the tool frame.
+
+    ``columns[term]`` is the 6-vector (µm, µm, µm, µrad, µrad, µrad) that one unit of the term's
+    value produces; ``error`` is Σ columns · term symbols.
+    """
+
+    machine: Machine
+    frame: str
+    nominal: sp.ImmutableMatrix
+    columns: dict[str, tuple[sp.Expr, ...]]
+
+    @cached_property
+    def error(self) -> tuple[sp.Expr, ...]:
+        total = [sp.Integer(0)] * 6
+        for name, column in self.columns.items():
+            s = term_symbol(name)
+            total = [acc + c * s for acc, c in zip(total, column)]
+        return tuple(total)
+
+    @cached_property
+    def term_values(self) -> dict[str, sp.Expr]:
+        return {t.name: term_value(self.machine, t) for t in self.machine.terms}
+
+    def error_in_parameters(self, known: bool = False) -> tuple[sp.Expr, ...]:
+        """The error with every term replaced by its models; ``known=True`` also puts in known values."""
+        values = self.term_values
+        out = [sp.Integer(0)] * 6
+        for name, column in self.columns.items():
+            out = [acc + c * values[name] for acc, c in zip(out, column)]
+        if known:
+            kv = known_values(self.machine)
+            out = [e.xreplace(kv) for e in out]
+        return tuple(out)
+
+    @cached_property
+    def parameter_jacobian(self) -> sp.ImmutableMatrix:
+        """6 × P: ∂error/∂parameter for every error-model parameter (machine.parameters order)."""
+        symbols = parameter_symbols(self.machine)
+        rows = [[sp.Integer(0)] * len(self.machine.parameters) for _ in range(6)]
+        for j, p in enumerate(self.machine.parameters):
+            term = self.machine.term(p.term)
+            d = sp.diff(self.term_values[term.name], symbols[p.symbol])
+            for i, c in enumerate(self.columns[term.name]):
+                rows[i][j] = c * d
+        return sp.ImmutableMatrix(rows)
+
+
+def derive(machine: Machine, frame: str = "workpiece") -> Derivation:
+    """The first-order error columns of every term of ``machine`` (frame: ``workpiece`` or ``tool``)."""
+    if frame not in ("workpiece", "tool"):
+        raise ValueError(f"frame must be 'workpiece' or 'tool', not {frame!r}")
+    chains = Chains(machine)
+    units = machine.units
+    f_err = units.error_to_um
+    f_tilt = units.tilt_to_urad
+    f_lever = units.tilt_to_urad * units.length_to_um / 10**6  # ε (tilt unit) × r (length unit) -> µm
+    cache: dict[tuple[str, bool], tuple] = {}
+    columns: dict[str, tuple[sp.Expr, ...]] = {}
+    for term in machine.terms:
+        if machine.axis_side(term.axis) not in ("tool", "workpiece"):
+            columns[term.name] = (sp.Integer(0),) * 6  # carried by both chains (or neither): no effect
+            continue
+        key = (term.axis, term.is_location)
+        if key not in cache:
+            j = chains.insertion(term.axis, term.is_location)
+            to_tool = chains.relative(j, chains.tool)
+            r = to_tool[:3, 3]
+            rot = to_tool[:3, :3].T if frame == "tool" else chains.relative(chains.workpiece, j)[:3, :3]
+            cache[key] = (rot, r)
+        rot, r = cache[key]
+        i = term.index
+        if term.translational:
+            position = rot[:, i] * f_err
+            orientation = sp.zeros(3, 1)
+        else:
+            unit = sp.zeros(3, 1)
+            unit[i - 3] = 1
+            position = rot * unit.cross(r) * f_lever
+            orientation = rot[:, i - 3] * f_tilt
+        columns[term.name] = tuple(position) + tuple(orientation)
+    return Derivation(machine, frame, chains.nominal, columns)
+
+
+def tw_matrices(machine: Machine) -> dict[str, sp.ImmutableMatrix]:
+    """Per body, seed 000's TW[M_body^t]: maps a differential motion [d; δ] of the body's frame to the tool frame."""
+    chains = Chains(machine)
+    out = {}
+    for joint in machine.joints:
+        if machine.side(joint.body) in ("tool", "workpiece") or joint.kind == "base":
+            tw = differential_transform(chains.relative(chains.body(joint.body), chains.tool))
+            out[joint.body] = tw.applyfunc(_tidy)
+    return out
+
+
+def _tidy(expr: sp.Expr) -> sp.Expr:
+    """Cancel sin² + cos² left by products of rotations (cheap: expand, sin² -> 1 - cos²); keep it if shorter."""
+    if not expr.has(sp.sin):
+        return expr
+    expanded = sp.expand(expr)
+    reduced = sp.expand(expanded.replace(
+        lambda e: e.is_Pow and isinstance(e.base, sp.sin) and e.exp.is_Integer and e.exp >= 2,
+        lambda e: (1 - sp.cos(e.base.args[0]) ** 2) ** (e.exp // 2) * e.base ** (e.exp % 2)))
+    best = min((expr, sp.factor_terms(reduced)), key=sp.count_ops)
+    return best
+
+
+def pose_jacobian(machine: Machine) -> sp.ImmutableMatrix:
+    """6 × n_axes: ∂(tool position [file length unit], orientation [rad]) / ∂(axis position), workpiece frame.
+
+    Position rows by differentiating the (small) nominal position; orientation rows from each rotary
+    axis's direction in the workpiece frame (negative on the workpiece side, where the part turns).
+    """
+    chains = Chains(machine)
+    position = chains.nominal[:3, 3]
+    f = machine.units.angle_to_rad
+    cols = []
+    for joint in machine.axes:
+        q = axis_symbol(joint.axis)
+        dp = [sp.diff(c, q) for c in position]
+        side = machine.side(joint.body)
+        if joint.kind == "rotary" and side in ("tool", "workpiece"):
+            j = chains.insertion(joint.axis, True)
+            rot = chains.relative(chains.workpiece, j)[:3, :3]
+            dw = list(rot * sp.Matrix(joint.direction) * f * (1 if side == "tool" else -1))
+        else:
+            dw = [sp.Integer(0)] * 3
+        cols.append(dp + dw)
+    return sp.ImmutableMatrix(cols).T
+
+
+__all__ = ["COMPONENT_NAMES", "DIRECTION", "Derivation", "ORIENTATION", "POSITION", "TIME", "TIME_SYMBOL",
+           "derive", "direction_symbol", "known_values", "param_symbols", "parameter_symbols", "pose_jacobian",
+           "term_symbol", "term_value", "tw_matrices"]

@@ -1,0 +1,176 @@
+"""The exact (not linearised) numeric forward model with errors, batched with numpy.
+
+Every error insertion is the full small transform Tr(δ)·Rot(ε) (rotation vector by default, or
+Rx·Ry·Rz with ``rotation="xyz"``, as seed 001's E_i); workpiece-side insertions are inverted, as
+the functional sign convention says. It is slower than the closed form and used to check it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from functools import cached_property
+
+import numpy as np
+import sympy as sp
+
+from machinedsl.kinematics.chain import Chains, axis_symbol
+from machinedsl.kinematics.derive import TIME_SYMBOL, direction_symbol, parameter_symbols, term_value
+from machinedsl.kinematics.transforms import (
+    np_inverse,
+    np_rotation,
+    np_rotvec,
+    np_rotvec_matrix,
+    np_translation,
+    np_xyz_matrix,
+)
+from machinedsl.model import Machine
+
+
+def _lambdify(expr: sp.Expr, symbols: list[sp.Symbol]):
+    return sp.lambdify(symbols, expr, modules="numpy")
+
+
+class ExactModel:
+    """Numeric poses of tool relative to workpiece, nominal and with errors, for arrays of inputs.
+
+    Inputs are given by name (``machine.inputs``): axis positions in the file's units, ``dir_<AXIS>``
+    (+1/-1, default +1), ``t`` (s, default 0) and params (default: the file's values). Error
+    parameter values are taken from the file where known; ``values`` (by qualified symbol name,
+    e.g. ``EXX_a1``) supplies or overrides them; missing ones are zero.
+    """
+
+    def __init__(self, machine: Machine):
+        self.machine = machine
+        chains = Chains(machine)
+        self._params = [sp.Symbol(p.name, real=True) for p in machine.params]
+        self._param_names = [p.name for p in machine.params]
+        # placement and motion of each joint, as functions of params / the axis position
+        self._placement = {}
+        for joint in machine.joints:
+            steps = chains._steps[joint.body]
+            place = next((s.matrix for s in steps if s.key[1] == "P"), None)
+            if place is not None:
+                self._placement[joint.body] = [[_lambdify(e, self._params) for e in row] for row in place.tolist()]
+        self._errors_symbols = parameter_symbols(machine)
+        inputs = [axis_symbol(a) for a in machine.axis_names]
+        inputs += [direction_symbol(a) for a in machine.axis_names] + [TIME_SYMBOL] + self._params
+        self._term_inputs = inputs
+        self._term_fn = {}
+        for term in machine.terms:
+            expr = term_value(machine, term)
+            self._term_fn[term.name] = (_lambdify(expr, inputs + list(self._errors_symbols.values())), expr)
+
+    @cached_property
+    def _length_per_um(self) -> float:
+        return 1.0 / float(self.machine.units.length_to_um)
+
+    def _inputs(self, inputs: Mapping[str, np.ndarray]) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
+        unknown = set(inputs) - set(self.machine.axis_names) - {f"dir_{a}" for a in self.machine.axis_names} \
+            - {"t"} - set(self._param_names)
+        if unknown:
+            raise KeyError(f"unknown inputs: {', '.join(sorted(unknown))}")
+        missing = [a for a in self.machine.axis_names if a not in inputs]
+        if missing:
+            raise KeyError(f"missing axis positions: {', '.join(missing)}")
+        arrays = {k: np.asarray(v, dtype=float) for k, v in inputs.items()}
+        shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
+        full = {a: np.broadcast_to(arrays[a], shape) for a in self.machine.axis_names}
+        for a in self.machine.axis_names:
+            full[f"dir_{a}"] = np.broadcast_to(arrays.get(f"dir_{a}", 1.0), shape)
+        full["t"] = np.broadcast_to(arrays.get("t", 0.0), shape)
+        for p in self.machine.params:
+            full[p.name] = np.broadcast_to(arrays.get(p.name, p.value), shape)
+        return full, shape
+
+    def term_values(self, inputs: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None) -> dict:
+        """Each term's value at the inputs (file's error/tilt units), arrays of the inputs' shape."""
+        full, shape = self._inputs(inputs)
+        errs = self._error_values(values)
+        args = [full[a] for a in self.machine.axis_names] + [full[f"dir_{a}"] for a in self.machine.axis_names]
+        args += [full["t"]] + [full[p] for p in self._param_names]
+        return {name: np.broadcast_to(np.asarray(fn(*args, *errs), dtype=float), shape)
+                for name, (fn, _) in self._term_fn.items()}
+
+    def _error_values(self, values: Mapping[str, float] | None) -> list[float]:
+        given = dict(values or {})
+        unknown = set(given) - set(self._errors_symbols)
+        if unknown:
+            raise KeyError(f"unknown error parameters: {', '.join(sorted(unknown))}")
+        out = []
+        for p in self.machine.parameters:
+            out.append(float(given.get(p.symbol, p.value if p.value is not None else 0.0)))
+        return out
+
+    def _chain_pose(self, body: str, full, shape, insertions) -> np.ndarray:
+        t = np.broadcast_to(np.eye(4), shape + (4, 4)).copy()
+        f = float(self.machine.units.angle_to_rad)
+        for joint in self.machine.chain_to(body):
+            if joint.body in self._placement:
+                args = [full[p] for p in self._param_names]
+                place = np.empty(shape + (4, 4))
+                for i, row in enumerate(self._placement[joint.body]):
+                    for k, fn in enumerate(row):
+                        place[..., i, k] = fn(*args)
+                t = t @ place
+            if not joint.is_axis:
+                continue
+            q = full[joint.axis]
+            direction = np.array([float(c) for c in joint.direction])
+            location = insertions.get((joint.axis, True))
+            motion = insertions.get((joint.axis, False))
+            if location is not None:
+                t = t @ location
+            if joint.kind == "linear":
+                t = t @ np_translation(direction * q[..., None])
+                if motion is not None:
+                    t = t @ motion
+            else:
+                if motion is not None:
+                    t = t @ motion
+                t = t @ np_rotation(direction, q * f)
+        return t
+
+    def poses(self, inputs: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None,
+              errors: bool = True, rotation: str = "rotvec") -> np.ndarray:
+        """T_wt (..., 4, 4): the tool's pose in the workpiece frame, with the errors or nominal."""
+        full, shape = self._inputs(inputs)
+        insertions = self._insertions(inputs, values, shape, rotation) if errors else {}
+        tool = self._chain_pose(self.machine.tool, full, shape, insertions)
+        work = self._chain_pose(self.machine.workpiece, full, shape, insertions)
+        return np_inverse(work) @ tool
+
+    def _insertions(self, inputs, values, shape, rotation: str) -> dict:
+        units = self.machine.units
+        to_length = float(units.error_to_um) * self._length_per_um  # term error unit -> file length unit
+        to_rad = float(units.tilt_to_urad) * 1e-6
+        small: dict[tuple[str, bool], np.ndarray] = {}
+        for term in self.machine.terms:
+            key = (term.axis, term.is_location)
+            small.setdefault(key, np.zeros(shape + (6,)))
+        values_now = self.term_values(inputs, values)
+        for term in self.machine.terms:
+            scale = to_length if term.translational else to_rad
+            small[(term.axis, term.is_location)][..., term.index] += values_now[term.name] * scale
+        out = {}
+        for key, v in small.items():
+            rot = np_rotvec_matrix(v[..., 3:]) if rotation == "rotvec" else np_xyz_matrix(v[..., 3:])
+            s = np_translation(v[..., :3]) @ rot
+            if self.machine.axis_side(key[0]) == "workpiece":
+                s = np_inverse(s)
+            out[key] = s
+        return out
+
+    def error(self, inputs: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None,
+              rotation: str = "rotvec") -> np.ndarray:
+        """Exact volumetric error (..., 6): position µm and orientation µrad, workpiece frame (DESIGN.md §2)."""
+        nominal = self.poses(inputs, values, errors=False)
+        actual = self.poses(inputs, values, errors=True, rotation=rotation)
+        to_um = float(self.machine.units.length_to_um)
+        position = (actual[..., :3, 3] - nominal[..., :3, 3]) * to_um
+        relative = actual[..., :3, :3] @ np.swapaxes(nominal[..., :3, :3], -1, -2)
+        orientation = np_rotvec(relative) * 1e6
+        return np.concatenate([position, orientation], axis=-1)
+
+    def nominal_position(self, inputs: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Nominal tool position in the workpiece frame (..., 3), file length unit."""
+        return self.poses(inputs, errors=False)[..., :3, 3]

@@ -1,0 +1,370 @@
+"""AST -> validated Machine: names resolved, the tree checked, models bound. All problems are collected.
+
+Each problem becomes a Diagnostic ``FILE:LINE:COL: what is wrong — what would be right`` pointing at
+the offending token; ``build`` raises MachineFileError with all of them, in file order.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Iterable
+
+import sympy as sp
+
+from machinedsl.errors import Diagnostic, Location, MachineFileError
+from machinedsl.language import ast
+from machinedsl.language.expressions import ExpressionError, to_float, to_sympy
+from machinedsl.language.iso import split_iso_name
+from machinedsl.model import ErrorTerm, Joint, Machine, ModelUse, Param, Units
+from machinedsl.model.units import DEFAULTS, FACTORS
+from machinedsl.terms import AxisInfo, ModelArgumentError, TermModel, available_models
+
+_AXIS_VECTORS = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
+RESERVED = {"t", "pi", "sqrt", "abs", "q", "dir"}
+
+
+def _suggest(name: str, choices: Iterable[str]) -> str:
+    choices = sorted(set(choices))
+    close = difflib.get_close_matches(name, choices, n=1)
+    listing = ", ".join(choices) if choices else "none"
+    return f"did you mean '{close[0]}'? (known: {listing})" if close else f"known: {listing}"
+
+
+class _Builder:
+    def __init__(self, path: str, source: str):
+        self.path = path
+        self.lines = source.splitlines()
+        self.diagnostics: list[Diagnostic] = []
+
+    # ---- reporting ------------------------------------------------------------------------------
+    def loc(self, pos: ast.Pos) -> Location:
+        return Location(self.path, pos.line, pos.column, pos.end_column)
+
+    def error(self, pos: ast.Pos, message: str, hint: str = "") -> None:
+        line = self.lines[pos.line - 1] if 0 < pos.line <= len(self.lines) else None
+        self.diagnostics.append(Diagnostic(self.loc(pos), message, hint, line))
+
+    def value(self, expr: ast.Expr, names: dict) -> float | None:
+        try:
+            return to_float(expr, names)
+        except ExpressionError as err:
+            self.error(err.node.pos, err.message, err.hint)
+            return None
+
+    def symbolic(self, expr: ast.Expr, names: dict) -> sp.Expr | None:
+        try:
+            return to_sympy(expr, names)
+        except ExpressionError as err:
+            self.error(err.node.pos, err.message, err.hint)
+            return None
+
+    # ---- the machine -------------------------------------------------------------------------------
+    def build(self, node: ast.MachineNode, source: str) -> Machine:
+        stmts = node.statements
+        units = self.units([s for s in stmts if isinstance(s, ast.UnitsStmt)])
+        placements = [s for s in stmts if isinstance(s, (ast.BaseStmt, ast.AxisStmt, ast.PlacedStmt))]
+        axis_names = [s.axis.text for s in placements if isinstance(s, ast.AxisStmt)]
+        params = self.params([s for s in stmts if isinstance(s, ast.ParamStmt)], axis_names)
+        symbols = {p.name: sp.Symbol(p.name, real=True) for p in params}
+        numbers = {p.name: p.value for p in params}
+        joints = self.joints(placements, symbols, numbers, units)
+        self.tree(joints, placements)
+        terms = self.terms([s for s in stmts if isinstance(s, ast.ErrorsBlock)], joints, numbers, units)
+        if self.diagnostics:
+            raise MachineFileError(self.diagnostics)
+        return Machine(node.name.text, node.title, units, tuple(params), tuple(joints), tuple(terms),
+                       source=source, path=self.path)
+
+    def units(self, stmts: list[ast.UnitsStmt]) -> Units:
+        chosen: dict[str, str] = {}
+        for stmt in stmts:
+            for quantity, unit in stmt.items:
+                if quantity.text not in FACTORS:
+                    self.error(quantity.pos, f"unknown quantity '{quantity.text}'",
+                               "units sets length, angle, error and tilt, e.g. `units length mm, angle deg`")
+                    continue
+                if quantity.text in chosen:
+                    self.error(quantity.pos, f"{quantity.text} unit given twice", "give each quantity once")
+                    continue
+                if unit.text not in FACTORS[quantity.text]:
+                    self.error(unit.pos, f"unknown {quantity.text} unit '{unit.text}'",
+                               f"use {' | '.join(FACTORS[quantity.text])}")
+                    continue
+                chosen[quantity.text] = unit.text
+        return Units(**{**DEFAULTS, **chosen})
+
+    def params(self, stmts: list[ast.ParamStmt], axis_names: list[str]) -> list[Param]:
+        out: list[Param] = []
+        values: dict[str, float] = {}
+        for stmt in stmts:
+            name = stmt.name.text
+            if name in values:
+                self.error(stmt.name.pos, f"param '{name}' is defined twice", "give each param one definition")
+                continue
+            if name in axis_names or name in RESERVED or name.startswith("dir_"):
+                self.error(stmt.name.pos, f"'{name}' cannot be a param name",
+                           "it names an axis or a reserved input (t, dir_*, pi); choose another name")
+                continue
+            value = self.value(stmt.expr, values)
+            if value is None:
+                continue
+            values[name] = value
+            out.append(Param(name, value, self.loc(stmt.name.pos)))
+        return out
+
+    # ---- joints and the tree -------------------------------------------------------------------------
+    def joints(self, stmts, symbols, numbers, units: Units) -> list[Joint]:
+        joints: list[Joint] = []
+        bodies: dict[str, ast.Name] = {}
+        axes: dict[str, ast.Name] = {}
+        for stmt in stmts:
+            if stmt.body.text in bodies:
+                first = bodies[stmt.body.text].pos
+                self.error(stmt.body.pos, f"body '{stmt.body.text}' is placed twice (first at line {first.line})",
+                           "every body has one place in the tree; rename one of them")
+                continue
+            bodies[stmt.body.text] = stmt.body
+            if isinstance(stmt, ast.BaseStmt):
+                joints.append(Joint("base", stmt.body.text, None, location=self.loc(stmt.body.pos)))
+                continue
+            at, turn, rng = self.options(stmt, symbols, numbers)
+            if isinstance(stmt, ast.PlacedStmt):
+                joints.append(Joint(stmt.kind.text, stmt.body.text, stmt.parent.text, at, turn,
+                                    location=self.loc(stmt.body.pos)))
+                continue
+            kind = stmt.kind.text
+            if stmt.axis.text in axes:
+                self.error(stmt.axis.pos, f"axis {stmt.axis.text} is used twice (first at line "
+                           f"{axes[stmt.axis.text].pos.line})", "each axis moves one body; rename one of them")
+            axes.setdefault(stmt.axis.text, stmt.axis)
+            wanted = "along" if kind == "linear" else "about"
+            if stmt.motion.text != wanted:
+                self.error(stmt.motion.pos, f"a {kind} axis moves {wanted} a direction, not {stmt.motion.text}",
+                           f"write `{kind} {stmt.axis.text}: {stmt.body.text} on {stmt.parent.text} {wanted} ...`"
+                           + (" or make it a rotary axis" if kind == "linear" else " or make it a linear axis"))
+            direction = self.direction(stmt.direction, numbers)
+            joints.append(Joint(kind, stmt.body.text, stmt.parent.text, at, turn, stmt.axis.text, direction, rng,
+                                self.loc(stmt.axis.pos)))
+        return joints
+
+    def options(self, stmt, symbols, numbers):
+        at: tuple = (sp.Integer(0),) * 3
+        turn: tuple = ()
+        rng = None
+        seen: set[type] = set()
+        for option in stmt.options:
+            if type(option) in seen:
+                word = {ast.At: "at", ast.Turn: "turn", ast.Range: "range"}[type(option)]
+                self.error(option.pos, f"`{word}` given twice", f"give `{word}` once")
+                continue
+            seen.add(type(option))
+            if isinstance(option, ast.At):
+                items = [self.symbolic(e, symbols) for e in option.vector.items]
+                if all(i is not None for i in items):
+                    at = tuple(items)
+            elif isinstance(option, ast.Turn):
+                rotations = []
+                for rotation in option.rotations:
+                    if rotation.axis.text not in _AXIS_VECTORS:
+                        self.error(rotation.axis.pos, f"cannot turn about '{rotation.axis.text}'",
+                                   "turn about x, y or z, e.g. `turn x 90, z -90`")
+                        continue
+                    angle = self.symbolic(rotation.angle, symbols)
+                    if angle is not None:
+                        rotations.append((rotation.axis.text, angle))
+                turn = tuple(rotations)
+            else:
+                if not isinstance(stmt, ast.AxisStmt):
+                    self.error(option.pos, "only an axis has a range", "remove `range` or make this an axis")
+                    continue
+                lo, hi = self.value(option.low, numbers), self.value(option.high, numbers)
+                if lo is not None and hi is not None:
+                    if lo >= hi:
+                        self.error(option.pos, f"range low ({lo:g}) is not below high ({hi:g})",
+                                   f"write `range {min(lo, hi):g} .. {max(lo, hi):g}`" if lo != hi
+                                   else "give a range with low < high")
+                    else:
+                        rng = (lo, hi)
+        return at, turn, rng
+
+    def direction(self, node, numbers) -> tuple:
+        if isinstance(node, ast.NamedDirection):
+            axis = node.axis.text.lower()
+            if axis not in _AXIS_VECTORS or node.axis.text not in _AXIS_VECTORS:
+                self.error(node.axis.pos, f"unknown direction '{node.sign}{node.axis.text}'",
+                           "use +x, -x, +y, -y, +z, -z or a vector such as (1, 0, 0)")
+                return (sp.Integer(1), sp.Integer(0), sp.Integer(0))
+            sign = -1 if node.sign == "-" else 1
+            return tuple(sp.Integer(sign * c) for c in _AXIS_VECTORS[axis])
+        items = [self.value(e, numbers) for e in node.vector.items]
+        if any(i is None for i in items):
+            return (sp.Integer(1), sp.Integer(0), sp.Integer(0))
+        norm = math.sqrt(sum(i * i for i in items))
+        if norm < 1e-12:
+            self.error(node.pos, "the direction vector is zero", "give a non-zero vector, e.g. (1, 0, 0)")
+            return (sp.Integer(1), sp.Integer(0), sp.Integer(0))
+        exact = [sp.nsimplify(sp.Rational(repr(i)), rational=True) for i in items]
+        length = sp.sqrt(sum(e * e for e in exact))
+        return tuple(sp.nsimplify(e / length) for e in exact)
+
+    def tree(self, joints: list[Joint], stmts) -> None:
+        by_body = {j.body: j for j in joints}
+        pos_of = {s.body.text: s for s in stmts}
+        for kind in ("base", "tool", "workpiece"):
+            found = [j for j in joints if j.kind == kind]
+            if not found:
+                self.error(ast.Pos(1, 1), f"the machine has no {kind}",
+                           {"base": "add `base BODY` (the bed: the root of the tree)",
+                            "tool": "add `tool BODY on PARENT [at (x, y, z)]`",
+                            "workpiece": "add `workpiece BODY on PARENT [at (x, y, z)]`"}[kind])
+            for extra in found[1:]:
+                self.error(pos_of[extra.body].kind.pos if kind != "base" else pos_of[extra.body].body.pos,
+                           f"a second {kind} ('{extra.body}'; the first is '{found[0].body}')",
+                           f"a machine has exactly one {kind}")
+        for joint in joints:
+            if joint.parent is not None and joint.parent not in by_body:
+                stmt = pos_of[joint.body]
+                self.error(stmt.parent.pos, f"unknown body '{joint.parent}'", _suggest(joint.parent, by_body))
+        # cycles: follow parents from every body
+        reported: set[str] = set()
+        for joint in joints:
+            seen: list[str] = []
+            current = joint
+            while current is not None and current.parent is not None:
+                if current.body in seen:
+                    cycle = seen[seen.index(current.body):]
+                    if not reported.intersection(cycle):
+                        reported.update(cycle)
+                        stmt = pos_of[cycle[0]]
+                        chain = " on ".join(cycle + [cycle[0]])
+                        self.error(stmt.parent.pos, f"the bodies form a cycle: {chain}",
+                                   "every body must lead down to the base; change one parent")
+                    break
+                seen.append(current.body)
+                current = by_body.get(current.parent)
+
+    # ---- error terms --------------------------------------------------------------------------------
+    def terms(self, blocks: list[ast.ErrorsBlock], joints: list[Joint], numbers, units: Units) -> list[ErrorTerm]:
+        axes = {j.axis: j for j in joints if j.is_axis}
+        axis_names = tuple(axes)
+        models = available_models()
+        assigned: dict[str, ast.TermStmt] = {}
+        collected: dict[str, list] = {}
+        info: dict[str, tuple] = {}
+        for block in blocks:
+            if block.axis is not None and block.axis.text not in axes:
+                self.error(block.axis.pos, f"errors block for '{block.axis.text}', which is not an axis",
+                           _suggest(block.axis.text, axis_names))
+                continue
+            for stmt in block.terms:
+                iso = split_iso_name(stmt.name.text, axis_names)
+                if iso is None:
+                    self.error(stmt.name.pos, f"'{stmt.name.text}' is not an ISO 230 error name",
+                               "write E + direction (X Y Z A B C) + axis, e.g. EXX (positioning of X), "
+                               "EYX (straightness), EC0X (orientation of X: squareness)")
+                    continue
+                if iso.axis not in axes:
+                    self.error(stmt.name.pos, f"{stmt.name.text}: '{iso.axis}' is not an axis of this machine",
+                               _suggest(iso.axis, axis_names))
+                    continue
+                if block.axis is not None and iso.axis != block.axis.text:
+                    self.error(stmt.name.pos, f"{stmt.name.text} is a term of axis {iso.axis}, not {block.axis.text}",
+                               f"move it to `errors {iso.axis} {{ }}` or `errors {{ }}`")
+                    continue
+                if stmt.op == "=":
+                    if stmt.name.text in assigned:
+                        first = assigned[stmt.name.text].pos.line
+                        self.error(stmt.name.pos, f"{stmt.name.text} is assigned twice (first at line {first})",
+                                   "use `+=` to add a model to a term")
+                        continue
+                    assigned[stmt.name.text] = stmt
+                uses = [self.model(m, stmt, iso, axes, numbers, units, models) for m in stmt.models]
+                entry = collected.setdefault(stmt.name.text, [[], []])
+                entry[0 if stmt.op == "=" else 1].extend(u for u in uses if u is not None)
+                info.setdefault(stmt.name.text, (iso, stmt))
+        out = []
+        for name, (first, more) in collected.items():
+            iso, stmt = info[name]
+            out.append(ErrorTerm(name, iso.axis, iso.component, iso.is_location, tuple(first + more),
+                                 self.loc(stmt.name.pos)))
+        return out
+
+    def model(self, node, stmt: ast.TermStmt, iso, axes, numbers, units: Units,
+              models: dict[str, TermModel]) -> ModelUse | None:
+        translational = iso.component in "XYZ"
+        term_unit = units.term_unit(translational)
+        own = axes[iso.axis]
+        text = self.text(node.pos)
+        if isinstance(node, ast.ConstNode):
+            value = self.value(node.expr, numbers)
+            if value is None:
+                return None
+            info = AxisInfo(own.axis, own.kind, own.range, units.position_unit(own.kind), term_unit)
+            basis = models["const"].bind((), {}, info) if "const" in models else None
+            return ModelUse("const", basis, own.axis, (value,), text, self.loc(node.pos))
+        name = node.name.text
+        if name not in models:
+            self.error(node.name.pos, f"unknown model '{name}'", _suggest(name, models))
+            return None
+        args: list[float] = []
+        kwargs: dict[str, float] = {}
+        variable = own
+        ok = True
+        for arg in node.args:
+            if arg.keyword is None:
+                if kwargs:
+                    self.error(arg.pos, "a positional argument after a keyword argument",
+                               "put positional arguments first")
+                    ok = False
+                value = self.value(arg.expr, numbers)
+                ok = ok and value is not None
+                args.append(value if value is not None else 0.0)
+            elif arg.keyword.text == "of":
+                target = arg.expr.name if isinstance(arg.expr, ast.Ref) else None
+                if target not in axes:
+                    self.error(arg.pos, f"of= must name an axis, got '{self.text(arg.expr.pos)}'",
+                               _suggest(str(target), axes))
+                    ok = False
+                else:
+                    variable = axes[target]
+            else:
+                if arg.keyword.text in kwargs:
+                    self.error(arg.keyword.pos, f"{arg.keyword.text}= given twice", "give it once")
+                    ok = False
+                value = self.value(arg.expr, numbers)
+                ok = ok and value is not None
+                kwargs[arg.keyword.text] = value if value is not None else 0.0
+        if not ok:
+            return None
+        info = AxisInfo(variable.axis, variable.kind, variable.range, units.position_unit(variable.kind), term_unit)
+        try:
+            basis = models[name].bind(tuple(args), kwargs, info)
+        except ModelArgumentError as err:
+            self.error(node.pos, err.message, err.hint)
+            return None
+        values = None
+        if node.values is not None:
+            numbers_ = [self.value(v, numbers) for v in node.values]
+            if any(v is None for v in numbers_):
+                return None
+            if len(numbers_) != basis.n_params:
+                listing = ", ".join(basis.param_names)
+                self.error(node.pos, f"{name} has {basis.n_params} parameter{'s' if basis.n_params != 1 else ''} "
+                           f"({listing}), got {len(numbers_)} value{'s' if len(numbers_) != 1 else ''}",
+                           f"give [{', '.join('…' for _ in basis.param_names)}] with {basis.n_params} values")
+                return None
+            values = tuple(numbers_)
+        return ModelUse(name, basis, variable.axis, values, text, self.loc(node.pos))
+
+    def text(self, pos: ast.Pos) -> str:
+        if not (0 < pos.line <= len(self.lines)):
+            return ""
+        line = self.lines[pos.line - 1]
+        end = pos.end_column - 1 if pos.end_column else len(line)
+        return line[pos.column - 1:end].strip()
+
+
+def build(node: ast.MachineNode, path: str, source: str) -> Machine:
+    """Validate an AST and make the Machine, or raise MachineFileError listing every problem."""
+    return _Builder(path, source).build(node, source)

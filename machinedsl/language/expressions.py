@@ -1,0 +1,68 @@
+"""Arithmetic of the language (numbers, params, + - * / ^, sqrt, pi) evaluated to exact sympy values."""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from machinedsl.language.ast import BinOp, Call, Expr, Neg, Num, Ref
+
+FUNCTIONS = {"sqrt": sp.sqrt, "abs": sp.Abs}
+CONSTANTS = {"pi": sp.pi}
+
+
+class ExpressionError(ValueError):
+    def __init__(self, message: str, hint: str, node: Expr):
+        super().__init__(message)
+        self.message, self.hint, self.node = message, hint, node
+
+
+def to_sympy(expr: Expr, names: dict[str, sp.Expr]) -> sp.Expr:
+    """Exact value of ``expr``; ``names`` maps param names to a number or a symbol."""
+    if isinstance(expr, Num):
+        mantissa, _, exponent = expr.text.lower().partition("e")
+        if len(mantissa) > 40 or (exponent and abs(int(exponent)) > 300):
+            raise ExpressionError(f"number out of range: {expr.text}", "use at most 40 digits and |exponent| <= 300", expr)
+        return sp.Rational(expr.text) if any(c in expr.text for c in ".eE") else sp.Integer(expr.text)
+    if isinstance(expr, Ref):
+        if expr.name in names:
+            return names[expr.name]
+        if expr.name in CONSTANTS:
+            return CONSTANTS[expr.name]
+        known = ", ".join(sorted(names)) or "none yet"
+        raise ExpressionError(f"unknown name '{expr.name}'", f"params defined so far: {known}", expr)
+    if isinstance(expr, Neg):
+        return -to_sympy(expr.operand, names)
+    if isinstance(expr, Call):
+        if expr.func not in FUNCTIONS:
+            raise ExpressionError(f"unknown function '{expr.func}'", f"use {', '.join(FUNCTIONS)}", expr)
+        return FUNCTIONS[expr.func](to_sympy(expr.arg, names))
+    if isinstance(expr, BinOp):
+        left, right = to_sympy(expr.left, names), to_sympy(expr.right, names)
+        if expr.op == "+":
+            return left + right
+        if expr.op == "-":
+            return left - right
+        if expr.op == "*":
+            return left * right
+        if expr.op == "/":
+            if right == 0:
+                raise ExpressionError("division by zero", "check the divisor", expr)
+            return left / right
+        if not (right.is_number and abs(float(right)) <= 64):
+            raise ExpressionError("exponent must be a number of magnitude at most 64", "check the exponent", expr)
+        if left == 0 and right.is_negative:
+            raise ExpressionError("zero to a negative power", "check the exponent", expr)
+        return left**right
+    raise TypeError(f"not an expression: {expr!r}")  # pragma: no cover
+
+
+def to_float(expr: Expr, values: dict[str, float]) -> float:
+    """Numeric value of ``expr`` with params at their values; finite or ExpressionError."""
+    value = to_sympy(expr, {k: sp.Float(v) if not isinstance(v, sp.Basic) else v for k, v in values.items()})
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ExpressionError("not a real number", "use real arithmetic", expr) from None
+    if number != number or number in (float("inf"), float("-inf")) or abs(number) > 1e300:
+        raise ExpressionError("not a finite number", "use a finite value", expr)
+    return number

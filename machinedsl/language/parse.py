@@ -1,0 +1,88 @@
+"""Text -> AST with lark (LALR), turning lark's exceptions into located, readable diagnostics."""
+
+from __future__ import annotations
+
+from functools import cache
+
+from lark import Lark, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from machinedsl.errors import Diagnostic, Location, MachineFileError
+from machinedsl.language.ast import MachineNode, ToAst
+from machinedsl.resources import grammar_text
+
+#: how terminals are named to a person
+_TERMINALS = {
+    "NAME": "a name", "NUMBER": "a number", "STRING": 'a "title"', "_NL": "end of line",
+    "SEMICOLON": "';'", "LBRACE": "'{'", "RBRACE": "'}'", "LPAR": "'('", "RPAR": "')'",
+    "LSQB": "'['", "RSQB": "']'", "COMMA": "','", "COLON": "':'", "EQUAL": "'='", "ASSIGN": "'=' or '+='",
+    "SIGN": "'+' or '-'", "PLUS": "'+'", "MINUS": "'-'", "STAR": "'*'", "SLASH": "'/'", "__ANON_0": "'..'",
+    "LINEAR": "linear", "ROTARY": "rotary", "ALONG": "along", "ABOUT": "about", "FIXED": "fixed",
+    "WORKPIECE": "workpiece", "TOOL": "tool", "MACHINE": "machine", "UNITS": "units", "PARAM": "param",
+    "BASE": "base", "ERRORS": "errors", "ON": "on", "AT": "at", "TURN": "turn", "RANGE": "range",
+    "$END": "end of file",
+}
+
+#: hints for sets of expected terminals that people run into
+_HINTS = [
+    ({"ALONG", "ABOUT"}, "an axis needs `along DIR` (linear) or `about DIR` (rotary), e.g. `along +x`"),
+    ({"SIGN", "LPAR"}, "a direction is +x, -y, +z ... or a vector such as (1, 0, 0)"),
+    ({"ON"}, "a body is placed with `BODY on PARENT`"),
+    ({"COLON"}, "an axis statement reads `linear X: BODY on PARENT along +x`"),
+    ({"UNITS", "PARAM", "BASE", "ERRORS"}, "statements are units, param, base, linear, rotary, fixed, workpiece, tool, errors"),
+    ({"ASSIGN"}, "an error term reads `EXX = legendre(3)` or `EXX += backlash`"),
+    ({"MACHINE"}, "a file holds one `machine NAME { ... }` block"),
+]
+
+
+@cache
+def parser() -> Lark:
+    return Lark(grammar_text(), parser="lalr", propagate_positions=True, maybe_placeholders=True)
+
+
+def _describe(expected: set[str]) -> str:
+    names = sorted({_TERMINALS.get(t, t.lower()) for t in expected})
+    if len(names) > 6:
+        names = names[:6] + ["..."]
+    return ", ".join(names)
+
+
+def _hint(expected: set[str]) -> str:
+    for keys, hint in _HINTS:
+        if keys <= expected:
+            return hint
+    return f"expected {_describe(expected)}" if expected else ""
+
+
+def syntax_diagnostic(err: UnexpectedInput, path: str, lines: list[str]) -> Diagnostic:
+    line = max(getattr(err, "line", 1) or 1, 1)
+    column = max(getattr(err, "column", 1) or 1, 1)
+    source_line = lines[line - 1] if 0 < line <= len(lines) else None
+    if isinstance(err, UnexpectedToken) and err.token.type == "$END" or isinstance(err, UnexpectedEOF):
+        line = max(len(lines), 1)
+        column = len(lines[-1]) + 1 if lines else 1
+        expected = set(getattr(err, "expected", ()) or ())
+        return Diagnostic(Location(path, line, column), "the file ends too early",
+                          "a closing `}` is missing" if "RBRACE" in expected or not expected else _hint(expected),
+                          lines[-1] if lines else None)
+    if isinstance(err, UnexpectedToken):
+        token = err.token
+        text = str(token).replace("\n", "\\n")
+        what = "end of line" if token.type == "_NL" else f"'{text}'"
+        end = token.end_column if token.end_line == token.line and token.type != "_NL" else None
+        return Diagnostic(Location(path, line, column, end), f"unexpected {what}", _hint(set(err.expected)),
+                          source_line)
+    if isinstance(err, UnexpectedCharacters):
+        char = err.char if err.char.isprintable() else repr(err.char)
+        allowed = set(err.allowed or ())
+        return Diagnostic(Location(path, line, column, column + 1), f"unexpected character '{char}'",
+                          _hint(allowed) if allowed else "", source_line)
+    return Diagnostic(Location(path, line, column), "syntax error", str(err).splitlines()[0], source_line)
+
+
+def parse_ast(text: str, path: str = "<string>") -> MachineNode:
+    """Parse machine text into its AST; syntax errors raise MachineFileError with file:line:col."""
+    try:
+        tree = parser().parse(text)
+    except UnexpectedInput as err:
+        raise MachineFileError([syntax_diagnostic(err, path, text.splitlines())]) from None
+    return ToAst().transform(tree)

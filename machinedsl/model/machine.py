@@ -1,0 +1,234 @@
+"""The validated, immutable machine model: bodies in a kinematic tree, axes, params and error terms.
+
+Everything here is plain data made by ``machinedsl.language``; the kinematics and identification
+read it and never change it. Offsets (``at``) may contain params and stay sympy expressions;
+directions are exact unit vectors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import sympy as sp
+
+from machinedsl.errors import Location
+from machinedsl.model.units import Units
+
+if TYPE_CHECKING:
+    from machinedsl.terms.base import Basis
+
+JOINT_KINDS = ("base", "linear", "rotary", "fixed", "workpiece", "tool")
+COMPONENTS = ("X", "Y", "Z", "A", "B", "C")
+
+
+@dataclass(frozen=True)
+class Param:
+    """A named constant (``param L = 120``); a measurement column of that name overrides it per row."""
+
+    name: str
+    value: float
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class Joint:
+    """How ``body`` sits on ``parent``: nominal placement ``Trans(at)·Rot(turn)``, then the axis motion.
+
+    ``turn`` holds (x|y|z, angle in the file's angle unit) pairs, applied intrinsically in order.
+    ``direction`` is the unit vector (in the frame after the placement) in which the child moves
+    (linear) or about which it turns (rotary) for increasing position.
+    """
+
+    kind: str
+    body: str
+    parent: str | None
+    at: tuple[sp.Expr, sp.Expr, sp.Expr] = (sp.Integer(0), sp.Integer(0), sp.Integer(0))
+    turn: tuple[tuple[str, sp.Expr], ...] = ()
+    axis: str | None = None
+    direction: tuple[sp.Expr, sp.Expr, sp.Expr] | None = None
+    range: tuple[float, float] | None = None
+    location: Location | None = None
+
+    @property
+    def is_axis(self) -> bool:
+        return self.kind in ("linear", "rotary")
+
+
+@dataclass(frozen=True)
+class ModelUse:
+    """One model in a term's sum, bound to its arguments: ``legendre(3)``, ``poly(2, of=Y) [0.1, 0.2]``.
+
+    ``variable`` is the axis whose position the model is a function of (the term's own axis
+    unless ``of=`` says otherwise). ``values`` are known parameter values, or None when fitted.
+    """
+
+    model: str
+    basis: Basis
+    variable: str
+    values: tuple[float, ...] | None = None
+    text: str = ""
+    location: Location | None = None
+
+
+@dataclass(frozen=True)
+class ErrorTerm:
+    """An ISO 230-1/-7 error term: ``E`` + component + [``0``] + axis, the sum of its models.
+
+    Translational components (X, Y, Z) are in the file's error unit (µm by default), rotational
+    ones (A, B, C) in its tilt unit (µrad by default).
+    """
+
+    name: str
+    axis: str
+    component: str
+    is_location: bool
+    models: tuple[ModelUse, ...]
+    location: Location | None = None
+
+    @property
+    def index(self) -> int:
+        """0..5: position in the error vector (δx, δy, δz, εx, εy, εz)."""
+        return COMPONENTS.index(self.component)
+
+    @property
+    def translational(self) -> bool:
+        return self.component in "XYZ"
+
+    @property
+    def kind(self) -> str:
+        return "location" if self.is_location else "motion"
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One scalar of an error model: fitted when ``value`` is None, known otherwise."""
+
+    term: str
+    model_index: int
+    model: str
+    name: str
+    symbol: str
+    unit: str
+    value: float | None
+
+    @property
+    def known(self) -> bool:
+        return self.value is not None
+
+
+@dataclass(frozen=True)
+class Machine:
+    """A machine: its tree of joints (one per body), params and error terms, in file order."""
+
+    name: str
+    title: str
+    units: Units
+    params: tuple[Param, ...]
+    joints: tuple[Joint, ...]
+    terms: tuple[ErrorTerm, ...]
+    source: str = field(default="", repr=False, compare=False)
+    path: str = field(default="<string>", compare=False)
+
+    # ---- the tree -------------------------------------------------------------------------
+    @cached_property
+    def _joint_by_body(self) -> dict[str, Joint]:
+        return {j.body: j for j in self.joints}
+
+    def joint(self, body: str) -> Joint:
+        return self._joint_by_body[body]
+
+    @cached_property
+    def base(self) -> str:
+        return next(j.body for j in self.joints if j.kind == "base")
+
+    @cached_property
+    def tool(self) -> str:
+        return next(j.body for j in self.joints if j.kind == "tool")
+
+    @cached_property
+    def workpiece(self) -> str:
+        return next(j.body for j in self.joints if j.kind == "workpiece")
+
+    def chain_to(self, body: str) -> tuple[Joint, ...]:
+        """The joints from the base (excluded) down to ``body`` (included)."""
+        chain: list[Joint] = []
+        joint = self.joint(body)
+        while joint.parent is not None:
+            chain.append(joint)
+            joint = self.joint(joint.parent)
+        return tuple(reversed(chain))
+
+    @cached_property
+    def axes(self) -> tuple[Joint, ...]:
+        """The axis joints in machine order (the order of the file)."""
+        return tuple(j for j in self.joints if j.is_axis)
+
+    @cached_property
+    def axis_names(self) -> tuple[str, ...]:
+        return tuple(j.axis for j in self.axes if j.axis)
+
+    def axis(self, name: str) -> Joint:
+        return next(j for j in self.axes if j.axis == name)
+
+    def side(self, body: str) -> str:
+        """Which chain a body is on: ``tool``, ``workpiece``, ``common`` (carries both) or ``none``."""
+        on_tool = any(j.body == body for j in self.chain_to(self.tool))
+        on_work = any(j.body == body for j in self.chain_to(self.workpiece))
+        if on_tool and on_work:
+            return "common"
+        if on_tool:
+            return "tool"
+        if on_work:
+            return "workpiece"
+        return "common" if body == self.base else "none"
+
+    def axis_side(self, axis: str) -> str:
+        return self.side(self.axis(axis).body)
+
+    def children(self, body: str) -> tuple[Joint, ...]:
+        return tuple(j for j in self.joints if j.parent == body)
+
+    # ---- terms and parameters ---------------------------------------------------------------
+    def term(self, name: str) -> ErrorTerm:
+        return next(t for t in self.terms if t.name == name)
+
+    @cached_property
+    def parameters(self) -> tuple[Parameter, ...]:
+        """Every error-model parameter in term order, with unique symbol names (``EXX_a1``)."""
+        out: list[Parameter] = []
+        for term in self.terms:
+            seen: set[str] = set()
+            for index, use in enumerate(term.models):
+                clash = any(n in seen for n in use.basis.param_names)
+                prefix = f"{term.name}_{use.model}{index + 1}_" if clash else f"{term.name}_"
+                for k, (pname, unit) in enumerate(zip(use.basis.param_names, use.basis.param_units)):
+                    value = use.values[k] if use.values is not None else None
+                    out.append(Parameter(term.name, index, use.model, pname, prefix + pname, unit, value))
+                seen.update(use.basis.param_names)
+        return tuple(out)
+
+    @cached_property
+    def direction_axes(self) -> tuple[str, ...]:
+        """Axes whose approach direction some model uses (``dir_<AXIS>`` inputs), in machine order."""
+        used = {use.variable for t in self.terms for use in t.models if use.basis.uses_direction}
+        return tuple(a for a in self.axis_names if a in used)
+
+    @cached_property
+    def uses_time(self) -> bool:
+        return any(use.basis.uses_time for t in self.terms for use in t.models)
+
+    @cached_property
+    def inputs(self) -> tuple[str, ...]:
+        """Inputs of every evaluated or generated function: axes, ``dir_<AXIS>``, ``t``, then params."""
+        names = list(self.axis_names)
+        names += [f"dir_{a}" for a in self.direction_axes]
+        if self.uses_time:
+            names.append("t")
+        names += [p.name for p in self.params]
+        return tuple(names)
+
+    @cached_property
+    def param_values(self) -> dict[str, float]:
+        return {p.name: p.value for p in self.params}

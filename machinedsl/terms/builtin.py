@@ -1,0 +1,249 @@
+"""The built-in error-term models. They are registered through entry points, like any plugin.
+
+Every fitted position-dependent model vanishes at q = 0 (the axis reference), so constants live
+only in location errors and identification stays well-posed; ``sines`` (seed 000's fitted form)
+is the exception, as the paper's functions do not vanish.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+from scipy.interpolate import CubicSpline
+
+from machinedsl.terms.base import (
+    DIRECTION,
+    TIME,
+    AxisInfo,
+    Basis,
+    ModelArgumentError,
+    Q,
+    TermModel,
+    param_symbol,
+)
+
+
+def _exact(value: float) -> sp.Expr:
+    """A decimal from the file as an exact rational (its shortest decimal form), so derived expressions stay exact."""
+    value = float(value)
+    return sp.Integer(int(value)) if value.is_integer() else sp.Rational(repr(value))
+
+
+def _per(unit: str, q_unit: str, power: int) -> str:
+    if power == 0:
+        return unit
+    return f"{unit}/{q_unit}" + (f"^{power}" if power > 1 else "")
+
+
+class Const(TermModel):
+    name = "const"
+    signature = "const"
+    summary = "a constant (location errors: squareness, offsets)"
+    meaning = "const [v] = v"
+
+    def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
+        self.expect(args, kwargs, 0)
+        return Basis(self.name, ("v",), (axis.term_unit,), param_symbol(0), description="v")
+
+
+class Poly(TermModel):
+    name = "poly"
+    signature = "poly(n)"
+    summary = "power series q^1..q^n (zero at q = 0)"
+    meaning = "poly(n) [c1..cn] = sum c_k q^k"
+
+    def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
+        self.expect(args, kwargs, 1)
+        n = self.order(args[0])
+        expr = sp.Add(*[param_symbol(k - 1) * Q**k for k in range(1, n + 1)])
+        names = tuple(f"c{k}" for k in range(1, n + 1))
+        units = tuple(_per(axis.term_unit, axis.position_unit, k) for k in range(1, n + 1))
+        return Basis(self.name, names, units, expr, description=f"sum_k c_k {axis.name}^k")
+
+
+class Legendre(TermModel):
+    name = "legendre"
+    signature = "legendre(n)"
+    summary = "Legendre polynomials P1..Pn over the axis range, shifted to zero at q = 0"
+    meaning = "legendre(n) [a1..an] = sum a_k (P_k(s) - P_k(s0)), s = (2q - lo - hi)/(hi - lo), s0 = s at q = 0"
+
+    def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
+        self.expect(args, kwargs, 1)
+        n = self.order(args[0])
+        lo, hi = (_exact(v) for v in self.need_range(axis))
+        s = (2 * Q - lo - hi) / (hi - lo)
+        s0 = (-lo - hi) / (hi - lo)
+        expr = sp.Add(*[param_symbol(k - 1) * (sp.legendre(k, s) - sp.legendre(k, s0)) for k in range(1, n + 1)])
+        names = tuple(f"a{k}" for k in range(1, n + 1))
+        return Basis(self.name, names, (axis.term_unit,) * n, expr, description="sum_k a_k P_k(s)")
+
+
+class Fourier(TermModel):
+    name = "fourier"
+    signature = "fourier(n, period=P)"
+    summary = "harmonics of a period P (lead-screw pitch, encoder cycles), zero at q = 0"
+    meaning = "fourier(n, period=P) [s1, c1, ..., sn, cn] = sum s_k sin(2 pi k q/P) + c_k (cos(2 pi k q/P) - 1)"
+    keywords = ("period",)
+
+    def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
+        self.expect(args, kwargs, 1, required=("period",))
+        n = self.order(args[0])
+        period = kwargs["period"]
+        if period <= 0:
+            raise ModelArgumentError(f"fourier: period must be positive, got {period:g}",
+                                     f"a period in {axis.position_unit}")
+        terms, names = [], []
+        for k in range(1, n + 1):
+            phase = 2 * sp.pi * k * Q / _exact(period)
+            terms += [param_symbol(2 * k - 2) * sp.sin(phase), param_symbol(2 * k - 1) * (sp.cos(phase) - 1)]
+            names += [f"s{k}", f"c{k}"]
+        return Basis(self.name, tuple(names), (axis.term_unit,) * (2 * n), sp.Add(*terms),
+                     description=f"harmonics of {period:g} {axis.position_unit}")
+
+
+class Sines(TermModel):
+    name = "sines"
+    signature = "sines(n)"
+    summary = "sum of sines a sin(b q + phi), nonlinear (seed 000's fitted form)"
+    meaning = "sines(n) [a1, b1, phi1, ...] = sum a_k sin(b_k q + phi_k) (not forced to vanish at 0)"
+
+    def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
+        self.expect(args, kwargs, 1)
+        n = self.order(args[0], "n")
+        terms, names, units, initial = [], [], [], []
+        span = (axis.range[1] - axis.range[0]) if axis.range and axis.range[1] > axis.range[0] else 1.0
+        for k in range(1, n + 1):
+            a, b, phi = (param_symbol(3 * k - 3 + i) for i in range(3))
+            terms.append(a * sp.sin(b * Q + phi))
+            names += [f"a{k}", f"b{k}", f"phi{k}"]
+            units += [axis.term_unit, f"rad/{axis.position_unit}", "rad"]
+            initial += [1.0, float(np.pi * k / span), 0.0]
+        return Basis(self.name, tuple(names), tuple(units), sp.Add(*terms), linear=False,
+                     initial=tuple(initial), description="sum_k a_k sin(b_k q + phi_k)")
+
+
+class Spline(TermModel):
+    name = "spline"
+    signature = "spline(step=S) | spline(knots=N)"
+    summary = "natural cubic spline through values at knots (compensation points, seed 003)"
+    meaning = ("spline(step=S) [v...] = natural cubic spline over the axis range with knots every S "
+               "(or N evenly spaced knots); the values are its values at the knots, the knot at q = 0 "
+               "(or the value there) held at zero")
+    keywords = ("step", "knots")
+
+    def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
+        self.expect(args, kwargs, 0, optional=("step", "knots"))
+        if ("step" in kwargs) == ("knots" in kwargs):
+            raise ModelArgumentError("spline needs exactly one of step= or knots=", "write spline(step=50) or spline(knots=9)")
+        lo, hi = self.need_range(axis)
+        knots = spline_knots(lo, hi, kwargs.get("step"), kwargs.get("knots"), self)
+        pieces = cardinal_pieces(knots)  # (n_intervals, n_knots, 4) coefficients in (q - x_i)
+        zero_knot = next((i for i, x in enumerate(knots) if abs(x) < 1e-12 * max(1.0, hi - lo)), None)
+        free = [i for i in range(len(knots)) if i != zero_knot]
+        offset = [0.0] * len(knots)
+        if zero_knot is None:  # subtract the value at q = 0 so the model vanishes there
+            offset = list(_evaluate_cardinals(knots, pieces, 0.0))
+        params = {i: param_symbol(j) for j, i in enumerate(free)}
+        branches = []
+        for m in range(len(knots) - 1):
+            dq = Q - _exact(knots[m])
+            poly = sp.Add(*[
+                params[i] * (sum(sp.Float(pieces[m, i, p], 17) * dq**(3 - p) for p in range(4)) - sp.Float(offset[i], 17))
+                for i in free
+            ])
+            cond = sp.true if m == len(knots) - 2 else Q < _exact(knots[m + 1])
+            branches.append((poly, cond))
+        expr = sp.Piecewise(*branches)
+        names = tuple(f"v{i}" for i in free)
+        step_text = f"knots at {', '.join(f'{x:g}' for x in knots)} {axis.position_unit}"
+        return Basis(self.name, names, (axis.term_unit,) * len(names), expr, description=step_text)
+
+
+def spline_knots(lo: float, hi: float, step: float | None, count: float | None, model: TermModel) -> list[float]:
+    """Knot positions over [lo, hi]: every ``step`` (on multiples of it when the range holds q = 0), or ``count`` evenly."""
+    if count is not None:
+        n = model.order(count, "knots")
+        if n < 3:
+            raise ModelArgumentError("spline needs at least 3 knots", "write spline(knots=3) or more")
+        return [float(v) for v in np.linspace(lo, hi, n)]
+    if step is None or step <= 0:
+        raise ModelArgumentError("spline: step must be positive", "a step in the axis unit, e.g. step=50")
+    if (hi - lo) / step > 200:
+        raise ModelArgumentError(f"spline(step={step:g}) gives more than 200 knots", "use a larger step")
+    if lo < 0 < hi:
+        grid = step * np.arange(np.ceil(lo / step - 1e-9), np.floor(hi / step + 1e-9) + 1)
+    else:
+        grid = lo + step * np.arange(0, np.floor((hi - lo) / step + 1e-9) + 1)
+    inner = [float(x) for x in grid if lo + 0.1 * step < x < hi - 0.1 * step or abs(x) < 1e-12]
+    knots = sorted({float(lo), *inner, float(hi)})
+    if len(knots) < 3:
+        raise ModelArgumentError(f"spline(step={step:g}) gives fewer than 3 knots over {lo:g} .. {hi:g}",
+                                 "use a smaller step")
+    return knots
+
+
+def cardinal_pieces(knots: list[float]) -> np.ndarray:
+    """Coefficients of the natural cubic splines that are 1 at one knot and 0 at the others."""
+    n = len(knots)
+    out = np.empty((n - 1, n, 4))
+    for i in range(n):
+        values = np.zeros(n)
+        values[i] = 1.0
+        out[:, i, :] = CubicSpline(knots, values, bc_type="natural").c.T
+    return out
+
+
+def _evaluate_cardinals(knots: list[float], pieces: np.ndarray, q: float) -> np.ndarray:
+    m = int(np.clip(np.searchsorted(knots, q, side="right") - 1, 0, len(knots) - 2))
+    dq = q - knots[m]
+    return sum(pieces[m, :, p] * dq ** (3 - p) for p in range(4))
+
+
+class Backlash(TermModel):
+    name = "backlash"
+    signature = "backlash"
+    summary = "lost motion on reversal: b/2 times the approach direction"
+    meaning = "backlash [b] = b/2 * dir (dir = +1 or -1, the approach direction)"
+
+    def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
+        self.expect(args, kwargs, 0)
+        return Basis(self.name, ("b",), (axis.term_unit,), param_symbol(0) * DIRECTION / 2,
+                     uses_direction=True, description=f"b/2 * dir_{axis.name}")
+
+
+class Drift(TermModel):
+    name = "drift"
+    signature = "drift | drift(tau=T)"
+    summary = "growth in time: linear, or settling with time constant T (s)"
+    meaning = "drift [a] = a t; drift(tau=T) [a] = a (1 - exp(-t/T))"
+    keywords = ("tau",)
+
+    def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
+        self.expect(args, kwargs, 0, optional=("tau",))
+        if "tau" in kwargs:
+            tau = _positive(kwargs["tau"], self)
+            return Basis(self.name, ("a",), (axis.term_unit,), param_symbol(0) * (1 - sp.exp(-TIME / tau)),
+                         uses_time=True, description=f"a (1 - exp(-t/{kwargs['tau']:g} s))")
+        return Basis(self.name, ("a",), (f"{axis.term_unit}/s",), param_symbol(0) * TIME, uses_time=True,
+                     description="a t")
+
+
+class Thermal(TermModel):
+    name = "thermal"
+    signature = "thermal(tau=T)"
+    summary = "thermal growth proportional to position, settling with time constant T (s)"
+    meaning = "thermal(tau=T) [a] = a q (1 - exp(-t/T))"
+    keywords = ("tau",)
+
+    def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
+        self.expect(args, kwargs, 0, required=("tau",))
+        tau = _positive(kwargs["tau"], self)
+        return Basis(self.name, ("a",), (_per(axis.term_unit, axis.position_unit, 1),),
+                     param_symbol(0) * Q * (1 - sp.exp(-TIME / tau)), uses_time=True,
+                     description=f"a {axis.name} (1 - exp(-t/{kwargs['tau']:g} s))")
+
+
+def _positive(value: float, model: TermModel) -> sp.Expr:
+    if value <= 0:
+        raise ModelArgumentError(f"{model.name}: tau must be positive, got {value:g}", "a time constant in s")
+    return _exact(value)
