@@ -15,6 +15,7 @@ import sympy as sp
 
 from machinedsl.kinematics.chain import Chains, axis_symbol
 from machinedsl.kinematics.derive import TIME_SYMBOL, direction_symbol, parameter_symbols, term_value
+from machinedsl.kinematics.inputs import argument_order, normalize_inputs, parameter_vector
 from machinedsl.kinematics.transforms import (
     np_inverse,
     np_rotation,
@@ -65,41 +66,15 @@ class ExactModel:
         return 1.0 / float(self.machine.units.length_to_um)
 
     def _inputs(self, inputs: Mapping[str, np.ndarray]) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
-        unknown = set(inputs) - set(self.machine.axis_names) - {f"dir_{a}" for a in self.machine.axis_names} \
-            - {"t"} - set(self._param_names)
-        if unknown:
-            raise KeyError(f"unknown inputs: {', '.join(sorted(unknown))}")
-        missing = [a for a in self.machine.axis_names if a not in inputs]
-        if missing:
-            raise KeyError(f"missing axis positions: {', '.join(missing)}")
-        arrays = {k: np.asarray(v, dtype=float) for k, v in inputs.items()}
-        shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
-        full = {a: np.broadcast_to(arrays[a], shape) for a in self.machine.axis_names}
-        for a in self.machine.axis_names:
-            full[f"dir_{a}"] = np.broadcast_to(arrays.get(f"dir_{a}", 1.0), shape)
-        full["t"] = np.broadcast_to(arrays.get("t", 0.0), shape)
-        for p in self.machine.params:
-            full[p.name] = np.broadcast_to(arrays.get(p.name, p.value), shape)
-        return full, shape
+        return normalize_inputs(self.machine, inputs)
 
     def term_values(self, inputs: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None) -> dict:
         """Each term's value at the inputs (file's error/tilt units), arrays of the inputs' shape."""
         full, shape = self._inputs(inputs)
-        errs = self._error_values(values)
-        args = [full[a] for a in self.machine.axis_names] + [full[f"dir_{a}"] for a in self.machine.axis_names]
-        args += [full["t"]] + [full[p] for p in self._param_names]
+        args = [full[name] for name in argument_order(self.machine)]
+        errs = parameter_vector(self.machine, values)
         return {name: np.broadcast_to(np.asarray(fn(*args, *errs), dtype=float), shape)
                 for name, (fn, _) in self._term_fn.items()}
-
-    def _error_values(self, values: Mapping[str, float] | None) -> list[float]:
-        given = dict(values or {})
-        unknown = set(given) - set(self._errors_symbols)
-        if unknown:
-            raise KeyError(f"unknown error parameters: {', '.join(sorted(unknown))}")
-        out = []
-        for p in self.machine.parameters:
-            out.append(float(given.get(p.symbol, p.value if p.value is not None else 0.0)))
-        return out
 
     def _chain_pose(self, body: str, full, shape, insertions) -> np.ndarray:
         t = np.broadcast_to(np.eye(4), shape + (4, 4)).copy()

@@ -1,0 +1,43 @@
+"""Safe output files: never overwrite without ``force``; write to a temporary file, then rename.
+
+An interrupted run leaves either the old file or the new one, never half of one.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from machinedsl.errors import MachineDSLError
+
+
+def check_writable(path: str | Path, force: bool = False) -> Path:
+    """The output path, refusing an existing file unless ``force`` (MachineDSLError, exit 2)."""
+    path = Path(path)
+    if path.exists() and not force:
+        raise MachineDSLError(f"{path} exists — pass --force to overwrite it")
+    if path.exists() and path.is_dir():
+        raise MachineDSLError(f"{path} is a folder, not a file")
+    return path
+
+
+def atomic_write(path: str | Path, data: str | bytes, force: bool = False) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and an atomic rename."""
+    path = check_writable(path, force)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode, **({} if isinstance(data, bytes) else {"encoding": "utf-8", "newline": "\n"})) as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path

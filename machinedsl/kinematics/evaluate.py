@@ -1,0 +1,96 @@
+"""The closed-form first-order model, compiled to numpy: errors, term columns and the design matrix.
+
+e(pose) = Σ_k column_k(pose) · value_k(pose; p)   (µm, µrad; workpiece frame unless asked otherwise)
+
+``design_matrix`` gives ∂e/∂p for every error-model parameter — for the linear models the fit's
+design matrix, for nonlinear ones (sines) the Jacobian at the given values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from functools import cached_property
+
+import numpy as np
+import sympy as sp
+
+from machinedsl.kinematics.chain import axis_symbol
+from machinedsl.kinematics.derive import TIME_SYMBOL, Derivation, derive, direction_symbol, parameter_symbols
+from machinedsl.kinematics.inputs import argument_order, normalize_inputs, parameter_vector
+from machinedsl.model import Machine
+
+
+def _symbols(machine: Machine) -> list[sp.Symbol]:
+    out = [axis_symbol(a) for a in machine.axis_names] + [direction_symbol(a) for a in machine.axis_names]
+    return out + [TIME_SYMBOL] + [sp.Symbol(p.name, real=True) for p in machine.params]
+
+
+def _compile(exprs: list[sp.Expr], args: list[sp.Symbol]):
+    """One numpy function for many expressions, sharing subexpressions (sympy cse)."""
+    fn = sp.lambdify(args, exprs, modules="numpy", cse=True)
+
+    def evaluate(shape, *values):
+        return np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape) for v in fn(*values)], axis=-1) \
+            if exprs else np.zeros(shape + (0,))
+
+    return evaluate
+
+
+class FirstOrderModel:
+    """Numeric evaluation of a machine's first-order error model (see module docstring)."""
+
+    def __init__(self, machine: Machine, frame: str = "workpiece", derivation: Derivation | None = None):
+        self.machine = machine
+        self.derivation = derivation or derive(machine, frame)
+        self._args = _symbols(machine)
+        self._order = argument_order(machine)
+        self._psyms = list(parameter_symbols(machine).values())
+
+    @cached_property
+    def _columns(self):
+        terms = [t.name for t in self.machine.terms]
+        exprs = [self.derivation.columns[name][i] for name in terms for i in range(6)]
+        return _compile(exprs, self._args)
+
+    @cached_property
+    def _values(self):
+        values = self.derivation.term_values
+        return _compile([values[t.name] for t in self.machine.terms], self._args + self._psyms)
+
+    @cached_property
+    def _basis(self):
+        """∂value_term/∂p_j for every parameter j (in the term the parameter belongs to)."""
+        values = self.derivation.term_values
+        syms = parameter_symbols(self.machine)
+        exprs = [sp.diff(values[p.term], syms[p.symbol]) for p in self.machine.parameters]
+        return _compile(exprs, self._args + self._psyms)
+
+    @cached_property
+    def _term_index(self) -> np.ndarray:
+        names = [t.name for t in self.machine.terms]
+        return np.array([names.index(p.term) for p in self.machine.parameters], dtype=int)
+
+    def _prepare(self, inputs: Mapping[str, object]):
+        full, shape = normalize_inputs(self.machine, inputs)
+        return [full[name] for name in self._order], shape
+
+    def columns(self, inputs: Mapping[str, object]) -> np.ndarray:
+        """(..., 6, K): the error that one unit of each term's value makes, K = number of terms."""
+        args, shape = self._prepare(inputs)
+        flat = self._columns(shape, *args)
+        return flat.reshape(shape + (len(self.machine.terms), 6)).swapaxes(-1, -2)
+
+    def term_values(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
+        """(..., K): each term's value (file's error/tilt unit) at the inputs."""
+        args, shape = self._prepare(inputs)
+        return self._values(shape, *args, *parameter_vector(self.machine, values))
+
+    def error(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
+        """(..., 6): first-order error, µm and µrad."""
+        return np.einsum("...ik,...k->...i", self.columns(inputs), self.term_values(inputs, values))
+
+    def design_matrix(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
+        """(..., 6, P): ∂error/∂parameter for every parameter of ``machine.parameters`` (at ``values``)."""
+        args, shape = self._prepare(inputs)
+        basis = self._basis(shape, *args, *parameter_vector(self.machine, values))
+        return self.columns(inputs)[..., self._term_index] * basis[..., None, :]

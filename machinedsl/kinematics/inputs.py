@@ -1,0 +1,51 @@
+"""Inputs of evaluated functions by name: axis positions, ``dir_<AXIS>``, ``t`` and params, broadcast together."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from machinedsl.errors import MachineDSLError
+from machinedsl.model import Machine
+
+
+def normalize_inputs(machine: Machine, inputs: Mapping[str, object]) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
+    """Every input the machine's functions take, as float arrays of one broadcast shape.
+
+    Axis positions are required (file units); ``dir_<AXIS>`` defaults to +1, ``t`` to 0 s, params to the
+    file's values. Unknown names raise MachineDSLError.
+    """
+    axes = machine.axis_names
+    allowed = set(axes) | {f"dir_{a}" for a in axes} | {"t"} | {p.name for p in machine.params}
+    unknown = set(inputs) - allowed
+    if unknown:
+        raise MachineDSLError(f"unknown inputs: {', '.join(sorted(unknown))} (the machine takes {', '.join(machine.inputs)})")
+    missing = [a for a in axes if a not in inputs]
+    if missing:
+        raise MachineDSLError(f"missing axis positions: {', '.join(missing)}")
+    arrays = {k: np.asarray(v, dtype=float) for k, v in inputs.items()}
+    shape = np.broadcast_shapes(*(a.shape for a in arrays.values())) if arrays else ()
+    full = {a: np.broadcast_to(arrays[a], shape) for a in axes}
+    for a in axes:
+        full[f"dir_{a}"] = np.broadcast_to(arrays.get(f"dir_{a}", 1.0), shape)
+    full["t"] = np.broadcast_to(arrays.get("t", 0.0), shape)
+    for p in machine.params:
+        full[p.name] = np.broadcast_to(arrays.get(p.name, p.value), shape)
+    return full, shape
+
+
+def argument_order(machine: Machine) -> list[str]:
+    """The order in which lambdified functions of this package take the inputs."""
+    return list(machine.axis_names) + [f"dir_{a}" for a in machine.axis_names] + ["t"] + [p.name for p in machine.params]
+
+
+def parameter_vector(machine: Machine, values: Mapping[str, float] | None = None) -> np.ndarray:
+    """Error-parameter values in ``machine.parameters`` order: ``values`` (by symbol, e.g. EXX_a1), else the
+    file's known value, else 0."""
+    given = dict(values or {})
+    symbols = {p.symbol for p in machine.parameters}
+    unknown = set(given) - symbols
+    if unknown:
+        raise MachineDSLError(f"unknown error parameters: {', '.join(sorted(unknown))}")
+    return np.array([float(given.get(p.symbol, p.value if p.value is not None else 0.0)) for p in machine.parameters])
