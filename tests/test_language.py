@@ -133,3 +133,12 @@ def test_every_listed_model_parses_with_known_values():
     counts = {t.name: sum(u.basis.n_params for u in t.models) for t in m.terms}
     assert counts["EZX"] == 2 + 4  # poly(2) + spline knots -400, -200, 200, 400 (0 is held)
     assert m.uses_time and "dir_Y" in m.inputs and m.inputs[-2:] == ("t", "L")
+
+
+def test_location_errors_that_only_shift_a_placement_are_recognised():
+    kr5 = load_machine(MACHINES / "kr5.machine")
+    assert kr5.is_placement_offset("EZ0A2")  # along the joint's own axis
+    assert not kr5.is_placement_offset("EX0A2") and not kr5.is_placement_offset("EB0A2")
+    vmc = load_machine(MACHINES / "vmc3.machine")
+    assert vmc.is_placement_offset("EX0X") and vmc.is_placement_offset("EY0Z")  # translations of linear axes
+    assert not vmc.is_placement_offset("EC0X") and not vmc.is_placement_offset("EXX")

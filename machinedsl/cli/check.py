@@ -77,6 +77,8 @@ def term_lines(machine: Machine) -> list[str]:
         side = machine.axis_side(term.axis)
         counts = f"{n} param{'s' if n != 1 else ''}" + (f" ({known} known)" if known else "")
         flag = "" if side in ("tool", "workpiece") else f"  (no effect: axis on {side} chain)"
+        if not flag and machine.is_placement_offset(term.name):
+            flag = "  (an offset of the placement, aliased with the others: not a physical effect)"
         lines.append(f"  {term.name:<7} {describe(term.name, iso, axis.kind):<36} {models:<40} {counts}{flag}")
     return lines
 

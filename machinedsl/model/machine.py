@@ -194,6 +194,18 @@ class Machine:
     def term(self, name: str) -> ErrorTerm:
         return next(t for t in self.terms if t.name == name)
 
+    def is_placement_offset(self, term: str) -> bool:
+        """True for a location error that only shifts a placement (DESIGN.md §2 "which location errors mean
+        something"): a translation of a linear axis, or along a rotary axis's own direction. ``term`` may
+        also be a name not in the file (e.g. a candidate), as long as its axis exists."""
+        from machinedsl.language.iso import split_iso_name
+
+        iso = split_iso_name(term, self.axis_names)
+        if iso is None or not iso.is_location or iso.component not in "XYZ" or iso.axis not in self.axis_names:
+            return False
+        axis = self.axis(iso.axis)
+        return axis.kind == "linear" or abs(float(axis.direction[COMPONENTS.index(iso.component)])) == 1.0
+
     @cached_property
     def parameters(self) -> tuple[Parameter, ...]:
         """Every error-model parameter in term order, with unique symbol names (``EXX_a1``)."""
