@@ -206,10 +206,11 @@ def test_compensation_dosage_removes_everything_the_axes_can_reach():
         dosage = dict(zip(order, np.linalg.pinv(j) @ e))  # eq. 35: (dx, dz, db, dc)
         moved = {a: inputs[a] - dosage[a] for a in order}
         residual = pose_difference(exact.poses(moved), exact.poses(inputs, errors=False), 1e6) * 1e-6  # m, rad
-        predicted = e - j @ np.linalg.pinv(j) @ e
-        # second order: the errors change over the correction itself (EZZ reaches 0.7 mm with a slope of
-        # ~1e4 µm/m here), which leaves up to ~0.3 % of the error
-        assert np.abs(residual - predicted).max() < 1e-2 * np.abs(e).max()
-        assert np.linalg.norm(residual) < np.linalg.norm(e)
-        assert np.abs(j.T @ residual).max() < 1e-2 * np.abs(j.T @ e).max()  # nothing left along any axis
+        unreachable = e - j @ np.linalg.pinv(j) @ e  # (I − J J⁺) e
+        # actual(q − d) − nominal(q) = nominal(q − d) − nominal(q) + e(q − d) ≈ −J d + e(q − d): the error is
+        # met where the axes end up (EZZ reaches 0.7 mm with a slope of ~1e4 µm/m, so e(q − d) ≠ e(q) by ~1 %)
+        predicted = unreachable + (first.error(moved) * 1e-6 - e)
+        assert np.abs(residual - predicted).max() < 1e-4 * np.abs(e).max()
+        assert np.linalg.norm(residual) < np.linalg.norm(unreachable) + 0.03 * np.linalg.norm(e)
+        assert np.linalg.norm(residual) < 0.5 * np.linalg.norm(e)
         assert abs(dosage["X"] * 1e6) > 0.1  # a real correction, µm scale (not a vacuous test)
