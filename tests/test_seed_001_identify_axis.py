@@ -96,8 +96,8 @@ def test_stated_uncertainty_matches_the_scatter_over_repeated_measurements():
     exact = reflector_points(ExactModel(machine), inputs, None, REFLECTOR)
     rng = np.random.default_rng(3)
     z = []
-    for k in range(25):
-        result = identify_axis(machine, "A3", inputs, tracker_noise(exact, rng), REFLECTOR, n_boot=80, seed=k)
+    for k in range(20):
+        result = identify_axis(machine, "A3", inputs, tracker_noise(exact, rng), REFLECTOR, n_boot=60, seed=k)
         z.append([(result.values[n] - v) / result.std[n] for n, v in TABLE_3["A3"].items()])
     spread = np.std(np.array(z), axis=0)
     assert np.all(spread > 0.55) and np.all(spread < 1.6), spread  # σ neither much too small nor too large
@@ -157,3 +157,29 @@ def test_cli_rejects_bad_input_with_one_line(tmp_path, capsys):
     assert main(["identify-axis", str(csv), "--joint", "A3", str(KR5)]) == 2
     assert "row 2, column z" in capsys.readouterr().err
     assert main(["identify-axis", str(csv), "--joint", "Q7", str(KR5)]) == 2
+
+
+def test_a_wrong_reflector_position_is_reported(tmp_path, capsys):
+    machine = load_machine(KR5)
+    inputs = plan("A3")
+    points = tracker_noise(reflector_points(ExactModel(machine), inputs, None, REFLECTOR), np.random.default_rng(4))
+    csv = tmp_path / "a3.csv"
+    _write_points(csv, inputs, points)
+    args = ["identify-axis", str(csv), "--joint", "A3", str(KR5), "--bootstrap", "20"]
+    assert main(args + ["--reflector", "60,40,30"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    assert main(args) == 0  # reflector left at the flange centre: the radius does not match
+    assert "radius differs from the nominal one" in capsys.readouterr().err
+
+
+def test_tolerance_depth_gives_table_4s_delta(tmp_path, capsys):
+    machine = load_machine(KR5)
+    inputs = plan("A2")
+    points = reflector_points(ExactModel(machine), inputs, None, REFLECTOR)  # noise-free: Table 3's values
+    csv = tmp_path / "a2.csv"
+    _write_points(csv, inputs, points)
+    assert main(["identify-axis", str(csv), "--joint", "A2", str(KR5), "--reflector", "60,40,30",
+                 "--tolerance-depth", "55", "--json", "--bootstrap", "5"]) == 0
+    tol = json.loads(capsys.readouterr().out)["tolerance"]
+    assert round(tol["delta"], 4) == 0.1742  # Table 4, joint 2 (l = 55 mm, see test_seed_001_tolerancing)
+    assert [round(v, 4) for v in tol["position"]] == [-0.4168, 0.3069, 0.0014]

@@ -79,6 +79,7 @@ def test_spline_pieces_join_with_continuous_value_slope_and_curvature(name):
         # the third derivative does jump: these are genuine cubics, not one polynomial
         assert np.abs(jump[3]).max() > 1e-3 * step ** -3
 
+
 @pytest.mark.parametrize("name", list(KNOTS))
 def test_spline_takes_its_parameters_at_the_knots_vanishes_at_zero_and_has_natural_ends(name):
     machine = load_machine(MACHINES / "trt_gear5.machine")

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.identify.circle import as_json, format_statements, identify_axis, read_axis_points
+from machinedsl.identify.tolerancing import identified_tolerance
 from machinedsl.io import atomic_write, check_writable
 from machinedsl.language import load_machine
 
@@ -23,6 +25,7 @@ other errors of the file included, the joint's own location errors zero): identi
 examples:
   machinedsl identify-axis a3_points.csv --joint A3 machines/kr5.machine --reflector 60,40,30
   machinedsl identify-axis a3_points.csv --joint A3 kr5.machine --json
+  machinedsl identify-axis a3_points.csv --joint A3 kr5.machine --tolerance-depth 10
   machinedsl identify-axis a3_points.csv --joint A3 kr5.machine -o a3_errors.machine --force"""
 
 
@@ -42,6 +45,9 @@ def register(sub) -> None:
                    help="reflector position in the tool frame, file length unit (default 0,0,0: the tool point)")
     p.add_argument("--bootstrap", type=int, default=200, metavar="N", help="bootstrap samples (default 200)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the bootstrap (default 0)")
+    p.add_argument("--tolerance-depth", type=float, metavar="L",
+                   help="also give the perpendicularity/parallelism tolerance δ = L·tan θ of the joint's bore of "
+                        "depth L (file length unit; seed 001 eq. 8, 20) and its position tolerances")
     p.add_argument("--json", action="store_true", help="print a JSON object instead of DSL statements")
     p.add_argument("-o", "--output", metavar="OUT", help="write the statements (or JSON) to OUT")
     p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
@@ -68,8 +74,22 @@ def run(args) -> int:
     if args.joint not in machine.axis_names:
         raise MachineDSLError(f"--joint {args.joint}: not an axis of {machine.name} (axes: {', '.join(machine.axis_names)})")
     inputs, points = read_axis_points(args.points, machine)
+    if args.tolerance_depth is not None and not args.tolerance_depth > 0:
+        raise MachineDSLError("--tolerance-depth must be a positive length")
     result = identify_axis(machine, args.joint, inputs, points, reflector, n_boot=args.bootstrap, seed=args.seed)
-    text = json.dumps(as_json(result), indent=2) + "\n" if args.json else format_statements(result, args.points)
+    data = as_json(result)
+    extra: tuple[str, ...] = ()
+    if args.tolerance_depth is not None:
+        u = machine.units
+        tol = identified_tolerance(result, machine, args.tolerance_depth)
+        data["tolerance"] = {"depth": tol.depth, "theta_rad": tol.theta, "delta": tol.delta, "mu_rad": tol.mu,
+                             "position": list(tol.position), "unit": u.length}
+        extra = (f"tolerance (seed 001 eq. 8, 20) over depth l = {tol.depth:g} {u.length}: perpendicularity/parallelism "
+                 f"delta = {tol.delta:.4f} {u.length}; position x, y, z = "
+                 + ", ".join(f"{v:.4f}" for v in tol.position) + f" {u.length}",)
+    text = json.dumps(data, indent=2) + "\n" if args.json else format_statements(result, args.points, extra)
+    for warning in result.warnings:
+        print(f"machinedsl identify-axis: warning: {warning}", file=sys.stderr)
     if args.output:
         atomic_write(args.output, text, args.force)
         print(f"wrote {args.output}")

@@ -181,6 +181,7 @@ class AxisIdentification:
     n_points: int
     length_unit: str
     relative_to: str
+    warnings: tuple[str, ...] = ()
 
 
 RELATIVE_TO = ("the joint's frame J (after its placement P, before its rotation) as the machine file predicts it "
@@ -341,8 +342,16 @@ def identify_axis(machine: Machine, axis: str, inputs: dict[str, np.ndarray], po
     std = {n: float(np.std([d[n] for d in draws], ddof=1)) if n_boot > 1 else float("nan") for n in names}
     u = machine.units
     units = {n: (u.error if n[1] in "XYZ" else u.tilt) for n in names}
+    warnings = []
+    gap = measured.radius - nominal.radius
+    if abs(gap) > 10 * sigma + 1e-9 * nominal.radius:  # the joint's own errors do not change the radius
+        warnings.append(f"the measured circle's radius differs from the nominal one by {gap:.4g} {u.length} "
+                        f"(noise {sigma:.2g}): is the reflector position right? ({EZ_NOTE})")
     return AxisIdentification(axis, {n: estimate[n] for n in names}, std, units, measured, nominal, sigma,
-                              len(points), u.length, RELATIVE_TO)
+                              len(points), u.length, RELATIVE_TO, tuple(warnings))
+
+
+EZ_NOTE = "the error along the joint's own axis takes up any error of the reflector's position along it"
 
 
 def _in_units(machine: Machine, axis: str, e: np.ndarray, tilts: dict[str, float]) -> dict[str, float]:
@@ -394,14 +403,16 @@ def read_axis_points(path: str | Path, machine: Machine) -> tuple[dict[str, np.n
     return inputs, np.column_stack([columns["x"], columns["y"], columns["z"]])
 
 
-def format_statements(result: AxisIdentification, source: str = "") -> str:
-    """The identified errors as a DSL block that can be pasted before the machine's closing ``}``."""
+def format_statements(result: AxisIdentification, source: str = "", extra: tuple[str, ...] = ()) -> str:
+    """The identified errors as a DSL block that can be pasted before the machine's closing ``}``;
+    ``extra`` comment lines go after the header."""
     m, n = result.measured, result.nominal
     lines = [
         f"# identify-axis {result.axis}{' from ' + source if source else ''}: {result.n_points} points, "
         f"circle radius {m.radius:.4f} {result.length_unit} (nominal {n.radius:.4f}), "
         f"point noise {result.point_sigma:.3g} {result.length_unit} (from the residuals)",
         f"# relative to {result.relative_to}; ± = 1 sigma (bootstrap)",
+        *(f"# {line}" for line in extra),
         f"errors {result.axis} {{",
     ]
     for name, value in result.values.items():
@@ -421,6 +432,7 @@ def as_json(result: AxisIdentification) -> dict:
         "length_unit": result.length_unit,
         "parameters": [{"term": n, "value": v, "std": result.std[n], "unit": result.units[n]}
                        for n, v in result.values.items()],
+        "warnings": list(result.warnings),
         "measured_circle": _circle_json(result.measured),
         "nominal_circle": _circle_json(result.nominal),
     }

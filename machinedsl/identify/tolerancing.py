@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 from machinedsl.errors import MachineDSLError
+from machinedsl.identify.circle import AxisIdentification
 from machinedsl.model import Machine
 
 
@@ -82,10 +83,8 @@ def joint_tolerances(machine: Machine, depths: dict[str, float]) -> list[JointTo
             raise MachineDSLError(f"{axis} is not an axis of {machine.name}")
         e_gamma = known.get(f"EA0{axis}", 0.0) * to_rad
         e_beta = known.get(f"EB0{axis}", 0.0) * to_rad
-        theta = tilt_angle(e_beta, e_gamma)
-        _, mu = direction_tolerance(e_beta, e_gamma, depth)
         position = tuple(known.get(f"E{c}0{axis}", 0.0) * to_length for c in "XYZ")
-        rows.append(JointTolerance(axis, depth, theta, perpendicularity(theta, depth), mu, position))
+        rows.append(axis_tolerance(e_beta, e_gamma, position, depth, axis))
     return rows
 
 
@@ -96,3 +95,22 @@ def format_table(rows: list[JointTolerance], unit: str = "mm") -> str:
         x, y, z = r.position
         lines.append(f"{r.axis:<6}{r.depth:>8g}{r.delta:>10.4f}{x:>10.4f}{y:>10.4f}{z:>10.4f}")
     return "\n".join(lines) + "\n"
+
+
+def axis_tolerance(e_beta: float, e_gamma: float, position: tuple[float, float, float], depth: float,
+                   axis: str = "") -> JointTolerance:
+    """Table 4's row for tilts (rad) and position errors (length unit) of one joint, over depth l."""
+    theta = tilt_angle(e_beta, e_gamma)
+    _, mu = direction_tolerance(e_beta, e_gamma, depth)
+    return JointTolerance(axis, depth, theta, perpendicularity(theta, depth), mu, tuple(position))
+
+
+def identified_tolerance(result: AxisIdentification, machine: Machine, depth: float) -> JointTolerance:
+    """Table 4's row for a joint identified by ``identify_axis`` (its two tilts and three position errors)."""
+    u = machine.units
+    to_rad = float(u.tilt_to_urad) * 1e-6
+    to_length = float(u.error_to_um / u.length_to_um)
+    tilts = [v * to_rad for n, v in result.values.items() if n[1] in "ABC"]
+    position = tuple(result.values[f"E{c}0{result.axis}"] * to_length for c in "XYZ")
+    # for a joint about z the tilts are (EA0, EB0) = (e_γ, e_β); θ (eq. 20) does not depend on the order
+    return axis_tolerance(tilts[1], tilts[0], position, depth, result.axis)
