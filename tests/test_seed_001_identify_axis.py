@@ -10,7 +10,14 @@ import pytest
 from conftest import MACHINES
 
 from machinedsl.cli import main
-from machinedsl.identify.circle import fit_circle_2d, fit_circle_3d, fit_plane, identify_axis, reflector_points
+from machinedsl.identify.circle import (
+    fit_circle_2d,
+    fit_circle_3d,
+    fit_plane,
+    format_statements,
+    identify_axis,
+    reflector_points,
+)
 from machinedsl.kinematics.exact import ExactModel
 from machinedsl.language import load_machine, parse_machine
 
@@ -78,6 +85,42 @@ def test_identify_axis_recovers_table_3_exactly_without_noise(joint):
         assert result.values[name] == pytest.approx(value, abs=1e-9), name
 
 
+def test_joint_after_joint_each_identification_gives_that_joints_own_errors():
+    """From the nominal KR5 (no errors in the file): A2 absorbs A1's errors until A1's block is in the file.
+
+    The joints measured later (downstream) are not in the file yet: they move the reflector along the joint's
+    axis by Δh (about a millimetre here), which shifts e_x, e_y by Δh·tan(tilt) — second order, a micrometre.
+    """
+    full = load_machine(KR5)
+    source = KR5.read_text()
+    nominal_text = "\n".join(line for line in source.splitlines() if not line.strip().startswith("errors"))
+    nominal = parse_machine(nominal_text, "kr5-nominal.machine")
+    a1 = {"EX0A1": -0.3702, "EY0A1": -0.7174, "EZ0A1": -0.0005, "EA0A1": 0.0218, "EB0A1": -0.0331}
+    TABLE_2["A1"] = (-54, 126, 9, {})
+    try:
+        def identify(machine, joint):
+            inputs = plan(joint)
+            points = reflector_points(ExactModel(full), inputs, None, REFLECTOR)  # the real robot: all 30 errors
+            return identify_axis(machine, joint, inputs, points, REFLECTOR, n_boot=5)
+
+        def check(result, table, position_tol):
+            for name, value in table.items():
+                if name.startswith("EZ0"):
+                    continue  # along the joint's own axis: it takes up the downstream offsets along it (aliased)
+                tol = position_tol if name[1] in "XYZ" else 1e-9  # tilts do not depend on the reflector height
+                assert result.values[name] == pytest.approx(value, abs=tol), (name, result.values[name], value)
+
+        first = identify(nominal, "A1")
+        check(first, a1, 0.002)
+        bare = identify(nominal, "A2")
+        assert max(abs(bare.values[n] - v) for n, v in TABLE_3["A2"].items()) > 0.05  # A1's errors absorbed
+        end = nominal_text.rstrip().rfind("}")
+        with_a1 = parse_machine(nominal_text[:end] + format_statements(first) + nominal_text[end:], "kr5-a1.machine")
+        check(identify(with_a1, "A2"), TABLE_3["A2"], 0.002)
+    finally:
+        del TABLE_2["A1"]
+
+
 def test_identify_axis_recovers_errors_within_three_sigma_with_tracker_noise():
     machine = load_machine(KR5)
     inputs = plan("A3")
@@ -129,7 +172,11 @@ def test_cli_writes_pasteable_statements_and_json(tmp_path, capsys):
     kept = "\n".join(line for line in source.splitlines() if not line.strip().startswith("errors A3"))
     end = kept.rstrip().rfind("}")
     pasted = parse_machine(kept[:end] + block + "}\n", "pasted.machine")
+    assert "# EZ0A3 = " in block and "aliased" in block  # along the axis: a comment, not a statement
+    assert "EZ0A3" not in {p.term for p in pasted.parameters}
     for name, value in TABLE_3["A3"].items():
+        if name == "EZ0A3":
+            continue
         got = next(p.value for p in pasted.parameters if p.term == name)
         std = float(next(line for line in block.splitlines() if line.strip().startswith(name)).split("±")[1].split()[0])
         assert abs(got - value) < 3 * std
@@ -139,6 +186,7 @@ def test_cli_writes_pasteable_statements_and_json(tmp_path, capsys):
     assert [p["term"] for p in data["parameters"]] == list(TABLE_3["A3"])
     assert all(p["std"] > 0 and math.isfinite(p["value"]) for p in data["parameters"])
     assert data["parameters"][0]["unit"] == "mm" and data["parameters"][3]["unit"] == "deg"
+    assert [p["aliased"] for p in data["parameters"]] == [False, False, True, False, False]
 
 
 def test_cli_rejects_bad_input_with_one_line(tmp_path, capsys):

@@ -21,7 +21,9 @@ measured circle. Measuring joint after joint (A1, then A2 with A1's errors in th
 each joint's own errors, as the paper's Table 2 poses intend. The component along the joint's own
 axis (EZ0A3) is the offset of the circle's plane: it is aliased with the reflector's position along
 the axis and with every downstream offset along it (DESIGN.md §2), so it is only as good as those
-are known — the paper's e_z column is indeed near zero.
+are known — the paper's e_z column is indeed near zero. ``format_statements`` therefore writes it as a
+comment, not a statement: pasted into the file it would shift everything downstream along the axis,
+and the next joint's identification would absorb it wrongly.
 
 Units: points and lengths in the machine file's length unit; the results in its error and tilt units.
 Uncertainties: a parametric bootstrap — the measured circle re-sampled at the measured angles with
@@ -306,6 +308,9 @@ def identify_axis(machine: Machine, axis: str, inputs: dict[str, np.ndarray], po
     if axis not in machine.axis_names:
         raise MachineDSLError(f"{axis} is not an axis of {machine.name} (axes: {', '.join(machine.axis_names)})")
     _principal(machine, axis)
+    if machine.axis_side(axis) != "tool":
+        raise MachineDSLError(f"identify-axis needs a joint of the tool chain (the reflector rides on the tool); "
+                              f"{axis} is on the {machine.axis_side(axis)} side")
     for name in machine.axis_names:
         q = np.asarray(inputs[name], dtype=float)
         if name != axis and np.ptp(q) > 1e-9:
@@ -403,6 +408,18 @@ def read_axis_points(path: str | Path, machine: Machine) -> tuple[dict[str, np.n
     return inputs, np.column_stack([columns["x"], columns["y"], columns["z"]])
 
 
+ALONG_AXIS_NOTE = ("along the joint's own axis: aliased with the reflector's position and every offset downstream "
+                   "along the axis, so left out (the next joint's circle sees it)")
+
+
+def along_axis_term(result: AxisIdentification) -> str:
+    """The translation term along the joint's own axis (EZ0A3 for a joint about z)."""
+    names = [n for n in result.values if n[1] in "XYZ"]
+    tilt_components = {n[1] for n in result.values if n[1] in "ABC"}
+    roll = ({"A", "B", "C"} - tilt_components).pop()
+    return names["ABC".index(roll)]
+
+
 def format_statements(result: AxisIdentification, source: str = "", extra: tuple[str, ...] = ()) -> str:
     """The identified errors as a DSL block that can be pasted before the machine's closing ``}``;
     ``extra`` comment lines go after the header."""
@@ -415,10 +432,15 @@ def format_statements(result: AxisIdentification, source: str = "", extra: tuple
         *(f"# {line}" for line in extra),
         f"errors {result.axis} {{",
     ]
+    along = along_axis_term(result)
     for name, value in result.values.items():
         std = result.std[name]
         digits = min(10, max(4, 2 - int(math.floor(math.log10(std))))) if std > 0 and math.isfinite(std) else 6
-        lines.append(f"    {name} = {value:.{digits}f}    # ± {std:.2g} {result.units[name]}")
+        statement = f"{name} = {value:.{digits}f}    # ± {std:.2g} {result.units[name]}"
+        if name == along:  # a comment, not a statement: see ALONG_AXIS_NOTE
+            lines.append(f"    # {statement}; {ALONG_AXIS_NOTE}")
+        else:
+            lines.append(f"    {statement}")
     lines.append("}")
     return "\n".join(lines) + "\n"
 
@@ -430,8 +452,8 @@ def as_json(result: AxisIdentification) -> dict:
         "relative_to": result.relative_to,
         "point_sigma": result.point_sigma,
         "length_unit": result.length_unit,
-        "parameters": [{"term": n, "value": v, "std": result.std[n], "unit": result.units[n]}
-                       for n, v in result.values.items()],
+        "parameters": [{"term": n, "value": v, "std": result.std[n], "unit": result.units[n],
+                        "aliased": n == along_axis_term(result)} for n, v in result.values.items()],
         "warnings": list(result.warnings),
         "measured_circle": _circle_json(result.measured),
         "nominal_circle": _circle_json(result.nominal),
