@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from conftest import MACHINES, require_tool
 
+from machinedsl.errors import MachineDSLError
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.language import load_machine
 from machinedsl.targets import GenOptions, available_targets
@@ -114,3 +115,9 @@ def test_render_through_the_plugin_interface_is_the_same_text(gear):
     options = GenOptions(values=gear_values(), extra={"grid": (6, 5, 4)})
     target = available_targets()["rt-buffer"]
     assert target.render(machine, options) == target.render_buffer(machine, build_buffer(machine, options, model), options)
+
+
+def test_a_machine_with_unfitted_parameters_is_refused(gear):
+    machine, model = gear
+    with pytest.raises(MachineDSLError, match="still to be fitted"):
+        build_buffer(machine, GenOptions(extra={"grid": (4, 4, 4)}), model)

@@ -85,6 +85,11 @@ class _Field:
         self.fixed.update({f"dir_{a}": 0.0 for a in machine.direction_axes})
         self.fixed.update({k: float(v) for k, v in at.items() if k not in machine.axis_names})
         self.values = dict(options.values or {})
+        missing = [p.symbol for p in machine.parameters if p.value is None and p.symbol not in self.values]
+        if missing:
+            shown = ", ".join(missing[:4]) + (", ..." if len(missing) > 4 else "")
+            raise MachineDSLError(f"rt-buffer needs a value for every error parameter; {len(missing)} of {machine.name} "
+                                  f"are still to be fitted ({shown}): fit first (machinedsl fit FILE DATA -o FITTED)")
 
     def __call__(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
         inputs = dict(self.fixed)
@@ -196,7 +201,7 @@ class RtBufferTarget(Target):
         """The header and C file of an already built ``buffer``."""
         prefix = f"{c_identifier(machine.name)}_rt"
         fmt = (lambda v: c_literal(v, True)) if options.float32 else (lambda v: c_literal(v, False))
-        rows = [", ".join(fmt(float(v)) for v in node) for node in buffer.values.reshape(-1, 4)]
+        rows = [", ".join(fmt(float(v) + 0.0) for v in node) for node in buffer.values.reshape(-1, 4)]  # no -0
         context = {
             "banner": banner_lines(machine),
             "prefix": prefix,
