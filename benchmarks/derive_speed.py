@@ -71,11 +71,15 @@ def naive_position_columns(machine):
     for f in chain(machine.tool):
         t_bt = t_bt * f
     t_wt = t_bt
-    for f in chain(machine.workpiece):  # T_bw^-1 T_bt, factor by factor
-        t_wt = f.inv() * t_wt
+    for f in chain(machine.workpiece):  # T_bw^-1 T_bt, factor by factor (rigid inverse of each factor)
+        r = f[:3, :3].T
+        inverse = sp.eye(4)
+        inverse[:3, :3] = r
+        inverse[:3, 3] = -r * f[:3, 3]
+        t_wt = inverse * t_wt
     pose = sp.Matrix([*t_wt[:3, 3]])
     zero = {s: 0 for comps in eps.values() for s in comps}
-    return [[sp.expand(sp.diff(p, s)).subs(zero) for s in comps] for comps in eps.values() for p in pose]
+    return [[sp.diff(p, s).subs(zero) for s in comps] for comps in eps.values() for p in pose]
 
 
 def main() -> None:

@@ -25,9 +25,9 @@ def _symbols(machine: Machine) -> list[sp.Symbol]:
     return out + [TIME_SYMBOL] + [sp.Symbol(p.name, real=True) for p in machine.params]
 
 
-def _compile(exprs: list[sp.Expr], args: list[sp.Symbol]):
-    """One numpy function for many expressions, sharing subexpressions (sympy cse)."""
-    fn = sp.lambdify(args, exprs, modules="numpy", cse=True)
+def _compile(exprs: list[sp.Expr], args: list[sp.Symbol], cse: bool = True):
+    """One numpy function for many expressions, sharing subexpressions (sympy cse) where that pays."""
+    fn = sp.lambdify(args, exprs, modules="numpy", cse=cse)
 
     def evaluate(shape, *values):
         return np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape) for v in fn(*values)], axis=-1) \
@@ -55,15 +55,28 @@ class FirstOrderModel:
     @cached_property
     def _values(self):
         values = self.derivation.term_values
-        return _compile([values[t.name] for t in self.machine.terms], self._args + self._psyms)
+        return _compile([values[t.name] for t in self.machine.terms], self._args + self._psyms, cse=False)
 
     @cached_property
     def _basis(self):
-        """∂value_term/∂p_j for every parameter j (in the term the parameter belongs to)."""
-        values = self.derivation.term_values
+        """∂value_term/∂p_j for every parameter j (in the term the parameter belongs to).
+
+        For a model linear in its parameters that is its value with the parameters set to a unit vector
+        (cheap, exact); nonlinear ones (sines) are differentiated.
+        """
         syms = parameter_symbols(self.machine)
-        exprs = [sp.diff(values[p.term], syms[p.symbol]) for p in self.machine.parameters]
-        return _compile(exprs, self._args + self._psyms)
+        exprs = []
+        for p in self.machine.parameters:
+            use = self.machine.term(p.term).models[p.model_index]
+            own = [q for q in self.machine.parameters if q.term == p.term and q.model_index == p.model_index]
+            if use.basis.linear:
+                unit = tuple(sp.Integer(1 if q is p else 0) for q in own)
+                exprs.append(use.basis.value(axis_symbol(use.variable), direction_symbol(use.variable), TIME_SYMBOL, unit))
+            else:
+                value = use.basis.value(axis_symbol(use.variable), direction_symbol(use.variable), TIME_SYMBOL,
+                                        tuple(syms[q.symbol] for q in own))
+                exprs.append(sp.diff(value, syms[p.symbol]))
+        return _compile(exprs, self._args + self._psyms, cse=False)
 
     @cached_property
     def _term_index(self) -> np.ndarray:
