@@ -1,0 +1,71 @@
+"""``machinedsl compensate FILE``: corrected commands for points (--points) or a rewritten G-code program (--gcode)."""
+
+from __future__ import annotations
+
+import argparse
+
+from machinedsl.errors import MachineDSLError
+from machinedsl.language import load_machine
+
+ORDER = 60
+
+EPILOG = """examples:
+  machinedsl compensate fitted.machine --points intended.csv -o commands.csv
+  machinedsl compensate fitted.machine --points intended.csv -o commands.csv --orientation
+  machinedsl compensate fitted.machine --gcode part.ngc -o part_comp.ngc --tol 0.5
+
+The error values come from the machine file (known values, e.g. a file written by `machinedsl fit -o`)
+and --values FILE.json ({"EXX_a1": 2.5, ...}, term units). Every parameter needs a value."""
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "compensate", help="corrected axis commands for points, or a compensated G-code program",
+        description="Compensate the machine's modelled errors. --points IN.csv (axis columns of intended "
+                    "positions, optional dir_<AXIS>, t and param columns; # comment lines) writes the corrected "
+                    "commands: by default the position through the linear axes (exact model, fixed-point "
+                    "iteration to 1e-6 um); --orientation corrects position and orientation over all axes "
+                    "(damped Jacobian pseudo-inverse, seed 000 eq. 33-35) and reports the poses where it had to "
+                    "limit the correction. --gcode IN.nc rewrites G0/G1/G2/G3 moves with corrected absolute "
+                    "targets, splitting arcs and long moves so that the path stays within --tol um.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("file", metavar="FILE.machine")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--points", metavar="IN.csv", help="intended positions (axis columns by name)")
+    src.add_argument("--gcode", metavar="IN.nc", help="G-code program to rewrite")
+    p.add_argument("-o", "--output", required=True, metavar="OUT", help="output file (.csv or .nc)")
+    p.add_argument("--orientation", action="store_true",
+                   help="points: correct position and orientation over all axes (default: position, linear axes)")
+    p.add_argument("--model", choices=("exact", "first-order"), default="exact",
+                   help="model of the actual pose (default: exact)")
+    p.add_argument("--values", metavar="FILE.json", help="error-parameter values by symbol (override the file's)")
+    p.add_argument("--tol", type=float, default=0.5, help="G-code: path tolerance, um (default 0.5)")
+    p.add_argument("--force", action="store_true", help="overwrite the output file")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from machinedsl.compensate.values import load_values, missing_parameters
+
+    machine = load_machine(args.file)
+    values = load_values(machine, args.values)
+    missing = missing_parameters(machine, values)
+    if missing:
+        raise MachineDSLError(f"{len(missing)} error parameters of {machine.name} have no value (e.g. {missing[0]}): "
+                              "fit the machine first (machinedsl fit FILE DATA -o FITTED.machine) or give --values")
+    if args.points:
+        from machinedsl.compensate.points import compensate_points_file
+
+        report = compensate_points_file(machine, args.points, args.output, values,
+                                        mode="orientation" if args.orientation else "position",
+                                        model=args.model, force=args.force)
+    else:
+        if args.tol <= 0:
+            raise MachineDSLError("--tol must be positive (um)")
+        from machinedsl.compensate.gcode import compensate_gcode_file
+
+        report = compensate_gcode_file(machine, args.gcode, args.output, values, tol_um=args.tol,
+                                       model=args.model, force=args.force)
+    print(report)
+    return 0
