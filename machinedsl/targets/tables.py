@@ -1,0 +1,205 @@
+"""Shared pieces of the controller-table targets (LinuxCNC, ISG, Siemens, Fanuc).
+
+A table holds compensation values at equidistant points of an axis (or a grid of axes); the controller
+interpolates between them. The spacing is chosen as the widest whose interpolation error, checked on a
+fine grid, stays under the tolerance (``GenOptions.tol``, µm; µrad for angular values), and reported in
+every table's header. Compensation values are the negative of errors (DESIGN.md §2) unless a
+controller's own convention says otherwise; every header states which.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import sympy as sp
+
+from machinedsl.errors import MachineDSLError
+from machinedsl.kinematics.chain import axis_symbol
+from machinedsl.kinematics.derive import pose_jacobian
+from machinedsl.kinematics.evaluate import FirstOrderModel
+from machinedsl.model import Machine
+from machinedsl.targets.base import GenOptions, Target, banner_lines
+
+
+class TableWarning(UserWarning):
+    """A table could not meet the tolerance within the controller's limits (points, value range)."""
+
+
+@dataclass(frozen=True)
+class Spacing:
+    """Equidistant points lo..hi: ``n`` points, ``step`` apart; ``error`` the interpolation error reached."""
+
+    lo: float
+    hi: float
+    n: int
+    error: float
+
+    @property
+    def step(self) -> float:
+        return (self.hi - self.lo) / (self.n - 1)
+
+    @property
+    def points(self) -> np.ndarray:
+        return np.linspace(self.lo, self.hi, self.n)
+
+
+def interpolation_error(f: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, n: int,
+                        fine: int = 16) -> float:
+    """Largest deviation of the piecewise-linear interpolant through n equidistant points from f (values (M, ...))."""
+    nodes = np.linspace(lo, hi, n)
+    x = np.linspace(lo, hi, (n - 1) * fine + 1)
+    fx = np.asarray(f(x), dtype=float).reshape(len(x), -1)
+    fn = fx[::fine]
+    lin = np.stack([np.interp(x, nodes, fn[:, k]) for k in range(fn.shape[1])], axis=-1)
+    return float(np.max(np.abs(lin - fx))) if fx.size else 0.0
+
+
+def choose_spacing(f: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, tol: float,
+                   max_points: int | None = None, what: str = "table", modulo: bool = False) -> Spacing:
+    """The fewest equidistant points whose linear interpolation of f stays within 0.9 · tol (f's units; the
+    rest of tol is kept for the output's rounding and what falls between the fine grid's samples).
+
+    With ``max_points`` the table is capped there and a TableWarning says how many points the tolerance
+    would need. ``modulo``: the last point repeats the first one a period later (a full turn)."""
+    def err(n: int) -> float:
+        return interpolation_error(f, lo, hi, n)
+
+    target = 0.9 * tol
+    n = 2
+    while err(n) > target:
+        n = 2 * n - 1
+        if n > 1_000_001:
+            raise MachineDSLError(f"{what}: no spacing meets {tol:g} within a million points")
+    low = (n + 1) // 2 if n > 2 else 2
+    while low < n:  # fewest points: bisect between the last failing and the first passing count
+        mid = (low + n) // 2
+        if err(mid) <= target:
+            n = mid
+        else:
+            low = mid + 1
+    if max_points is not None and n > max_points:
+        warnings.warn(TableWarning(f"{what}: the model needs {n} points for {tol:g}, the controller takes "
+                                   f"{max_points}; the table uses {max_points} (error {err(max_points):.3g})"),
+                      stacklevel=3)
+        n = max_points
+    return Spacing(lo, hi, n, err(n))
+
+
+def require_values(machine: Machine, options: GenOptions) -> dict[str, float]:
+    """Error-parameter values for a table: the file's, overridden by ``options.values``; all must be known."""
+    values = dict(options.values or {})
+    missing = [p.symbol for p in machine.parameters if p.value is None and p.symbol not in values]
+    if missing:
+        raise MachineDSLError(f"a compensation table needs every error value; {len(missing)} parameters of "
+                              f"{machine.name} have none (e.g. {missing[0]}): fit the machine first")
+    return values
+
+
+class AxisErrors:
+    """The errors of one machine at given values, seen one axis at a time (the other axes at 0)."""
+
+    def __init__(self, machine: Machine, values: Mapping[str, float]):
+        self.machine = machine
+        self.values = dict(values)
+        self.model = FirstOrderModel(machine)
+        self.to_um = float(machine.units.length_to_um)
+        self.mm_per_unit = float(machine.units.factor("length"))
+        self.deg_per_unit = float(machine.units.angle_to_rad) * 180.0 / math.pi
+
+    @cached_property
+    def _jacobian(self):
+        args = [axis_symbol(a) for a in self.machine.axis_names] + [sp.Symbol(p.name, real=True) for p in self.machine.params]
+        return sp.lambdify(args, pose_jacobian(self.machine).tolist(), modules="numpy")
+
+    def inputs(self, axis: str, q: np.ndarray, direction: float = 1.0, others: Mapping[str, float] | None = None) -> dict:
+        q = np.asarray(q, dtype=float)
+        out = {a: np.full(q.shape, float((others or {}).get(a, 0.0))) for a in self.machine.axis_names}
+        out[axis] = q
+        for a in self.machine.direction_axes:
+            out[f"dir_{a}"] = np.full(q.shape, direction)
+        return out
+
+    def jacobian(self, point: Mapping[str, float] | None = None) -> np.ndarray:
+        """6 × n pose Jacobian at a pose (default: all axes 0): position (file length unit), orientation (rad)."""
+        point = point or {}
+        args = [float(point.get(a, 0.0)) for a in self.machine.axis_names] + [p.value for p in self.machine.params]
+        return np.array(self._jacobian(*args), dtype=float)
+
+    def along_axis(self, axis: str, q: np.ndarray, direction: float = 1.0) -> np.ndarray:
+        """Error of ``axis``'s own motion at q, in the axis's command unit (file length or angle unit):
+        the projection of the volumetric error (other axes at 0) on the axis's motion, divided by its rate.
+        The command correction is its negative."""
+        k = self.machine.axis_names.index(axis)
+        col = self.jacobian()[:, k]
+        e = self.model.error(self.inputs(axis, q, direction), self.values)
+        if self.machine.axis(axis).kind == "linear":
+            c = col[:3]
+            return (e[..., :3] @ c) / (c @ c) / self.to_um
+        w = col[3:]
+        return (e[..., 3:] @ w) * 1e-6 / (w @ w)
+
+    def across(self, axis: str, other: str, q: np.ndarray, direction: float = 1.0) -> np.ndarray:
+        """Error seen along linear axis ``other``'s motion while ``axis`` moves (others at 0), in ``other``'s
+        command unit: straightness and squareness of ``axis`` as the cross-axis table of a controller."""
+        k = self.machine.axis_names.index(other)
+        c = self.jacobian()[:3, k]
+        e = self.model.error(self.inputs(axis, q, direction), self.values)
+        return (e[..., :3] @ c) / (c @ c) / self.to_um
+
+    def to_mm(self, value: np.ndarray | float) -> np.ndarray:
+        return np.asarray(value) * self.mm_per_unit
+
+    def to_deg(self, value: np.ndarray | float) -> np.ndarray:
+        return np.asarray(value) * self.deg_per_unit
+
+    def position_unit(self, axis: str) -> str:
+        return "mm" if self.machine.axis(axis).kind == "linear" else "deg"
+
+    def to_output(self, axis: str, value):
+        """Axis values (file units) in the controller's unit: mm for linear axes, deg for rotary ones."""
+        return self.to_mm(value) if self.machine.axis(axis).kind == "linear" else self.to_deg(value)
+
+    def tol_in_axis_units(self, axis: str, tol_um: float) -> float:
+        """The tolerance (µm at the tool; µrad for a rotary axis) in the axis's own command unit."""
+        k = self.machine.axis_names.index(axis)
+        col = self.jacobian()[:, k]
+        if self.machine.axis(axis).kind == "linear":
+            return tol_um / self.to_um / float(np.linalg.norm(col[:3]))
+        return tol_um * 1e-6 / float(np.linalg.norm(col[3:]))
+
+
+def axis_range(machine: Machine, axis: str) -> tuple[float, float]:
+    joint = machine.axis(axis)
+    if joint.range is None:
+        raise MachineDSLError(f"axis {axis} has no range: a table needs one (`range LO .. HI`)")
+    return float(joint.range[0]), float(joint.range[1])
+
+
+def is_full_turn(machine: Machine, axis: str) -> bool:
+    """A rotary axis whose range is a whole turn (360°): its tables wrap around."""
+    joint = machine.axis(axis)
+    if joint.kind != "rotary" or joint.range is None:
+        return False
+    span_deg = (joint.range[1] - joint.range[0]) * float(machine.units.angle_to_rad) * 180 / math.pi
+    return abs(span_deg - 360.0) < 1e-9
+
+
+def fmt(value: float, decimals: int = 6) -> str:
+    """A fixed-point number without a negative zero."""
+    text = f"{value:.{decimals}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
+
+
+class TableTarget(Target):
+    """Base of the table targets: templates under ``templates/<name>/``; header lines shared."""
+
+    def header(self, machine: Machine, options: GenOptions) -> list[str]:
+        return banner_lines(machine) + [f"tolerance: {options.tol:g} um (interpolation error of every table below it)"]
+
+    def warn(self, message: str) -> None:
+        warnings.warn(TableWarning(message), stacklevel=3)
