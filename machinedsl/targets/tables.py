@@ -66,6 +66,9 @@ def choose_spacing(f: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, 
 
     With ``max_points`` the table is capped there and a TableWarning says how many points the tolerance
     would need. ``modulo``: the last point repeats the first one a period later (a full turn)."""
+    if not tol > 0:
+        raise MachineDSLError(f"{what}: the tolerance must be positive")
+
     def err(n: int) -> float:
         return interpolation_error(f, lo, hi, n)
 
