@@ -72,7 +72,7 @@ def test_linuxcnc_comp(setups, name, comp_type):
     machine, values, exact = setups[name]
     files = _render("linuxcnc-comp", machine, values, comp_type=comp_type)
     ini = files["comp.ini"]
-    assert "COMP_FILE_TYPE = %d" % comp_type in ini and "mm" in ini and "spacing" in ini
+    assert f"COMP_FILE_TYPE = {comp_type}" in ini and "mm" in ini and "spacing" in ini
     rng = np.random.default_rng(1)
     for axis in machine.axis_names:
         assert f"COMP_FILE = {axis}.comp" in ini
@@ -207,7 +207,9 @@ def test_fanuc_pitch(setups, name):
         lo, hi = machine.axis(axis).range
         q = rng.uniform(lo, hi, 60)
         table = np.interp(q, pos, cum)  # interpolated pitch error compensation
-        mean = lambda x: (_along(exact, machine, values, axis, x, 1.0)[0] + _along(exact, machine, values, axis, x, -1.0)[0]) / 2  # noqa: E731,E501
+        def mean(x, axis=axis):
+            return (_along(exact, machine, values, axis, x, 1.0)[0] + _along(exact, machine, values, axis, x, -1.0)[0]) / 2
+
         model = -(mean(q) - mean(np.zeros(1)))
         per_unit = _along(exact, machine, values, axis, q)[1]
         assert np.max(np.abs(table - model) * per_unit) < TOL, axis

@@ -10,7 +10,8 @@ zero. Written as ``fanuc_pitch.txt`` (the header and a readable table) and ``fan
 (parameter tape: 3620 reference point, 3621/3622 first/last point, 3623 magnification, 3624 interval in
 detection units, 1851 backlash, 10000+ data). Interval chosen for linear interpolation between points
 (parameter 3605#0 = 1, interpolated pitch error compensation). ``GenOptions.extra``:
-``fanuc_unit_um`` (linear detection unit, default 0.1 µm), ``fanuc_unit_deg`` (rotary, default 0.00001°, IS-D: a coarser unit rounds by more than 0.5 µrad).
+``fanuc_unit_um`` (linear detection unit, default 0.1 µm), ``fanuc_unit_deg`` (rotary, default 0.00001°,
+IS-D: a coarser unit rounds by more than 0.5 µrad).
 
 ``fanuc-grid``: a grid over the linear axes (all rotary axes at 0) of compensation vectors: the
 change of the linear-axis commands that cancels the position error there (first order, the pose
