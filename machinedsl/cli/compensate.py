@@ -36,7 +36,7 @@ def register(sub) -> None:
     src.add_argument("--gcode", metavar="IN.nc", help="G-code program to rewrite")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output file (.csv or .nc)")
     p.add_argument("--orientation", action="store_true",
-                   help="points: correct position and orientation over all axes (default: position, linear axes)")
+                   help="correct position and orientation over all axes (default: position, through the linear axes)")
     p.add_argument("--model", choices=("exact", "first-order"), default="exact",
                    help="model of the actual pose (default: exact)")
     p.add_argument("--values", metavar="FILE.json", help="error-parameter values by symbol (override the file's)")
@@ -66,6 +66,7 @@ def run(args) -> int:
         from machinedsl.compensate.gcode import compensate_gcode_file
 
         report = compensate_gcode_file(machine, args.gcode, args.output, values, tol_um=args.tol,
-                                       model=args.model, force=args.force)
+                                       model=args.model, force=args.force,
+                                       mode="orientation" if args.orientation else "position")
     print(report)
     return 0
