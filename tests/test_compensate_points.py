@@ -142,3 +142,25 @@ def test_cli_points_errors(tmp_path, capsys):
     (tmp_path / "in.csv").write_text("X,Y,Z\n1,2,abc\n")
     assert main(args + ["--values", str(tmp_path / "v.json")]) == 2
     assert ":2: column Z: not a number" in capsys.readouterr().err
+
+
+def test_robot_full_pose_and_wrist_singularity():
+    machine = load_machine(MACHINES / "kr5.machine")
+    values = random_values(machine, seed=12)
+    intended = {"A1": np.array([10.0, 0.0, 30.0, -40.0]), "A2": np.array([-60.0, -90.0, -45.0, -70.0]),
+                "A3": np.array([80.0, 90.0, 60.0, 100.0]), "A4": np.array([5.0, 0.0, 20.0, -30.0]),
+                "A5": np.array([30.0, 0.0, -40.0, 50.0]), "A6": np.array([0.0, 0.0, 10.0, 5.0])}
+    exact = ExactModel(machine)
+    before = exact.error(intended, values)
+    assert np.linalg.norm(before[:, :3], axis=-1).min() > 10.0
+    result = correct(machine, intended, values, mode="orientation")
+    run = dict(intended)
+    run.update(result.commands)
+    actual, nominal = exact.poses(run, values), exact.poses(intended, values, errors=False)
+    miss = np.linalg.norm(actual[:, :3, 3] - nominal[:, :3, 3], axis=-1) * 1000
+    turn = np.linalg.norm(np_rotvec(actual[:, :3, :3] @ np.swapaxes(nominal[:, :3, :3], -1, -2)), axis=-1) * 1e6
+    assert list(result.limited) == [False, True, False, False]  # A5 = 0: the wrist singularity
+    assert miss.max() < 0.01  # the position is met everywhere, also at the singular pose
+    assert turn[~result.limited].max() < 0.01  # six axes: the full orientation where the pose is regular
+    with pytest.raises(Exception, match="no linear axes"):
+        correct(machine, intended, values)

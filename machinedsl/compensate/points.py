@@ -13,7 +13,8 @@ q₀. Two modes:
   (tool frame z) cannot be corrected and is left out of the residual. The pseudo-inverse is damped
   (λ² = (1 − (σ_min/σ₀)²)·σ₀² when the smallest singular value σ_min < σ₀): near a singular pose (e.g. a
   swivel head at A = 0, where C no longer turns the tool) the correction is limited there, and the pose
-  is reported as ``limited``.
+  is reported as ``limited``. A final position-only pass follows (through the linear axes, or through all
+  axes on a machine without linear axes): where the pose cannot be reached, the position still is.
 
 The actual pose comes from the exact model (``model="exact"``, default) or the first-order model
 (``model="first-order"``: nominal pose plus the linear error). Units: axis commands in the file's
@@ -176,11 +177,17 @@ def correct(machine: Machine, intended: Mapping[str, np.ndarray], values: Mappin
             iterations += 1
             if np.max(np.abs(z), initial=0.0) < tol_um:
                 break
-    # position through the linear axes (also the last word in orientation mode: the position is always met)
-    for _ in range(max_iter if linear else 0):
-        a = _scaled_jacobian(solver, inputs, scale)[..., :3, linear]
-        z = -np.einsum("...ij,...j->...i", np.linalg.pinv(a), dp)
-        _move(inputs, axes, linear, z, scale)
+    # position through the linear axes — also the last word in orientation mode, so that the position is met
+    # where the pose could not be; a machine without linear axes (a robot) uses all axes, position first
+    final = linear or list(range(len(axes)))
+    for _ in range(max_iter if (linear or mode == "orientation") else 0):
+        a = _scaled_jacobian(solver, inputs, scale)[..., :3, final]
+        if linear:
+            z = -np.einsum("...ij,...j->...i", np.linalg.pinv(a), dp)
+        else:
+            z, lim = _damped_solve(a, -dp, SIGMA0, False)
+            limited |= lim
+        _move(inputs, axes, final, z, scale)
         dp, dw = _residual(solver, target, inputs)
         iterations += 1
         if np.max(np.abs(z), initial=0.0) < tol_um:

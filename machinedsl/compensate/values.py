@@ -77,8 +77,8 @@ def axis_sweeps(machine: Machine, n: int = 101) -> dict[str, np.ndarray]:
 
 def typical_values(machine: Machine, inputs: Mapping[str, np.ndarray] | None = None,
                    um: float = TYPICAL_UM, urad: float = TYPICAL_URAD) -> dict[str, float]:
-    """A value for every parameter such that its term, with that parameter alone, peaks at ``um`` (µm) or
-    ``urad`` (µrad) over ``inputs`` (default: each axis swept over its range). Backlash and other direction models are
+    """A value (in the term's unit) for every parameter such that its term, with that parameter alone, peaks at
+    ``um`` (µm) or ``urad`` (µrad) over ``inputs`` (default: each axis swept over its range). Backlash and other direction models are
     evaluated with both approach directions. Nonlinear parameters keep 0 (their value is not a scale)."""
     model = FirstOrderModel(machine)
     if inputs is None:
@@ -100,7 +100,8 @@ def typical_values(machine: Machine, inputs: Mapping[str, np.ndarray] | None = N
         one[p.symbol] = 1.0
         k = names.index(p.term)
         peak = float(np.max(np.abs(model.term_values(both, one)[..., k] - base[..., k])))
-        size = um if term.translational else urad
+        # the magnitude in the term's own unit (the file's error / tilt unit)
+        size = um / float(machine.units.error_to_um) if term.translational else urad / float(machine.units.tilt_to_urad)
         out[p.symbol] = size / peak if peak > 0 else 0.0
     return out
 
