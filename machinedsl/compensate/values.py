@@ -79,7 +79,8 @@ def typical_values(machine: Machine, inputs: Mapping[str, np.ndarray] | None = N
                    um: float = TYPICAL_UM, urad: float = TYPICAL_URAD) -> dict[str, float]:
     """A value (in the term's unit) for every parameter such that its term, with that parameter alone, peaks
     at ``um`` (µm) or ``urad`` (µrad) over ``inputs`` (default: each axis swept over its range). Backlash and
-    other direction models are evaluated with both approach directions. Nonlinear parameters keep 0 (their value is not a scale)."""
+    other direction models are evaluated with both approach directions. Nonlinear parameters keep 0 (their
+    value is not a scale)."""
     model = FirstOrderModel(machine)
     if inputs is None:
         inputs = axis_sweeps(machine, 101)
