@@ -75,7 +75,8 @@ def run(args) -> int:
           + " ".join(f"{c:>7}" for c in ("ex", "ey", "ez", "ea", "eb", "ec")))
     for rank, r in enumerate(shown, start=1):
         print(f"  {rank:>4} {r.symbol:<14} {r.value:>11.4g} {r.unit:<10} {r.source:<8} {r.max_position:8.3f} "
-              f"{r.max_orientation:8.3f}  " + " ".join(f"{v:7.3f}" for v in r.max))
+              f"{r.max_orientation:8.3f}  " + " ".join(f"{v:7.3f}" for v in r.max)
+              + ("  (nonlinear model: linearised, not an error size)" if not r.linear else ""))
     if args.plot:
         print(f"wrote {args.plot}")
     return 0

@@ -10,7 +10,9 @@ without a value gets a *typical magnitude*: the value for which its term alone p
 (translational terms) or 10 µrad (angular terms) over the axis stroke — so that unknown parameters
 are compared by how strongly their shape couples into the tool position, at equal size. Such rows are
 marked ``typical``. Nonlinear parameters without a value (e.g. the frequency of ``sines``) have no
-meaningful scale and are reported with Δ = 0 and source ``unknown``.
+meaningful scale and are reported with Δ = 0 and source ``unknown``. Parameters of nonlinear models (the
+frequency and phase of ``sines``) are not error sizes: their Δ is only the linearised effect of a 100 %
+change; they are marked ``linear: false`` and ranked after all the others.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ class Influence:
     sensitivity: tuple[float, ...]  # max |∂E/∂u| per component, per unit of u
     max_position: float  # max over points of |Δ position| (µm)
     max_orientation: float  # max over points of |Δ orientation| (µrad)
+    linear: bool = True  # False: a parameter of a nonlinear model (sines): Δ is linearised, ranked after the rest
 
 
 def with_directions(machine: Machine, inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -92,8 +95,9 @@ def influences(machine: Machine, values: Mapping[str, float] | None = None,
             rms=tuple(float(v) for v in np.sqrt(np.mean(delta**2, axis=0))),
             sensitivity=tuple(float(v) for v in np.max(np.abs(d), axis=0)),
             max_position=float(np.max(np.linalg.norm(delta[:, :3], axis=-1))),
-            max_orientation=float(np.max(np.linalg.norm(delta[:, 3:], axis=-1)))))
-    return sorted(out, key=lambda r: (-r.max_position, -r.max_orientation, r.symbol))
+            max_orientation=float(np.max(np.linalg.norm(delta[:, 3:], axis=-1))),
+            linear=machine.term(p.term).models[p.model_index].basis.linear))
+    return sorted(out, key=lambda r: (not r.linear, -r.max_position, -r.max_orientation, r.symbol))
 
 
 def as_json(machine: Machine, rows: list[Influence], n_points: int) -> dict:
