@@ -10,9 +10,9 @@ without a value gets a *typical magnitude*: the value for which its term alone p
 (translational terms) or 10 µrad (angular terms) over the axis stroke — so that unknown parameters
 are compared by how strongly their shape couples into the tool position, at equal size. Such rows are
 marked ``typical``. Nonlinear parameters without a value (e.g. the frequency of ``sines``) have no
-meaningful scale and are reported with Δ = 0 and source ``unknown``. Parameters of nonlinear models (the
-frequency and phase of ``sines``) are not error sizes: their Δ is only the linearised effect of a 100 %
-change; they are marked ``linear: false`` and ranked after all the others.
+meaningful scale and are reported with Δ = 0 and source ``unknown``. Parameters a nonlinear model is
+not linear in (the frequency and phase of ``sines``; its amplitudes are fine) are not error sizes: their
+Δ is only the linearised effect of a 100 % change; they are marked ``linear: false`` and ranked last.
 """
 
 from __future__ import annotations
@@ -21,11 +21,13 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
 import numpy as np
+import sympy as sp
 
 from machinedsl.compensate.values import TYPICAL_UM, TYPICAL_URAD, typical_values, workspace_grid
 from machinedsl.kinematics.derive import COMPONENT_NAMES
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.model import Machine
+from machinedsl.terms.base import param_symbol
 
 
 @dataclass(frozen=True)
@@ -96,8 +98,18 @@ def influences(machine: Machine, values: Mapping[str, float] | None = None,
             sensitivity=tuple(float(v) for v in np.max(np.abs(d), axis=0)),
             max_position=float(np.max(np.linalg.norm(delta[:, :3], axis=-1))),
             max_orientation=float(np.max(np.linalg.norm(delta[:, 3:], axis=-1))),
-            linear=machine.term(p.term).models[p.model_index].basis.linear))
+            linear=_is_scale(machine, p)))
     return sorted(out, key=lambda r: (not r.linear, -r.max_position, -r.max_orientation, r.symbol))
+
+
+def _is_scale(machine: Machine, p) -> bool:
+    """Whether the model is linear in this parameter (an amplitude, a coefficient): then Δ is an error size."""
+    use = machine.term(p.term).models[p.model_index]
+    if use.basis.linear:
+        return True
+    k = [q.symbol for q in machine.parameters if q.term == p.term and q.model_index == p.model_index].index(p.symbol)
+    sym = param_symbol(k)
+    return not sp.diff(use.basis.expression, sym).has(sym)
 
 
 def as_json(machine: Machine, rows: list[Influence], n_points: int) -> dict:
