@@ -84,6 +84,6 @@ def test_nonlinear_frequency_ranked_after_error_sizes():
     rows = influences(machine, per_axis=5)
     by = {r.symbol: r for r in rows}
     assert by["EXX_a1"].linear and not by["EXX_b1"].linear and not by["EXX_phi1"].linear
-    # amplitude 5 um: Δex = 5 sin(0.01 q) at q = ±400, ±200, 0 -> max 5 |sin(4)|
-    assert by["EXX_a1"].max[0] == pytest.approx(5 * abs(np.sin(4.0)))
+    # amplitude 5 um: Δex = 5 sin(0.01 q) at q = ±400, ±200, 0 -> max 5 |sin(2)| (|sin 2| > |sin 4|)
+    assert by["EXX_a1"].max[0] == pytest.approx(5 * abs(np.sin(2.0)))
     assert [r.linear for r in rows] == sorted((r.linear for r in rows), reverse=True)
