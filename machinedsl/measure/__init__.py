@@ -1,0 +1,6 @@
+"""Measurement files (DESIGN.md §4): reading, validating, flattening into observations, simulating."""
+
+from machinedsl.measure.csvfile import MEASURED, Measurements, parse_measurements, read_measurements
+from machinedsl.measure.observations import Observations, observations
+
+__all__ = ["MEASURED", "Measurements", "Observations", "observations", "parse_measurements", "read_measurements"]

@@ -1,0 +1,131 @@
+"""Measurements flattened into scalar observations y_i = w_i · e(row_i) + instrument offsets + noise.
+
+Each measured cell is one observation: ``ex`` has w = (1,0,0,0,0,0), a reading ``e`` along u has
+w = (ux, uy, uz, 0, 0, 0). Instrument offsets (DESIGN.md §4) are nuisance unknowns, grouped so
+that groups share no observation: per ``line`` (the whole file when there is no ``line`` column)
+one zero offset per measured component; for rows read along u, the instrument's reference
+position (a 3-vector seen through u) and the zero of its reading. ``# registered: yes`` -> none.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from machinedsl.measure.csvfile import MEASURED, Measurements
+
+
+@dataclass(frozen=True)
+class NuisanceGroup:
+    """Nuisance unknowns acting on observations ``index``; ``basis`` an orthonormal basis of their span."""
+
+    name: str
+    index: np.ndarray
+    basis: np.ndarray  # (len(index), k)
+    columns: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Observations:
+    """Scalar observations of a measurement file (µm for positions and readings, µrad for angles)."""
+
+    row: np.ndarray
+    weight: np.ndarray  # (n_obs, 6)
+    value: np.ndarray
+    label: np.ndarray  # 'ex' .. 'ec' or 'e'
+    groups: tuple[NuisanceGroup, ...]
+
+    @property
+    def n(self) -> int:
+        return len(self.value)
+
+    @property
+    def n_nuisance(self) -> int:
+        return sum(g.basis.shape[1] for g in self.groups)
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """x (n_obs, ...) with the nuisance span removed (the offsets fitted away)."""
+        out = np.array(x, dtype=float, copy=True)
+        for g in self.groups:
+            part = out[g.index]
+            out[g.index] = part - g.basis @ (g.basis.T @ part)
+        return out
+
+    def nuisance_fit(self, r: np.ndarray) -> list[tuple[str, tuple[str, ...], np.ndarray]]:
+        """Least-squares values of the nuisance columns in each group (for reports)."""
+        out = []
+        for g in self.groups:
+            raw = _raw_columns(g, self)
+            coef, *_ = np.linalg.lstsq(raw, r[g.index], rcond=None)
+            out.append((g.name, g.columns, coef))
+        return out
+
+    def predict(self, errors6: np.ndarray) -> np.ndarray:
+        """The observed quantity for each observation from per-row 6-vector errors (n_rows, 6)."""
+        return np.einsum("ij,ij->i", self.weight, errors6[self.row])
+
+    def design(self, jac: np.ndarray) -> np.ndarray:
+        """(n_obs, P) from a per-row design matrix (n_rows, 6, P)."""
+        return np.einsum("ij,ijp->ip", self.weight, jac[self.row], optimize=True)
+
+
+def _raw_columns(g: NuisanceGroup, obs: Observations) -> np.ndarray:
+    if g.columns == ("offset",):
+        return np.ones((len(g.index), 1))
+    u = obs.weight[g.index, :3]
+    return np.column_stack([-u, np.ones(len(g.index))])
+
+
+def _orthonormal(raw: np.ndarray) -> np.ndarray:
+    u, s, _ = np.linalg.svd(raw, full_matrices=False)
+    keep = s > s[0] * 1e-9 if len(s) and s[0] > 0 else np.zeros(len(s), dtype=bool)
+    return u[:, keep]
+
+
+def observations(meas: Measurements) -> Observations:
+    """Flatten ``meas`` into observations with their nuisance groups."""
+    rows, weights, values, labels, keys = [], [], [], [], []
+    n = meas.n_rows
+    for k, col in enumerate(MEASURED):
+        given = np.flatnonzero(np.isfinite(meas.values[:, k]))
+        if not len(given):
+            continue
+        w = np.zeros((len(given), 6))
+        w[:, k] = 1.0
+        rows.append(given)
+        weights.append(w)
+        values.append(meas.values[given, k])
+        labels.append(np.full(len(given), col, dtype=object))
+        keys.append([(meas.line[i], col) for i in given])
+    given = np.flatnonzero(np.isfinite(meas.e))
+    if len(given):
+        w = np.zeros((len(given), 6))
+        w[:, :3] = meas.u[given]
+        rows.append(given)
+        weights.append(w)
+        values.append(meas.e[given])
+        labels.append(np.full(len(given), "e", dtype=object))
+        keys.append([(meas.line[i], "e") for i in given])
+    row = np.concatenate(rows) if rows else np.zeros(0, dtype=int)
+    weight = np.concatenate(weights) if weights else np.zeros((0, 6))
+    value = np.concatenate(values) if values else np.zeros(0)
+    label = np.concatenate(labels) if labels else np.zeros(0, dtype=object)
+    flat_keys = [key for block in keys for key in block]
+    groups: list[NuisanceGroup] = []
+    if not meas.registered and n:
+        by_key: dict[tuple[str, str], list[int]] = {}
+        for i, key in enumerate(flat_keys):
+            by_key.setdefault(key, []).append(i)
+        for (line, col), members in by_key.items():
+            index = np.array(members, dtype=int)
+            where = f" (line {line})" if meas.has_lines else ""
+            if col == "e":
+                g = NuisanceGroup(f"instrument reference{where}", index, np.zeros((len(index), 0)),
+                                  ("centre x", "centre y", "centre z", "zero"))
+            else:
+                g = NuisanceGroup(f"{col} zero offset{where}", index, np.zeros((len(index), 0)), ("offset",))
+            obs_tmp = Observations(row, weight, value, label, ())
+            basis = _orthonormal(_raw_columns(g, obs_tmp))
+            groups.append(NuisanceGroup(g.name, index, basis, g.columns))
+    return Observations(row, weight, value, label, tuple(groups))
