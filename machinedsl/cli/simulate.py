@@ -1,0 +1,73 @@
+"""``machinedsl simulate FILE --plan PLAN -o DATA.csv``: virtual measurements of a machine with known values."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from machinedsl.io import atomic_write, check_writable
+from machinedsl.language import load_machine
+from machinedsl.measure.simulate import PLANS, PlanOptions, simulate_csv
+
+ORDER = 40
+
+EPILOG = """plans:
+  grid       laser tracker on a 3-D grid over the linear axes (rotary axes at 0): ex, ey, ez.
+             --points per axis (5). One line: one zero offset per component.
+  iso230-2   ISO 230-2 bidirectional positioning lines along each linear axis (--axis one):
+             irregular targets (--points, 11), --runs runs (5) each way, one component per
+             line (the axis's own direction); columns dir_<AXIS>, run, line, t.
+  diagonals  ISO 230-6 body diagonals of the linear-axis box, both ways: readings e along
+             ux, uy, uz (--points per diagonal, 21). Each diagonal is a line.
+  circles    ballbar circles in each plane of two linear axes, CCW then CW (--points per
+             circle, 36; --radius, 40 % of the shorter stroke): radial readings e along u,
+             dir_ from the motion. Each circle is a line (centre and length offsets).
+  random     random poses of every axis over its range: ex, ey, ez (--points, 200).
+  runs       a small grid (--points per axis, 3) measured --runs times over --duration
+             seconds (3600): drift and thermal growth. Columns t and run.
+
+the truth:
+  The values come from the machine file: every model with known values, e.g.
+      EXX = legendre(3) [4.1, -2.0, 0.5]      EC0X = 25      ECC = fourier(1, period=360) [3, 1]
+  Models without values count as zero. To make a truth, copy your model and give its
+  models values (a fitted file from `machinedsl fit -o` is one). The simulation uses the
+  exact error chain (not the first-order model), adds an unknown instrument offset per
+  line and measured component (10 um typical; --registered: none), then Gaussian noise
+  of --noise um (um for positions and readings, urad for angles).
+
+examples:
+  machinedsl simulate truth.machine --plan grid -o tracker.csv --noise 0.5 --seed 1
+  machinedsl simulate truth.machine --plan iso230-2 --axis X --points 21 -o x.csv"""
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="virtual measurements from a machine with known values",
+                       description="Simulate measurements of a machine whose error values are known (the truth "
+                                   "is the file's values), with instrument offsets and Gaussian noise.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", metavar="FILE.machine", help="the truth: a machine file with known values")
+    p.add_argument("--plan", required=True, choices=PLANS, help="what to measure (see below)")
+    p.add_argument("-o", "--output", required=True, metavar="DATA.csv", help="the CSV to write")
+    p.add_argument("--noise", type=float, default=1.0, help="σ of the Gaussian noise, um (default 1.0)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same file")
+    p.add_argument("--points", type=int, default=None, help="points per axis / line / circle (plan default)")
+    p.add_argument("--runs", type=int, default=5, help="runs (iso230-2, runs; default 5)")
+    p.add_argument("--duration", type=float, default=3600.0, help="seconds covered by plan runs (3600)")
+    p.add_argument("--axis", default=None, help="iso230-2: only this linear axis")
+    p.add_argument("--radius", type=float, default=None, help="circles: ballbar radius in length units")
+    p.add_argument("--registered", action="store_true", help="absolute data: no instrument offsets")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    check_writable(args.output, args.force)
+    machine = load_machine(args.file)
+    options = PlanOptions(points=args.points, runs=args.runs, duration=args.duration, axis=args.axis,
+                          radius=args.radius, registered=args.registered)
+    text = simulate_csv(machine, args.plan, args.noise, args.seed, options, truth_name=args.file)
+    atomic_write(args.output, text, args.force)
+    n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
+    print(f"wrote {args.output}: {n} rows, plan {args.plan}, noise {args.noise:g} um, seed {args.seed}",
+          file=sys.stderr)
+    return 0

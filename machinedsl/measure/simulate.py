@@ -1,0 +1,337 @@
+"""Virtual measurements of a machine with known error values (the "truth" is the machine file).
+
+The truth is the file's known values: every model with ``[...]`` values or a bare number; models
+without values count as zero. Measurements are computed with the exact forward model
+(:class:`~machinedsl.kinematics.exact.ExactModel`, not the first-order one), then every measured
+line gets an unknown instrument offset (per measured component; for readings along u the
+instrument's reference position and the zero of its reading), then Gaussian noise.
+
+Plans (what a metrologist would measure):
+
+- ``grid``: a laser tracker on a 3-D grid over the linear axes (rotary axes at 0), ex ey ez.
+- ``iso230-2``: ISO 230-2 bidirectional positioning lines along each linear axis (or ``axis=``):
+  irregular targets (so periodic errors are not hidden), ``runs`` runs each way, one component
+  per line (the axis's own direction), ``dir_<AXIS>``, ``run``, ``line`` and ``t`` columns.
+- ``diagonals``: ISO 230-6 body diagonals of the linear-axis box, readings ``e`` along u, both ways.
+- ``circles``: ballbar circles in each plane of two linear axes, CCW then CW; radial readings ``e``
+  along u with ``dir_`` from the motion direction.
+- ``random``: random poses of all axes over their ranges, ex ey ez (robots, five-axis machines).
+- ``runs``: a small grid measured repeatedly over ``duration`` seconds (``t``, ``run``), to see
+  drift and thermal growth.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+
+import numpy as np
+
+from machinedsl.errors import MachineDSLError
+from machinedsl.kinematics.exact import ExactModel
+from machinedsl.measure.csvfile import MEASURED
+from machinedsl.model import Machine
+
+PLANS = ("grid", "iso230-2", "diagonals", "circles", "random", "runs")
+#: standard deviation of the simulated instrument offsets, µm
+OFFSET_SIZE = 10.0
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Plan settings: ``points`` per axis / line / circle, ``runs``, ``duration`` (s), ``axis``, ``radius``."""
+
+    points: int | None = None
+    runs: int = 5
+    duration: float = 3600.0
+    axis: str | None = None
+    radius: float | None = None
+    registered: bool = False
+
+
+@dataclass(frozen=True)
+class PlanRows:
+    """What a plan measures: inputs per row, which components (mask (n, 6)) or a direction u (n, 3)."""
+
+    inputs: dict[str, np.ndarray]
+    mask: np.ndarray
+    u: np.ndarray | None
+    line: np.ndarray
+    run: np.ndarray
+    directions: tuple[str, ...]
+
+
+def _rest(machine: Machine, axis: str) -> float:
+    joint = machine.axis(axis)
+    if joint.range is None:
+        return 0.0
+    lo, hi = joint.range
+    return 0.0 if lo <= 0 <= hi else 0.5 * (lo + hi)
+
+
+def _span(machine: Machine, axis: str) -> tuple[float, float]:
+    joint = machine.axis(axis)
+    if joint.range is not None:
+        return joint.range
+    return (-180.0, 180.0) if joint.kind == "rotary" else (-100.0, 100.0)
+
+
+def _linear_axes(machine: Machine) -> list[str]:
+    return [j.axis for j in machine.axes if j.kind == "linear"]
+
+
+def _base_inputs(machine: Machine, n: int) -> dict[str, np.ndarray]:
+    return {a: np.full(n, _rest(machine, a)) for a in machine.axis_names}
+
+
+def _components(n: int, names: tuple[str, ...]) -> np.ndarray:
+    mask = np.zeros((n, 6), dtype=bool)
+    for name in names:
+        mask[:, MEASURED.index(name)] = True
+    return mask
+
+
+def _need_linear(machine: Machine, plan: str, count: int = 1) -> list[str]:
+    axes = _linear_axes(machine)
+    if len(axes) < count:
+        raise MachineDSLError(f"plan {plan} needs {count} linear ax{'es' if count > 1 else 'is'}; {machine.name} "
+                              f"has {len(axes)} — use --plan random")
+    return axes
+
+
+def plan_grid(machine: Machine, opt: PlanOptions, rng: np.random.Generator) -> PlanRows:
+    axes = _need_linear(machine, "grid")
+    k = opt.points or 5
+    grids = np.meshgrid(*[np.linspace(*_span(machine, a), k) for a in axes], indexing="ij")
+    n = grids[0].size
+    inputs = _base_inputs(machine, n)
+    for a, g in zip(axes, grids):
+        inputs[a] = g.ravel()
+    return PlanRows(inputs, _components(n, ("ex", "ey", "ez")), None, np.full(n, "grid", dtype=object),
+                    np.full(n, "1", dtype=object), ())
+
+
+def plan_random(machine: Machine, opt: PlanOptions, rng: np.random.Generator) -> PlanRows:
+    n = opt.points or 200
+    inputs = {a: rng.uniform(*_span(machine, a), n) for a in machine.axis_names}
+    return PlanRows(inputs, _components(n, ("ex", "ey", "ez")), None, np.full(n, "random", dtype=object),
+                    np.full(n, "1", dtype=object), ())
+
+
+def measured_component(machine: Machine, axis: str) -> str:
+    """ex, ey or ez: the workpiece-frame component along which a linear axis moves the tool."""
+    exact = ExactModel(machine)
+    base = _base_inputs(machine, 2)
+    base[axis] = base[axis] + np.array([0.0, 1.0])
+    p = exact.nominal_position(base)
+    return MEASURED[int(np.argmax(np.abs(p[1] - p[0])))]
+
+
+def irregular_targets(lo: float, hi: float, m: int, rng: np.random.Generator) -> np.ndarray:
+    """ISO 230-2 targets: about evenly spread, each moved by a random part of a step (never regular)."""
+    step = (hi - lo) / (m - 1)
+    inner = lo + step * np.arange(m) + rng.uniform(-0.35, 0.35, m) * step
+    inner[0], inner[-1] = lo + 0.02 * step, hi - 0.02 * step
+    return np.sort(np.clip(inner, lo, hi))
+
+
+def plan_iso230_2(machine: Machine, opt: PlanOptions, rng: np.random.Generator) -> PlanRows:
+    axes = [opt.axis] if opt.axis else _need_linear(machine, "iso230-2")
+    if opt.axis and (opt.axis not in machine.axis_names or machine.axis(opt.axis).kind != "linear"):
+        raise MachineDSLError(f"--axis {opt.axis}: not a linear axis of {machine.name} "
+                              f"({', '.join(_linear_axes(machine))})")
+    m = opt.points or 11
+    blocks = []
+    for axis in axes:
+        targets = irregular_targets(*_span(machine, axis), m, rng)
+        component = measured_component(machine, axis)
+        for run in range(1, opt.runs + 1):
+            for direction, order in ((1.0, targets), (-1.0, targets[::-1])):
+                blocks.append((axis, component, run, direction, order))
+    n = sum(len(b[4]) for b in blocks)
+    inputs = _base_inputs(machine, n)
+    dirs = {f"dir_{a}": np.ones(n) for a in axes}
+    mask = np.zeros((n, 6), dtype=bool)
+    line = np.empty(n, dtype=object)
+    run = np.empty(n, dtype=object)
+    start = 0
+    for axis, component, r, direction, order in blocks:
+        s = slice(start, start + len(order))
+        inputs[axis][s] = order
+        dirs[f"dir_{axis}"][s] = direction
+        mask[s, MEASURED.index(component)] = True
+        line[s] = axis
+        run[s] = str(r)
+        start += len(order)
+    inputs.update(dirs)
+    return PlanRows(inputs, mask, None, line, run, tuple(axes))
+
+
+def plan_diagonals(machine: Machine, opt: PlanOptions, rng: np.random.Generator) -> PlanRows:
+    axes = _need_linear(machine, "diagonals", 2)[:3]
+    k = opt.points or 21
+    spans = [_span(machine, a) for a in axes]
+    corners = [np.array(c) for c in np.ndindex(*(2,) * len(axes)) if c[0] == 0]
+    exact = ExactModel(machine)
+    rows = []
+    for number, c in enumerate(corners, start=1):
+        start = np.array([spans[i][c[i]] for i in range(len(axes))])
+        end = np.array([spans[i][1 - c[i]] for i in range(len(axes))])
+        s = np.linspace(0.0, 1.0, k)
+        path = start + s[:, None] * (end - start)
+        for direction, order in ((1.0, path), (-1.0, path[::-1])):
+            rows.append((number, direction, order, np.sign(end - start) * direction))
+    n = sum(len(r[2]) for r in rows)
+    inputs = _base_inputs(machine, n)
+    dirs = {f"dir_{a}": np.ones(n) for a in axes}
+    line = np.empty(n, dtype=object)
+    run = np.empty(n, dtype=object)
+    at = 0
+    for number, direction, order, signs in rows:
+        s = slice(at, at + len(order))
+        for i, a in enumerate(axes):
+            inputs[a][s] = order[:, i]
+            dirs[f"dir_{a}"][s] = signs[i] if signs[i] != 0 else 1.0
+        line[s] = f"diagonal {number}"
+        run[s] = "forward" if direction > 0 else "backward"
+        at += len(order)
+    inputs.update(dirs)
+    p = exact.nominal_position(inputs)
+    u = np.zeros((n, 3))
+    for number in {r[0] for r in rows}:
+        sel = line == f"diagonal {number}"
+        first = np.flatnonzero(sel)[0]
+        d = p[first + k - 1] - p[first]
+        u[sel] = d / np.linalg.norm(d)
+    return PlanRows(inputs, np.zeros((n, 6), dtype=bool), u, line, run, tuple(axes))
+
+
+def plan_circles(machine: Machine, opt: PlanOptions, rng: np.random.Generator) -> PlanRows:
+    axes = _need_linear(machine, "circles", 2)[:3]
+    pairs = [(axes[i], axes[(i + 1) % len(axes)]) for i in range(len(axes) if len(axes) > 2 else 1)]
+    k = opt.points or 36
+    exact = ExactModel(machine)
+    blocks = []
+    for a, b in pairs:
+        (la, ha), (lb, hb) = _span(machine, a), _span(machine, b)
+        radius = opt.radius or 0.4 * min(ha - la, hb - lb)
+        ca, cb = 0.5 * (la + ha), 0.5 * (lb + hb)
+        theta = 2 * np.pi * (np.arange(k) + 0.5) / k
+        for sense in (1.0, -1.0):
+            th = theta * sense
+            blocks.append((a, b, ca + radius * np.cos(th), cb + radius * np.sin(th),
+                           -np.sign(np.sin(th)) * sense, np.sign(np.cos(th)) * sense, (ca, cb), sense))
+    n = sum(len(blk[2]) for blk in blocks)
+    inputs = _base_inputs(machine, n)
+    dirs = {f"dir_{a}": np.ones(n) for a in axes}
+    line = np.empty(n, dtype=object)
+    run = np.empty(n, dtype=object)
+    centres = _base_inputs(machine, n)
+    at = 0
+    for a, b, qa, qb, da, db, (ca, cb), sense in blocks:
+        s = slice(at, at + len(qa))
+        inputs[a][s], inputs[b][s] = qa, qb
+        centres[a][s], centres[b][s] = ca, cb
+        dirs[f"dir_{a}"][s] = np.where(da == 0, 1.0, da)
+        dirs[f"dir_{b}"][s] = np.where(db == 0, 1.0, db)
+        line[s] = f"circle {a}{b}"
+        run[s] = "ccw" if sense > 0 else "cw"
+        at += len(qa)
+    inputs.update(dirs)
+    d = exact.nominal_position(inputs) - exact.nominal_position(centres)
+    u = d / np.linalg.norm(d, axis=1, keepdims=True)
+    return PlanRows(inputs, np.zeros((n, 6), dtype=bool), u, line, run, tuple(axes))
+
+
+def plan_runs(machine: Machine, opt: PlanOptions, rng: np.random.Generator) -> PlanRows:
+    axes = _need_linear(machine, "runs")
+    k = opt.points or 3
+    grids = np.meshgrid(*[np.linspace(*_span(machine, a), k) for a in axes], indexing="ij")
+    m = grids[0].size
+    n = m * opt.runs
+    inputs = _base_inputs(machine, n)
+    for a, g in zip(axes, grids):
+        inputs[a] = np.tile(g.ravel(), opt.runs)
+    run = np.repeat([str(r) for r in range(1, opt.runs + 1)], m).astype(object)
+    return PlanRows(inputs, _components(n, ("ex", "ey", "ez")), None, np.full(n, "runs", dtype=object), run, ())
+
+
+PLAN_FUNCTIONS = {"grid": plan_grid, "iso230-2": plan_iso230_2, "diagonals": plan_diagonals,
+                  "circles": plan_circles, "random": plan_random, "runs": plan_runs}
+
+
+def _times(n: int, opt: PlanOptions, plan: str) -> np.ndarray:
+    """Seconds since the start: points measured one after the other over ``duration`` (or 2 s apart)."""
+    if plan == "runs" or n < 2:
+        return np.linspace(0.0, opt.duration, n) if n > 1 else np.zeros(n)
+    return 2.0 * np.arange(n)
+
+
+def _offsets(rows: PlanRows, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Per-row instrument offsets: (n, 6) for component rows, (n,) for readings along u."""
+    n = len(rows.line)
+    comp = np.zeros((n, 6))
+    along = np.zeros(n)
+    for line in dict.fromkeys(rows.line):
+        sel = rows.line == line
+        comp[sel] = rng.normal(0.0, OFFSET_SIZE, 6)
+        if rows.u is not None:
+            centre = rng.normal(0.0, OFFSET_SIZE, 3)
+            along[sel] = -rows.u[sel] @ centre + rng.normal(0.0, OFFSET_SIZE)
+    return comp, along
+
+
+def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
+                 options: PlanOptions | None = None, truth_name: str = "") -> str:
+    """CSV text of simulated measurements (see module docstring); ``noise`` σ in µm (µrad)."""
+    if plan not in PLAN_FUNCTIONS:
+        raise MachineDSLError(f"unknown plan {plan!r} — plans: {', '.join(PLANS)}")
+    if noise < 0 or not np.isfinite(noise):
+        raise MachineDSLError(f"--noise must be ≥ 0 (µm), not {noise:g}")
+    opt = options or PlanOptions()
+    if opt.points is not None and opt.points < 2:
+        raise MachineDSLError("--points must be at least 2")
+    if opt.runs < 1:
+        raise MachineDSLError("--runs must be at least 1")
+    rng = np.random.default_rng(seed)
+    rows = PLAN_FUNCTIONS[plan](machine, opt, rng)
+    n = len(rows.line)
+    t = _times(n, opt, plan)
+    inputs = dict(rows.inputs)
+    inputs["t"] = t
+    errors = ExactModel(machine).error(inputs)
+    comp_off, along_off = _offsets(rows, rng)
+    if opt.registered:
+        comp_off[:], along_off[:] = 0.0, 0.0
+    out = io.StringIO()
+    out.write(f"# units: length {machine.units.length}, angle {machine.units.angle}, error um, tilt urad\n")
+    if opt.registered:
+        out.write("# registered: yes\n")
+    out.write(f"# simulated by machinedsl: plan {plan}, noise {noise:g} um, seed {seed}, truth {truth_name or machine.name}\n")
+    names = list(machine.axis_names) + [f"dir_{a}" for a in rows.directions] + ["t", "run", "line"]
+    if rows.u is None:
+        measured = [c for k, c in enumerate(MEASURED) if rows.mask[:, k].any()]
+        names += measured
+    else:
+        names += ["ux", "uy", "uz", "e"]
+    out.write(",".join(names) + "\n")
+    noisy = rng.normal(0.0, noise, (n, 6)) if noise > 0 else np.zeros((n, 6))
+    for i in range(n):
+        cells = [_num(inputs[a][i]) for a in machine.axis_names]
+        cells += [_num(inputs[f"dir_{a}"][i]) for a in rows.directions]
+        cells += [_num(t[i]), str(rows.run[i]), str(rows.line[i])]
+        if rows.u is None:
+            for c in measured:
+                k = MEASURED.index(c)
+                cells.append(_num(errors[i, k] + comp_off[i, k] + noisy[i, k]) if rows.mask[i, k] else "")
+        else:
+            u = rows.u[i]
+            value = float(u @ errors[i, :3]) + along_off[i] + noisy[i, 0]
+            cells += [_num(u[0]), _num(u[1]), _num(u[2]), _num(value)]
+        out.write(",".join(cells) + "\n")
+    return out.getvalue()
+
+
+def _num(value: float) -> str:
+    value = float(value)
+    return "0" if value == 0 else f"{value:.12g}"
