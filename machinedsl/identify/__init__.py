@@ -1,0 +1,1 @@
+"""Identification: fitting error models to measurements, identifiability, diagnosis of what is missing."""

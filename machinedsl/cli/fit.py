@@ -1,0 +1,61 @@
+"""``machinedsl fit FILE DATA``: fit the machine's free error parameters to measurements."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from machinedsl.identify.fit import fit
+from machinedsl.identify.fitted_file import fitted_text, read_original
+from machinedsl.identify.summary import fit_table
+from machinedsl.io import atomic_write, check_writable
+from machinedsl.language import load_machine
+from machinedsl.measure import read_measurements
+
+ORDER = 41
+
+EPILOG = """The design matrix comes from the first-order model; instrument offsets (per line and measured
+component, DESIGN.md §4) are fitted as nuisances; aliased or unobservable parameters are held at 0 and
+reported; the result is refined against the exact error chain. Standard errors are 1 sigma.
+
+examples:
+  machinedsl fit machines/vmc3.machine tracker.csv
+  machinedsl fit machines/vmc3.machine tracker.csv --json
+  machinedsl fit machines/vmc3.machine tracker.csv -o vmc3.fitted.machine"""
+
+
+def register(sub) -> None:
+    p = sub.add_parser("fit", help="fit the error models to measurements",
+                       description="Fit a machine's free error parameters (models without [values]) to a "
+                                   "measurement CSV: values, standard errors, identifiability, rms before/after.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", metavar="FILE.machine")
+    p.add_argument("data", metavar="DATA.csv")
+    p.add_argument("-o", "--output", metavar="FITTED.machine", help="write the machine with the fitted values")
+    p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN.md §5)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    if args.output:
+        check_writable(args.output, args.force)
+    machine = load_machine(args.file)
+    meas = read_measurements(args.data, machine)
+    result = fit(machine, meas)
+    if args.output:
+        atomic_write(args.output, fitted_text(result, read_original(args.file)), args.force)
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2, allow_nan=False, default=_nan_safe))
+    else:
+        print("\n".join(fit_table(result)))
+        if args.output:
+            print(f"\nwrote {args.output}")
+    if not args.json:
+        sys.stdout.flush()
+    return 0
+
+
+def _nan_safe(value):
+    return None

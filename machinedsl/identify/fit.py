@@ -1,0 +1,294 @@
+"""Fitting a machine's error models to measurements (DESIGN.md §5 ``fit``, §7).
+
+1. The design matrix ∂(observation)/∂(parameter) from the first-order model, instrument offsets
+   projected out, columns scaled to unit norm.
+2. Identifiability: parameters no data can see (zero column after the offsets) and parameters
+   aliased with others (their scaled column lies in the span of the parameters before them, in
+   priority order: location errors first, then motion errors in file order) are held at zero and
+   reported — never fitted to noise.
+3. Linear least squares (QR) for the rest; nonlinear models (sines) by
+   ``scipy.optimize.least_squares`` with the analytic Jacobian from several starts.
+4. Refinement against the exact error chain (Gauss–Newton with the first-order Jacobian), so
+   noise-free data are recovered exactly, not to first order.
+5. Covariance σ² (JᵀJ)⁻¹ from the final Jacobian, σ² = RSS / dof.
+
+Units: values in the parameters' units (``Parameter.unit``), residuals µm (µrad for angles).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from machinedsl.identify import linear
+from machinedsl.identify.problem import Problem
+from machinedsl.kinematics.evaluate import FirstOrderModel
+from machinedsl.measure import MEASURED, Measurements
+from machinedsl.model import Machine, Parameter
+
+EXACT_ITERATIONS = 6
+
+
+@dataclass(frozen=True)
+class ParameterResult:
+    """One free parameter after the fit: ``status`` is fitted | aliased | not observable."""
+
+    parameter: Parameter
+    value: float
+    std: float | None
+    status: str = "fitted"
+    aliases: tuple[str, ...] = ()
+
+    def to_json(self) -> dict:
+        p = self.parameter
+        out = {"term": p.term, "model": p.model, "name": p.name, "symbol": p.symbol, "value": self.value,
+               "std": self.std, "unit": p.unit, "status": self.status}
+        if self.aliases:
+            out["aliases"] = list(self.aliases)
+        return out
+
+
+@dataclass(frozen=True)
+class LineGoodness:
+    """Seed 000's goodness of fit for one single-axis measurement line (Tables 2–5)."""
+
+    line: str
+    axis: str
+    component: str
+    terms: tuple[str, ...]
+    n: int
+    n_params: int
+    sse: float
+    r2: float
+    adjusted_r2: float
+    rmse: float
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Everything ``fit`` reports; ``to_json`` is the DESIGN.md §5 contract."""
+
+    machine: Machine
+    problem: Problem = field(repr=False)
+    x: np.ndarray
+    parameters: tuple[ParameterResult, ...]
+    residual: np.ndarray = field(repr=False)
+    rms_before: float
+    rms_after: float
+    n_values: int
+    dof: int
+    sigma: float
+    identifiability: dict
+    goodness: tuple[LineGoodness, ...] = ()
+    warnings: tuple[str, ...] = ()
+    kept: tuple[int, ...] = ()
+
+    def values(self) -> dict[str, float]:
+        """Fitted values by parameter symbol (held ones zero)."""
+        return {r.parameter.symbol: r.value for r in self.parameters}
+
+    def to_json(self) -> dict:
+        return {
+            "machine": self.machine.name,
+            "data": self.problem.meas.path,
+            "rms_before": self.rms_before,
+            "rms_after": self.rms_after,
+            "n_values": self.n_values,
+            "n_offsets": self.problem.obs.n_nuisance,
+            "dof": self.dof,
+            "sigma": self.sigma,
+            "parameters": [r.to_json() for r in self.parameters],
+            "identifiability": self.identifiability,
+            "goodness": [g.__dict__ | {"terms": list(g.terms)} for g in self.goodness],
+            "warnings": list(self.warnings),
+        }
+
+
+def _rms(r: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(r**2))) if len(r) else 0.0
+
+
+def priority(problem: Problem) -> list[int]:
+    """Order in which free parameters claim shared directions: location errors first, then file order."""
+    params = problem.free_parameters
+    return sorted(range(len(params)), key=lambda k: (not problem.machine.term(params[k].term).is_location, k))
+
+
+def _nonlinear_fit(problem: Problem, sel: linear.Selection, x0: np.ndarray) -> np.ndarray:
+    """Least squares over the kept parameters from several starts (frequencies of sines scaled)."""
+    kept = sel.kept
+
+    def fun(z):
+        x = x0.copy()
+        x[kept] = z
+        return problem.residual(x, exact=False)
+
+    def jac(z):
+        x = x0.copy()
+        x[kept] = z
+        return -problem.obs.project(problem.jacobian(x))[:, kept]
+
+    best = None
+    nl = problem.nonlinear[kept]
+    for factor in (1.0, 0.5, 2.0, 3.0, 0.25):
+        start = x0[kept].copy()
+        start[nl] = np.where(_is_frequency(problem, kept)[nl], start[nl] * factor, start[nl])
+        # linear parameters from a linear solve at this start
+        x = x0.copy()
+        x[kept] = start
+        a = problem.obs.project(problem.jacobian(x))
+        lin = ~problem.nonlinear
+        sub = linear.select(a[:, lin], np.linalg.norm(a[:, lin], axis=0) + 1e-300, list(range(int(lin.sum()))))
+        x[lin] += linear.solve(a[:, lin], problem.residual(x, exact=False), sub)
+        try:
+            out = least_squares(fun, x[kept], jac=jac, method="trf", x_scale="jac", max_nfev=200)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        if best is None or out.cost < best.cost:
+            best = out
+    x = x0.copy()
+    if best is not None:
+        x[kept] = best.x
+    return x
+
+
+def _is_frequency(problem: Problem, kept: np.ndarray) -> np.ndarray:
+    params = problem.free_parameters
+    return np.array([params[k].name.startswith("b") and problem.nonlinear[k] for k in kept], dtype=bool)
+
+
+def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
+    """Fit the free parameters of ``problem`` (see the module docstring)."""
+    machine, obs = problem.machine, problem.obs
+    params = problem.free_parameters
+    n_free = len(params)
+    x = problem.initial()
+    raw = problem.jacobian(x)
+    a = obs.project(raw)
+    sel = linear.select(a, np.linalg.norm(raw, axis=0), priority(problem))
+    if n_free:
+        if problem.nonlinear.any():
+            x = _nonlinear_fit(problem, sel, x)
+        else:
+            x = x + linear.solve(a, problem.residual(x, exact=False), sel)
+    if exact and len(sel.kept):
+        for _ in range(EXACT_ITERATIONS):
+            r = problem.residual(x, exact=True)
+            if problem.nonlinear.any():
+                a = obs.project(problem.jacobian(x))
+            dx = linear.solve(a, r, sel)
+            x = x + dx
+            if np.all(np.abs(dx) <= 1e-12 * np.maximum(np.abs(x), 1e-300) + 1e-15):
+                break
+    residual = problem.residual(x, exact=exact)
+    a_final = obs.project(problem.jacobian(x)) if problem.nonlinear.any() else a
+    n_obs = obs.n
+    dof = n_obs - obs.n_nuisance - len(sel.kept)
+    rss = float(residual @ residual)
+    sigma = float(np.sqrt(rss / dof)) if dof > 0 else float("nan")
+    final = linear.select(a_final, np.linalg.norm(raw, axis=0), [int(k) for k in sel.kept] +
+                          [int(k) for k in sel.held]) if len(sel.kept) else sel
+    cov = linear.covariance(final, sigma**2 if dof > 0 else np.nan, n_free)
+    results, warnings = _parameter_results(params, x, cov, sel)
+    weak, pairs = linear.weak_and_correlated(final, n_free)
+    names = [p.symbol for p in params]
+    ident = {
+        "rank": int(len(sel.kept)),
+        "n_params": n_free,
+        "condition": final.condition if np.isfinite(final.condition) else None,
+        "aliased": [[names[h]] + [names[k] for k, _ in sel.aliases.get(int(h), [])] for h in sel.held]
+        + [[names[u]] for u in sel.unobservable],
+        "not_observable": [names[u] for u in sel.unobservable],
+        "weak": [names[w] for w in weak],
+        "correlated": [[names[i], names[k], rho] for i, k, rho in pairs],
+        "combinations": [_combination(names, int(h), sel.aliases.get(int(h), [])) for h in sel.held],
+    }
+    if final.condition > 1e6 and np.isfinite(final.condition):
+        warnings.append(f"ill-conditioned fit: condition number {final.condition:.3g} of the column-scaled design "
+                        "matrix — some parameters are nearly aliased (see identifiability.weak)")
+    for name in ident["weak"]:
+        warnings.append(f"{name}: weakly determined by these data (variance inflation > {linear.WEAK_VIF:g})")
+    if dof <= 0:
+        warnings.append(f"no degrees of freedom left ({n_obs} values, {obs.n_nuisance} offsets, {len(sel.kept)} "
+                        "parameters): standard errors unknown")
+    return FitResult(machine, problem, x, tuple(results), residual, _rms(problem.y_projected), _rms(residual),
+                     problem.meas.n_values, dof, sigma, ident, tuple(_goodness(problem, residual, sel)),
+                     tuple(problem.meas.warnings) + tuple(warnings), tuple(int(k) for k in sel.kept))
+
+
+def _combination(names: list[str], held: int, group: list[tuple[int, float]]) -> str:
+    if not group:
+        return f"{names[held]} has no effect these data can see apart from the other parameters"
+    parts = " ".join(f"{'+' if c >= 0 else '-'} {abs(c):.4g}·{names[k]}" for k, c in group)
+    return f"{names[held]} acts like {parts.lstrip('+ ')}"
+
+
+def _parameter_results(params: list[Parameter], x: np.ndarray, cov: np.ndarray,
+                       sel: linear.Selection) -> tuple[list[ParameterResult], list[str]]:
+    out, warnings = [], []
+    names = [p.symbol for p in params]
+    held = {int(h) for h in sel.held}
+    unobs = {int(u) for u in sel.unobservable}
+    for k, p in enumerate(params):
+        if k in unobs:
+            out.append(ParameterResult(p, 0.0, None, "not observable"))
+            warnings.append(f"{p.symbol}: not observable with these data (held at 0)")
+        elif k in held:
+            group = tuple(names[j] for j, _ in sel.aliases.get(k, []))
+            out.append(ParameterResult(p, 0.0, None, "aliased", group))
+            warnings.append(f"{p.symbol}: aliased with {', '.join(group) or 'the offsets'} — these data cannot tell "
+                            "them apart; held at 0")
+        else:
+            var = cov[k, k]
+            out.append(ParameterResult(p, float(x[k]), float(np.sqrt(var)) if np.isfinite(var) else None))
+    return out, warnings
+
+
+def _goodness(problem: Problem, residual: np.ndarray, sel: linear.Selection) -> list[LineGoodness]:
+    """Per single-axis line with one measured component: SSE, R², adjusted R², RMSE (seed 000)."""
+    meas, obs, machine = problem.meas, problem.obs, problem.machine
+    if not meas.has_lines:
+        return []
+    y = problem.y_projected
+    out = []
+    kept = {int(k) for k in sel.kept}
+    params = problem.free_parameters
+    for line in dict.fromkeys(meas.line):
+        sel_obs = np.flatnonzero(meas.line[obs.row] == line)
+        labels = set(obs.label[sel_obs])
+        rows = obs.row[sel_obs]
+        moving = [a for a in machine.axis_names if np.ptp(meas.inputs[a][rows]) > 0]
+        if len(labels) != 1 or len(moving) != 1 or "e" in labels:
+            continue
+        component = labels.pop()
+        axis = moving[0]
+        k6 = MEASURED.index(component)
+        terms = tuple(t.name for t in machine.terms if t.axis == axis and any(u.values is None for u in t.models))
+        n_params = sum(1 for k, p in enumerate(params) if k in kept and p.term in terms)
+        # only terms that move this component on this line count as the line's model
+        terms = tuple(t for t in terms if _moves(problem, t, rows, k6))
+        n_params = sum(1 for k, p in enumerate(params) if k in kept and p.term in terms)
+        r = residual[sel_obs]
+        n = len(r)
+        sse = float(r @ r)
+        sst = float(y[sel_obs] @ y[sel_obs])
+        r2 = 1 - sse / sst if sst > 0 else float("nan")
+        adj = 1 - (1 - r2) * (n - 1) / (n - n_params - 1) if n - n_params - 1 > 0 else float("nan")
+        rmse = float(np.sqrt(sse / (n - n_params))) if n > n_params else float("nan")
+        out.append(LineGoodness(str(line), axis, component, terms, n, n_params, sse, r2, adj, rmse))
+    return out
+
+
+def _moves(problem: Problem, term: str, rows: np.ndarray, k6: int) -> bool:
+    machine = problem.machine
+    names = [t.name for t in machine.terms]
+    cols = problem.first_order.columns({k: v[rows] for k, v in problem.inputs.items()})
+    return bool(np.any(np.abs(cols[:, k6, names.index(term)]) > 1e-12))
+
+
+def fit(machine: Machine, meas: Measurements, exact: bool = True,
+        first_order: FirstOrderModel | None = None) -> FitResult:
+    """Fit ``machine``'s free parameters to ``meas`` (see the module docstring)."""
+    return fit_problem(Problem(machine, meas, first_order), exact=exact)

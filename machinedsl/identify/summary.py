@@ -1,0 +1,48 @@
+"""Plain-text summaries of fits (the ``fit`` command's table and seed 000's goodness table)."""
+
+from __future__ import annotations
+
+from machinedsl.identify.fit import FitResult
+
+
+def _g(value: float | None, width: int = 11) -> str:
+    if value is None:
+        return " " * (width - 1) + "-"
+    return f"{value:{width}.4g}"
+
+
+def fit_table(result: FitResult) -> list[str]:
+    """The parameter table, identifiability and per-line goodness, as lines of text."""
+    meas = result.problem.meas
+    out = [f"{result.machine.name} against {meas.path}: {result.n_values} values, {result.problem.obs.n_nuisance} "
+           f"instrument offsets, {result.identifiability['rank']} of {result.identifiability['n_params']} "
+           "parameters fitted",
+           f"rms before {result.rms_before:.4g} um -> after {result.rms_after:.4g} um "
+           f"(sigma {result.sigma:.3g} um, dof {result.dof})", ""]
+    if result.parameters:
+        out.append(f"  {'term':<8}{'model':<10}{'name':<6}{'value':>12}{'std':>11}  {'unit':<12}status")
+        for r in result.parameters:
+            p = r.parameter
+            status = "" if r.status == "fitted" else r.status + (f" ({', '.join(r.aliases)})" if r.aliases else "")
+            out.append(f"  {p.term:<8}{p.model:<10}{p.name:<6}{_g(r.value, 12)}{_g(r.std)}  {p.unit:<12}{status}")
+    else:
+        out.append("  nothing to fit: every model has known values")
+    ident = result.identifiability
+    cond = "inf" if ident["condition"] is None else f"{ident['condition']:.4g}"
+    out += ["", f"identifiability: rank {ident['rank']} / {ident['n_params']}, condition {cond} (column-scaled)"]
+    for line in ident["combinations"]:
+        out.append(f"  aliased: {line} — held at 0")
+    for name in ident["not_observable"]:
+        out.append(f"  {name}: not observable with these data — held at 0")
+    for a, b, rho in ident["correlated"]:
+        out.append(f"  strongly correlated: {a}, {b} (rho {rho:+.3f})")
+    if result.goodness:
+        out += ["", "goodness per line (seed 000, Tables 2-5):",
+                f"  {'line':<14}{'axis':<6}{'comp':<6}{'n':>5}{'p':>4}{'SSE':>12}{'R2':>10}{'adj R2':>10}{'RMSE':>10}"]
+        for g in result.goodness:
+            out.append(f"  {g.line:<14}{g.axis:<6}{g.component:<6}{g.n:>5}{g.n_params:>4}{g.sse:>12.4g}"
+                       f"{g.r2:>10.5f}{g.adjusted_r2:>10.5f}{g.rmse:>10.4g}")
+    for w in result.warnings:
+        if "held at 0" not in w:  # those are listed under identifiability above
+            out.append(f"warning: {w}")
+    return out
