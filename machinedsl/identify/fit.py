@@ -173,15 +173,10 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
             x = _nonlinear_fit(problem, sel, x)
         else:
             x = x + linear.solve(a, problem.residual(x, exact=False), sel)
+    notes: list[str] = []
     if exact and len(sel.kept):
-        for _ in range(EXACT_ITERATIONS):
-            r = problem.residual(x, exact=True)
-            if problem.nonlinear.any():
-                a = obs.project(problem.jacobian(x))
-            dx = linear.solve(a, r, sel)
-            x = x + dx
-            if np.all(np.abs(dx) <= 1e-12 * np.maximum(np.abs(x), 1e-300) + 1e-15):
-                break
+        x, exact, note = _exact_refinement(problem, a, sel, x)
+        notes += [note] if note else []
     residual = problem.residual(x, exact=exact)
     a_final = obs.project(problem.jacobian(x)) if problem.nonlinear.any() else a
     n_obs = obs.n
@@ -192,6 +187,7 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
                           [int(k) for k in sel.held]) if len(sel.kept) else sel
     cov = linear.covariance(final, sigma**2 if dof > 0 else np.nan, n_free)
     results, warnings = _parameter_results(params, x, cov, sel)
+    warnings += notes
     weak, pairs = linear.weak_and_correlated(final, n_free)
     names = [p.symbol for p in params]
     ident = {
@@ -216,6 +212,33 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     return FitResult(machine, problem, x, tuple(results), residual, _rms(problem.y_projected), _rms(residual),
                      problem.meas.n_values, dof, sigma, ident, tuple(_goodness(problem, residual, sel)),
                      tuple(problem.meas.warnings) + tuple(warnings), tuple(int(k) for k in sel.kept))
+
+
+def _exact_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection,
+                      x: np.ndarray) -> tuple[np.ndarray, bool, str]:
+    """Gauss–Newton against the exact chain, each step kept only if it lowers the residual.
+
+    Returns the values, whether the exact residual is to be reported, and a warning (or "").
+    """
+    rss_first = float(np.sum(problem.residual(x, exact=False) ** 2))
+    r = problem.residual(x, exact=True)
+    rss = float(r @ r)
+    for _ in range(EXACT_ITERATIONS):
+        if problem.nonlinear.any():
+            a = problem.obs.project(problem.jacobian(x))
+        dx = linear.solve(a, r, sel)
+        trial = x + dx
+        r_new = problem.residual(trial, exact=True)
+        rss_new = float(r_new @ r_new)
+        if not np.isfinite(rss_new) or rss_new > rss:
+            break
+        x, r, rss = trial, r_new, rss_new
+        if np.all(np.abs(dx) <= 1e-12 * np.maximum(np.abs(x), 1e-300) + 1e-15):
+            break
+    if rss > 1.5 * rss_first + 1e-18:
+        return x, False, ("the exact error chain differs from the first-order model by more than the residual at these "
+                          "values (nearly aliased parameters with large values): residuals and values are first order")
+    return x, True, ""
 
 
 def _combination(names: list[str], held: int, group: list[tuple[int, float]]) -> str:

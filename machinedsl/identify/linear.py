@@ -45,8 +45,7 @@ def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int]) -> Selecti
     if not candidates:
         return Selection(np.array([], int), np.array([], int), unobs, {}, scale, np.zeros((0, 0)), 1.0)
     scaled = a[:, candidates] / scale[candidates]
-    r_full = scipy.linalg.qr(scaled, mode="r", overwrite_a=False, check_finite=False)[0][: len(candidates)]
-    r_full = r_full[:, : len(candidates)]
+    r_full = r_factor(scaled)
     kept_local: list[int] = []
     basis = np.zeros((r_full.shape[0], 0))
     held_local: list[int] = []
@@ -74,7 +73,25 @@ def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int]) -> Selecti
     held = np.array([candidates[k] for k in held_local], dtype=int)
     # R of the kept columns alone, in kept order (QR of r_kept keeps RᵀR = AᵀA)
     r_small = np.linalg.qr(r_kept, mode="r") if kept_local else np.zeros((0, 0))
+    r_small = r_small[: len(kept_local)]
     return Selection(kept, held, unobs, aliases, scale, r_small, condition)
+
+
+def is_large(n: int, p: int) -> bool:
+    """Tall problems (n·p² above ~2e8 flops) go through the Gram matrix: far faster, slightly less precise."""
+    return n * p * p > 2e8
+
+
+def r_factor(scaled: np.ndarray) -> np.ndarray:
+    """A square factor R with RᵀR = AᵀA: R of a QR (small problems), or from the eigen-decomposition of the
+    Gram matrix (large ones; rank decisions then resolve singular values down to ~1e-7 only)."""
+    n, p = scaled.shape
+    if not is_large(n, p):
+        r = scipy.linalg.qr(scaled, mode="r", check_finite=False)[0]
+        return np.vstack([r[:p], np.zeros((max(p - r.shape[0], 0), p))])[:p]
+    gram = scaled.T @ scaled
+    lam, v = np.linalg.eigh(gram)
+    return (np.sqrt(np.clip(lam, 0.0, None))[:, None] * v.T)
 
 
 def solve(a: np.ndarray, y: np.ndarray, sel: Selection) -> np.ndarray:
@@ -82,9 +99,13 @@ def solve(a: np.ndarray, y: np.ndarray, sel: Selection) -> np.ndarray:
     x = np.zeros(a.shape[1])
     if len(sel.kept):
         scaled = a[:, sel.kept] / sel.scale[sel.kept]
-        q, r = np.linalg.qr(scaled)
-        z = scipy.linalg.solve_triangular(r, q.T @ y) if np.all(np.abs(np.diag(r)) > 0) else \
-            np.linalg.lstsq(scaled, y, rcond=None)[0]
+        if is_large(*scaled.shape):
+            rhs = scaled.T @ y
+            z = scipy.linalg.cho_solve(scipy.linalg.cho_factor(scaled.T @ scaled), rhs)
+        else:
+            q, r = np.linalg.qr(scaled)
+            z = scipy.linalg.solve_triangular(r, q.T @ y) if np.all(np.abs(np.diag(r)) > 0) else \
+                np.linalg.lstsq(scaled, y, rcond=None)[0]
         x[sel.kept] = z / sel.scale[sel.kept]
     return x
 

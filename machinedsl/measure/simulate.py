@@ -33,6 +33,8 @@ from machinedsl.measure.csvfile import MEASURED
 from machinedsl.model import Machine
 
 PLANS = ("grid", "iso230-2", "diagonals", "circles", "random", "runs")
+#: plans whose rows carry a time column (the others are taken as one moment)
+TIMED = ("iso230-2", "runs")
 #: standard deviation of the simulated instrument offsets, µm
 OFFSET_SIZE = 10.0
 
@@ -298,7 +300,8 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
     n = len(rows.line)
     t = _times(n, opt, plan)
     inputs = dict(rows.inputs)
-    inputs["t"] = t
+    if plan in TIMED:
+        inputs["t"] = t
     errors = ExactModel(machine).error(inputs)
     comp_off, along_off = _offsets(rows, rng)
     if opt.registered:
@@ -308,7 +311,8 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
     if opt.registered:
         out.write("# registered: yes\n")
     out.write(f"# simulated by machinedsl: plan {plan}, noise {noise:g} um, seed {seed}, truth {truth_name or machine.name}\n")
-    names = list(machine.axis_names) + [f"dir_{a}" for a in rows.directions] + ["t", "run", "line"]
+    timed = plan in TIMED
+    names = list(machine.axis_names) + [f"dir_{a}" for a in rows.directions] + (["t"] if timed else []) + ["run", "line"]
     if rows.u is None:
         measured = [c for k, c in enumerate(MEASURED) if rows.mask[:, k].any()]
         names += measured
@@ -319,7 +323,7 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
     for i in range(n):
         cells = [_num(inputs[a][i]) for a in machine.axis_names]
         cells += [_num(inputs[f"dir_{a}"][i]) for a in rows.directions]
-        cells += [_num(t[i]), str(rows.run[i]), str(rows.line[i])]
+        cells += ([_num(t[i])] if timed else []) + [str(rows.run[i]), str(rows.line[i])]
         if rows.u is None:
             for c in measured:
                 k = MEASURED.index(c)

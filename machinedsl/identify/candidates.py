@@ -1,0 +1,232 @@
+"""The candidate library of ``diagnose``: physical effects a model may be missing.
+
+Every candidate is one statement a user can paste before the machine's closing brace
+(``errors { EXX += backlash }``), with a kind and a sentence on its physical cause:
+
+- every ISO 230-1/-7 term of every axis that the model lacks — motion errors, and the location
+  errors that mean something (DESIGN.md §2): the orientations of a linear axis; the two positions
+  across a rotary axis, its two tilts and its zero offset. Never a translation of a linear axis or
+  along a rotary axis's own direction (those only move the tool or workpiece placement);
+- backlash on each axis's positioning;
+- drift and thermal growth on each linear axis's positioning (when the data have time);
+- cyclic errors of each linear axis over a range of periods (lead-screw pitches, fractions of the stroke);
+- higher orders of the polynomial models already in the model.
+
+Plugins: a term-model plugin (entry-point group ``machinedsl.terms``) may define
+``candidates(axis: AxisInfo, machine) -> list[tuple[term, model_text, cause]]``; its proposals join the library.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from machinedsl.language.iso import describe
+from machinedsl.model import Joint, Machine
+from machinedsl.terms import AxisInfo, available_models
+
+#: lead-screw pitches and other cycle lengths tried, mm (converted to the file's length unit)
+PITCHES_MM = (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10, 12, 12.5, 16, 20, 25, 32, 40, 50, 64, 80, 100, 125, 160, 200)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A proposed addition: ``term`` gets ``model`` (text as written in a file), new term or ``+=``."""
+
+    term: str
+    axis: str
+    component: str
+    is_location: bool
+    model: str
+    kind: str
+    cause: str
+    new_term: bool
+
+    @property
+    def snippet(self) -> str:
+        return f"errors {{ {self.term} {'=' if self.new_term else '+='} {self.model} }}"
+
+    @property
+    def label(self) -> str:
+        return f"{self.term} {'=' if self.new_term else '+='} {self.model}"
+
+
+def _own(joint: Joint) -> int:
+    """0..2: the local direction an axis moves along / turns about (its largest component)."""
+    d = [abs(float(c)) for c in joint.direction]
+    return d.index(max(d))
+
+
+def axis_info(machine: Machine, joint: Joint, component: str) -> AxisInfo:
+    return AxisInfo(joint.axis, joint.kind, joint.range, machine.units.position_unit(joint.kind),
+                    machine.units.term_unit(component in "XYZ"))
+
+
+def _length_mm(machine: Machine) -> float:
+    from machinedsl.model.units import FACTORS
+
+    return float(FACTORS["length"][machine.units.length])
+
+
+def _turn(machine: Machine) -> float:
+    return 360.0 if machine.units.angle == "deg" else 6.283185307179586
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.6g}"
+
+
+def parse_model_text(text: str) -> tuple[str, tuple[float, ...], dict[str, float]]:
+    """``fourier(1, period=10)`` -> ("fourier", (1.0,), {"period": 10.0}) (numbers only, as candidates write them)."""
+    m = re.fullmatch(r"\s*([A-Za-z_]\w*)\s*(?:\((.*)\))?\s*", text)
+    if m is None:
+        raise ValueError(f"cannot read model text {text!r}")
+    name, inside = m.group(1), m.group(2)
+    args: list[float] = []
+    kwargs: dict[str, float] = {}
+    for part in (inside or "").split(","):
+        part = part.strip()
+        if not part:
+            continue
+        if "=" in part:
+            key, value = part.split("=", 1)
+            kwargs[key.strip()] = float(value)
+        else:
+            args.append(float(part))
+    return name, tuple(args), kwargs
+
+
+def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] | None = None) -> list[Candidate]:
+    """Every candidate for ``machine`` (``duration``: time span of the data, s; 0 = no time candidates)."""
+    present = {t.name: t for t in machine.terms}
+    out: list[Candidate] = []
+
+    def add(term: str, joint: Joint, component: str, location: bool, model: str, kind: str, cause: str) -> None:
+        new = term not in present
+        out.append(Candidate(term, joint.axis, component, location, model, kind, cause, new))
+
+    for joint in machine.axes:
+        if machine.axis_side(joint.axis) not in ("tool", "workpiece"):
+            continue
+        axis = joint.axis
+        d = _own(joint)
+        own_t, own_r = "XYZ"[d], "ABC"[d]
+        span = (joint.range[1] - joint.range[0]) if joint.range else None
+        if joint.kind == "linear":
+            for comp in "XYZABC":
+                term = f"E{comp}{axis}"
+                if term in present:
+                    continue
+                if comp in "XYZ":
+                    model = "legendre(3)" if comp == own_t and joint.range else ("legendre(2)" if joint.range else "poly(2)")
+                else:
+                    model = "poly(1)"
+                add(term, joint, comp, False, model, "motion error", _motion_cause(machine, term, axis, comp, own_t))
+            for comp in "ABC":
+                term = f"E{comp}0{axis}"
+                if term not in present:
+                    add(term, joint, comp, True, "const", "squareness", _location_cause(term, axis, comp, "linear"))
+        else:
+            turn = _turn(machine)
+            for comp in "XYZABC":
+                term = f"E{comp}{axis}"
+                if term not in present:
+                    add(term, joint, comp, False, f"fourier(1, period={_fmt(turn)})", "motion error",
+                        _motion_cause(machine, term, axis, comp, own_r))
+            for comp in [c for c in "XYZ" if c != own_t] + list("ABC"):
+                term = f"E{comp}0{axis}"
+                if term not in present:
+                    add(term, joint, comp, True, "const", "location error", _location_cause(term, axis, comp, "rotary"))
+        pos = f"E{own_t if joint.kind == 'linear' else own_r}{axis}"
+        pos_comp = own_t if joint.kind == "linear" else own_r
+        if not _has_model(present.get(pos), "backlash"):
+            add(pos, joint, pos_comp, False, "backlash", "backlash",
+                f"lost motion when {axis} reverses: play in the drive (ball-screw nut, bearings, gears) or an "
+                "uncompensated reversal error")
+        if joint.kind != "linear":
+            continue
+        if duration > 0:
+            for tau in (duration / 3, duration):
+                if not _has_model(present.get(pos), "thermal"):
+                    add(pos, joint, pos_comp, False, f"thermal(tau={_fmt(tau)})", "thermal",
+                        f"{axis} positioning error grows with position and with time: thermal expansion of the {axis} "
+                        "drive (ball screw) as it warms up")
+            if not _has_model(present.get(pos), "drift"):
+                add(pos, joint, pos_comp, False, "drift", "drift",
+                    f"the reading along {axis} drifts in time: warm-up of the machine structure or of the set-up")
+                add(pos, joint, pos_comp, False, f"drift(tau={_fmt(duration / 3)})", "drift",
+                    f"the reading along {axis} settles in time: warm-up of the machine structure or of the set-up")
+        if span:
+            scale = 1.0 / _length_mm(machine)
+            tried = periods if periods is not None else tuple(p * scale for p in PITCHES_MM)
+            for period in tried:
+                if period < span / 1.5:
+                    add(pos, joint, pos_comp, False, f"fourier(1, period={_fmt(period)})", "cyclic",
+                        f"a cyclic error of period {_fmt(period)} {machine.units.length} on {axis}: lead-screw pitch "
+                        "error or drunkenness (once per screw turn), or an encoder/scale interpolation error")
+    for term in machine.terms:
+        for use in term.models:
+            m = re.fullmatch(r"(legendre|poly)\((\d+)\)", use.text.split("[")[0].strip())
+            if m and use.variable == term.axis:
+                joint = machine.axis(term.axis)
+                if machine.axis_side(term.axis) not in ("tool", "workpiece"):
+                    continue
+                n = int(m.group(2)) + 1
+                if m.group(1) == "legendre" and joint.range is None:
+                    continue
+                add(term.name, joint, term.component, False, f"{m.group(1)}({n})", "higher order",
+                    f"{term.name} has more shape along {term.axis} than {use.text} can follow: "
+                    "a higher-order term (worn or bent guideway, pitch error of a longer wavelength)")
+    out += _plugin_candidates(machine, present)
+    seen: set[str] = set()
+    unique = []
+    for c in out:
+        if c.label not in seen:
+            seen.add(c.label)
+            unique.append(c)
+    return unique
+
+
+def _has_model(term, name: str) -> bool:
+    return term is not None and any(u.model == name for u in term.models)
+
+
+def _motion_cause(machine: Machine, term: str, axis: str, comp: str, own: str) -> str:
+    from machinedsl.language.iso import split_iso_name
+
+    iso = split_iso_name(term, machine.axis_names)
+    what = describe(term, iso, machine.axis(axis).kind)
+    if machine.axis(axis).kind == "linear":
+        if comp in "XYZ":
+            why = "the guideway is not straight" if comp != own else "pitch error of the drive or scale"
+        else:
+            why = "the carriage tilts as it moves (guideway not flat or twisted); the error grows with the lever arm"
+    else:
+        why = "the rotary axis wobbles or runs out as it turns (bearing error, once-per-turn)"
+    return f"{what} is not in the model: {why}"
+
+
+def _location_cause(term: str, axis: str, comp: str, kind: str) -> str:
+    about = {"A": "x", "B": "y", "C": "z"}.get(comp)
+    if kind == "linear":
+        return (f"the {axis} guideway is turned about {about} relative to the axis that carries it: "
+                "out-of-squareness (assembly, re-levelling, or a crash)")
+    if comp in "XYZ":
+        return f"the {axis} axis line is offset in {comp.lower()} from where the model puts it (ISO 230-7 location error)"
+    return (f"the {axis} axis is turned about {about} from its nominal line, or its zero is off "
+            "(ISO 230-7 location error; for a joint about its own direction: the mastering/encoder zero)")
+
+
+def _plugin_candidates(machine: Machine, present: dict) -> list[Candidate]:
+    out = []
+    for model in available_models().values():
+        hook = getattr(model, "candidates", None)
+        if not callable(hook):
+            continue
+        for joint in machine.axes:
+            info = axis_info(machine, joint, "X")
+            for term, text, cause in hook(info, machine) or ():
+                comp = term[1]
+                out.append(Candidate(term, joint.axis, comp, term[2:3] == "0" and term[3:] == joint.axis, text,
+                                     f"plugin {model.name}", cause, term not in present))
+    return out

@@ -1,0 +1,298 @@
+"""What the model misses: score candidate effects against the residuals of the current fit.
+
+After the fit, the residual r is orthogonal to the instrument offsets and to the fitted model's
+columns. For each candidate (a statement from :mod:`machinedsl.identify.candidates`) its design
+columns C are projected onto the same complement (C⊥). Then:
+
+- **alias detection**: a candidate whose C⊥ vanishes (relative to C) cannot be told apart from the
+  model and the offsets, or is invisible at the measured points (a cyclic error sampled once per
+  period) — it is listed under ``aliased``, not scored as absent;
+- **score (Lagrange-multiplier) test**: LM = dof · ‖P_C⊥ r‖² / ‖r‖² ~ χ²(rank C⊥) under "no effect";
+- **stopping rule**: a candidate is *significant* when its Bonferroni-corrected p-value is below
+  ``ALPHA``, its ΔBIC below ``BIC_GATE``, and the effect it explains is at least ``PRACTICAL`` × the
+  noise (RMS), so that tiny real-but-irrelevant effects do not count;
+- **forward selection**: the best significant candidate (lowest ΔBIC) is added, the others are
+  re-scored against the new residual (those it explains become its ``aliases``), until none passes.
+
+The noise (µm) is estimated from repeated points when the data have enough of them, else from the
+final model's residual degrees of freedom.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cache
+
+import numpy as np
+import sympy as sp
+from scipy import stats
+
+from machinedsl.identify.candidates import Candidate, axis_info, library, parse_model_text
+from machinedsl.identify.fit import FitResult, fit_problem
+from machinedsl.identify.problem import Problem
+from machinedsl.kinematics.evaluate import FirstOrderModel
+from machinedsl.language import parse_machine
+from machinedsl.measure import Measurements
+from machinedsl.model import Machine
+from machinedsl.terms import DIRECTION, TIME, Q, available_models, param_symbol
+
+ALPHA = 0.01
+BIC_GATE = -10.0
+PRACTICAL = 0.1
+ALIAS_TOL = 1e-6
+SAME_EFFECT = 0.98
+MAX_STEPS = 6
+#: between candidates that explain the data equally well, the simpler physical reading first
+KIND_RANK = {"squareness": 0, "location error": 0, "backlash": 1, "motion error": 2, "cyclic": 3, "higher order": 4,
+             "thermal": 5, "drift": 6}
+
+
+@dataclass(frozen=True)
+class Scored:
+    """One candidate's test result (µm; ``dof``: columns it adds that the data can see)."""
+
+    candidate: Candidate
+    dof: int
+    rms_after: float
+    p_value: float
+    delta_bic: float
+    effect_rms: float
+    significant: bool = False
+    aliases: tuple[str, ...] = ()
+    step: int = 0
+
+    def to_json(self) -> dict:
+        c = self.candidate
+        return {"term": c.term, "model": c.model, "snippet": c.snippet, "rms_after": self.rms_after,
+                "p_value": self.p_value, "delta_bic": self.delta_bic, "aliases": list(self.aliases),
+                "significant": self.significant, "kind": c.kind, "cause": c.cause, "dof": self.dof,
+                "effect_rms": self.effect_rms}
+
+
+@dataclass(frozen=True)
+class AliasedCandidate:
+    candidate: Candidate
+    reason: str
+
+    def to_json(self) -> dict:
+        c = self.candidate
+        return {"term": c.term, "model": c.model, "snippet": c.snippet, "kind": c.kind, "reason": self.reason}
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """The result of ``diagnose``; ``to_json`` is the DESIGN.md §5 contract."""
+
+    fit: FitResult = field(repr=False)
+    rms: float
+    noise: float
+    noise_source: str
+    missing: tuple[Scored, ...]
+    candidates: tuple[Scored, ...]
+    aliased: tuple[AliasedCandidate, ...]
+    where: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def verdict(self) -> str:
+        return "missing effect" if self.missing else "consistent with noise"
+
+    def to_json(self) -> dict:
+        return {"machine": self.fit.machine.name, "data": self.fit.problem.meas.path, "rms": self.rms,
+                "noise": self.noise, "noise_source": self.noise_source, "verdict": self.verdict,
+                "missing": [s.to_json() for s in self.missing],
+                "candidates": [s.to_json() for s in self.candidates],
+                "aliased": [a.to_json() for a in self.aliased], "where": list(self.where),
+                "warnings": list(self.warnings)}
+
+
+def augmented(machine: Machine, cands: list[Candidate]) -> Machine:
+    """The machine with every new candidate term added as ``const`` (for its first-order columns)."""
+    new = sorted({c.term for c in cands if c.new_term})
+    if not new:
+        return machine
+    text = machine.source
+    end = text.rstrip().rfind("}")
+    block = "\n".join(f"    errors {{ {t} = const }}" for t in new)
+    return parse_machine(text[:end] + block + "\n" + text[end:], machine.path)
+
+
+@cache
+def _basis_functions(model: str, args: tuple, kwargs: tuple, info) -> tuple:
+    basis = available_models()[model].bind(args, dict(kwargs), info)
+    if not basis.linear:
+        raise ValueError("nonlinear candidate models are not supported")
+    exprs = [sp.diff(basis.expression, param_symbol(k)) for k in range(basis.n_params)]
+    return tuple(sp.lambdify((Q, DIRECTION, TIME), e, modules="numpy") for e in exprs), basis.n_params
+
+
+def candidate_columns(problem: Problem, term_columns: dict[str, np.ndarray], cand: Candidate) -> np.ndarray:
+    """(n_obs, k) design columns of a candidate, offsets not projected."""
+    machine = problem.machine
+    joint = machine.axis(cand.axis)
+    name, args, kwargs = parse_model_text(cand.model)
+    fns, k = _basis_functions(name, args, tuple(sorted(kwargs.items())), axis_info(machine, joint, cand.component))
+    inputs = problem.meas.inputs
+    n = problem.meas.n_rows
+    q = inputs[cand.axis]
+    direction = inputs.get(f"dir_{cand.axis}", np.ones(n))
+    t = inputs.get("t", np.zeros(n))
+    col6 = term_columns[cand.term]  # (n_rows, 6)
+    values = np.stack([np.broadcast_to(np.asarray(f(q, direction, t), dtype=float), (n,)) for f in fns], axis=1)
+    return problem.obs.design(col6[:, :, None] * values[:, None, :])
+
+
+def _orthonormal(c: np.ndarray, raw: np.ndarray) -> np.ndarray:
+    """Orthonormal basis of the part of ``c`` (projected columns) that is not negligible vs the raw norms."""
+    scale = np.where(raw > 0, raw, 1.0)
+    u, s, _ = np.linalg.svd(c / scale, full_matrices=False)
+    keep = s > ALIAS_TOL
+    return u[:, keep]
+
+
+def repeat_noise(problem: Problem, residual: np.ndarray) -> tuple[float, int]:
+    """Pooled std of residuals at repeated points (same line, component, inputs), and its dof."""
+    meas, obs = problem.meas, problem.obs
+    keys: dict[tuple, list[int]] = {}
+    names = sorted(meas.inputs)
+    for i in range(obs.n):
+        row = obs.row[i]
+        key = (meas.line[row], obs.label[i]) + tuple(round(float(meas.inputs[k][row]), 9) for k in names if k != "t")
+        keys.setdefault(key, []).append(i)
+    ss, dof = 0.0, 0
+    for members in keys.values():
+        if len(members) > 1:
+            r = residual[members]
+            ss += float(((r - r.mean()) ** 2).sum())
+            dof += len(members) - 1
+    return (float(np.sqrt(ss / dof)) if dof else float("nan")), dof
+
+
+def _where(problem: Problem, residual: np.ndarray) -> list[str]:
+    """Plain words on where the residuals are large: the strongest trend with an axis, the worst points."""
+    meas, obs, machine = problem.meas, problem.obs, problem.machine
+    out = []
+    best = None
+    for label in dict.fromkeys(obs.label):
+        sel = obs.label == label
+        for axis in machine.axis_names:
+            q = meas.inputs[axis][obs.row[sel]]
+            if np.ptp(q) <= 0:
+                continue
+            slope = np.polyfit(q, residual[sel], 1)[0]
+            size = abs(slope) * np.ptp(q)
+            if best is None or size > best[0]:
+                best = (size, label, axis, slope)
+    if best is not None and best[0] > 0:
+        _, label, axis, slope = best
+        unit = machine.units.position_unit(machine.axis(axis).kind)
+        per = "um/m" if unit == "mm" else f"um/{unit}"
+        factor = 1000.0 if unit == "mm" else 1.0
+        out.append(f"{label} {'grows' if slope > 0 else 'falls'} with {axis} ({slope * factor:+.3g} {per} left in the "
+                   "residuals)")
+    if obs.n:
+        worst = np.argsort(-np.abs(residual))[: min(5, obs.n)]
+        rows = obs.row[worst]
+        parts = ", ".join(f"{a} = {np.median(np.abs(meas.inputs[a][rows])):.4g}" for a in machine.axis_names
+                          if np.ptp(meas.inputs[a]) > 0)
+        out.append(f"largest residuals {np.max(np.abs(residual)):.3g} um, around |{parts}|" if parts else
+                   f"largest residuals {np.max(np.abs(residual)):.3g} um")
+    return out
+
+
+def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = None,
+             candidates: list[Candidate] | None = None, progress=None) -> Diagnosis:
+    """Rank the candidate effects (see the module docstring)."""
+    problem = Problem(machine, meas) if result is None else result.problem
+    result = result or fit_problem(problem)
+    duration = float(np.ptp(meas.inputs["t"])) if "t" in meas.inputs else 0.0
+    cands = candidates if candidates is not None else library(machine, duration)
+    aug = augmented(machine, cands)
+    cols = FirstOrderModel(aug).columns(problem.inputs)  # (n_rows, 6, K)
+    term_columns = {t.name: cols[:, :, k] for k, t in enumerate(aug.terms)}
+    obs = problem.obs
+    model_cols = obs.project(problem.jacobian(result.x))[:, list(result.kept)] if result.kept else np.zeros((obs.n, 0))
+    q_model = _orthonormal(model_cols, np.linalg.norm(model_cols, axis=0)) if model_cols.shape[1] else model_cols
+    r = result.residual.copy()
+    n = obs.n
+    dof = result.dof
+    noise_rep, rep_dof = repeat_noise(problem, r)
+    warnings: list[str] = []
+    projected: list[tuple[Candidate, np.ndarray, np.ndarray]] = []
+    aliased: list[AliasedCandidate] = []
+    for i, cand in enumerate(cands):
+        if progress:
+            progress(i, len(cands))
+        try:
+            c = candidate_columns(problem, term_columns, cand)
+        except (ValueError, KeyError, TypeError) as err:
+            warnings.append(f"candidate {cand.label} skipped: {err}")
+            continue
+        raw = np.linalg.norm(c, axis=0)
+        cp = obs.project(c)
+        if q_model.shape[1]:
+            cp = cp - q_model @ (q_model.T @ cp)
+        basis = _orthonormal(cp, raw) if np.any(raw > 0) else np.zeros((n, 0))
+        if basis.shape[1] == 0:
+            reason = ("zero at every measured point: these data cannot see it" if not np.any(raw > 1e-12 * (1 + raw.max()))
+                      else "acts like the model's parameters and the instrument offsets on these data")
+            aliased.append(AliasedCandidate(cand, reason))
+            continue
+        projected.append((cand, basis, c))
+    m_tests = max(len(projected), 1)
+    missing: list[Scored] = []
+    final: dict[str, Scored] = {}
+    rss = float(r @ r)
+    for step in range(1, MAX_STEPS + 1):
+        noise = noise_rep if rep_dof >= 10 else np.sqrt(rss / max(dof, 1))
+        scored = [_score(cand, basis, r, rss, dof, n, m_tests, noise) for cand, basis, _ in projected]
+        for s in scored:
+            final[s.candidate.label] = s
+        passing = [s for s in scored if s.significant]
+        if not passing:
+            break
+        best = min(passing, key=lambda s: (round(s.delta_bic, 3), KIND_RANK.get(s.candidate.kind, 5), s.p_value))
+        k = next(i for i, (c, _, _) in enumerate(projected) if c.label == best.candidate.label)
+        _, b_basis, _ = projected.pop(k)
+        aliases = []
+        remaining = []
+        for cand, basis, raw_c in projected:
+            new = basis - b_basis @ (b_basis.T @ basis)
+            kept_fraction = np.linalg.norm(new) ** 2 / max(np.linalg.norm(basis) ** 2, 1e-300)
+            if 1 - kept_fraction > SAME_EFFECT:
+                aliases.append(cand.label)
+            nb = _orthonormal(new, np.ones(new.shape[1]))
+            if nb.shape[1]:
+                remaining.append((cand, nb, raw_c))
+        projected = remaining
+        chosen = Scored(best.candidate, best.dof, best.rms_after, best.p_value, best.delta_bic, best.effect_rms,
+                        True, tuple(aliases), step)
+        missing.append(chosen)
+        final[best.candidate.label] = chosen
+        r = r - b_basis @ (b_basis.T @ r)
+        rss = float(r @ r)
+        dof -= best.dof
+    noise_fit = float(np.sqrt(rss / max(dof, 1)))
+    noise_rep, rep_dof = repeat_noise(problem, r)
+    if rep_dof >= 10:
+        noise, source = noise_rep, f"repeated points ({rep_dof} dof)"
+    else:
+        noise, source = noise_fit, f"residual of the fit{' and the missing effects' if missing else ''} ({dof} dof)"
+    ranked = sorted(final.values(), key=lambda s: (not s.significant, s.step if s.significant else 0, s.delta_bic))
+    return Diagnosis(result, result.rms_after, noise, source, tuple(missing), tuple(ranked), tuple(aliased),
+                     tuple(_where(problem, result.residual)), tuple(result.warnings) + tuple(warnings))
+
+
+def _score(cand: Candidate, basis: np.ndarray, r: np.ndarray, rss: float, dof: int, n: int, m_tests: int,
+           noise: float) -> Scored:
+    k = basis.shape[1]
+    explained = float(np.sum((basis.T @ r) ** 2))
+    explained = min(explained, rss)
+    after = rss - explained
+    lm = max(dof, 1) * explained / rss if rss > 0 else 0.0
+    p = float(stats.chi2.sf(lm, k))
+    p_adj = min(1.0, p * m_tests)
+    dbic = float(n * np.log(max(after, 1e-300) / rss) + k * np.log(n)) if rss > 0 else 0.0
+    effect = float(np.sqrt(explained / n))
+    significant = bool(p_adj < ALPHA and dbic < BIC_GATE and effect >= PRACTICAL * noise)
+    return Scored(cand, k, float(np.sqrt(after / n)), p_adj, dbic, effect, significant)

@@ -1,0 +1,115 @@
+"""diagnose finds the one effect a truth has and the model lacks; adding its snippet brings fit to the noise.
+
+Each case simulates (exact chain, instrument offsets, Gaussian noise σ = 1 µm) a truth that is the
+model with plausible values plus one hidden effect.
+"""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from machinedsl.identify.diagnose import diagnose
+from machinedsl.identify.fit import fit
+from tests.conftest import MACHINES
+from tests.identify_helpers import add_snippet, m3_text, machine_from, random_values, simulate, truth_of
+
+NOISE = 1.0
+
+
+def _ca_head5_c_positioning_only() -> str:
+    # ca_head5's geometry with C modelled by its positioning error only: with once-per-turn motion errors of C
+    # in the model, the A zero offset is a combination of them (see test_full_ca_head5_reports_it_aliased)
+    text = (MACHINES / "ca_head5.machine").read_text()
+    return "\n".join(line for line in text.split("\n") if not re.match(r"\s+E[XYZAB]C = fourier", line))
+
+
+CASES = {
+    # name: (model text, hidden snippet, hidden values, plan, plan options, expected term, expected model prefix)
+    "xy squareness": (m3_text(), "errors { EC0X = const }", {"EC0X_v": 40.0}, "grid", {"points": 5},
+                      "EC0X", "const"),
+    "backlash": (m3_text(), "errors { EXX += backlash }", {"EXX_b": 6.0}, "iso230-2", {}, "EXX", "backlash"),
+    "thermal drift": (m3_text(), "errors { EXX += thermal(tau=1200) }", {"EXX_a": 0.02}, "runs",
+                      {"duration": 3600}, "EXX", "thermal"),
+    "lead-screw cyclic": (m3_text(), "errors { EXX += fourier(1, period=20) }", {"EXX_s1": 2.0, "EXX_c1": 1.0},
+                          "iso230-2", {"axis": "X", "points": 41, "runs": 3}, "EXX", "fourier(1, period=20)"),
+    "five-axis A zero offset": (_ca_head5_c_positioning_only(), "errors { EA0A = const }", {"EA0A_v": 30.0},
+                                "random", {"points": 300}, "EA0A", "const"),
+    "robot joint offset": ((MACHINES / "kr5.machine").read_text(), "errors { EC0A2 = 0.005 }", {}, "random",
+                           {"points": 200}, "EC0A2", "const"),
+}
+
+
+def _truth(model_text: str, snippet: str, hidden: dict) -> object:
+    truth_text = add_snippet(model_text, snippet)
+    values = random_values(machine_from(model_text), seed=3)
+    values.update(hidden)
+    return truth_of(truth_text, values)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_hidden_effect_is_named_first_and_its_snippet_fits_to_the_noise(case):
+    model_text, snippet, hidden, plan, options, term, model_prefix = CASES[case]
+    model = machine_from(model_text)
+    meas, _ = simulate(_truth(model_text, snippet, hidden), model, plan, noise=NOISE, seed=1, **options)
+    d = diagnose(model, meas)
+    out = d.to_json()
+    assert out["verdict"] == "missing effect"
+    first = out["missing"][0]
+    assert first["term"] == term and first["model"].startswith(model_prefix), out["missing"][:2]
+    assert first["p_value"] < 1e-6 and first["delta_bic"] < -10 and first["cause"]
+    assert first["rms_after"] < out["rms"]
+    assert 0.8 * NOISE < out["noise"] < 1.25 * NOISE
+    # the user pastes the snippet before the closing brace and fits again
+    refit = fit(machine_from(add_snippet(model_text, first["snippet"])), meas)
+    assert refit.rms_after <= 1.25 * NOISE
+    assert refit.rms_after < 0.8 * d.rms
+
+
+def _control():
+    model_text = m3_text()
+    model = machine_from(model_text)
+    truth = truth_of(model_text, random_values(model, seed=3))
+    return model, truth
+
+
+def test_control_without_hidden_effect_is_consistent_with_noise():
+    model, truth = _control()
+    meas, _ = simulate(truth, model, "grid", noise=NOISE, seed=1, points=5)
+    out = diagnose(model, meas).to_json()
+    assert out["verdict"] == "consistent with noise"
+    assert out["missing"] == []
+    assert len(out["candidates"]) > 30 and not any(c["significant"] for c in out["candidates"])
+
+
+def test_control_on_line_data_is_consistent_with_noise():
+    model, truth = _control()
+    meas, _ = simulate(truth, model, "iso230-2", noise=NOISE, seed=2)
+    out = diagnose(model, meas).to_json()
+    assert out["verdict"] == "consistent with noise" and out["missing"] == []
+
+
+def test_cyclic_error_on_a_regular_grid_is_reported_aliased_not_absent():
+    # period 200 mm, tracker grid every 200 mm along X: the cycle is sampled at the same phase everywhere
+    model_text = m3_text()
+    truth = _truth(model_text, "errors { EXX += fourier(1, period=200) }", {"EXX_s1": 3.0, "EXX_c1": 1.0})
+    model = machine_from(model_text)
+    meas, _ = simulate(truth, model, "grid", noise=NOISE, seed=1, points=5)
+    out = diagnose(model, meas).to_json()
+    aliased = {(a["term"], a["model"]): a for a in out["aliased"]}
+    assert ("EXX", "fourier(1, period=200)") in aliased
+    assert "cannot see" in aliased[("EXX", "fourier(1, period=200)")]["reason"]
+    assert not any(c["term"] == "EXX" and c["model"] == "fourier(1, period=200)" for c in out["candidates"])
+
+
+def test_full_ca_head5_reports_the_a_zero_offset_aliased():
+    text = (MACHINES / "ca_head5.machine").read_text()
+    model = machine_from(text)
+    truth = truth_of(text, random_values(model, seed=3))
+    meas, _ = simulate(truth, model, "random", noise=NOISE, seed=1, points=150)
+    out = diagnose(model, meas).to_json()
+    assert any(a["term"] == "EA0A" for a in out["aliased"])
+    # never proposed: translations along a rotary axis's own direction, or of a linear axis
+    proposed = {c["term"] for c in out["candidates"]} | {a["term"] for a in out["aliased"]}
+    assert not proposed & {"EZ0C", "EX0A", "EX0X", "EY0X", "EZ0X", "EX0Y", "EZ0Z"}
