@@ -169,34 +169,51 @@ def repeat_noise(problem: Problem, residual: np.ndarray) -> tuple[float, int]:
 
 
 def _where(problem: Problem, residual: np.ndarray) -> list[str]:
-    """Plain words on where the residuals are large: the strongest trend with an axis, the worst points."""
+    """Plain words on where the residuals are large: the strongest structure along an axis, by approach
+    direction or in time (binned means), and the worst points."""
+    from machinedsl.identify.plots import moving_mask
+
     meas, obs, machine = problem.meas, problem.obs, problem.machine
-    out = []
-    best = None
+    found: list[tuple[float, str]] = []
+    total = float(np.mean(residual**2)) if obs.n else 0.0
     for label in dict.fromkeys(obs.label):
-        sel = obs.label == label
-        for axis in machine.axis_names:
+        for axis in list(machine.axis_names) + (["t"] if "t" in meas.inputs else []):
+            sel = (obs.label == label) & (moving_mask(problem, axis) if axis != "t" else True)
             q = meas.inputs[axis][obs.row[sel]]
-            if np.ptp(q) <= 0:
+            r = residual[sel]
+            if len(r) < 6 or np.ptp(q) <= 0:
                 continue
-            slope = np.polyfit(q, residual[sel], 1)[0]
-            size = abs(slope) * np.ptp(q)
-            if best is None or size > best[0]:
-                best = (size, label, axis, slope)
-    if best is not None and best[0] > 0:
-        _, label, axis, slope = best
-        unit = machine.units.position_unit(machine.axis(axis).kind)
-        per = "um/m" if unit == "mm" else f"um/{unit}"
-        factor = 1000.0 if unit == "mm" else 1.0
-        out.append(f"{label} {'grows' if slope > 0 else 'falls'} with {axis} ({slope * factor:+.3g} {per} left in the "
-                   "residuals)")
+            edges = np.unique(np.quantile(q, np.linspace(0, 1, 9)))
+            which = np.clip(np.searchsorted(edges, q, side="right") - 1, 0, len(edges) - 2)
+            means = np.array([r[which == b].mean() if np.any(which == b) else 0.0 for b in range(len(edges) - 1)])
+            explained = float(np.sum([np.sum(which == b) * means[b] ** 2 for b in range(len(means))]) / obs.n)
+            slope, icpt = np.polyfit(q, r, 1)
+            linear_part = float(np.sum((slope * q + icpt) ** 2) / obs.n)
+            unit = "s" if axis == "t" else machine.units.position_unit(machine.axis(axis).kind)
+            if linear_part > 0.6 * explained:
+                per, factor = ("um/m", 1000.0) if unit == "mm" else (f"um/{unit}", 1.0)
+                text = f"{label} {'grows' if slope > 0 else 'falls'} with {axis} ({slope * factor:+.3g} {per})"
+            else:
+                text = (f"{label} varies along {axis}: binned means from {means.min():+.3g} to {means.max():+.3g} um")
+            found.append((explained, text))
+            d = meas.inputs.get(f"dir_{axis}")
+            if d is not None:
+                dd = d[obs.row[sel]]
+                if np.any(dd > 0) and np.any(dd < 0):
+                    half = 0.5 * (r[dd > 0].mean() - r[dd < 0].mean())
+                    found.append((half**2 * len(r) / obs.n,
+                                  f"{label} differs by approach direction of {axis}: {half:+.3g} um moving +, "
+                                  f"{-half:+.3g} um moving -"))
+    out = []
+    if found and total > 0:
+        share, text = max(found)
+        if share > 0.05 * total:
+            out.append(f"{text} ({100 * share / total:.0f} % of the residual variance)")
     if obs.n:
         worst = np.argsort(-np.abs(residual))[: min(5, obs.n)]
         rows = obs.row[worst]
-        parts = ", ".join(f"{a} = {np.median(np.abs(meas.inputs[a][rows])):.4g}" for a in machine.axis_names
-                          if np.ptp(meas.inputs[a]) > 0)
-        out.append(f"largest residuals {np.max(np.abs(residual)):.3g} um, around |{parts}|" if parts else
-                   f"largest residuals {np.max(np.abs(residual)):.3g} um")
+        parts = ", ".join(f"{a} = {meas.inputs[a][rows[0]]:.4g}" for a in machine.axis_names if np.ptp(meas.inputs[a]) > 0)
+        out.append(f"largest residual {np.abs(residual[worst[0]]):.3g} um ({obs.label[worst[0]]}) at {parts}")
     return out
 
 

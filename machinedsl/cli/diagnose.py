@@ -1,0 +1,69 @@
+"""``machinedsl diagnose FILE DATA``: what the model misses, ranked, with the line to add."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from machinedsl.errors import MachineDSLError
+from machinedsl.identify.diagnose import diagnose
+from machinedsl.identify.diagnose_text import diagnosis_lines
+from machinedsl.identify.plots import candidates_chart, residual_views
+from machinedsl.identify.progress import Progress
+from machinedsl.io import atomic_write
+from machinedsl.language import load_machine
+from machinedsl.measure import read_measurements
+
+ORDER = 42
+
+EPILOG = """After fitting the model, every candidate effect (ISO terms the model lacks, backlash, drift,
+thermal growth, cyclic errors, higher orders) is scored against the residuals by a score test, with
+alias detection. A candidate is reported missing when its Bonferroni-corrected p-value < 0.01, its
+dBIC < -10 and its size > 0.1 x the noise. Paste its snippet before the machine's closing brace.
+
+examples:
+  machinedsl diagnose machines/vmc3.machine tracker.csv
+  machinedsl diagnose machines/vmc3.machine tracker.csv --json
+  machinedsl diagnose machines/vmc3.machine tracker.csv --plots plots/"""
+
+
+def register(sub) -> None:
+    p = sub.add_parser("diagnose", help="what the model misses: ranked candidate effects",
+                       description="Fit the model, then rank candidate effects against the residuals and say "
+                                   "which are missing, with a snippet to add and its physical cause.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", metavar="FILE.machine")
+    p.add_argument("data", metavar="DATA.csv")
+    p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN.md §5)")
+    p.add_argument("--plots", metavar="DIR", help="write residual plots (PNG) into DIR")
+    p.add_argument("--force", action="store_true", help="overwrite existing plot files")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    if args.plots and Path(args.plots).exists() and not Path(args.plots).is_dir():
+        raise MachineDSLError(f"--plots {args.plots}: exists and is not a folder")
+    machine = load_machine(args.file)
+    meas = read_measurements(args.data, machine)
+    progress = Progress("diagnose: candidates")
+    try:
+        d = diagnose(machine, meas, progress=progress)
+    finally:
+        progress.close()
+    written = []
+    if args.plots:
+        images = residual_views(d.fit.problem, d.fit.residual)
+        images["candidates.png"] = candidates_chart(d)
+        for name, data in images.items():
+            written.append(str(atomic_write(Path(args.plots) / name, data, args.force)))
+    if args.json:
+        out = d.to_json()
+        if written:
+            out["plots"] = written
+        print(json.dumps(out, indent=2, allow_nan=False, default=lambda v: None))
+    else:
+        print("\n".join(diagnosis_lines(d)))
+        if written:
+            print(f"\nplots: {', '.join(written)}")
+    return 0

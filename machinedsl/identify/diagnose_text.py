@@ -1,0 +1,38 @@
+"""Plain-text report of a diagnosis (the ``diagnose`` command's output)."""
+
+from __future__ import annotations
+
+from machinedsl.identify.diagnose import Diagnosis
+
+
+def diagnosis_lines(d: Diagnosis, top: int = 8) -> list[str]:
+    fit = d.fit
+    out = [f"{fit.machine.name} against {fit.problem.meas.path}: {fit.n_values} values",
+           f"rms after fitting the model {d.rms:.4g} um; noise about {d.noise:.3g} um (from {d.noise_source})",
+           f"verdict: {d.verdict}"]
+    for line in d.where:
+        out.append(f"  where it fails: {line}")
+    if d.missing:
+        out.append("")
+        out.append("missing (best first; each passes p < 0.01 after Bonferroni, dBIC < -10, and size > 0.1 noise):")
+        for k, s in enumerate(d.missing, start=1):
+            c = s.candidate
+            out.append(f"  {k}. {c.label}  ({c.kind}; p = {s.p_value:.2g}, dBIC {s.delta_bic:.1f}, "
+                       f"predicted rms {s.rms_after:.3g} um)")
+            out.append(f"     add:   {c.snippet}")
+            out.append(f"     cause: {c.cause}")
+            if s.aliases:
+                out.append(f"     these data cannot tell it from: {', '.join(s.aliases[:6])}")
+    others = [s for s in d.candidates if not s.significant][:top]
+    if others:
+        out.append("")
+        out.append(f"best of the other {len(d.candidates) - len(d.missing)} candidates (not significant):")
+        for s in others:
+            out.append(f"  {s.candidate.label:<40} p = {s.p_value:<9.2g} dBIC {s.delta_bic:>8.1f}  "
+                       f"rms -> {s.rms_after:.3g} um")
+    if d.aliased:
+        out.append("")
+        out.append(f"aliased with the model or invisible in these data ({len(d.aliased)}), e.g.:")
+        for a in d.aliased[:6]:
+            out.append(f"  {a.candidate.label:<40} {a.reason}")
+    return out

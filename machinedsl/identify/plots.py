@@ -1,0 +1,177 @@
+"""Residual views as PNG images (matplotlib, Agg): the ways a metrologist looks at what a model misses.
+
+``residual_views`` returns {file name: PNG bytes}: residuals against each axis (coloured by
+component), split by approach direction, against time, against params (e.g. tool length), a
+periodogram over each linear axis's position, and (from a diagnosis) the ranked candidates.
+Residuals in µm (µrad for angles).
+"""
+
+from __future__ import annotations
+
+import io
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.signal import lombscargle  # noqa: E402
+
+from machinedsl.identify.problem import Problem  # noqa: E402
+
+COLOURS = {"ex": "tab:blue", "ey": "tab:orange", "ez": "tab:green", "ea": "tab:red", "eb": "tab:purple",
+           "ec": "tab:brown", "e": "tab:gray"}
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _grid(n: int):
+    cols = min(n, 3)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    return fig, axes.ravel()
+
+
+def _by_label(ax, x, r, labels) -> None:
+    for label in dict.fromkeys(labels):
+        sel = labels == label
+        ax.plot(x[sel], r[sel], ".", ms=4, color=COLOURS.get(label, "k"), label=label)
+    ax.axhline(0, color="k", lw=0.6)
+    ax.grid(alpha=0.3)
+
+
+def moving_mask(problem: Problem, axis: str) -> np.ndarray:
+    """Observations on lines along which ``axis`` moves (all of them when the data have no lines)."""
+    meas, obs = problem.meas, problem.obs
+    q = meas.inputs[axis][obs.row]
+    if not meas.has_lines:
+        return np.ones(obs.n, dtype=bool)
+    lines = meas.line[obs.row]
+    mask = np.zeros(obs.n, dtype=bool)
+    for line in dict.fromkeys(lines):
+        sel = lines == line
+        if np.ptp(q[sel]) > 0:
+            mask |= sel
+    return mask
+
+
+def residual_views(problem: Problem, residual: np.ndarray, title: str = "") -> dict[str, bytes]:
+    meas, obs, machine = problem.meas, problem.obs, problem.machine
+    rows = obs.row
+    out: dict[str, bytes] = {}
+    moving = [a for a in machine.axis_names if np.ptp(meas.inputs[a][rows]) > 0] or list(machine.axis_names[:1])
+    fig, axes = _grid(len(moving))
+    for ax, axis in zip(axes, moving):
+        unit = machine.units.position_unit(machine.axis(axis).kind)
+        m = moving_mask(problem, axis)
+        _by_label(ax, meas.inputs[axis][rows][m], residual[m], obs.label[m])
+        ax.set_xlabel(f"{axis} ({unit})")
+        ax.set_ylabel("residual (um)")
+    axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle(title or f"{machine.name}: residuals against each axis")
+    fig.tight_layout()
+    out["residuals_vs_axes.png"] = _png(fig)
+    directional = [a for a in moving if f"dir_{a}" in meas.inputs and np.ptp(meas.inputs[f"dir_{a}"][rows]) > 0]
+    if directional:
+        fig, axes = _grid(len(directional))
+        for ax, axis in zip(axes, directional):
+            q, d = meas.inputs[axis][rows], meas.inputs[f"dir_{axis}"][rows]
+            m = moving_mask(problem, axis)
+            for sign, colour, name in ((1, "tab:blue", "+ approach"), (-1, "tab:red", "- approach")):
+                sel = (d == sign) & m
+                ax.plot(q[sel], residual[sel], ".", ms=4, color=colour, label=name)
+                if sel.any():
+                    xs = np.unique(np.round(q[sel], 6))
+                    if len(xs) < 60:
+                        means = [residual[sel][np.round(q[sel], 6) == x].mean() for x in xs]
+                        ax.plot(xs, means, "-", color=colour, lw=1)
+            ax.axhline(0, color="k", lw=0.6)
+            ax.grid(alpha=0.3)
+            ax.set_xlabel(axis)
+            ax.set_ylabel("residual (um)")
+            ax.legend(fontsize=7)
+        fig.suptitle("residuals by approach direction")
+        fig.tight_layout()
+        out["residuals_by_direction.png"] = _png(fig)
+    if "t" in meas.inputs and np.ptp(meas.inputs["t"][rows]) > 0:
+        fig, ax = plt.subplots(figsize=(7, 3.2))
+        _by_label(ax, meas.inputs["t"][rows], residual, obs.label)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("residual (um)")
+        ax.legend(fontsize=7)
+        ax.set_title("residuals against time")
+        fig.tight_layout()
+        out["residuals_vs_time.png"] = _png(fig)
+    params = [p.name for p in machine.params if p.name in meas.inputs and np.ptp(meas.inputs[p.name][rows]) > 0]
+    if params:
+        fig, axes = _grid(len(params))
+        for ax, name in zip(axes, params):
+            _by_label(ax, meas.inputs[name][rows], residual, obs.label)
+            ax.set_xlabel(name)
+            ax.set_ylabel("residual (um)")
+        fig.suptitle("residuals against params")
+        fig.tight_layout()
+        out["residuals_vs_params.png"] = _png(fig)
+    linear_axes = [a for a in moving if machine.axis(a).kind == "linear"
+                   and len(np.unique(np.round(meas.inputs[a][rows], 6))) >= 8]
+    if linear_axes:
+        fig, axes = _grid(len(linear_axes))
+        for ax, axis in zip(axes, linear_axes):
+            q = meas.inputs[axis][rows]
+            span = np.ptp(q)
+            periods = np.geomspace(max(span / 400, 0.5 * np.min(np.diff(np.unique(q)))), span, 400)
+            m = moving_mask(problem, axis)
+            for label in dict.fromkeys(obs.label[m]):
+                sel = (obs.label == label) & m
+                if sel.sum() < 8:
+                    continue
+                r = residual[sel] - residual[sel].mean()
+                power = lombscargle(q[sel], r, 2 * np.pi / periods, normalize=True)
+                ax.semilogx(periods, power, color=COLOURS.get(label, "k"), lw=1, label=label)
+            ax.set_xlabel(f"period along {axis} ({machine.units.length})")
+            ax.set_ylabel("normalised power")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+        fig.suptitle("periodogram of the residuals (Lomb-Scargle)")
+        fig.tight_layout()
+        out["periodogram.png"] = _png(fig)
+    return out
+
+
+def candidates_chart(diagnosis, top: int = 12) -> bytes:
+    """Bar chart of the best candidates by ΔBIC (significant ones highlighted)."""
+    items = list(diagnosis.candidates[:top])
+    fig, ax = plt.subplots(figsize=(7.5, 0.35 * max(len(items), 3) + 1.2))
+    labels = [s.candidate.label for s in items][::-1]
+    values = [-s.delta_bic for s in items][::-1]
+    colours = ["tab:red" if s.significant else "tab:gray" for s in items][::-1]
+    ax.barh(range(len(items)), values, color=colours)
+    ax.set_yticks(range(len(items)))
+    ax.set_yticklabels(labels, fontsize=8)
+    ax.axvline(10, color="k", lw=0.6, ls="--")
+    ax.set_xlabel("-ΔBIC (larger: better explains the residuals)")
+    ax.set_title("candidate effects (red: significant)")
+    ax.grid(alpha=0.3, axis="x")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def before_after_chart(before: np.ndarray, after: np.ndarray, labels: tuple[str, str] = ("model", "refit")) -> bytes:
+    """Histograms of two residual sets (µm)."""
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    lim = float(np.max(np.abs(np.concatenate([before, after])))) if len(before) else 1.0
+    bins = np.linspace(-lim, lim, 41)
+    ax.hist(before, bins=bins, alpha=0.6, label=f"{labels[0]}: rms {np.sqrt(np.mean(before**2)):.3g} um")
+    ax.hist(after, bins=bins, alpha=0.6, label=f"{labels[1]}: rms {np.sqrt(np.mean(after**2)):.3g} um")
+    ax.set_xlabel("residual (um)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _png(fig)
