@@ -1,0 +1,43 @@
+"""``machinedsl report FILE DATA -o REPORT.html``: one self-contained HTML page of the fit and diagnosis."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from machinedsl.identify.diagnose import diagnose
+from machinedsl.identify.progress import Progress
+from machinedsl.identify.report import render_report
+from machinedsl.io import atomic_write, check_writable
+from machinedsl.language import load_machine
+from machinedsl.measure import read_measurements
+
+ORDER = 43
+
+
+def register(sub) -> None:
+    p = sub.add_parser("report", help="one self-contained HTML page: fit, identifiability, diagnosis, plots",
+                       description="Fit the model, diagnose what it misses, and write one HTML page with the fit "
+                                   "table, identifiability, where the model fails, the ranked candidates, "
+                                   "before/after rms and every plot embedded (no outside files).",
+                       epilog="example:\n  machinedsl report machines/vmc3.machine tracker.csv -o report.html",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", metavar="FILE.machine")
+    p.add_argument("data", metavar="DATA.csv")
+    p.add_argument("-o", "--output", required=True, metavar="REPORT.html")
+    p.add_argument("--force", action="store_true", help="overwrite an existing report")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    check_writable(args.output, args.force)
+    machine = load_machine(args.file)
+    meas = read_measurements(args.data, machine)
+    progress = Progress("report: candidates")
+    try:
+        d = diagnose(machine, meas, progress=progress)
+    finally:
+        progress.close()
+    atomic_write(args.output, render_report(d), args.force)
+    print(f"wrote {args.output}: {d.verdict}; rms {d.rms:.3g} um, noise {d.noise:.3g} um", file=sys.stderr)
+    return 0

@@ -1,0 +1,122 @@
+"""``machinedsl demo``: the whole loop on a bundled example, narrated.
+
+The machine "measured" here is the bundled demo model with fixed values plus an X–Y squareness of
+35 µrad that the model lacks; a laser-tracker grid is simulated deterministically (fixed seed).
+Then: fit -> diagnose names the missing effect -> its snippet is added to a copy of the model ->
+refit -> the error falls to the noise -> code is generated for the installed targets.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from machinedsl.identify.diagnose import diagnose
+from machinedsl.identify.fit import fit
+from machinedsl.identify.fitted_file import fitted_text, with_values
+from machinedsl.identify.plots import residual_views
+from machinedsl.identify.report import render_report
+from machinedsl.io import atomic_write, check_writable
+from machinedsl.language import parse_machine
+from machinedsl.measure import parse_measurements
+from machinedsl.measure.simulate import PlanOptions, simulate_csv
+
+MODEL = Path(__file__).with_name("demo_data") / "vmc3_demo.machine"
+NOISE = 0.8  # µm
+SEED = 2026
+HIDDEN = "errors { EC0X = const }"
+TRUTH_VALUES = {
+    "EXX_a1": 6.0, "EXX_a2": -2.5, "EXX_a3": 1.2, "EYX_a1": -1.5, "EYX_a2": 2.0, "EZX_a1": 1.0, "EZX_a2": -1.8,
+    "EAX_c1": 0.004, "EYY_a1": -4.0, "EYY_a2": 1.5, "EYY_a3": -0.8, "EZY_a1": 0.7, "EZY_a2": 1.1,
+    "EZZ_a1": 3.0, "EZZ_a2": -1.2, "EZZ_a3": 0.5, "EB0Z_v": 8.0, "EA0Z_v": -6.0, "EC0X_v": 35.0,
+}
+GEN_TARGETS = ("python", "c", "linuxcnc", "fanuc")
+
+
+def add_snippet(text: str, snippet: str) -> str:
+    """Paste a statement before the machine's closing brace."""
+    end = text.rstrip().rfind("}")
+    return text[:end] + "    " + snippet + "\n" + text[end:]
+
+
+def run_demo(out: Path, force: bool = False, say: Callable[[str], None] = print) -> dict:
+    """Run the loop into folder ``out``; ``say`` receives the narration line by line. Returns a summary."""
+    out = Path(out)
+    names = {k: out / v for k, v in {"model": "vmc3_demo.machine", "data": "tracker.csv", "where": "where.png",
+                                      "fixed": "vmc3_demo.fixed.machine", "fitted": "vmc3_demo.fitted.machine",
+                                      "report": "report.html"}.items()}
+    for path in names.values():
+        check_writable(path, force)
+    model_text = MODEL.read_text(encoding="utf-8")
+    model = parse_machine(model_text, str(names["model"]))
+    truth_text = add_snippet(model_text, HIDDEN)
+    truth = parse_machine(with_values(parse_machine(truth_text, "truth"), TRUTH_VALUES), "truth")
+    csv = simulate_csv(truth, "grid", NOISE, SEED, PlanOptions(points=6), truth_name="the demo machine")
+    atomic_write(names["model"], model_text, force)
+    atomic_write(names["data"], csv, force)
+    meas = parse_measurements(csv, model, str(names["data"]))
+
+    first = fit(model, meas)
+    d = diagnose(model, meas, result=first)
+    say(f"[1/5] model {model.name} ({len(model.terms)} terms) against {names['data']}: {first.n_values} values, "
+        f"noise about {d.noise:.2g} um")
+    say(f"      fit: rms {first.rms_before:.3g} -> {first.rms_after:.3g} um. "
+        + ("The model explains part of the error, not all of it." if d.missing else "That is the noise."))
+    atomic_write(names["where"], residual_views(first.problem, first.residual)["residuals_vs_axes.png"], force)
+    where = d.where[0] if d.where else "no structure left"
+    say(f"[2/5] where it fails: {where}   -> {names['where']}")
+    if not d.missing:
+        say("[3/5] nothing is missing: the model is consistent with the noise.")
+        return {"diagnosis": d}
+    top = d.missing[0]
+    c = top.candidate
+    p_text = "p < 1e-50" if top.p_value < 1e-50 else f"p = {top.p_value:.2g}"
+    say(f"[3/5] missing: {c.term} {c.model}, {c.kind} ({p_text}, dBIC {top.delta_bic:.0f}), predicted rms "
+        f"{top.rms_after:.2g} um")
+    say(f"      add:   {c.snippet}")
+    say(f"      cause: {c.cause}")
+    fixed_text = add_snippet(model_text, c.snippet)
+    atomic_write(names["fixed"], fixed_text, force)
+    fixed = parse_machine(fixed_text, str(names["fixed"]))
+    second = fit(fixed, parse_measurements(csv, fixed, str(names["data"])))
+    d2 = diagnose(fixed, second.problem.meas, result=second)
+    tail = "Nothing else is significant." if not d2.missing else f"Still missing: {d2.missing[0].candidate.label}."
+    near = "= the noise" if second.rms_after <= 1.25 * d2.noise else f"(noise {d2.noise:.2g} um)"
+    value = next(r for r in second.parameters if r.parameter.term == c.term)
+    say(f"[4/5] refit: rms {first.rms_after:.3g} -> {second.rms_after:.3g} um {near}. {tail}")
+    say(f"      {value.parameter.symbol} = {value.value:.4g} ± {value.std:.2g} {value.parameter.unit} "
+        f"(the demo machine has {TRUTH_VALUES.get(value.parameter.symbol, float('nan')):g})")
+    atomic_write(names["fitted"], fitted_text(second, fixed_text), force)
+    atomic_write(names["report"], render_report(d, title="demo: the starting model against the tracker grid"),
+                 force)
+    gen = generate(parse_machine(names["fitted"].read_text(encoding="utf-8"), str(names["fitted"])), out / "gen",
+                   force)
+    wrote = f"wrote {names['fitted']}, {names['report']}"
+    if gen["written"]:
+        wrote += f", {out / 'gen'}/{{{','.join(gen['written'])}}}/"
+    say(f"[5/5] {wrote}")
+    if gen["missing"]:
+        say(f"      code generation skipped for {', '.join(gen['missing'])}: no such target installed "
+            f"(installed: {', '.join(gen['installed']) or 'none'}); run `machinedsl gen {names['fitted']} "
+            "--target NAME` once they are")
+    return {"first": first, "diagnosis": d, "second": second, "second_diagnosis": d2, "gen": gen}
+
+
+def generate(machine, folder: Path, force: bool) -> dict:
+    """Render the fitted machine with every installed target of ``GEN_TARGETS`` into ``folder/<target>/``."""
+    try:
+        from machinedsl.targets import GenOptions, available_targets
+
+        targets = available_targets()
+    except Exception:  # a broken outside plugin must not stop the demo
+        targets = {}
+    written, missing = [], []
+    for name in GEN_TARGETS:
+        target = targets.get(name)
+        if target is None:
+            missing.append(name)
+            continue
+        for filename, text in target.render(machine, GenOptions()).items():
+            atomic_write(folder / name / filename, text, force)
+        written.append(name)
+    return {"written": written, "missing": missing, "installed": sorted(targets)}
