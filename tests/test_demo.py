@@ -1,0 +1,37 @@
+"""machinedsl demo: the whole loop on bundled data, narrated, deterministic, safe with existing files."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from machinedsl.identify.demo import NOISE, run_demo
+
+
+def test_demo_runs_the_loop_and_narrates_it(tmp_path: Path):
+    out = tmp_path / "demo"
+    proc = subprocess.run([sys.executable, "-m", "machinedsl", "demo", "-o", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    text = proc.stdout
+    for step in range(1, 6):
+        assert f"[{step}/5]" in text
+    assert "missing: EC0X const" in text and "add:   errors { EC0X = const }" in text
+    assert "Nothing else is significant." in text
+    before, after = map(float, re.search(r"refit: rms ([\d.]+) -> ([\d.]+) um", text).groups())
+    assert after <= 1.25 * NOISE < before
+    for name in ("vmc3_demo.machine", "tracker.csv", "where.png", "vmc3_demo.fixed.machine",
+                 "vmc3_demo.fitted.machine", "report.html"):
+        assert (out / name).stat().st_size > 0
+    fitted = (out / "vmc3_demo.fitted.machine").read_text()
+    assert "EC0X = const [" in fitted and "# X–Z squareness" in fitted
+    assert "code generation skipped" in text or (out / "gen").is_dir()
+    # again into the same folder: refused without --force, identical data with it
+    again = subprocess.run([sys.executable, "-m", "machinedsl", "demo", "-o", str(out)], capture_output=True, text=True)
+    assert again.returncode == 2 and "--force" in again.stderr
+    data = (out / "tracker.csv").read_bytes()
+    lines: list[str] = []
+    run_demo(out, force=True, say=lines.append)
+    assert (out / "tracker.csv").read_bytes() == data
+    assert lines == [line for line in text.splitlines()]
