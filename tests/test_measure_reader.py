@@ -16,7 +16,8 @@ from machinedsl.measure import observations, parse_measurements
 from tests.conftest import MACHINES
 
 VMC3 = load_machine(MACHINES / "vmc3.machine")
-GOOD = "# units: length mm, angle deg, error um, tilt urad\nX,Y,Z,dir_X,t,line,L,ex,ey\n10,20,-5,1,0,a,100,1.5,\n-10,20,-5,-1,2,a,120,2.5,0.25\n"
+GOOD = ("# units: length mm, angle deg, error um, tilt urad\nX,Y,Z,dir_X,t,line,L,ex,ey\n"
+        "10,20,-5,1,0,a,100,1.5,\n-10,20,-5,-1,2,a,120,2.5,0.25\n")
 
 
 def test_good_file_is_read_with_units_and_empty_cells():

@@ -237,6 +237,31 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
     warnings: list[str] = []
     projected: list[tuple[Candidate, np.ndarray, np.ndarray]] = []
     aliased: list[AliasedCandidate] = []
+    batch: list[tuple[Candidate, np.ndarray]] = []
+
+    def flush() -> None:
+        # project a batch of candidates at once (one matrix product instead of one per candidate)
+        if not batch:
+            return
+        stacked = obs.project(np.concatenate([c for _, c in batch], axis=1))
+        if q_model.shape[1]:
+            stacked -= q_model @ (q_model.T @ stacked)
+        at = 0
+        for cand, c in batch:
+            cp = stacked[:, at:at + c.shape[1]]
+            at += c.shape[1]
+            raw = np.linalg.norm(c, axis=0)
+            basis = _orthonormal(cp, raw) if np.any(raw > 0) else np.zeros((n, 0))
+            if basis.shape[1] == 0:
+                invisible = not np.any(raw > 1e-12 * (1 + raw.max()))
+                reason = ("zero at every measured point: these data cannot see it" if invisible
+                          else "acts like the model's parameters and the instrument offsets on these data")
+                aliased.append(AliasedCandidate(cand, reason))
+            else:
+                projected.append((cand, basis, c))
+        batch.clear()
+
+    width = 0
     for i, cand in enumerate(cands):
         if progress:
             progress(i, len(cands))
@@ -245,17 +270,12 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
         except (ValueError, KeyError, TypeError) as err:
             warnings.append(f"candidate {cand.label} skipped: {err}")
             continue
-        raw = np.linalg.norm(c, axis=0)
-        cp = obs.project(c)
-        if q_model.shape[1]:
-            cp = cp - q_model @ (q_model.T @ cp)
-        basis = _orthonormal(cp, raw) if np.any(raw > 0) else np.zeros((n, 0))
-        if basis.shape[1] == 0:
-            reason = ("zero at every measured point: these data cannot see it" if not np.any(raw > 1e-12 * (1 + raw.max()))
-                      else "acts like the model's parameters and the instrument offsets on these data")
-            aliased.append(AliasedCandidate(cand, reason))
-            continue
-        projected.append((cand, basis, c))
+        batch.append((cand, c))
+        width += c.shape[1]
+        if width >= 128:
+            flush()
+            width = 0
+    flush()
     m_tests = max(len(projected), 1)
     missing: list[Scored] = []
     final: dict[str, Scored] = {}

@@ -184,7 +184,7 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     rss = float(residual @ residual)
     sigma = float(np.sqrt(rss / dof)) if dof > 0 else float("nan")
     final = linear.select(a_final, np.linalg.norm(raw, axis=0), [int(k) for k in sel.kept] +
-                          [int(k) for k in sel.held]) if len(sel.kept) else sel
+                          [int(k) for k in sel.held]) if len(sel.kept) and problem.nonlinear.any() else sel
     cov = linear.covariance(final, sigma**2 if dof > 0 else np.nan, n_free)
     results, warnings = _parameter_results(params, x, cov, sel)
     warnings += notes

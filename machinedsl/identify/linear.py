@@ -37,7 +37,6 @@ class Selection:
 
 def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int]) -> Selection:
     """Decide the fitted set from a projected design matrix ``a`` (n × P), in ``priority`` order."""
-    p = a.shape[1]
     norms = np.linalg.norm(a, axis=0)
     unobs = np.flatnonzero(norms <= UNOBSERVABLE_TOL * np.maximum(raw_norms, 1e-300) + 1e-300)
     scale = np.where(norms > 0, norms, 1.0)
@@ -98,14 +97,20 @@ def solve(a: np.ndarray, y: np.ndarray, sel: Selection) -> np.ndarray:
     """Least-squares values of the kept columns (in parameter units), the others zero."""
     x = np.zeros(a.shape[1])
     if len(sel.kept):
+        if is_large(len(y), len(sel.kept)) and sel.r.shape[0] == len(sel.kept):
+            # semi-normal equations with the selection's R (RᵀR = AᵀA of the scaled kept columns) + one refinement,
+            # through products with the whole matrix (no copy of its kept columns)
+            s = sel.scale[sel.kept]
+            z = scipy.linalg.cho_solve((sel.r, False), (y @ a)[sel.kept] / s)
+            full = np.zeros(a.shape[1])
+            full[sel.kept] = z / s
+            z += scipy.linalg.cho_solve((sel.r, False), ((y - a @ full) @ a)[sel.kept] / s)
+            x[sel.kept] = z / s
+            return x
         scaled = a[:, sel.kept] / sel.scale[sel.kept]
-        if is_large(*scaled.shape):
-            rhs = scaled.T @ y
-            z = scipy.linalg.cho_solve(scipy.linalg.cho_factor(scaled.T @ scaled), rhs)
-        else:
-            q, r = np.linalg.qr(scaled)
-            z = scipy.linalg.solve_triangular(r, q.T @ y) if np.all(np.abs(np.diag(r)) > 0) else \
-                np.linalg.lstsq(scaled, y, rcond=None)[0]
+        q, r = np.linalg.qr(scaled)
+        z = scipy.linalg.solve_triangular(r, q.T @ y) if np.all(np.abs(np.diag(r)) > 0) else \
+            np.linalg.lstsq(scaled, y, rcond=None)[0]
         x[sel.kept] = z / sel.scale[sel.kept]
     return x
 

@@ -16,6 +16,9 @@ from machinedsl.kinematics.exact import ExactModel
 from machinedsl.measure import Measurements, Observations, observations
 from machinedsl.model import Machine, Parameter
 
+#: rows per block when evaluating design matrices
+BLOCK = 2048
+
 
 @dataclass
 class Problem:
@@ -82,12 +85,31 @@ class Problem:
             out[k] = not self.machine.term(p.term).models[p.model_index].basis.linear
         return out
 
+    @cached_property
+    def _row_order(self) -> tuple[np.ndarray, np.ndarray]:
+        order = np.argsort(self.obs.row, kind="stable")
+        return order, self.obs.row[order]
+
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        """(n_obs, n_free): ∂ prediction / ∂ free parameters, first order, offsets not projected."""
+        """(n_obs, n_free): ∂ prediction / ∂ free parameters, first order, offsets not projected.
+
+        Evaluated in blocks of rows, so the (rows, 6, P) design matrix never exists for all rows at once.
+        """
+        obs = self.obs
         if not self.free:
-            return np.zeros((self.obs.n, 0))
-        d = self.first_order.design_matrix(self.inputs, self.values(x))
-        return self.obs.design(d[..., self.free])
+            return np.zeros((obs.n, 0))
+        values = self.values(x)
+        out = np.empty((obs.n, len(self.free)))
+        order, rows_sorted = self._row_order
+        n_rows = self.meas.n_rows
+        for start in range(0, n_rows, BLOCK):
+            lo, hi = np.searchsorted(rows_sorted, [start, start + BLOCK])
+            if hi <= lo:
+                continue
+            block = {k: v[start:start + BLOCK] for k, v in self.inputs.items()}
+            d = self.first_order.design_matrix(block, values)[..., self.free]
+            out[order[lo:hi]] = obs.pick(d, order[lo:hi], start)
+        return out
 
     def predict(self, x: np.ndarray, exact: bool = True) -> np.ndarray:
         """Predicted observations (offsets not included) at free values ``x``."""

@@ -48,8 +48,12 @@ class Observations:
         """x (n_obs, ...) with the nuisance span removed (the offsets fitted away)."""
         out = np.array(x, dtype=float, copy=True)
         for g in self.groups:
-            part = out[g.index]
-            out[g.index] = part - g.basis @ (g.basis.T @ part)
+            if len(g.index) and g.index[-1] - g.index[0] + 1 == len(g.index) and np.all(np.diff(g.index) == 1):
+                view = out[g.index[0]:g.index[-1] + 1]  # contiguous: update in place, no copy
+                view -= g.basis @ (g.basis.T @ view)
+            else:
+                part = out[g.index]
+                out[g.index] = part - g.basis @ (g.basis.T @ part)
         return out
 
     def nuisance_fit(self, r: np.ndarray) -> list[tuple[str, tuple[str, ...], np.ndarray]]:
@@ -67,7 +71,24 @@ class Observations:
 
     def design(self, jac: np.ndarray) -> np.ndarray:
         """(n_obs, P) from a per-row design matrix (n_rows, 6, P)."""
-        return np.einsum("ij,ijp->ip", self.weight, jac[self.row], optimize=True)
+        return self.pick(jac, np.arange(self.n), 0)
+
+    def pick(self, per_row: np.ndarray, index: np.ndarray, first_row: int = 0) -> np.ndarray:
+        """w · per_row for observations ``index`` from a block of rows starting at ``first_row``.
+
+        ``per_row``: (n_block_rows, 6, ...). A component observation takes its row's entry directly; a reading
+        along u the weighted sum (no (n_obs, 6, P) temporary).
+        """
+        w = self.weight[index]
+        rows = self.row[index] - first_row
+        comp = np.argmax(np.abs(w), axis=1)
+        unit = np.abs(w[np.arange(len(index)), comp]) == 1.0
+        unit &= np.count_nonzero(w, axis=1) == 1
+        out = np.empty((len(index),) + per_row.shape[2:])
+        out[unit] = per_row[rows[unit], comp[unit]] * w[unit, comp[unit]].reshape((-1,) + (1,) * (per_row.ndim - 2))
+        if (~unit).any():
+            out[~unit] = np.einsum("ij,ij...->i...", w[~unit], per_row[rows[~unit]])
+        return out
 
 
 def _raw_columns(g: NuisanceGroup, obs: Observations) -> np.ndarray:
