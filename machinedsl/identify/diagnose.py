@@ -127,7 +127,10 @@ def _basis_functions(model: str, args: tuple, kwargs: tuple, info) -> tuple:
 
 
 def candidate_columns(problem: Problem, term_columns: dict[str, np.ndarray], cand: Candidate) -> np.ndarray:
-    """(n_obs, k) design columns of a candidate, offsets not projected."""
+    """(n_obs, k) design columns of a candidate, offsets not projected.
+
+    ``term_columns[term]``: (n_obs,) the observed effect of one unit of the term's value at each observation.
+    """
     machine = problem.machine
     joint = machine.axis(cand.axis)
     name, args, kwargs = parse_model_text(cand.model)
@@ -137,34 +140,39 @@ def candidate_columns(problem: Problem, term_columns: dict[str, np.ndarray], can
     q = inputs[cand.axis]
     direction = inputs.get(f"dir_{cand.axis}", np.ones(n))
     t = inputs.get("t", np.zeros(n))
-    col6 = term_columns[cand.term]  # (n_rows, 6)
     values = np.stack([np.broadcast_to(np.asarray(f(q, direction, t), dtype=float), (n,)) for f in fns], axis=1)
-    return problem.obs.design(col6[:, :, None] * values[:, None, :])
+    return term_columns[cand.term][:, None] * values[problem.obs.row]
 
 
 def _orthonormal(c: np.ndarray, raw: np.ndarray) -> np.ndarray:
     """Orthonormal basis of the part of ``c`` (projected columns) that is not negligible vs the raw norms."""
     scale = np.where(raw > 0, raw, 1.0)
-    u, s, _ = np.linalg.svd(c / scale, full_matrices=False)
-    keep = s > ALIAS_TOL
-    return u[:, keep]
+    scaled = c / scale
+    # eigen-decomposition of the small Gram matrix (singular values resolved well below ALIAS_TOL)
+    lam, v = np.linalg.eigh(scaled.T @ scaled)
+    keep = lam > ALIAS_TOL**2
+    basis = (scaled @ v[:, keep]) / np.sqrt(lam[keep])
+    if basis.shape[1] > 1:  # one re-orthogonalisation against round-off
+        q, _ = np.linalg.qr(basis)
+        basis = q
+    return basis
 
 
 def repeat_noise(problem: Problem, residual: np.ndarray) -> tuple[float, int]:
-    """Pooled std of residuals at repeated points (same line, component, inputs), and its dof."""
+    """Pooled std of residuals at repeated points (same line, component and inputs but time), and its dof."""
     meas, obs = problem.meas, problem.obs
-    keys: dict[tuple, list[int]] = {}
-    names = sorted(meas.inputs)
-    for i in range(obs.n):
-        row = obs.row[i]
-        key = (meas.line[row], obs.label[i]) + tuple(round(float(meas.inputs[k][row]), 9) for k in names if k != "t")
-        keys.setdefault(key, []).append(i)
-    ss, dof = 0.0, 0
-    for members in keys.values():
-        if len(members) > 1:
-            r = residual[members]
-            ss += float(((r - r.mean()) ** 2).sum())
-            dof += len(members) - 1
+    if obs.n == 0:
+        return float("nan"), 0
+    _, line_code = np.unique(meas.line[obs.row].astype(str), return_inverse=True)
+    _, label_code = np.unique(obs.label.astype(str), return_inverse=True)
+    parts = [line_code.astype(float), label_code.astype(float)]
+    parts += [np.round(meas.inputs[k][obs.row], 9) for k in sorted(meas.inputs) if k != "t"]
+    _, group = np.unique(np.column_stack(parts), axis=0, return_inverse=True)
+    group = group.ravel()
+    count = np.bincount(group)
+    mean = np.bincount(group, residual) / count
+    ss = float(np.sum((residual - mean[group]) ** 2))
+    dof = int(np.sum(count - 1))
     return (float(np.sqrt(ss / dof)) if dof else float("nan")), dof
 
 
@@ -225,9 +233,9 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
     duration = float(np.ptp(meas.inputs["t"])) if "t" in meas.inputs else 0.0
     cands = candidates if candidates is not None else library(machine, duration)
     aug = augmented(machine, cands)
-    cols = FirstOrderModel(aug).columns(problem.inputs)  # (n_rows, 6, K)
-    term_columns = {t.name: cols[:, :, k] for k, t in enumerate(aug.terms)}
     obs = problem.obs
+    cols = obs.design(FirstOrderModel(aug).columns(problem.inputs))  # (n_obs, K)
+    term_columns = {t.name: cols[:, k] for k, t in enumerate(aug.terms)}
     model_cols = obs.project(problem.jacobian(result.x))[:, list(result.kept)] if result.kept else np.zeros((obs.n, 0))
     q_model = _orthonormal(model_cols, np.linalg.norm(model_cols, axis=0)) if model_cols.shape[1] else model_cols
     r = result.residual.copy()

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from machinedsl.identify import linear
+from machinedsl.identify.linear import column_norms
 from machinedsl.identify.problem import Problem
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.measure import MEASURED, Measurements
@@ -167,7 +168,7 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     x = problem.initial()
     raw = problem.jacobian(x)
     a = obs.project(raw)
-    sel = linear.select(a, np.linalg.norm(raw, axis=0), priority(problem))
+    sel = linear.select(a, column_norms(raw), priority(problem))
     if n_free:
         if problem.nonlinear.any():
             x = _nonlinear_fit(problem, sel, x)
@@ -183,7 +184,7 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     dof = n_obs - obs.n_nuisance - len(sel.kept)
     rss = float(residual @ residual)
     sigma = float(np.sqrt(rss / dof)) if dof > 0 else float("nan")
-    final = linear.select(a_final, np.linalg.norm(raw, axis=0), [int(k) for k in sel.kept] +
+    final = linear.select(a_final, column_norms(raw), [int(k) for k in sel.kept] +
                           [int(k) for k in sel.held]) if len(sel.kept) and problem.nonlinear.any() else sel
     cov = linear.covariance(final, sigma**2 if dof > 0 else np.nan, n_free)
     results, warnings = _parameter_results(params, x, cov, sel)

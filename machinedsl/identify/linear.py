@@ -35,9 +35,14 @@ class Selection:
     condition: float
 
 
+def column_norms(a: np.ndarray) -> np.ndarray:
+    """Euclidean norm of each column (without a squared temporary)."""
+    return np.sqrt(np.einsum("ij,ij->j", a, a))
+
+
 def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int]) -> Selection:
     """Decide the fitted set from a projected design matrix ``a`` (n × P), in ``priority`` order."""
-    norms = np.linalg.norm(a, axis=0)
+    norms = column_norms(a)
     unobs = np.flatnonzero(norms <= UNOBSERVABLE_TOL * np.maximum(raw_norms, 1e-300) + 1e-300)
     scale = np.where(norms > 0, norms, 1.0)
     candidates = [j for j in priority if j not in set(unobs)]

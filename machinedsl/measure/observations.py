@@ -50,7 +50,10 @@ class Observations:
         for g in self.groups:
             if len(g.index) and g.index[-1] - g.index[0] + 1 == len(g.index) and np.all(np.diff(g.index) == 1):
                 view = out[g.index[0]:g.index[-1] + 1]  # contiguous: update in place, no copy
-                view -= g.basis @ (g.basis.T @ view)
+                if g.basis.shape[1] == 1 and g.columns == ("offset",):
+                    view -= view.mean(axis=0)  # one zero offset: its projection is the mean
+                else:
+                    view -= g.basis @ (g.basis.T @ view)
             else:
                 part = out[g.index]
                 out[g.index] = part - g.basis @ (g.basis.T @ part)
