@@ -169,16 +169,20 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     raw = problem.jacobian(x)
     a = obs.project(raw)
     sel = linear.select(a, column_norms(raw), priority(problem))
+    first_residual = None
     if n_free:
         if problem.nonlinear.any():
             x = _nonlinear_fit(problem, sel, x)
         else:
-            x = x + linear.solve(a, problem.residual(x, exact=False), sel)
+            r0 = problem.residual(x, exact=False)
+            dx = linear.solve(a, r0, sel)
+            x = x + dx
+            first_residual = r0 - a @ dx  # linear model: the first-order residual without re-evaluating it
     notes: list[str] = []
     if exact and len(sel.kept):
-        x, exact, note = _exact_refinement(problem, a, sel, x)
+        x, exact, note = _exact_refinement(problem, a, sel, x, first_residual)
         notes += [note] if note else []
-    residual = problem.residual(x, exact=exact)
+    residual = first_residual if (not exact and first_residual is not None) else problem.residual(x, exact=exact)
     a_final = obs.project(problem.jacobian(x)) if problem.nonlinear.any() else a
     n_obs = obs.n
     dof = n_obs - obs.n_nuisance - len(sel.kept)
@@ -215,13 +219,14 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
                      tuple(problem.meas.warnings) + tuple(warnings), tuple(int(k) for k in sel.kept))
 
 
-def _exact_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection,
-                      x: np.ndarray) -> tuple[np.ndarray, bool, str]:
+def _exact_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection, x: np.ndarray,
+                      first_residual: np.ndarray | None = None) -> tuple[np.ndarray, bool, str]:
     """Gauss–Newton against the exact chain, each step kept only if it lowers the residual.
 
     Returns the values, whether the exact residual is to be reported, and a warning (or "").
     """
-    rss_first = float(np.sum(problem.residual(x, exact=False) ** 2))
+    first = problem.residual(x, exact=False) if first_residual is None else first_residual
+    rss_first = float(first @ first)
     r = problem.residual(x, exact=True)
     rss = float(r @ r)
     for _ in range(EXACT_ITERATIONS):
