@@ -26,12 +26,24 @@ def _symbols(machine: Machine) -> list[sp.Symbol]:
 
 
 def _compile(exprs: list[sp.Expr], args: list[sp.Symbol], cse: bool = True):
-    """One numpy function for many expressions, sharing subexpressions (sympy cse) where that pays."""
-    fn = sp.lambdify(args, exprs, modules="numpy", cse=cse)
+    """One numpy function for many expressions, sharing subexpressions (sympy cse).
+
+    Piecewise expressions (splines) are compiled apart without cse: cse gains nothing on them and
+    takes seconds; polynomial series (legendre) gain much from it.
+    """
+    piecewise = [i for i, e in enumerate(exprs) if e.has(sp.Piecewise)]
+    plain = [i for i in range(len(exprs)) if i not in set(piecewise)]
+    parts = [(idx, sp.lambdify(args, [exprs[i] for i in idx], modules="numpy", cse=use_cse))
+             for idx, use_cse in ((plain, cse), (piecewise, False)) if idx]
 
     def evaluate(shape, *values):
-        return np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape) for v in fn(*values)], axis=-1) \
-            if exprs else np.zeros(shape + (0,))
+        if not exprs:
+            return np.zeros(shape + (0,))
+        out = np.empty(shape + (len(exprs),))
+        for idx, fn in parts:
+            for i, v in zip(idx, fn(*values)):
+                out[..., i] = np.broadcast_to(np.asarray(v, dtype=float), shape)
+        return out
 
     return evaluate
 
@@ -55,7 +67,7 @@ class FirstOrderModel:
     @cached_property
     def _values(self):
         values = self.derivation.term_values
-        return _compile([values[t.name] for t in self.machine.terms], self._args + self._psyms, cse=False)
+        return _compile([values[t.name] for t in self.machine.terms], self._args + self._psyms)
 
     @cached_property
     def _basis(self):
@@ -76,7 +88,7 @@ class FirstOrderModel:
                 value = use.basis.value(axis_symbol(use.variable), direction_symbol(use.variable), TIME_SYMBOL,
                                         tuple(syms[q.symbol] for q in own))
                 exprs.append(sp.diff(value, syms[p.symbol]))
-        return _compile(exprs, self._args + self._psyms, cse=False)
+        return _compile(exprs, self._args + self._psyms)
 
     @cached_property
     def _term_index(self) -> np.ndarray:
