@@ -26,6 +26,7 @@ def atomic_write(path: str | Path, data: str | bytes, force: bool = False) -> Pa
     """Write ``data`` to ``path`` through a temporary file in the same folder and an atomic rename."""
     path = check_writable(path, force)
     path.parent.mkdir(parents=True, exist_ok=True)
+    mode_bits = path.stat().st_mode & 0o777 if path.exists() else _default_mode()
     mode = "wb" if isinstance(data, bytes) else "w"
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -33,6 +34,7 @@ def atomic_write(path: str | Path, data: str | bytes, force: bool = False) -> Pa
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, mode_bits)  # mkstemp makes 0600; give the file the mode a plain open() would
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -41,3 +43,9 @@ def atomic_write(path: str | Path, data: str | bytes, force: bool = False) -> Pa
             pass
         raise
     return path
+
+
+def _default_mode() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
