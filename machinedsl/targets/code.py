@@ -1,0 +1,59 @@
+"""What the code targets (python, c, linuxcnc, fanuc, linuxcnc-hal) share: the lowering, names, layout helpers."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from machinedsl.model import Machine
+from machinedsl.targets.base import GenOptions, Target, banner_lines
+from machinedsl.targets.lowering import IRFunction, Lowered, lower
+
+COMPONENTS = (("ex", "um"), ("ey", "um"), ("ez", "um"), ("ea", "urad"), ("eb", "urad"), ("ec", "urad"))
+
+
+@dataclass(frozen=True)
+class Printed:
+    """One function printed: ``lines`` are its statements (without indentation), ``reads`` the inputs it uses."""
+
+    name: str
+    reads: tuple[str, ...]
+    lines: tuple[str, ...]
+    operations: int
+
+
+def reads(function: IRFunction, names: tuple[str, ...]) -> tuple[str, ...]:
+    """The names among ``names`` (inputs, runtime parameters) the function reads, in their order."""
+    used = {s.name for st in function.statements for s in st.expr.free_symbols}
+    return tuple(n for n in names if n in used)
+
+
+class CodeTarget(Target):
+    """A target that prints the three lowered functions; subclasses say how."""
+
+    degrees = False  # rs274ngc and Macro B: trigonometry in degrees
+
+    def lowered(self, machine: Machine, options: GenOptions) -> Lowered:
+        return lower(machine, options, degrees=self.degrees)
+
+    @staticmethod
+    def banner(machine: Machine, prefix: str, suffix: str = "") -> str:
+        return "\n".join(f"{prefix}{line}{suffix}" for line in banner_lines(machine))
+
+    def context(self, machine: Machine, options: GenOptions, low: Lowered) -> dict:
+        """What every template gets: machine facts, inputs, parameters, units."""
+        return {
+            "name": machine.name,
+            "NAME": machine.name.upper(),
+            "title": machine.title,
+            "inputs": list(low.inputs),
+            "axes": list(machine.axis_names),
+            "runtime_params": list(low.runtime_params),
+            "param_defaults": list(low.param_defaults),
+            "input_defaults": dict(low.input_defaults),
+            "length": machine.units.length,
+            "angle": machine.units.angle,
+            "compensated_axes": list(low.plan.axes),
+            "held_axes": list(low.plan.held),
+            "components": COMPONENTS,
+            "float32": options.float32,
+        }

@@ -1,0 +1,6 @@
+"""placeholder"""
+from machinedsl.targets.code import CodeTarget
+
+
+class HalTarget(CodeTarget):
+    name = "hal"

@@ -1,0 +1,362 @@
+"""Lowering: from a machine's derivation to straight-line functions every code target prints.
+
+The pipeline (shared by all code targets):
+
+1. ``model_expressions`` builds, as sympy expressions of the generated functions' inputs, the first-order
+   error (ex, ey, ez in µm; ea, eb, ec in µrad; DESIGN.md §2), the nominal tool position in the workpiece
+   frame (file length unit) and the compensated command of every axis.
+2. ``lower_function`` flattens the outputs of one function to scalars (optionally turns trigonometry into
+   degree functions for rs274ngc / Fanuc; numbers stay exact, the printers write them as floating-point
+   literals) and runs ONE ``sympy.cse`` over all outputs
+   together, giving an ``IRFunction``: inputs, temporaries in evaluation order, outputs, operation count.
+3. A target prints each statement with a sympy code printer (``machinedsl.targets.printers``) and lays the
+   text out with its Jinja templates.
+
+Compensated command (``compensate``): the axis positions q' that put the tool where the nominal machine puts
+it at the commanded q. Position is corrected through the linear axes: with the rotary axes held, the
+nominal position is affine in the linear axes, with Jacobian J (3 × n_linear, exact). First order
+q₁ = q − J⁺ e(q), then one fixed-point iteration q' = q − J⁺ e(q₁), J⁺ = (JᵀJ)⁻¹Jᵀ (the inverse for three
+linear axes; least squares for fewer, e.g. a two-axis grinder cannot correct ey). Orientation is left
+alone: no shipped machine has three rotary axes that could fix it, and correcting only two of three
+components would trade orientation for position. A machine without linear axes gets its commands back
+unchanged (``CompensationPlan.axes`` is empty) and the targets say so in a comment.
+
+Error-parameter values: without ``runtime_params`` the file's known values (overridden by
+``GenOptions.values``) are put in as constants; a parameter with no value is an error (MachineDSLError),
+never silently zero. With ``runtime_params`` every error parameter (``machine.parameters`` order) is an
+input of the functions, with the known values (else 0) as defaults.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+import heapq
+from functools import reduce
+
+import sympy as sp
+
+from machinedsl.errors import MachineDSLError
+from machinedsl.kinematics.chain import axis_symbol
+from machinedsl.kinematics.derive import (
+    COMPONENT_NAMES,
+    TIME_SYMBOL,
+    derive,
+    direction_symbol,
+    parameter_symbols,
+    pose_jacobian,
+    term_symbol,
+)
+from machinedsl.model import Machine
+from machinedsl.targets.base import GenOptions
+
+TEMP_PREFIX = "_t"
+
+
+class sind(sp.Function):  # noqa: N801 - printed as SIN[...] by the degree-trig printers
+    """sin of an angle in degrees (rs274ngc and Fanuc Macro B have no radian trigonometry)."""
+
+    nargs = 1
+
+
+class cosd(sp.Function):  # noqa: N801
+    """cos of an angle in degrees."""
+
+    nargs = 1
+
+
+@dataclass(frozen=True)
+class Statement:
+    """One assignment ``name = expr`` of straight-line code."""
+
+    name: str
+    expr: sp.Expr
+
+
+@dataclass(frozen=True)
+class IRFunction:
+    """A straight-line function: temporaries in evaluation order, then outputs (each a Statement)."""
+
+    name: str
+    inputs: tuple[str, ...]
+    temporaries: tuple[Statement, ...]
+    outputs: tuple[Statement, ...]
+    operations: int
+
+    @property
+    def statements(self) -> tuple[Statement, ...]:
+        return self.temporaries + self.outputs
+
+
+@dataclass(frozen=True)
+class CompensationPlan:
+    """Which axes the compensation moves (``axes``, the linear ones) and which it holds."""
+
+    axes: tuple[str, ...]
+    held: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class ModelExpressions:
+    """The three functions' outputs as sympy expressions of the inputs (and runtime parameters)."""
+
+    error: tuple[sp.Expr, ...]  # ex, ey, ez (µm), ea, eb, ec (µrad), in term symbols (EXX, ...)
+    values: dict[str, sp.Expr]  # each used term's value in the inputs (and runtime parameters)
+    nominal: tuple[sp.Expr, ...]  # x, y, z of the tool in the workpiece frame, file length unit
+    command: tuple[sp.Expr, ...]  # compensated command per axis, machine order, file units
+    stages: dict[str, sp.Expr]  # intermediate values the commands read (q₁ of the fixed-point iteration)
+    plan: CompensationPlan
+
+
+@dataclass(frozen=True)
+class Lowered:
+    """Everything a code target prints, for one machine and one set of options."""
+
+    machine: Machine
+    inputs: tuple[str, ...]  # machine.inputs
+    input_defaults: dict[str, float]  # dir_* = 1, t = 0, params = the file's values
+    runtime_params: tuple[str, ...]  # error-parameter symbols that are inputs (--runtime-params), else ()
+    param_defaults: tuple[float, ...]  # their default values (known, else 0)
+    error: IRFunction
+    nominal: IRFunction
+    compensate: IRFunction
+    plan: CompensationPlan
+
+
+def input_symbols(machine: Machine) -> dict[str, sp.Symbol]:
+    """The symbol of every generated function's input, by input name (machine.inputs order)."""
+    out: dict[str, sp.Symbol] = {}
+    for name in machine.inputs:
+        if name in machine.axis_names:
+            out[name] = axis_symbol(name)
+        elif name.startswith("dir_") and name[4:] in machine.axis_names:
+            out[name] = direction_symbol(name[4:])
+        elif name == "t":
+            out[name] = TIME_SYMBOL
+        else:
+            out[name] = sp.Symbol(name, real=True)
+    return out
+
+
+def input_defaults(machine: Machine) -> dict[str, float]:
+    """Default values of the non-axis inputs: dir_* = +1, t = 0 s, params = the file's values."""
+    out: dict[str, float] = {}
+    for name in machine.inputs:
+        if name.startswith("dir_") and name[4:] in machine.axis_names:
+            out[name] = 1.0
+        elif name == "t":
+            out[name] = 0.0
+    for p in machine.params:
+        out[p.name] = float(p.value)
+    return out
+
+
+def parameter_values(machine: Machine, options: GenOptions) -> dict[str, float]:
+    """Known error-parameter values by symbol: the file's, overridden by ``options.values``."""
+    values = {p.symbol: float(p.value) for p in machine.parameters if p.value is not None}
+    given = dict(options.values or {})
+    unknown = sorted(set(given) - {p.symbol for p in machine.parameters})
+    if unknown:
+        raise MachineDSLError(f"unknown error parameters: {', '.join(unknown)}")
+    values.update({k: float(v) for k, v in given.items()})
+    return values
+
+
+def _missing_values_message(machine: Machine, missing: Sequence[str]) -> str:
+    shown = ", ".join(missing[:6]) + (", ..." if len(missing) > 6 else "")
+    return (f"{machine.name}: {len(missing)} of {len(machine.parameters)} error parameters have no value ({shown}); "
+            f"generate from a fitted file (machinedsl fit FILE DATA.csv -o FITTED.machine) or pass --runtime-params "
+            f"to load them at start-up")
+
+
+def compensation_plan(machine: Machine) -> CompensationPlan:
+    linear = tuple(j.axis for j in machine.axes if j.kind == "linear" and machine.axis_side(j.axis) in ("tool", "workpiece"))
+    held = tuple(a for a in machine.axis_names if a not in linear)
+    return CompensationPlan(linear, held)
+
+
+def _pseudo_inverse(jac: sp.Matrix) -> sp.Matrix:
+    """(JᵀJ)⁻¹Jᵀ of a small symbolic matrix, entries simplified (J's entries are short trigonometric terms)."""
+    jtj = (jac.T * jac).applyfunc(sp.trigsimp)
+    inverse = jtj.adjugate().applyfunc(sp.trigsimp) / sp.trigsimp(jtj.det())
+    return (inverse * jac.T).applyfunc(sp.cancel)
+
+
+def model_expressions(machine: Machine, options: GenOptions) -> tuple[ModelExpressions, tuple[str, ...], tuple[float, ...]]:
+    """Error, nominal position and compensated command of ``machine`` (see module docstring).
+
+    The error is Σ column_k · value_k with each term's value a stage of its own (named as the term, e.g.
+    ``EXX``): the columns stay short products of trigonometric terms, and the models (splines are Piecewise)
+    are never multiplied into them. Returns the expressions, the runtime parameter symbols (empty unless
+    ``options.runtime_params``) and their defaults.
+    """
+    derivation = derive(machine)
+    symbols = parameter_symbols(machine)
+    known = parameter_values(machine, options)
+    if options.runtime_params:
+        runtime = tuple(p.symbol for p in machine.parameters)
+        defaults = tuple(known.get(p.symbol, 0.0) for p in machine.parameters)
+        fill: dict[sp.Symbol, sp.Expr] = {}
+    else:
+        missing = [p.symbol for p in machine.parameters if p.symbol not in known]
+        if missing:
+            raise MachineDSLError(_missing_values_message(machine, missing))
+        fill = {symbols[name]: sp.Float(value, 17) for name, value in sorted(known.items())}
+        runtime, defaults = (), ()
+    error = derivation.error
+    used = sorted({s.name for e in error for s in e.free_symbols})
+    values = {t.name: derivation.term_values[t.name].xreplace(fill) for t in machine.terms if t.name in used}
+    nominal = tuple(derivation.nominal[i, 3] for i in range(3))
+    plan = compensation_plan(machine)
+    stages, command = _compensated_command(machine, error, values, plan)
+    exprs = ModelExpressions(tuple(error), values, nominal, command, stages, plan)
+    return exprs, runtime, defaults
+
+
+def _compensated_command(machine: Machine, error: Sequence[sp.Expr], values: Mapping[str, sp.Expr],
+                         plan: CompensationPlan) -> tuple[dict[str, sp.Expr], tuple[sp.Expr, ...]]:
+    """q' = q − J⁺ e(q₁), q₁ = q − J⁺ e(q): linear axes corrected for the position error, the others held.
+
+    Returns the stages (term values at q by term name, q₁ as ``_q1_<AXIS>``, term values at q₁ as
+    ``_q1_<TERM>``) and the commands, which read them as symbols.
+    """
+    axes = [axis_symbol(a) for a in machine.axis_names]
+    if not plan.axes:
+        return {}, tuple(axes)
+    jac = pose_jacobian(machine)
+    cols = [machine.axis_names.index(a) for a in plan.axes]
+    j_lin = sp.Matrix([[jac[r, c] for c in cols] for r in range(3)]).applyfunc(sp.trigsimp)
+    gain = _pseudo_inverse(j_lin) / machine.units.length_to_um  # µm of error -> axis units of correction
+    e_pos = sp.Matrix(error[:3])
+    first = gain * e_pos
+    stages: dict[str, sp.Expr] = dict(values)
+    stages.update({f"_q1_{a}": axis_symbol(a) - first[k] for k, a in enumerate(plan.axes)})
+    moved = {axis_symbol(a): sp.Symbol(f"_q1_{a}", real=True) for a in plan.axes}
+    moved_terms = {term_symbol(name): sp.Symbol(f"_q1_{name}", real=True) for name in values}
+    stages.update({f"_q1_{name}": value.xreplace(moved) for name, value in values.items()})
+    second = gain * e_pos.xreplace({**moved, **moved_terms})
+    out = list(axes)
+    for k, c in enumerate(cols):
+        out[c] = axes[c] - second[k]
+    return stages, tuple(out)
+
+
+def _to_degree_trig(expr: sp.Expr, rad_per_deg: sp.Expr) -> sp.Expr:
+    """sin(u) -> sind(u·180/π) (exact: π cancels against the file's deg -> rad factor)."""
+    return expr.replace(lambda e: isinstance(e, (sp.sin, sp.cos)),
+                        lambda e: (sind if isinstance(e, sp.sin) else cosd)(e.args[0] / rad_per_deg))
+
+
+def _prepare(expr: sp.Expr, degrees: bool) -> sp.Expr:
+    expr = sp.sympify(expr)
+    return _to_degree_trig(expr, sp.pi / 180) if degrees else expr
+
+
+def _ordered(statements: Sequence[Statement], known: set[str]) -> tuple[Statement, ...]:
+    """Statements in an order where each reads only inputs and earlier statements (stable: earliest first)."""
+    defined = {s.name for s in statements}
+    needs = {i: {x.name for x in s.expr.free_symbols} & defined for i, s in enumerate(statements)}
+    done: set[str] = set()
+    out: list[Statement] = []
+    ready = [i for i in range(len(statements)) if not needs[i]]
+    heapq.heapify(ready)
+    waiting = {i for i in needs if needs[i]}
+    while ready:
+        i = heapq.heappop(ready)
+        out.append(statements[i])
+        done.add(statements[i].name)
+        for j in sorted(waiting):
+            if needs[j] <= done:
+                waiting.discard(j)
+                heapq.heappush(ready, j)
+    if waiting:
+        raise RuntimeError("cyclic statements in lowering")  # pragma: no cover - cse never makes cycles
+    return tuple(out)
+
+
+def lower_function(name: str, outputs: Mapping[str, sp.Expr], inputs: Sequence[str], degrees: bool = False,
+                   stages: Mapping[str, sp.Expr] | None = None) -> IRFunction:
+    """Flatten, convert numbers, one CSE over all outputs (and stage values) together -> IRFunction.
+
+    ``stages`` are named intermediate values the outputs may read as symbols; they become temporaries.
+    Temporaries of the CSE are named _t0, _t1, ...; everything is deterministic (canonical CSE order,
+    stable topological order).
+    """
+    stages = dict(stages or {})
+    exprs = [_prepare(e, degrees) for e in list(stages.values()) + list(outputs.values())]
+    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(TEMP_PREFIX, real=True), order="canonical")
+    k = len(stages)
+    staged = [Statement(n, e) for n, e in zip(stages, reduced[:k])]
+    temporaries = _ordered(staged + [Statement(str(s), e) for s, e in replacements], set(inputs))
+    outs = tuple(Statement(n, e) for n, e in zip(outputs, reduced[k:]))
+    return _function(name, inputs, _needed(temporaries, outs), outs)
+
+
+def _function(name: str, inputs: Sequence[str], temporaries: Sequence[Statement], outputs: Sequence[Statement]) -> IRFunction:
+    operations = sum(sp.count_ops(s.expr) for s in tuple(temporaries) + tuple(outputs))
+    return IRFunction(name, tuple(inputs), tuple(temporaries), tuple(outputs), int(operations))
+
+
+def _needed(temporaries: Sequence[Statement], outputs: Sequence[Statement]) -> tuple[Statement, ...]:
+    """The temporaries some output reads, directly or through other temporaries (no unused variables)."""
+    wanted = {s.name for o in outputs for s in o.expr.free_symbols}
+    keep = []
+    for st in reversed(temporaries):
+        if st.name in wanted:
+            keep.append(st)
+            wanted |= {s.name for s in st.expr.free_symbols}
+    return tuple(reversed(keep))
+
+
+def hoist_piecewise(function: IRFunction, prefix: str = "_pw") -> IRFunction:
+    """Every Piecewise inside a larger expression becomes a temporary of its own, just before its first use.
+
+    For targets that write piecewise values as IF statements (rs274ngc, Macro B): afterwards a Piecewise is
+    only ever the whole right-hand side of a temporary.
+    """
+    counter = iter(range(10**9))
+    temporaries: list[Statement] = []
+
+    def split(expr: sp.Expr, top: bool) -> sp.Expr:
+        if isinstance(expr, sp.Piecewise):
+            pieces = sp.Piecewise(*[(split(e, False), split(c, False)) for e, c in expr.args])
+            if top:
+                return pieces
+            symbol = sp.Symbol(f"{prefix}{next(counter)}", real=True)
+            temporaries.append(Statement(symbol.name, pieces))
+            return symbol
+        if not expr.args or not expr.has(sp.Piecewise):
+            return expr
+        return expr.func(*[split(a, False) for a in expr.args])
+
+    for st in function.temporaries:
+        expr = split(st.expr, True)
+        temporaries.append(Statement(st.name, expr))
+    outputs = []
+    for st in function.outputs:
+        expr = split(st.expr, False)
+        outputs.append(Statement(st.name, expr))
+    return _function(function.name, function.inputs, temporaries, outputs)
+
+
+def lower(machine: Machine, options: GenOptions, degrees: bool = False) -> Lowered:
+    """The three functions of every code target: error, nominal_position, compensate."""
+    exprs, runtime, defaults = model_expressions(machine, options)
+    inputs = tuple(machine.inputs) + runtime
+    error = lower_function("error", dict(zip(COMPONENT_NAMES, exprs.error)), inputs, degrees, stages=exprs.values)
+    nominal = lower_function("nominal_position", dict(zip(("nominal_x", "nominal_y", "nominal_z"), exprs.nominal)), machine.inputs, degrees)
+    compensate = lower_function("compensate", dict(zip([f"cmd_{a}" for a in machine.axis_names], exprs.command)), inputs, degrees,
+                                stages=exprs.stages)
+    return Lowered(machine, tuple(machine.inputs), input_defaults(machine), runtime, defaults,
+                   error, nominal, compensate, exprs.plan)
+
+
+def uses_symbols(function: IRFunction) -> set[str]:
+    """Names of the free symbols any statement of ``function`` reads."""
+    names = (s.name for st in function.statements for s in st.expr.free_symbols)
+    return reduce(lambda acc, n: acc | {n}, names, set())
+
+
+__all__ = ["CompensationPlan", "IRFunction", "Lowered", "ModelExpressions", "Statement", "TEMP_PREFIX", "cosd",
+           "input_defaults", "input_symbols", "lower", "lower_function", "model_expressions", "parameter_values", "sind",
+           "uses_symbols"]

@@ -1,0 +1,232 @@
+"""Code printers: sympy expressions of the lowering to C, numpy, rs274ngc and Fanuc Macro B text.
+
+Each is a subclass of a sympy printer, overriding how symbols (inputs, temporaries), numbers, powers
+and piecewise models print; nothing is done to printed text afterwards.
+
+- ``CPrinter`` (C99CodePrinter): numbers as shortest round-trip literals (``F`` suffix and ``sinf`` with
+  ``float32``), small integer powers as products, Piecewise as one-line ``?:``, π as a literal (C99 has no
+  ``M_PI``).
+- ``NumpyPrinter`` (NumPyPrinter): the same numbers, vectorised Piecewise (numpy.select).
+- ``NgcPrinter`` (StrPrinter): rs274ngc expressions ``[a + b]``, ``SIN[deg]``, fixed-point numbers (the
+  interpreter reads no exponents), ``#<name>`` parameters.
+- ``MacroBPrinter`` (NgcPrinter): Fanuc Custom Macro B, ``#n`` variables and at most 8 significant digits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from decimal import Decimal
+
+import sympy as sp
+from sympy.codegen.ast import float32, real
+from sympy.printing.c import C99CodePrinter
+from sympy.printing.numpy import NumPyPrinter
+from sympy.printing.precedence import PRECEDENCE, precedence
+from sympy.printing.str import StrPrinter
+
+from machinedsl.targets.lowering import cosd, sind
+
+MAX_PRODUCT_POWER = 6  # x**n for n up to this prints as a product
+
+
+def float_literal(value: float) -> str:
+    """Shortest text that reads back as the same double, always with a '.' or an exponent."""
+    text = repr(float(value))
+    return text if any(c in text for c in ".einn") else text + ".0"
+
+
+def fixed_literal(value: float, digits: int = 17) -> str:
+    """``value`` in fixed-point notation (no exponent) with at most ``digits`` significant digits."""
+    v = float(value)
+    if v == 0.0:
+        return "0.0"
+    d = Decimal(repr(v)) if digits >= 17 else Decimal(f"{v:.{digits - 1}e}")
+    text = format(d, "f")
+    if "." not in text:
+        text += ".0"
+    text = text.rstrip("0")
+    return text + "0" if text.endswith(".") else text
+
+
+def _number(expr: sp.Expr) -> float:
+    return float(sp.Float(expr, 17))
+
+
+class CPrinter(C99CodePrinter):
+    """C99 for the generated controller code; ``names`` maps symbol names to C expressions."""
+
+    def __init__(self, names: Mapping[str, str] | None = None, float32_: bool = False):
+        settings = {"type_aliases": {real: float32}} if float32_ else {}
+        super().__init__(settings=settings)
+        self.names = dict(names or {})
+        self.float32 = float32_
+
+    def _literal(self, value: float) -> str:
+        return float_literal(value) + ("F" if self.float32 else "")
+
+    def _print_Symbol(self, expr):
+        return self.names.get(expr.name, expr.name)
+
+    def _print_Float(self, expr):
+        return self._literal(float(expr))
+
+    def _print_Rational(self, expr):
+        return self._literal(_number(expr))
+
+    def _print_NumberSymbol(self, expr):
+        return self._literal(_number(expr))
+
+    _print_Pi = _print_NumberSymbol
+    _print_Exp1 = _print_NumberSymbol
+
+    def _print_Pow(self, expr):
+        base, exp = expr.args
+        if exp.is_Integer and 2 <= exp <= MAX_PRODUCT_POWER:
+            b = self.parenthesize(base, PRECEDENCE["Mul"])
+            return "(" + "*".join([b] * int(exp)) + ")"
+        if exp == -1:
+            return f"({self._literal(1.0)}/{self.parenthesize(base, PRECEDENCE['Mul'])})"
+        return super()._print_Pow(expr)
+
+    def _print_Piecewise(self, expr):
+        if expr.args[-1].cond != sp.true:
+            raise ValueError("Piecewise without a default branch")  # the spline model always ends with True
+        text = self._print(expr.args[-1].expr)
+        for e, c in reversed(expr.args[:-1]):
+            text = f"(({self._print(c)}) ? ({self._print(e)}) : ({text}))"
+        return text
+
+
+class NumpyPrinter(NumPyPrinter):
+    """numpy for the python target; ``names`` maps symbol names to Python expressions."""
+
+    def __init__(self, names: Mapping[str, str] | None = None):
+        super().__init__(settings={"fully_qualified_modules": True})
+        self.names = dict(names or {})
+
+    def _print_Symbol(self, expr):
+        return self.names.get(expr.name, expr.name)
+
+    def _print_Float(self, expr):
+        return float_literal(float(expr))
+
+    def _print_Rational(self, expr):
+        return float_literal(_number(expr))
+
+    def _print_NumberSymbol(self, expr):
+        return float_literal(_number(expr))
+
+    _print_Pi = _print_NumberSymbol
+    _print_Exp1 = _print_NumberSymbol
+
+    def _print_Pow(self, expr, rational=False):
+        base, exp = expr.args
+        if exp.is_Integer and 2 <= exp <= MAX_PRODUCT_POWER:
+            b = self.parenthesize(base, PRECEDENCE["Mul"])
+            return "(" + "*".join([b] * int(exp)) + ")"
+        return super()._print_Pow(expr, rational=rational)
+
+
+class NgcPrinter(StrPrinter):
+    """rs274ngc (LinuxCNC) expressions: every operation in brackets, trigonometry in degrees."""
+
+    FUNCTIONS = {"sind": "SIN", "cosd": "COS", "exp": "EXP", "log": "LN", "Abs": "ABS", "sqrt": "SQRT"}
+    RELATIONS = {"<": "LT", "<=": "LE", ">": "GT", ">=": "GE", "==": "EQ", "!=": "NE"}
+
+    def __init__(self, names: Mapping[str, str] | None = None, digits: int = 17):
+        super().__init__()
+        self.names = dict(names or {})
+        self.digits = digits
+
+    def _print_Symbol(self, expr):
+        return self.names.get(expr.name, f"#<{expr.name}>")
+
+    def _literal(self, value: float) -> str:
+        return fixed_literal(value, self.digits)
+
+    def _print_Float(self, expr):
+        return self._literal(float(expr))
+
+    def _print_Rational(self, expr):
+        return self._literal(_number(expr))
+
+    _print_Integer = _print_Rational
+
+    def _print_NumberSymbol(self, expr):
+        return self._literal(_number(expr))
+
+    _print_Pi = _print_NumberSymbol
+    _print_Exp1 = _print_NumberSymbol
+
+    def _print_Add(self, expr, order=None):
+        terms = list(expr.as_ordered_terms())
+        text = self._print(terms[0])
+        for term in terms[1:]:
+            coeff, rest = term.as_coeff_Mul()
+            if coeff.is_negative:
+                text += " - " + self._print(-term)
+            else:
+                text += " + " + self._print(term)
+        return f"[{text}]"
+
+    def _print_Mul(self, expr):
+        factors = list(expr.as_ordered_factors())
+        numer = [f for f in factors if not (f.is_Pow and f.exp.is_negative)]
+        denom = [1 / f for f in factors if f.is_Pow and f.exp.is_negative]
+        text = " * ".join(self._print(f) for f in numer) if numer else "1.0"
+        for d in denom:
+            text = f"{text} / {self._print(d)}"
+        return f"[{text}]"
+
+    def _print_Pow(self, expr, rational=False):
+        base, exp = expr.args
+        if exp.is_Integer and exp > 0:
+            return "[" + " * ".join([self._print(base)] * int(exp)) + "]"
+        if exp.is_Integer and exp < 0:
+            return f"[1.0 / {self._print(base ** -exp)}]"
+        if exp == sp.Rational(1, 2):
+            return f"SQRT[{self._print(base)}]"
+        raise ValueError(f"cannot print the power {expr} for this controller")
+
+    def _print_Function(self, expr):
+        name = self.FUNCTIONS.get(type(expr).__name__)
+        if name is None or len(expr.args) != 1:
+            raise ValueError(f"the controller has no function {type(expr).__name__}")
+        return f"{name}[{self._print(expr.args[0])}]"
+
+    def _print_Relational(self, expr):
+        return f"[{self._print(expr.lhs)} {self.RELATIONS[expr.rel_op]} {self._print(expr.rhs)}]"
+
+    def _print_Piecewise(self, expr):
+        raise ValueError("Piecewise must be lowered to IF statements before printing (lowering.hoist_piecewise)")
+
+    def _print_sin(self, expr):
+        raise ValueError("radian sin: lower with degrees=True for this controller")
+
+    _print_cos = _print_sin
+
+
+class MacroBPrinter(NgcPrinter):
+    """Fanuc Custom Macro B: ``#n`` variables (``names`` maps every symbol), constants of ≤ 8 significant digits."""
+
+    def __init__(self, names: Mapping[str, str], digits: int = 8):
+        super().__init__(names, digits)
+
+    def _print_Symbol(self, expr):
+        return self.names[expr.name]
+
+
+def bracket_depth(text: str) -> int:
+    """Deepest nesting of ``[...]`` in a line of rs274ngc / Macro B."""
+    depth = best = 0
+    for c in text:
+        if c == "[":
+            depth += 1
+            best = max(best, depth)
+        elif c == "]":
+            depth -= 1
+    return best
+
+
+__all__ = ["CPrinter", "MacroBPrinter", "NgcPrinter", "NumpyPrinter", "bracket_depth", "cosd", "fixed_literal",
+           "float_literal", "sind", "precedence"]

@@ -1,0 +1,48 @@
+"""Target ``python``: one numpy module ``<name>_error.py``, vectorised over any broadcastable inputs."""
+
+from __future__ import annotations
+
+from machinedsl.model import Machine
+from machinedsl.targets.base import GenOptions
+from machinedsl.targets.code import CodeTarget, Printed, reads
+from machinedsl.targets.lowering import IRFunction
+from machinedsl.targets.printers import NumpyPrinter, float_literal
+
+
+def print_function(function: IRFunction, runtime: tuple[str, ...]) -> Printed:
+    """Statements ``name = expr`` (numpy), runtime parameters unpacked from ``params`` first."""
+    printer = NumpyPrinter()
+    lines = [f"{p} = params[{runtime.index(p)}]" for p in reads(function, runtime)]
+    lines += [f"{st.name} = {printer.doprint(st.expr)}" for st in function.statements]
+    return Printed(function.name, reads(function, function.inputs), tuple(lines), function.operations)
+
+
+def signature(machine: Machine, defaults: dict[str, float], runtime: bool, with_params: bool = True) -> str:
+    """``X, Y, Z, dir_Y=1.0, L=120.0[, params=PARAMS_DEFAULT]``: axes required, the rest with defaults."""
+    args = [n if n not in defaults else f"{n}={float_literal(defaults[n])}" for n in machine.inputs]
+    if runtime and with_params:
+        args.append("params=PARAMS_DEFAULT")
+    return ", ".join(args)
+
+
+class PythonTarget(CodeTarget):
+    name = "python"
+    summary = "numpy module <name>_error.py: error(), nominal_position(), compensate(), vectorised"
+    template_folder = "python"
+    files = ("{name}_error.py",)
+
+    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+        low = self.lowered(machine, options)
+        runtime = low.runtime_params
+        ctx = self.context(machine, options, low)
+        ctx.update(
+            banner=self.banner(machine, "# "),
+            error=print_function(low.error, runtime),
+            nominal=print_function(low.nominal, ()),
+            compensate=print_function(low.compensate, runtime),
+            signature=signature(machine, low.input_defaults, bool(runtime)),
+            nominal_signature=signature(machine, low.input_defaults, bool(runtime), with_params=False),
+            defaults=[float_literal(v) for v in low.param_defaults],
+        )
+        text = self.environment().get_template("error.py.j2").render(ctx)
+        return {f"{machine.name}_error.py": text}
