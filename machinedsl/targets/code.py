@@ -27,6 +27,15 @@ def reads(function: IRFunction, names: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(n for n in names if n in used)
 
 
+def compensation_note(low: Lowered) -> str:
+    """One line on what the compensated command corrects."""
+    plan = low.plan
+    if not plan.axes:
+        return "this machine has no linear axes to correct with: the commands come back unchanged"
+    held = f"; {', '.join(plan.held)} held (orientation is not corrected)" if plan.held else ""
+    return f"moves {', '.join(plan.axes)} to correct the position error{held}"
+
+
 class CodeTarget(Target):
     """A target that prints the three lowered functions; subclasses say how."""
 
@@ -56,4 +65,5 @@ class CodeTarget(Target):
             "held_axes": list(low.plan.held),
             "components": COMPONENTS,
             "float32": options.float32,
+            "compensation_note": compensation_note(low),
         }

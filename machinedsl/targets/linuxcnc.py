@@ -1,6 +1,95 @@
-"""placeholder"""
-from machinedsl.targets.code import CodeTarget
+"""Target ``linuxcnc``: rs274ngc subroutines for LinuxCNC's interpreter.
+
+``<name>_error.ngc``: ``o<<name>_error> call [in1] [in2] ...`` (the inputs as positional arguments, #1, #2, ...
+in ``INPUTS`` order) sets ``#<_ex> #<_ey> #<_ez>`` (µm) and ``#<_ea> #<_eb> #<_ec>`` (µrad).
+``<name>_comp.ngc``: ``o<<name>_comp> call [...]`` sets the compensated commands ``#<_c_X>`` ... (file units).
+With ``--runtime-params`` the error parameters are the global parameters ``#<_<name>_<SYMBOL>>``, set to the
+file's values by ``o<<name>_params> call`` (``<name>_params.ngc``); change them there or in MDI.
+
+rs274ngc specifics handled in the lowering: SIN/COS take degrees (the deg -> rad factors cancel exactly),
+numbers carry no exponent, a line stays within 255 characters (long statements are split into temporaries),
+piecewise models (splines) become ``o<n> if / elseif / else / endif`` blocks. Locals are ``#<m_...>``.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from machinedsl.model import Machine
+from machinedsl.targets.base import GenOptions
+from machinedsl.targets.code import CodeTarget, reads
+from machinedsl.targets.lowering import IRFunction, hoist_piecewise, limit_size
+from machinedsl.targets.printers import NgcPrinter, fixed_literal
+
+MAX_LINE = 200  # rs274ngc reads lines of up to 255 characters; keep a margin for the assignment
+
+
+def local_name(name: str) -> str:
+    return f"#<m{name if name.startswith('_') else '_' + name}>"
+
+
+def ngc_lines(function: IRFunction, names: dict[str, str], outputs: dict[str, str], first_label: int) -> list[str]:
+    """rs274ngc statements of a lowered function (after hoist_piecewise / limit_size)."""
+    def name_of(st_name: str) -> str:
+        return outputs.get(st_name) or names.get(st_name) or local_name(st_name)
+
+    all_names = {st.name: name_of(st.name) for st in function.statements}
+    printer = NgcPrinter({**names, **all_names})
+    lines: list[str] = []
+    label = first_label
+    for st in function.statements:
+        target = all_names[st.name]
+        if isinstance(st.expr, sp.Piecewise):
+            for k, (e, c) in enumerate(st.expr.args):
+                if c == sp.true:
+                    lines.append(f"o{label} else" if k else "")
+                else:
+                    lines.append(f"o{label} {'elseif' if k else 'if'} {printer.doprint(c)}")
+                lines.append(f"  {target} = {printer.doprint(e)}")
+            lines.append(f"o{label} endif")
+            label += 1
+        else:
+            lines.append(f"{target} = {printer.doprint(st.expr)}")
+    return [line for line in lines if line]
+
+
+def _fits(expr: sp.Expr) -> bool:
+    return len(NgcPrinter().doprint(expr)) <= MAX_LINE
 
 
 class LinuxCNCTarget(CodeTarget):
     name = "linuxcnc"
+    summary = "rs274ngc subroutines <name>_error.ngc (#<_ex>..) and <name>_comp.ngc (#<_c_X>..) for LinuxCNC"
+    template_folder = "linuxcnc"
+    degrees = True
+
+    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+        low = self.lowered(machine, options)
+        ctx = self.context(machine, options, low)
+        names = {n: f"#{k + 1}" for k, n in enumerate(low.inputs)}
+        if len(low.inputs) > 30:
+            raise ValueError(f"{machine.name}: rs274ngc takes at most 30 arguments, the machine has {len(low.inputs)} inputs")
+        params = {p: f"#<_{machine.name}_{p}>" for p in low.runtime_params}
+        names.update(params)
+        error_out = {c: f"#<_{c}>" for c, _ in ctx["components"]}
+        command_out = {f"cmd_{a}": f"#<_c_{a}>" for a in machine.axis_names}
+
+        def prepare(function: IRFunction) -> IRFunction:
+            return limit_size(hoist_piecewise(function), _fits)
+
+        error = prepare(low.error)
+        compensate = prepare(low.compensate)
+        ctx.update(
+            banner=self.banner(machine, "; "),
+            error_lines=ngc_lines(error, names, error_out, 100),
+            comp_lines=ngc_lines(compensate, names, command_out, 100),
+            error_reads=reads(error, low.inputs),
+            params=[(params[p], fixed_literal(v)) for p, v in zip(low.runtime_params, low.param_defaults)],
+            args=" ".join(f"[{n}]" for n in low.inputs),
+        )
+        env = self.environment()
+        files = {f"{machine.name}_error.ngc": env.get_template("error.ngc.j2").render(ctx),
+                 f"{machine.name}_comp.ngc": env.get_template("comp.ngc.j2").render(ctx)}
+        if low.runtime_params:
+            files[f"{machine.name}_params.ngc"] = env.get_template("params.ngc.j2").render(ctx)
+        return files

@@ -29,7 +29,7 @@ input of the functions, with the known values (else 0) as defaults.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 import heapq
 from functools import reduce
@@ -337,6 +337,53 @@ def hoist_piecewise(function: IRFunction, prefix: str = "_pw") -> IRFunction:
         expr = split(st.expr, False)
         outputs.append(Statement(st.name, expr))
     return _function(function.name, function.inputs, temporaries, outputs)
+
+
+def limit_size(function: IRFunction, fits: Callable[[sp.Expr], bool], prefix: str = "_s") -> IRFunction:
+    """Split every statement whose right-hand side does not ``fits`` (line length, bracket nesting of a
+    controller) into temporaries that do: arguments that do not fit are hoisted, long sums and products are
+    cut into partial sums / products. Piecewise stays the whole right-hand side (its branches are split)."""
+    counter = iter(range(10**9))
+    out: list[Statement] = []
+
+    def hoist(expr: sp.Expr) -> sp.Expr:
+        if expr.is_Atom:
+            return expr
+        symbol = sp.Symbol(f"{prefix}{next(counter)}", real=True)
+        out.append(Statement(symbol.name, expr))
+        return symbol
+
+    def small(expr: sp.Expr) -> sp.Expr:
+        """An expression equal to ``expr`` that fits (as an argument, it may need hoisting)."""
+        if fits(expr) or expr.is_Atom:
+            return expr
+        args = [a if fits(a) else hoist(small(a)) for a in expr.args]
+        if isinstance(expr, (sp.Add, sp.Mul)):
+            op = expr.func
+            groups: list[sp.Expr] = []
+            current: list[sp.Expr] = []
+            for a in args:
+                if current and not fits(op(*current, a, evaluate=False)):
+                    groups.append(hoist(op(*current, evaluate=False)) if len(current) > 1 else current[0])
+                    current = []
+                current.append(a)
+            rest = op(*groups, *current, evaluate=False)
+            return rest if fits(rest) or len(groups) + len(current) < 2 else small(rest)
+        result = expr.func(*args, evaluate=False) if isinstance(expr, sp.Pow) else expr.func(*args)
+        return result if fits(result) else hoist(result)  # pragma: no cover - a call whose arguments all fit
+
+    for st in function.temporaries:
+        if isinstance(st.expr, sp.Piecewise):
+            expr = sp.Piecewise(*[(small(e), small(c)) for e, c in st.expr.args])
+        else:
+            expr = small(st.expr)
+        out.append(Statement(st.name, expr))
+    temporaries = list(out)
+    out.clear()
+    outputs = []
+    for st in function.outputs:
+        outputs.append(Statement(st.name, small(st.expr)))
+    return _function(function.name, function.inputs, temporaries + out, outputs)
 
 
 def lower(machine: Machine, options: GenOptions, degrees: bool = False) -> Lowered:
