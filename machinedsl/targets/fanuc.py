@@ -1,6 +1,142 @@
-"""placeholder"""
+"""Target ``fanuc``: a Custom Macro B program ``O<N>`` (``--program N``, default 9100).
+
+Call ``G65 P9100 X.. Y.. Z.. A.. C..``: every input is an argument letter (argument specification I: A #1,
+B #2, C #3, I #4, J #5, K #6, D #7, E #8, F #9, H #11, M #13, Q #17, R #18, S #19, T #20, U #21, V #22,
+W #23, X #24, Y #25, Z #26). An axis named by a usable letter keeps it; other inputs (dir_X, t, params like L)
+take the next free letter, listed in the program's header. Results: #100..#105 = ex, ey, ez (µm), ea, eb, ec
+(µrad); #106.. = the compensated commands in axis order. Temporaries use the free locals (#1..#33 not taken
+by arguments), then #120..#199 (re-used when dead). With ``--runtime-params`` the error parameters are read
+from the retained variables #500.. (the calibration, set once). Rules kept (and checked by the tests):
+brackets nested at most 5 deep, lines of at most 120 characters, constants of at most 8 significant digits,
+SIN/COS in degrees, piecewise models as ``IF [..] THEN`` lines, ``M99`` at the end.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from machinedsl.errors import MachineDSLError
+from machinedsl.model import Machine
+from machinedsl.targets.base import GenOptions
 from machinedsl.targets.code import CodeTarget
+from machinedsl.targets.lowering import IRFunction, Statement, hoist_piecewise, limit_size
+from machinedsl.targets.printers import MacroBPrinter, bracket_depth
+
+ARGUMENTS = {"A": 1, "B": 2, "C": 3, "I": 4, "J": 5, "K": 6, "D": 7, "E": 8, "F": 9, "H": 11, "M": 13, "Q": 17,
+             "R": 18, "S": 19, "T": 20, "U": 21, "V": 22, "W": 23, "X": 24, "Y": 25, "Z": 26}
+SPARE_LETTERS = "IJKDEFHMQRSTUVWABCXYZ"
+MAX_LINE = 120
+MAX_DEPTH = 5
+RESULTS = 100  # #100..#105 errors, #106.. commands
+COMMON_TEMPS = range(120, 200)
+RETAINED = 500
+
+
+def argument_letters(inputs: tuple[str, ...]) -> dict[str, str]:
+    """Input name -> argument letter: a usable single-letter axis name keeps it, the rest take free letters."""
+    out: dict[str, str] = {}
+    for name in inputs:
+        if name in ARGUMENTS and name not in out.values():
+            out[name] = name
+    spare = [c for c in SPARE_LETTERS if c not in out.values()]
+    for name in inputs:
+        if name not in out:
+            if not spare:
+                raise MachineDSLError(f"too many inputs for a G65 call ({len(inputs)}; at most {len(ARGUMENTS)})")
+            out[name] = spare.pop(0)
+    return out
+
+
+def _fits(expr: sp.Expr, names: dict[str, str], budget: int) -> bool:
+    printer = MacroBPrinter(_AnyName(names))
+    text = printer.doprint(expr)
+    return len(text) <= budget and bracket_depth(text) <= MAX_DEPTH - 1  # an IF line adds one level
+
+
+class _AnyName(dict):
+    """Names for measuring: every unknown symbol prints like a three-digit variable."""
+
+    def __missing__(self, key):
+        return "#199"
+
+
+def allocate(function: IRFunction, free_locals: list[int], fixed: dict[str, str]) -> dict[str, str]:
+    """Variables for the temporaries: linear scan, a variable re-used once its value is dead."""
+    last_use: dict[str, int] = {}
+    for i, st in enumerate(function.statements):
+        for s in st.expr.free_symbols:
+            last_use[s.name] = i
+    pool = [f"#{n}" for n in free_locals] + [f"#{n}" for n in COMMON_TEMPS]
+    names = dict(fixed)
+    live: dict[str, str] = {}
+    for i, st in enumerate(function.statements):
+        if st.name not in names:
+            if not pool:
+                raise MachineDSLError(f"{function.name}: more live temporaries than Macro B variables")
+            names[st.name] = pool.pop(0)
+            live[st.name] = names[st.name]
+        for name in [n for n in live if last_use.get(n, -1) <= i]:
+            pool.insert(0, live.pop(name))
+            pool.sort(key=lambda v: int(v[1:]))
+    return names
+
+
+def macro_lines(function: IRFunction, names: dict[str, str]) -> list[str]:
+    printer = MacroBPrinter(names)
+    lines = []
+    for st in function.statements:
+        target = names[st.name]
+        if isinstance(st.expr, sp.Piecewise):
+            *branches, (default, _) = st.expr.args
+            lines.append(f"{target}={printer.doprint(default)}")
+            for e, c in reversed(branches):
+                lines.append(f"IF {printer.doprint(c)} THEN {target}={printer.doprint(e)}")
+        else:
+            lines.append(f"{target}={printer.doprint(st.expr)}")
+    return lines
 
 
 class FanucTarget(CodeTarget):
     name = "fanuc"
+    summary = "Fanuc Custom Macro B program O9100 (G65 P9100 X.. Y..): errors in #100-#105, commands in #106.."
+    template_folder = "fanuc"
+    degrees = True
+
+    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+        low = self.lowered(machine, options)
+        letters = argument_letters(low.inputs)
+        fixed = {n: f"#{ARGUMENTS[letters[n]]}" for n in low.inputs}
+        fixed.update({p: f"#{RETAINED + k}" for k, p in enumerate(low.runtime_params)})
+        outputs = {c: f"#{RESULTS + k}" for k, c in enumerate(("ex", "ey", "ez", "ea", "eb", "ec"))}
+        outputs.update({f"cmd_{a}": f"#{RESULTS + 6 + k}" for k, a in enumerate(machine.axis_names)})
+        free_locals = [n for n in range(1, 34) if n not in {ARGUMENTS[v] for v in letters.values()}]
+        budget = MAX_LINE - len("IF [#199 LT -123.45678] THEN #199=")
+        lines = []
+        for function in (low.error, low.compensate):
+            f = limit_size(hoist_piecewise(function), lambda e: _fits(e, fixed, budget))
+            f = _rename_outputs(f, outputs)
+            names = allocate(f, free_locals, {**fixed, **{v: v for v in outputs.values()}})
+            lines += macro_lines(f, names)
+        ctx = self.context(machine, options, low)
+        ctx.update(
+            banner=[_comment(line) for line in self.banner(machine, "").splitlines()],
+            title_comment=_comment(machine.title),
+            program=f"O{options.program:04d}",
+            letters=[(letters[n], n) for n in low.inputs],
+            call="G65 P%d " % options.program + " ".join(f"{letters[n]}.." for n in low.inputs),
+            lines=lines,
+            command_vars=[(f"#{RESULTS + 6 + k}", a) for k, a in enumerate(machine.axis_names)],
+            retained=[(f"#{RETAINED + k}", p) for k, p in enumerate(low.runtime_params)],
+        )
+        text = self.environment().get_template("program.nc.j2").render(ctx)
+        return {f"O{options.program:04d}_{machine.name}.nc": text}
+
+
+def _rename_outputs(function: IRFunction, outputs: dict[str, str]) -> IRFunction:
+    outs = tuple(Statement(outputs[st.name], st.expr) for st in function.outputs)
+    return IRFunction(function.name, function.inputs, function.temporaries, outs, function.operations)
+
+
+def _comment(text: str) -> str:
+    """Text for a Macro B comment: no parentheses inside, upper case as a control shows it."""
+    return text.replace("(", "<").replace(")", ">").upper()

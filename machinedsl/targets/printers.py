@@ -211,6 +211,7 @@ class MacroBPrinter(NgcPrinter):
 
     def __init__(self, names: Mapping[str, str], digits: int = 8):
         super().__init__(names, digits)
+        self.names = names  # as given: a mapping may supply names for unknown symbols (__missing__)
 
     def _print_Symbol(self, expr):
         return self.names[expr.name]
