@@ -15,27 +15,30 @@ from machinedsl.targets.printers import CPrinter, float_literal
 
 
 def print_function(function: IRFunction, runtime: tuple[str, ...], real: str, float32: bool,
-                   outputs: dict[str, str]) -> Printed:
-    """C statements: inputs read from ``in[]`` (and ``params[]``), temporaries ``const``, outputs by index."""
-    printer = CPrinter(float32_=float32)
+                   outputs: dict[str, str], prefix: str = "") -> Printed:
+    """C statements: inputs read from ``in[]`` (and ``params[]``), temporaries ``const``, outputs by index.
+
+    ``prefix`` goes before every local name (the HAL component's pins are macros of the inputs' names)."""
     used = reads(function, function.inputs)
-    lines = [f"const {real} {n} = in[{function.inputs.index(n)}];" for n in used if n not in runtime]
-    lines += [f"const {real} {n} = params[{runtime.index(n)}];" for n in used if n in runtime]
-    lines += [f"const {real} {st.name} = {printer.doprint(st.expr)};" for st in function.temporaries]
+    local = {n: prefix + n for n in used} | {st.name: prefix + st.name for st in function.temporaries}
+    printer = CPrinter(local, float32_=float32)
+    lines = [f"const {real} {local[n]} = in[{function.inputs.index(n)}];" for n in used if n not in runtime]
+    lines += [f"const {real} {local[n]} = params[{runtime.index(n)}];" for n in used if n in runtime]
+    lines += [f"const {real} {local[st.name]} = {printer.doprint(st.expr)};" for st in function.temporaries]
     lines += [f"{outputs[st.name]} = {printer.doprint(st.expr)};" for st in function.outputs]
     return Printed(function.name, used, tuple(lines), function.operations)
 
 
-def c_functions(machine: Machine, low: Lowered, options: GenOptions, real: str) -> dict[str, Printed]:
+def c_functions(machine: Machine, low: Lowered, options: GenOptions, real: str, prefix: str = "") -> dict[str, Printed]:
     """The three functions' bodies, keyed error / nominal / compensate."""
     runtime = low.runtime_params
     error_out = {name: f"out[{k}]" for k, name in enumerate(("ex", "ey", "ez", "ea", "eb", "ec"))}
     nominal_out = {f"nominal_{c}": f"out[{k}]" for k, c in enumerate("xyz")}
     command_out = {f"cmd_{a}": f"cmd[{k}]" for k, a in enumerate(machine.axis_names)}
     return {
-        "error": print_function(low.error, runtime, real, options.float32, error_out),
-        "nominal": print_function(low.nominal, (), real, options.float32, nominal_out),
-        "compensate": print_function(low.compensate, runtime, real, options.float32, command_out),
+        "error": print_function(low.error, runtime, real, options.float32, error_out, prefix),
+        "nominal": print_function(low.nominal, (), real, options.float32, nominal_out, prefix),
+        "compensate": print_function(low.compensate, runtime, real, options.float32, command_out, prefix),
     }
 
 
@@ -45,7 +48,7 @@ class CTarget(CodeTarget):
     template_folder = "c"
     files = ("{name}_error.h", "{name}_error.c")
 
-    def c_context(self, machine: Machine, options: GenOptions) -> dict:
+    def c_context(self, machine: Machine, options: GenOptions, prefix: str = "") -> dict:
         low = self.lowered(machine, options)
         ctx = self.context(machine, options, low)
         real = f"{machine.name}_real"
@@ -54,7 +57,7 @@ class CTarget(CodeTarget):
             banner=self.banner(machine, "/* ", " */"),
             real=real,
             scalar="float" if options.float32 else "double",
-            functions=c_functions(machine, low, options, real),
+            functions=c_functions(machine, low, options, real, prefix),
             defaults=[float_literal(v) + suffix for v in low.param_defaults],
             input_default_list=[float_literal(low.input_defaults.get(n, 0.0)) + suffix for n in low.inputs],
         )
