@@ -138,7 +138,7 @@ def _letters(program: str) -> dict[str, str]:
     return {name: letter for letter, name in re.findall(r"\(ARG (\w) = (\w+)\)", program)}
 
 
-@pytest.mark.parametrize("name", ["vmc3", "ca_head5", "trt_gear5"])
+@pytest.mark.parametrize("name", ["vmc3", "ca_head5", "trt_gear5", "kr5"])
 def test_macro_b_evaluates_like_the_python_target(name):
     m = machine(name)
     rng = np.random.default_rng(9)

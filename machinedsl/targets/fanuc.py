@@ -5,7 +5,8 @@ B #2, C #3, I #4, J #5, K #6, D #7, E #8, F #9, H #11, M #13, Q #17, R #18, S #1
 W #23, X #24, Y #25, Z #26). An axis named by a usable letter keeps it; other inputs (dir_X, t, params like L)
 take the next free letter, listed in the program's header. Results: #100..#105 = ex, ey, ez (µm), ea, eb, ec
 (µrad); #106.. = the compensated commands in axis order. Temporaries use the free locals (#1..#33 not taken
-by arguments), then #120..#199 (re-used when dead). With ``--runtime-params`` the error parameters are read
+by arguments), then #120..#199 (re-used when dead), and only for very large models (a six-axis robot) the
+retained #600..#999 (above the calibration). With ``--runtime-params`` the error parameters are read
 from the retained variables #500.. (the calibration, set once). Rules kept (and checked by the tests):
 brackets nested at most 5 deep, lines of at most 120 characters, constants of at most 8 significant digits,
 SIN/COS in degrees, piecewise models as ``IF [..] THEN`` lines, ``M99`` at the end.
@@ -20,7 +21,7 @@ from machinedsl.model import Machine
 from machinedsl.targets.base import GenOptions
 from machinedsl.targets.code import CodeTarget
 from machinedsl.targets.lowering import IRFunction, Statement, hoist_piecewise, limit_size
-from machinedsl.targets.printers import MacroBPrinter, bracket_depth
+from machinedsl.targets.printers import MacroBPrinter, bracket_depth, deeper_than
 
 ARGUMENTS = {"A": 1, "B": 2, "C": 3, "I": 4, "J": 5, "K": 6, "D": 7, "E": 8, "F": 9, "H": 11, "M": 13, "Q": 17,
              "R": 18, "S": 19, "T": 20, "U": 21, "V": 22, "W": 23, "X": 24, "Y": 25, "Z": 26}
@@ -48,6 +49,8 @@ def argument_letters(inputs: tuple[str, ...]) -> dict[str, str]:
 
 
 def _fits(expr: sp.Expr, names: dict[str, str], budget: int) -> bool:
+    if deeper_than(expr, 2 * MAX_DEPTH + 2):
+        return False
     printer = MacroBPrinter(_AnyName(names))
     text = printer.doprint(expr)
     return len(text) <= budget and bracket_depth(text) <= MAX_DEPTH - 1  # an IF line adds one level
@@ -60,13 +63,13 @@ class _AnyName(dict):
         return "#199"
 
 
-def allocate(function: IRFunction, free_locals: list[int], fixed: dict[str, str]) -> dict[str, str]:
+def allocate(function: IRFunction, free_locals: list[int], fixed: dict[str, str], spill: range = range(0)) -> dict[str, str]:
     """Variables for the temporaries: linear scan, a variable re-used once its value is dead."""
     last_use: dict[str, int] = {}
     for i, st in enumerate(function.statements):
         for s in st.expr.free_symbols:
             last_use[s.name] = i
-    pool = [f"#{n}" for n in free_locals] + [f"#{n}" for n in COMMON_TEMPS]
+    pool = [f"#{n}" for n in free_locals] + [f"#{n}" for n in COMMON_TEMPS] + [f"#{n}" for n in spill]
     names = dict(fixed)
     live: dict[str, str] = {}
     for i, st in enumerate(function.statements):
@@ -115,7 +118,8 @@ class FanucTarget(CodeTarget):
         for function in (low.error, low.compensate):
             f = limit_size(hoist_piecewise(function), lambda e: _fits(e, fixed, budget))
             f = _rename_outputs(f, outputs)
-            names = allocate(f, free_locals, {**fixed, **{v: v for v in outputs.values()}})
+            spill = range(max(600, RETAINED + len(low.runtime_params)), 1000)
+            names = allocate(f, free_locals, {**fixed, **{v: v for v in outputs.values()}}, spill)
             lines += macro_lines(f, names)
         ctx = self.context(machine, options, low)
         ctx.update(

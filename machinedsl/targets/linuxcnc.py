@@ -19,7 +19,7 @@ from machinedsl.model import Machine
 from machinedsl.targets.base import GenOptions
 from machinedsl.targets.code import CodeTarget, reads
 from machinedsl.targets.lowering import IRFunction, hoist_piecewise, limit_size
-from machinedsl.targets.printers import NgcPrinter, fixed_literal
+from machinedsl.targets.printers import NgcPrinter, deeper_than, fixed_literal
 
 MAX_LINE = 200  # rs274ngc reads lines of up to 255 characters; keep a margin for the assignment
 
@@ -54,6 +54,8 @@ def ngc_lines(function: IRFunction, names: dict[str, str], outputs: dict[str, st
 
 
 def _fits(expr: sp.Expr) -> bool:
+    if deeper_than(expr, 40):
+        return False
     return len(NgcPrinter().doprint(expr)) <= MAX_LINE
 
 

@@ -353,22 +353,23 @@ def limit_size(function: IRFunction, fits: Callable[[sp.Expr], bool], prefix: st
         out.append(Statement(symbol.name, expr))
         return symbol
 
+    def split(op, args: list[sp.Expr]) -> sp.Expr:
+        """A sum / product of arguments that each fit: whole if it fits, else two hoisted halves."""
+        whole = op(*args, evaluate=False)
+        if fits(whole) or len(args) < 2:
+            return whole
+        half = len(args) // 2
+        parts = [part[0] if len(part) == 1 else hoist(split(op, part)) for part in (args[:half], args[half:])]
+        pair = op(*parts, evaluate=False)
+        return pair if fits(pair) else op(*[hoist(p) for p in parts], evaluate=False)
+
     def small(expr: sp.Expr) -> sp.Expr:
         """An expression equal to ``expr`` that fits (as an argument, it may need hoisting)."""
         if fits(expr) or expr.is_Atom:
             return expr
         args = [a if fits(a) else hoist(small(a)) for a in expr.args]
         if isinstance(expr, (sp.Add, sp.Mul)):
-            op = expr.func
-            groups: list[sp.Expr] = []
-            current: list[sp.Expr] = []
-            for a in args:
-                if current and not fits(op(*current, a, evaluate=False)):
-                    groups.append(hoist(op(*current, evaluate=False)) if len(current) > 1 else current[0])
-                    current = []
-                current.append(a)
-            rest = op(*groups, *current, evaluate=False)
-            return rest if fits(rest) or len(groups) + len(current) < 2 else small(rest)
+            return split(expr.func, args)
         result = expr.func(*args, evaluate=False) if isinstance(expr, sp.Pow) else expr.func(*args)
         return result if fits(result) else hoist(result)  # pragma: no cover - a call whose arguments all fit
 

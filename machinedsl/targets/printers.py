@@ -159,18 +159,18 @@ class NgcPrinter(StrPrinter):
     _print_Exp1 = _print_NumberSymbol
 
     def _print_Add(self, expr, order=None):
-        terms = list(expr.as_ordered_terms())
+        terms = list(expr.args)  # canonical order (not hash-dependent); as_ordered_terms can recurse
         text = self._print(terms[0])
         for term in terms[1:]:
             coeff, rest = term.as_coeff_Mul()
-            if coeff.is_negative:
-                text += " - " + self._print(-term)
+            if coeff.is_negative:  # unevaluated: -term would distribute a number over a sum
+                text += " - " + self._print(rest if coeff == -1 else sp.Mul(-coeff, rest, evaluate=False))
             else:
                 text += " + " + self._print(term)
         return f"[{text}]"
 
     def _print_Mul(self, expr):
-        factors = list(expr.as_ordered_factors())
+        factors = list(expr.args)
         numer = [f for f in factors if not (f.is_Pow and f.exp.is_negative)]
         denom = [1 / f for f in factors if f.is_Pow and f.exp.is_negative]
         text = " * ".join(self._print(f) for f in numer) if numer else "1.0"
@@ -217,6 +217,17 @@ class MacroBPrinter(NgcPrinter):
         return self.names[expr.name]
 
 
+def deeper_than(expr: sp.Expr, cap: int) -> bool:
+    """Whether the expression tree is more than ``cap`` levels deep (iterative: safe on very deep trees)."""
+    stack = [(expr, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > cap:
+            return True
+        stack.extend((a, depth + 1) for a in node.args)
+    return False
+
+
 def bracket_depth(text: str) -> int:
     """Deepest nesting of ``[...]`` in a line of rs274ngc / Macro B."""
     depth = best = 0
@@ -229,5 +240,5 @@ def bracket_depth(text: str) -> int:
     return best
 
 
-__all__ = ["CPrinter", "MacroBPrinter", "NgcPrinter", "NumpyPrinter", "bracket_depth", "cosd", "fixed_literal",
+__all__ = ["CPrinter", "MacroBPrinter", "NgcPrinter", "NumpyPrinter", "bracket_depth", "cosd", "deeper_than", "fixed_literal",
            "float_literal", "sind", "precedence"]
