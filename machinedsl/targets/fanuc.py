@@ -127,7 +127,7 @@ class FanucTarget(CodeTarget):
             title_comment=_comment(machine.title),
             program=f"O{options.program:04d}",
             letters=[(letters[n], n) for n in low.inputs],
-            call="G65 P%d " % options.program + " ".join(f"{letters[n]}.." for n in low.inputs),
+            call=f"G65 P{options.program} " + " ".join(f"{letters[n]}.." for n in low.inputs),
             lines=lines,
             command_vars=[(f"#{RESULTS + 6 + k}", a) for k, a in enumerate(machine.axis_names)],
             retained=[(f"#{RETAINED + k}", p) for k, p in enumerate(low.runtime_params)],

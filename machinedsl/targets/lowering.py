@@ -29,9 +29,9 @@ input of the functions, with the known values (else 0) as defaults.
 
 from __future__ import annotations
 
+import heapq
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-import heapq
 from functools import reduce
 
 import sympy as sp
@@ -392,7 +392,8 @@ def lower(machine: Machine, options: GenOptions, degrees: bool = False) -> Lower
     exprs, runtime, defaults = model_expressions(machine, options)
     inputs = tuple(machine.inputs) + runtime
     error = lower_function("error", dict(zip(COMPONENT_NAMES, exprs.error)), inputs, degrees, stages=exprs.values)
-    nominal = lower_function("nominal_position", dict(zip(("nominal_x", "nominal_y", "nominal_z"), exprs.nominal)), machine.inputs, degrees)
+    position = dict(zip(("nominal_x", "nominal_y", "nominal_z"), exprs.nominal))
+    nominal = lower_function("nominal_position", position, machine.inputs, degrees)
     compensate = lower_function("compensate", dict(zip([f"cmd_{a}" for a in machine.axis_names], exprs.command)), inputs, degrees,
                                 stages=exprs.stages)
     return Lowered(machine, tuple(machine.inputs), input_defaults(machine), runtime, defaults,

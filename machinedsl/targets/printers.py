@@ -76,8 +76,8 @@ class CPrinter(C99CodePrinter):
     def _print_NumberSymbol(self, expr):
         return self._literal(_number(expr))
 
-    _print_Pi = _print_NumberSymbol
-    _print_Exp1 = _print_NumberSymbol
+    _print_Pi = _print_NumberSymbol  # noqa: N815 - sympy printer method name
+    _print_Exp1 = _print_NumberSymbol  # noqa: N815 - sympy printer method name
 
     def _print_Pow(self, expr):
         base, exp = expr.args
@@ -116,8 +116,8 @@ class NumpyPrinter(NumPyPrinter):
     def _print_NumberSymbol(self, expr):
         return float_literal(_number(expr))
 
-    _print_Pi = _print_NumberSymbol
-    _print_Exp1 = _print_NumberSymbol
+    _print_Pi = _print_NumberSymbol  # noqa: N815 - sympy printer method name
+    _print_Exp1 = _print_NumberSymbol  # noqa: N815 - sympy printer method name
 
     def _print_Pow(self, expr, rational=False):
         base, exp = expr.args
@@ -150,13 +150,13 @@ class NgcPrinter(StrPrinter):
     def _print_Rational(self, expr):
         return self._literal(_number(expr))
 
-    _print_Integer = _print_Rational
+    _print_Integer = _print_Rational  # noqa: N815 - sympy printer method name
 
     def _print_NumberSymbol(self, expr):
         return self._literal(_number(expr))
 
-    _print_Pi = _print_NumberSymbol
-    _print_Exp1 = _print_NumberSymbol
+    _print_Pi = _print_NumberSymbol  # noqa: N815 - sympy printer method name
+    _print_Exp1 = _print_NumberSymbol  # noqa: N815 - sympy printer method name
 
     def _print_Add(self, expr, order=None):
         terms = list(expr.args)  # canonical order (not hash-dependent); as_ordered_terms can recurse
