@@ -10,7 +10,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import require_tool
+from conftest import IN_CI, require_tool
 from test_gen_common import machine, python_module, random_inputs, render, scaled_values, write
 
 USER = "mdslhal"
@@ -38,6 +38,8 @@ def test_hal_component_in_halrun(tmp_path, name):
     require_tool("halcompile")
     require_tool("halrun")
     if os.geteuid() != 0:
+        if IN_CI:
+            pytest.fail("the HAL test needs root (to create the unprivileged user and install the component)")
         pytest.skip("needs root to create the unprivileged user and install the component")
     m = machine(name)
     rng = np.random.default_rng(21)
