@@ -74,6 +74,7 @@ void hand_error(const double in[6], const double coef[5][6][4], const double loc
 """
 
 DRIVER = r"""
+#include <math.h>
 #include <stdio.h>
 #include <time.h>
 #include "ca_head5_error.h"
@@ -88,7 +89,10 @@ int main(void) {
   t1 = now();
   for (i = 0; i < N; i++) { in[0] = -300 + 600.0 * (i % 1000) / 1000; in[3] = (i % 360) - 180.0; hand_error(in, (const double (*)[6][4])coef, (const double (*)[6])loc, out); sum += out[0] + out[5]; }
   t2 = now();
-  printf("%.1f %.1f %g\n", 1e9 * (t1 - t0) / N, 1e9 * (t2 - t1) / N, sum);
+  { /* sanity: without errors the hand-written chain with errors equals its nominal chain */
+    double zc[5][6][4] = {{{0}}}, zl[5][6] = {{0}}, z[6], worst = 0; hand_error(in, (const double (*)[6][4])zc, (const double (*)[6])zl, z);
+    for (k = 0; k < 6; k++) worst = fabs(z[k]) > worst ? fabs(z[k]) : worst;
+    printf("%.1f %.1f %g %g\n", 1e9 * (t1 - t0) / N, 1e9 * (t2 - t1) / N, sum, worst); }
   return 0;
 }
 """
@@ -105,10 +109,10 @@ def main() -> None:
         exe = folder / "bench"
         subprocess.run(["gcc", "-std=c99", "-O2", "-D_POSIX_C_SOURCE=199309L", "-o", str(exe), str(folder / "driver.c"),
                         str(folder / "ca_head5_error.c"), str(folder / "hand.c"), "-lm"], check=True)
-        generated, hand, _ = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+        generated, hand, _, zero = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
     g, h = float(generated), float(hand)
     print(f"ca_head5 error(): generated C {g:.1f} ns/call, hand-written 4x4 numeric C {h:.1f} ns/call, "
-          f"speed-up {h / g:.1f}x (goal >= 10x)")
+          f"speed-up {h / g:.1f}x (goal >= 10x); hand-written without errors: {float(zero):.1e} um")
 
     py = python_module(m, values=values)
     inputs = random_inputs(m, np.random.default_rng(2), 1_000_000)

@@ -33,12 +33,12 @@ def test_output_is_byte_identical_under_two_hash_seeds(tmp_path):
     for seed in ("1", "12345"):
         env = dict(os.environ, PYTHONHASHSEED=seed)
         out = tmp_path / seed
-        for target in ("python", "c", "linuxcnc", "fanuc"):
+        for target in ("python", "c", "linuxcnc", "fanuc", "linuxcnc-hal"):
             r = _gen([machine, "--target", target, "--runtime-params", "-o", str(out / target)], env=env)
             assert r.returncode == 0, r.stderr
         trees.append({p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()})
     assert trees[0] == trees[1]
-    assert len(trees[0]) == 7  # python 1, c 2, linuxcnc 3 (with params), fanuc 1
+    assert len(trees[0]) == 10  # python 1, c 2, linuxcnc 3 (with params), fanuc 1, linuxcnc-hal 3
     for text in trees[0].values():  # the banner opens every file (after Fanuc's leading % and O-number)
         assert b"sha256 " in b"".join(text.lower().splitlines()[:3])
 

@@ -32,7 +32,6 @@ from __future__ import annotations
 import heapq
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from functools import reduce
 
 import sympy as sp
 
@@ -252,7 +251,7 @@ def _prepare(expr: sp.Expr, degrees: bool) -> sp.Expr:
     return _to_degree_trig(expr, sp.pi / 180) if degrees else expr
 
 
-def _ordered(statements: Sequence[Statement], known: set[str]) -> tuple[Statement, ...]:
+def _ordered(statements: Sequence[Statement]) -> tuple[Statement, ...]:
     """Statements in an order where each reads only inputs and earlier statements (stable: earliest first)."""
     defined = {s.name for s in statements}
     needs = {i: {x.name for x in s.expr.free_symbols} & defined for i, s in enumerate(statements)}
@@ -287,7 +286,7 @@ def lower_function(name: str, outputs: Mapping[str, sp.Expr], inputs: Sequence[s
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(TEMP_PREFIX, real=True), order="canonical")
     k = len(stages)
     staged = [Statement(n, e) for n, e in zip(stages, reduced[:k])]
-    temporaries = _ordered(staged + [Statement(str(s), e) for s, e in replacements], set(inputs))
+    temporaries = _ordered(staged + [Statement(str(s), e) for s, e in replacements])
     outs = tuple(Statement(n, e) for n, e in zip(outputs, reduced[k:]))
     return _function(name, inputs, _needed(temporaries, outs), outs)
 
@@ -400,12 +399,6 @@ def lower(machine: Machine, options: GenOptions, degrees: bool = False) -> Lower
                    error, nominal, compensate, exprs.plan)
 
 
-def uses_symbols(function: IRFunction) -> set[str]:
-    """Names of the free symbols any statement of ``function`` reads."""
-    names = (s.name for st in function.statements for s in st.expr.free_symbols)
-    return reduce(lambda acc, n: acc | {n}, names, set())
-
-
 __all__ = ["CompensationPlan", "IRFunction", "Lowered", "ModelExpressions", "Statement", "TEMP_PREFIX", "cosd",
            "input_defaults", "input_symbols", "lower", "lower_function", "model_expressions", "parameter_values", "sind",
-           "uses_symbols"]
+           "hoist_piecewise", "limit_size"]
