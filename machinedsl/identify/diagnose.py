@@ -122,8 +122,10 @@ def _basis_functions(model: str, args: tuple, kwargs: tuple, info) -> tuple:
     basis = available_models()[model].bind(args, dict(kwargs), info)
     if not basis.linear:
         raise ValueError("nonlinear candidate models are not supported")
-    exprs = [sp.diff(basis.expression, param_symbol(k)) for k in range(basis.n_params)]
-    return tuple(sp.lambdify((Q, DIRECTION, TIME), e, modules="numpy") for e in exprs), basis.n_params
+    # linear in its parameters: the k-th basis function is the value at the k-th unit vector
+    units = [{param_symbol(j): sp.Integer(int(j == k)) for j in range(basis.n_params)} for k in range(basis.n_params)]
+    exprs = [basis.expression.xreplace(u) for u in units]
+    return sp.lambdify((Q, DIRECTION, TIME), exprs, modules="numpy"), basis.n_params
 
 
 def candidate_columns(problem: Problem, term_columns: dict[str, np.ndarray], cand: Candidate) -> np.ndarray:
@@ -134,13 +136,13 @@ def candidate_columns(problem: Problem, term_columns: dict[str, np.ndarray], can
     machine = problem.machine
     joint = machine.axis(cand.axis)
     name, args, kwargs = parse_model_text(cand.model)
-    fns, k = _basis_functions(name, args, tuple(sorted(kwargs.items())), axis_info(machine, joint, cand.component))
+    fn, k = _basis_functions(name, args, tuple(sorted(kwargs.items())), axis_info(machine, joint, cand.component))
     inputs = problem.meas.inputs
     n = problem.meas.n_rows
     q = inputs[cand.axis]
     direction = inputs.get(f"dir_{cand.axis}", np.ones(n))
     t = inputs.get("t", np.zeros(n))
-    values = np.stack([np.broadcast_to(np.asarray(f(q, direction, t), dtype=float), (n,)) for f in fns], axis=1)
+    values = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in fn(q, direction, t)], axis=1)
     return term_columns[cand.term][:, None] * values[problem.obs.row]
 
 
@@ -151,11 +153,8 @@ def _orthonormal(c: np.ndarray, raw: np.ndarray) -> np.ndarray:
     # eigen-decomposition of the small Gram matrix (singular values resolved well below ALIAS_TOL)
     lam, v = np.linalg.eigh(scaled.T @ scaled)
     keep = lam > ALIAS_TOL**2
-    basis = (scaled @ v[:, keep]) / np.sqrt(lam[keep])
-    if basis.shape[1] > 1:  # one re-orthogonalisation against round-off
-        q, _ = np.linalg.qr(basis)
-        basis = q
-    return basis
+    # kept eigenvalues are above ALIAS_TOL² of the scaled norms, so this is orthonormal to working precision
+    return (scaled @ v[:, keep]) / np.sqrt(lam[keep])
 
 
 def repeat_noise(problem: Problem, residual: np.ndarray) -> tuple[float, int]:
