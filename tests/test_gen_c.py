@@ -10,6 +10,7 @@ import pytest
 from conftest import require_tool
 from test_gen_common import STRICT, CModel, compile_shared, machine, python_module, random_inputs, render, scaled_values, write
 
+from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.kinematics.exact import ExactModel
 
 N = 1000
@@ -36,16 +37,18 @@ def test_c_matches_python_and_exact(tmp_path, name):
     cmd_py = py.compensate(**inputs)
     assert np.abs(c.compensate(inputs) - np.stack([cmd_py[a] for a in m.axis_names], -1)).max() < 1e-9
 
-    # against the exact (not linearised) model: the difference is the second-order remainder
+    # against the exact (not linearised) model: the generated error carries the second-order terms, so what
+    # remains is of third order — and without them the first-order remainder would be ~1e-2 µm here
     exact = ExactModel(m)
-    d_full = np.abs(e_c - exact.error(inputs, values)).max()
-    small = {k: v / 10 for k, v in values.items()}
-    e_small = CModel(_build(tmp_path / "small", m, STRICT, values=small), m).error(inputs)
-    d_small = np.abs(e_small - exact.error(inputs, small)).max()
-    print(f"{name}: |C - exact| = {d_full:.2e} (errors up to 50 um/urad), {d_small:.2e} (up to 5)")
-    assert d_small < 1e-3  # µm / µrad
-    assert d_full < 5e-2
-    assert 50 < d_full / d_small < 200  # the remainder scales with the square of the errors: first order is exact
+    truth = exact.error(inputs, values)
+    d_full = np.abs(e_c - truth).max()
+    first = FirstOrderModel(m).error(inputs, values)
+    d_first = np.abs(first - truth).max()
+    print(f"{name}: |C - exact| = {d_full:.2e} um/urad (errors up to 50 um/urad per term); "
+          f"first order alone: {d_first:.2e}")
+    assert np.abs(truth).max() > 50
+    assert d_full < 1e-3  # µm / µrad
+    assert d_first > 10 * d_full  # the second-order terms are what closes the gap
 
 
 def _compensation_residual(m, values, inputs, commands):
@@ -80,8 +83,8 @@ def _scaled_amplitudes(m, s):
 
 def test_grinder_to_second_order_with_the_seed_values(tmp_path):
     """The grinder with its file values (seed 000: EZZ, EZB of 2293 / 533 um amplitude): the C agrees with the
-    python target to 1e-9 um, and with the exact model up to the second-order remainder, which scales with the
-    square of the values (checked at 1/10 of the amplitudes)."""
+    python target to 1e-9 um, and with the exact model up to the third-order remainder (the generated error
+    carries the second-order terms); first order alone leaves ~1e-3 µm, the seed's second-order remainder."""
     require_tool("gcc")
     m = machine("b2k3032_grinder")
     rng = np.random.default_rng(11)
@@ -94,10 +97,13 @@ def test_grinder_to_second_order_with_the_seed_values(tmp_path):
     tenth = _scaled_amplitudes(m, 0.1)
     d_tenth = np.abs(CModel(_build(tmp_path / "tenth", m, STRICT, values=tenth), m).error(inputs)
                      - exact.error(inputs, tenth))
-    print(f"grinder: max |error| {np.abs(e_c).max():.1f} um; |first order - exact| position {d[:, :3].max():.2e} um, "
+    print(f"grinder: max |error| {np.abs(e_c).max():.1f} um; |generated - exact| position {d[:, :3].max():.2e} um, "
           f"orientation {d[:, 3:].max():.2e} urad; at 1/10 of the values {d_tenth[:, :3].max():.2e} um")
-    assert d[:, :3].max() < 1e-2 and d[:, 3:].max() < 1e-3
-    assert 50 < d[:, :3].max() / d_tenth[:, :3].max() < 200
+    d_first = np.abs(FirstOrderModel(m).error(inputs) - exact.error(inputs))
+    print(f"grinder: first order alone differs from exact by {d_first[:, :3].max():.2e} um, {d_first[:, 3:].max():.2e} urad")
+    assert d[:, :3].max() < 1e-6 and d[:, 3:].max() < 1e-6  # third order: at the round-off level here
+    assert d_first[:, :3].max() > 100 * d[:, :3].max()  # the second-order terms close the gap
+    assert d_tenth[:, :3].max() < 1e-6
 
 
 def test_runtime_params_and_sanitizers(tmp_path):

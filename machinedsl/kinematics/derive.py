@@ -84,6 +84,11 @@ class Derivation:
         return tuple(total)
 
     @cached_property
+    def error_second_order(self) -> tuple[sp.Expr, ...]:
+        """The error to second order in the term values (workpiece frame), see ``second_order_terms``."""
+        return tuple(a + b for a, b in zip(self.error, second_order_terms(self)))
+
+    @cached_property
     def term_values(self) -> dict[str, sp.Expr]:
         return {t.name: term_value(self.machine, t) for t in self.machine.terms}
 
@@ -109,6 +114,55 @@ class Derivation:
             for i, c in enumerate(self.columns[term.name]):
                 rows[i][j] = c * d
         return sp.ImmutableMatrix(rows)
+
+
+def insertion_order(machine: Machine) -> list[tuple[str, bool]]:
+    """Error insertions (axis, is_location) in the order of the serial chain from the workpiece to the tool.
+
+    T_wt = T_bw⁻¹·T_bt: up the workpiece chain (deepest joint first; on each, the motion errors lie
+    nearer the workpiece than the location errors), then down the tool chain (location, then motion).
+    """
+    work = [j.axis for j in reversed(machine.chain_to(machine.workpiece)) if j.is_axis]
+    tool = [j.axis for j in machine.chain_to(machine.tool) if j.is_axis]
+    order = [(a, loc) for a in work if machine.axis_side(a) == "workpiece" for loc in (False, True)]
+    order += [(a, loc) for a in tool if machine.axis_side(a) == "tool" for loc in (True, False)]
+    return order
+
+
+def second_order_terms(derivation: Derivation) -> tuple[sp.Expr, ...]:
+    """The second-order part of the error (µm, µrad), in the term symbols; workpiece frame only.
+
+    Each insertion g acts on a point x of W as x -> x + d_g + ω_g × (x − p_g) + ½ ω_g × (ω_g × (x − p_g)), and
+    they compose along the serial chain W -> T (g before h: g nearer the workpiece). With Δp_g and ω_g the
+    first-order effect of g and d_g its translational part, the remainder is
+        position:    Σ_{g<h} ω_g × Δp_h + ½ Σ_g ω_g × (Δp_g − d_g)
+        orientation: ½ Σ_{g<h} ω_g × ω_h                     (Baker–Campbell–Hausdorff)
+    with ω in rad. This is what the exact chain adds at second order; the third order remains.
+    """
+    if derivation.frame != "workpiece":
+        raise ValueError("the second-order terms are derived in the workpiece frame")
+    machine = derivation.machine
+    groups = []
+    for key in insertion_order(machine):
+        terms = [t for t in machine.terms if (t.axis, t.is_location) == key]
+        if not terms:
+            continue
+        dp, d, w = sp.zeros(3, 1), sp.zeros(3, 1), sp.zeros(3, 1)
+        for t in terms:
+            col = derivation.columns[t.name]
+            value = term_symbol(t.name)
+            dp += sp.Matrix(col[:3]) * value
+            w += sp.Matrix(col[3:]) * value
+            if t.translational:
+                d += sp.Matrix(col[:3]) * value
+        groups.append((dp, d, w * sp.Rational(1, 10**6)))  # ω in rad
+    position, orientation = sp.zeros(3, 1), sp.zeros(3, 1)
+    outer = sp.zeros(3, 1)  # Σ ω_g over the groups before h
+    for dp, d, w in groups:
+        position += outer.cross(dp) + w.cross(dp - d) / 2
+        orientation += outer.cross(w) / 2 * 10**6
+        outer += w
+    return tuple(position) + tuple(orientation)
 
 
 def derive(machine: Machine, frame: str = "workpiece") -> Derivation:
@@ -195,5 +249,5 @@ def pose_jacobian(machine: Machine) -> sp.ImmutableMatrix:
 
 
 __all__ = ["COMPONENT_NAMES", "DIRECTION", "Derivation", "ORIENTATION", "POSITION", "TIME", "TIME_SYMBOL",
-           "derive", "direction_symbol", "known_values", "param_symbols", "parameter_symbols", "pose_jacobian",
+           "derive", "insertion_order", "second_order_terms", "direction_symbol", "known_values", "param_symbols", "parameter_symbols", "pose_jacobian",
            "term_symbol", "term_value", "tw_matrices"]

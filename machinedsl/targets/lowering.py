@@ -202,7 +202,7 @@ def model_expressions(machine: Machine, options: GenOptions) -> tuple[ModelExpre
             raise MachineDSLError(_missing_values_message(machine, missing))
         fill = {symbols[name]: sp.Float(value, 17) for name, value in sorted(known.items())}
         runtime, defaults = (), ()
-    error = derivation.error
+    error = derivation.error_second_order  # second order: the exact chain's remainder is third order
     used = sorted({s.name for e in error for s in e.free_symbols})
     values = {t.name: derivation.term_values[t.name].xreplace(fill) for t in machine.terms if t.name in used}
     nominal = tuple(derivation.nominal[i, 3] for i in range(3))
