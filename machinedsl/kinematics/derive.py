@@ -248,6 +248,6 @@ def pose_jacobian(machine: Machine) -> sp.ImmutableMatrix:
     return sp.ImmutableMatrix(cols).T
 
 
-__all__ = ["COMPONENT_NAMES", "DIRECTION", "Derivation", "ORIENTATION", "POSITION", "TIME", "TIME_SYMBOL",
-           "derive", "insertion_order", "second_order_terms", "direction_symbol", "known_values", "param_symbols", "parameter_symbols", "pose_jacobian",
-           "term_symbol", "term_value", "tw_matrices"]
+__all__ = ["COMPONENT_NAMES", "DIRECTION", "Derivation", "ORIENTATION", "POSITION", "TIME", "TIME_SYMBOL", "derive",
+           "direction_symbol", "insertion_order", "known_values", "param_symbols", "parameter_symbols", "pose_jacobian",
+           "second_order_terms", "term_symbol", "term_value", "tw_matrices"]
