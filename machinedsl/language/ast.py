@@ -12,14 +12,16 @@ class Pos:
     line: int
     column: int
     end_column: int | None = None
+    end_line: int | None = None  # the last line of a statement or block (None: same as ``line``)
 
 
 def _pos(item) -> Pos:
     if isinstance(item, Token):
         return Pos(item.line, item.column, item.end_column if item.end_line == item.line else None)
     meta = getattr(item, "meta", item)
-    same_line = getattr(meta, "end_line", None) == getattr(meta, "line", None)
-    return Pos(meta.line, meta.column, meta.end_column if same_line else None)
+    end_line = getattr(meta, "end_line", None)
+    same_line = end_line == getattr(meta, "line", None)
+    return Pos(meta.line, meta.column, meta.end_column if same_line else None, None if same_line else end_line)
 
 
 # ---- expressions -------------------------------------------------------------------------------

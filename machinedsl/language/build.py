@@ -22,6 +22,7 @@ from machinedsl.terms import AxisInfo, ModelArgumentError, TermModel, available_
 
 _AXIS_VECTORS = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
 RESERVED = {"t", "pi", "sqrt", "abs", "q", "dir"}
+MAX_TREE_DEPTH = 100  # bodies from the base to the deepest body
 
 
 def _suggest(name: str, choices: Iterable[str]) -> str:
@@ -34,7 +35,7 @@ def _suggest(name: str, choices: Iterable[str]) -> str:
 class _Builder:
     def __init__(self, path: str, source: str):
         self.path = path
-        self.lines = source.splitlines()
+        self.lines = source.split("\n")  # as lark counts lines (str.splitlines also splits at \x0c, \u2028, ...)
         self.diagnostics: list[Diagnostic] = []
 
     # ---- reporting ------------------------------------------------------------------------------
@@ -226,13 +227,16 @@ class _Builder:
             if joint.parent is not None and joint.parent not in by_body:
                 stmt = pos_of[joint.body]
                 self.error(stmt.parent.pos, f"unknown body '{joint.parent}'", _suggest(joint.parent, by_body))
-        # cycles: follow parents from every body
+        # cycles: follow parents from every body; a body whose way down was followed before is done
+        # (linear in the number of bodies, also for a long chain)
         reported: set[str] = set()
+        done: set[str] = set()
         for joint in joints:
             seen: list[str] = []
+            on_path: set[str] = set()
             current = joint
-            while current is not None and current.parent is not None:
-                if current.body in seen:
+            while current is not None and current.parent is not None and current.body not in done:
+                if current.body in on_path:
                     cycle = seen[seen.index(current.body):]
                     if not reported.intersection(cycle):
                         reported.update(cycle)
@@ -242,7 +246,30 @@ class _Builder:
                                    "every body must lead down to the base; change one parent")
                     break
                 seen.append(current.body)
+                on_path.add(current.body)
                 current = by_body.get(current.parent)
+            done.update(seen)
+        if not reported:
+            self.depth(joints, pos_of)
+
+    def depth(self, joints: list[Joint], pos_of) -> None:
+        """Refuse a tree deeper than MAX_TREE_DEPTH bodies (no machine is; everything after walks the chains)."""
+        by_body = {j.body: j for j in joints}
+        depth: dict[str, int] = {}
+        for joint in joints:
+            path = []
+            current = joint
+            while current is not None and current.body not in depth:
+                path.append(current.body)
+                current = by_body.get(current.parent) if current.parent is not None else None
+            below = depth[current.body] if current is not None else 0
+            for body in reversed(path):
+                below += 1
+                depth[body] = below
+            if depth[joint.body] > MAX_TREE_DEPTH:
+                self.error(pos_of[joint.body].body.pos, f"the tree is more than {MAX_TREE_DEPTH} bodies deep here",
+                           "a machine's chains are a few bodies long; check the parents")
+                return
 
     # ---- error terms --------------------------------------------------------------------------------
     def terms(self, blocks: list[ast.ErrorsBlock], joints: list[Joint], numbers, units: Units) -> list[ErrorTerm]:

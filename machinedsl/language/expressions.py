@@ -16,20 +16,55 @@ class ExpressionError(ValueError):
         self.message, self.hint, self.node = message, hint, node
 
 
+#: largest and smallest non-zero magnitude of any intermediate value (beyond them a value is refused, so
+#: that exact arithmetic cannot grow without bound: ``((1e300^64)^64)^64`` would never finish)
+MAX_MAGNITUDE = 1e300
+MIN_MAGNITUDE = 1e-300
+
+
+def _checked(value: sp.Expr, node: Expr) -> sp.Expr:
+    """``value`` if it is finite, real and of sane magnitude (when it is a number), else ExpressionError."""
+    if not value.is_number:
+        if value.has(sp.zoo, sp.nan, sp.oo, sp.S.NegativeInfinity):
+            raise ExpressionError("not a finite number", "check for a division by zero", node)
+        return value
+    approx = value.evalf(15)
+    if approx.is_real is not True or not approx.is_finite:
+        raise ExpressionError("not a finite real number", "use real arithmetic (no even root of a negative number)", node)
+    if abs(approx) > MAX_MAGNITUDE or (approx != 0 and abs(approx) < MIN_MAGNITUDE):
+        raise ExpressionError("number out of range", f"values stay between {MIN_MAGNITUDE:g} and {MAX_MAGNITUDE:g} "
+                              "in magnitude", node)
+    return value
+
+
 def to_sympy(expr: Expr, names: dict[str, sp.Expr]) -> sp.Expr:
     """Exact value of ``expr``; ``names`` maps param names to a number or a symbol."""
     if isinstance(expr, Num):
-        mantissa, _, exponent = expr.text.lower().partition("e")
-        if len(mantissa) > 40 or (exponent and abs(int(exponent)) > 300):
-            raise ExpressionError(f"number out of range: {expr.text}", "use at most 40 digits and |exponent| <= 300", expr)
-        return sp.Rational(expr.text) if any(c in expr.text for c in ".eE") else sp.Integer(expr.text)
+        return _number(expr)
     if isinstance(expr, Ref):
-        if expr.name in names:
-            return names[expr.name]
-        if expr.name in CONSTANTS:
-            return CONSTANTS[expr.name]
-        known = ", ".join(sorted(names)) or "none yet"
-        raise ExpressionError(f"unknown name '{expr.name}'", f"params defined so far: {known}", expr)
+        return _reference(expr, names)
+    return _checked(_operation(expr, names), expr)
+
+
+def _number(expr: Num) -> sp.Expr:
+    mantissa, _, exponent = expr.text.lower().partition("e")
+    digits = exponent.lstrip("+-")
+    if len(mantissa) > 40 or len(digits) > 4 or (digits and int(digits) > 300):
+        shown = expr.text if len(expr.text) <= 24 else expr.text[:20] + "..."
+        raise ExpressionError(f"number out of range: {shown}", "use at most 40 digits and |exponent| <= 300", expr)
+    return _checked(sp.Rational(expr.text) if any(c in expr.text for c in ".eE") else sp.Integer(expr.text), expr)
+
+
+def _reference(expr: Ref, names: dict[str, sp.Expr]) -> sp.Expr:
+    if expr.name in names:
+        return names[expr.name]
+    if expr.name in CONSTANTS:
+        return CONSTANTS[expr.name]
+    known = ", ".join(sorted(names)) or "none yet"
+    raise ExpressionError(f"unknown name '{expr.name}'", f"params defined so far: {known}", expr)
+
+
+def _operation(expr: Expr, names: dict[str, sp.Expr]) -> sp.Expr:
     if isinstance(expr, Neg):
         return -to_sympy(expr.operand, names)
     if isinstance(expr, Call):
@@ -48,7 +83,7 @@ def to_sympy(expr: Expr, names: dict[str, sp.Expr]) -> sp.Expr:
             if right == 0:
                 raise ExpressionError("division by zero", "check the divisor", expr)
             return left / right
-        if not (right.is_number and abs(float(right)) <= 64):
+        if not (right.is_number and right.is_real and abs(float(right)) <= 64):
             raise ExpressionError("exponent must be a number of magnitude at most 64", "check the exponent", expr)
         if left == 0 and right.is_negative:
             raise ExpressionError("zero to a negative power", "check the exponent", expr)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from functools import cache
 
-from lark import Lark, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+from lark import Lark, Token, Tree, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.language.ast import MachineNode, ToAst
@@ -58,12 +58,12 @@ def syntax_diagnostic(err: UnexpectedInput, path: str, lines: list[str]) -> Diag
     column = max(getattr(err, "column", 1) or 1, 1)
     source_line = lines[line - 1] if 0 < line <= len(lines) else None
     if isinstance(err, UnexpectedToken) and err.token.type == "$END" or isinstance(err, UnexpectedEOF):
-        line = max(len(lines), 1)
-        column = len(lines[-1]) + 1 if lines else 1
+        last = next((i for i in range(len(lines) - 1, -1, -1) if lines[i].strip()), 0)  # the last non-blank line
+        line, column = last + 1, len(lines[last]) + 1 if lines else 1
         expected = set(getattr(err, "expected", ()) or ())
         return Diagnostic(Location(path, line, column), "the file ends too early",
                           "a closing `}` is missing" if "RBRACE" in expected or not expected else _hint(expected),
-                          lines[-1] if lines else None)
+                          lines[last] if lines else None)
     if isinstance(err, UnexpectedToken):
         token = err.token
         text = str(token).replace("\n", "\\n")
@@ -72,17 +72,52 @@ def syntax_diagnostic(err: UnexpectedInput, path: str, lines: list[str]) -> Diag
         return Diagnostic(Location(path, line, column, end), f"unexpected {what}", _hint(set(err.expected)),
                           source_line)
     if isinstance(err, UnexpectedCharacters):
-        char = err.char if err.char.isprintable() else repr(err.char)
+        char = f"'{err.char}'" if err.char.isprintable() else ascii(err.char)
         allowed = set(err.allowed or ())
-        return Diagnostic(Location(path, line, column, column + 1), f"unexpected character '{char}'",
+        return Diagnostic(Location(path, line, column, column + 1), f"unexpected character {char}",
                           _hint(allowed) if allowed else "", source_line)
     return Diagnostic(Location(path, line, column), "syntax error", str(err).splitlines()[0], source_line)
 
 
+#: deepest parse tree accepted (a statement and its expression nesting); deeper input is refused with a
+#: message before anything recursive (the AST transformer, sympy) walks it
+MAX_DEPTH = 100
+
+
+def source_lines(text: str) -> list[str]:
+    """The lines of ``text`` as lark counts them (only ``\\n`` ends a line, unlike ``str.splitlines``)."""
+    return text.split("\n")
+
+
+def _too_deep(tree: Tree, limit: int) -> Tree | None:
+    """The first subtree deeper than ``limit`` levels (found without recursion), or None."""
+    stack = [(tree, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > limit:
+            return node
+        stack.extend((child, depth + 1) for child in node.children if isinstance(child, Tree))
+    return None
+
+
+def _first_token(tree: Tree) -> Token | None:
+    while isinstance(tree, Tree):
+        tree = next((c for c in tree.children if c is not None), None)
+    return tree if isinstance(tree, Token) else None
+
+
 def parse_ast(text: str, path: str = "<string>") -> MachineNode:
     """Parse machine text into its AST; syntax errors raise MachineFileError with file:line:col."""
+    lines = source_lines(text)
     try:
         tree = parser().parse(text)
     except UnexpectedInput as err:
-        raise MachineFileError([syntax_diagnostic(err, path, text.splitlines())]) from None
+        raise MachineFileError([syntax_diagnostic(err, path, lines)]) from None
+    deep = _too_deep(tree, MAX_DEPTH)
+    if deep is not None:
+        token = _first_token(deep)
+        line, column = (token.line, token.column) if token is not None else (1, 1)
+        raise MachineFileError([Diagnostic(Location(path, line, column), "expression nested too deeply",
+                                           f"at most {MAX_DEPTH} levels; split it into params",
+                                           lines[line - 1] if 0 < line <= len(lines) else None)])
     return ToAst().transform(tree)
