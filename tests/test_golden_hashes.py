@@ -1,0 +1,172 @@
+"""Generated code is byte-identical across runs and machines: the sha256 of every output file of every target
+for every shipped machine, rendered with default GenOptions, against tests/golden/hashes.json.
+
+After a deliberate change of generated code, regenerate the file and review its diff:
+
+    MACHINEDSL_UPDATE_GOLDEN=1 python -m pytest -q tests/test_golden_hashes.py
+
+A target that refuses a machine (MachineDSLError) is recorded as ``refused: <message>``, so refusals are
+golden too. The scaffold itself is tested with small dummy targets defined here.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from conftest import MACHINES, SHIPPED
+
+from machinedsl.errors import MachineDSLError
+from machinedsl.io import atomic_write
+from machinedsl.language import load_machine
+from machinedsl.model import Machine
+from machinedsl.targets import GenOptions, Target, available_targets, banner_lines
+
+GOLDEN = Path(__file__).resolve().parent / "golden" / "hashes.json"
+UPDATE = os.environ.get("MACHINEDSL_UPDATE_GOLDEN", "") == "1"
+
+
+def shipped_machines() -> dict[str, Machine]:
+    return {name: load_machine(MACHINES / f"{name}.machine") for name in SHIPPED}
+
+
+def output_hashes(targets: dict[str, Target], machines: dict[str, Machine]) -> dict[str, str]:
+    """``{"target/machine/file": sha256 hex}`` of every rendered file (``refused: ...`` for a refusal)."""
+    hashes: dict[str, str] = {}
+    for tname in sorted(targets):
+        for mname in sorted(machines):
+            try:
+                files = targets[tname].render(machines[mname], GenOptions())
+            except MachineDSLError as err:
+                hashes[f"{tname}/{mname}"] = f"refused: {err}"
+                continue
+            for fname in sorted(files):
+                data = files[fname]
+                data = data.encode("utf-8") if isinstance(data, str) else data
+                hashes[f"{tname}/{mname}/{fname}"] = hashlib.sha256(data).hexdigest()
+    return hashes
+
+
+def golden_differences(computed: dict[str, str], path: Path, update: bool) -> list[str]:
+    """What differs from the golden file (one line each); with ``update`` the file is rewritten instead."""
+    if update:
+        atomic_write(path, json.dumps(computed, indent=1, sort_keys=True) + "\n", force=True)
+        return []
+    golden = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {}
+    lines = [f"new output (not in {path.name}): {k}" for k in sorted(set(computed) - set(golden))]
+    lines += [f"output gone: {k}" for k in sorted(set(golden) - set(computed))]
+    lines += [f"output changed: {k}" for k in sorted(set(golden) & set(computed)) if golden[k] != computed[k]]
+    return lines
+
+
+def test_every_target_output_matches_the_golden_hashes():
+    differences = golden_differences(output_hashes(available_targets(), shipped_machines()), GOLDEN, UPDATE)
+    assert not differences, ("generated code changed; if that was meant, run MACHINEDSL_UPDATE_GOLDEN=1 "
+                             "python -m pytest tests/test_golden_hashes.py and review the diff:\n"
+                             + "\n".join(differences))
+
+
+# ---- the scaffold, with dummy targets ---------------------------------------------------------------------------
+class DummyTarget(Target):
+    """Lists the machine's terms in file order (deterministic)."""
+
+    name = "dummy"
+    summary = "a test target"
+
+    def render(self, machine, options):
+        lines = ["# " + b for b in banner_lines(machine)] + [t.name for t in machine.terms]
+        return {f"{machine.name}.txt": "\n".join(lines) + "\n", f"{machine.name}.bin": bytes([1, 2, 3])}
+
+
+class SetOrderTarget(Target):
+    """Iterates over a set of strings: its output depends on PYTHONHASHSEED (a nondeterminism to be caught)."""
+
+    name = "set_order"
+
+    def render(self, machine, options):
+        return {"terms.txt": "\n".join({t.name for t in machine.terms}) + "\n"}
+
+
+class RefusingTarget(Target):
+    name = "refusing"
+
+    def render(self, machine, options):
+        if machine.name == "kr5":
+            raise MachineDSLError("axis 'A1' cannot be a G65 argument")
+        return {"ok.txt": "ok\n"}
+
+
+def test_hashes_are_sha256_of_the_rendered_bytes():
+    machines = {"vmc3": load_machine(MACHINES / "vmc3.machine")}
+    hashes = output_hashes({"dummy": DummyTarget()}, machines)
+    text = (MACHINES / "vmc3.machine").read_text(encoding="utf-8")
+    assert set(hashes) == {"dummy/vmc3/vmc3.txt", "dummy/vmc3/vmc3.bin"}
+    assert hashes["dummy/vmc3/vmc3.bin"] == hashlib.sha256(b"\x01\x02\x03").hexdigest()
+    assert hashes["dummy/vmc3/vmc3.txt"] == hashlib.sha256(
+        DummyTarget().render(machines["vmc3"], GenOptions())["vmc3.txt"].encode("utf-8")).hexdigest()
+    assert hashlib.sha256(text.encode()).hexdigest()[:16] in DummyTarget().render(machines["vmc3"], GenOptions())[
+        "vmc3.txt"]
+
+
+def test_refusals_are_recorded():
+    hashes = output_hashes({"refusing": RefusingTarget()}, shipped_machines())
+    assert hashes["refusing/kr5"] == "refused: axis 'A1' cannot be a G65 argument"
+    assert hashes["refusing/vmc3/ok.txt"] == hashlib.sha256(b"ok\n").hexdigest()
+
+
+def test_update_then_compare(tmp_path):
+    golden = tmp_path / "hashes.json"
+    machines = shipped_machines()
+    computed = output_hashes({"dummy": DummyTarget()}, machines)
+    assert golden_differences(computed, golden, update=False) == [
+        f"new output (not in hashes.json): {k}" for k in sorted(computed)]
+    assert golden_differences(computed, golden, update=True) == []
+    assert json.loads(golden.read_text(encoding="utf-8")) == computed
+    assert golden_differences(computed, golden, update=False) == []
+
+    class Changed(DummyTarget):
+        def render(self, machine, options):
+            files = super().render(machine, options)
+            if machine.name == "ca_head5":
+                files["ca_head5.txt"] += "one more line\n"
+                files["extra.txt"] = "new\n"
+            return files
+
+    changed = output_hashes({"dummy": Changed()}, machines)
+    assert golden_differences(changed, golden, update=False) == [
+        "new output (not in hashes.json): dummy/ca_head5/extra.txt", "output changed: dummy/ca_head5/ca_head5.txt"]
+    del changed["dummy/vmc3/vmc3.bin"]
+    assert "output gone: dummy/vmc3/vmc3.bin" in golden_differences(changed, golden, update=False)
+
+
+# ---- determinism across processes -----------------------------------------------------------------------------
+RENDER_ALL = """\
+import json, sys
+sys.path.insert(0, {tests!r})
+from test_golden_hashes import DummyTarget, SetOrderTarget, output_hashes, shipped_machines
+from machinedsl.targets import available_targets
+targets = dict(available_targets())
+targets.update({{"dummy": DummyTarget(), "set_order": SetOrderTarget()}})
+print(json.dumps(output_hashes(targets, shipped_machines()), sort_keys=True))
+"""
+
+
+def render_in_subprocess(seed: str) -> dict[str, str]:
+    code = RENDER_ALL.format(tests=str(Path(__file__).resolve().parent))
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            env={**os.environ, "PYTHONHASHSEED": seed}, check=True)
+    return json.loads(result.stdout)
+
+
+def test_output_is_the_same_under_different_hash_seeds():
+    first, second = render_in_subprocess("1"), render_in_subprocess("2")
+    assert set(first) == set(second)
+    differing = sorted(k for k in first if first[k] != second[k])
+    # every real target, and the deterministic dummy, give identical bytes
+    assert [k for k in differing if not k.startswith("set_order/")] == []
+    # the check can see nondeterminism: the set-ordered dummy differs for at least one machine
+    assert any(k.startswith("set_order/") for k in differing)
