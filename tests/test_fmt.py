@@ -13,6 +13,7 @@ import sympy as sp
 from conftest import MACHINES, SHIPPED
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_fuzz_parser import mutated
 
 from machinedsl.cli import main
 from machinedsl.errors import MachineFileError
@@ -313,3 +314,17 @@ def test_fmt_o_with_several_files_is_a_usage_error(tmp_path):
     a.write_text(MESSY, encoding="utf-8")
     rc, _, err = run(["fmt", str(a), str(a), "-o", str(tmp_path / "o.machine")])
     assert rc == 2 and "exactly one input file" in err
+
+
+@settings(deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(sorted(TEXTS)).flatmap(lambda name: mutated(name)))
+def test_any_syntactically_valid_mutation_formats_safely(text):
+    """Random line/token mutations of the shipped machines: whatever still parses is formatted without loss,
+    to a fixed point, with the same tree (format_machine checks tree and comments itself)."""
+    try:
+        parse_ast(text)
+    except MachineFileError:
+        return
+    once = format_machine(text)
+    assert format_machine(once) == once
+    assert comment_texts(once) == comment_texts(text)
