@@ -1,5 +1,6 @@
 """Generated code is byte-identical across runs and machines: the sha256 of every output file of every target
-for every shipped machine, rendered with default GenOptions, against tests/golden/hashes.json.
+for every shipped machine, rendered with default GenOptions (and once more with made-up values for the
+parameters still to be fitted, since most targets refuse unfitted machines), against tests/golden/hashes.json.
 
 After a deliberate change of generated code, regenerate the file and review its diff:
 
@@ -34,20 +35,33 @@ def shipped_machines() -> dict[str, Machine]:
     return {name: load_machine(MACHINES / f"{name}.machine") for name in SHIPPED}
 
 
+def filled_values(machine: Machine) -> dict[str, float]:
+    """A fixed, made-up value for every parameter still to be fitted (so targets that need values render)."""
+    unknown = [p.symbol for p in machine.parameters if not p.known]
+    return {symbol: (-1) ** k * 0.25 * (1 + k % 7) for k, symbol in enumerate(unknown)}
+
+
+#: the options each target renders each machine with: the defaults, and the defaults plus filled-in values
+VARIANTS = {"default": lambda machine: GenOptions(),
+            "values": lambda machine: GenOptions(values=filled_values(machine))}
+
+
 def output_hashes(targets: dict[str, Target], machines: dict[str, Machine]) -> dict[str, str]:
-    """``{"target/machine/file": sha256 hex}`` of every rendered file (``refused: ...`` for a refusal)."""
+    """``{"target/machine/variant/file": sha256 hex}`` of every rendered file (``refused: ...`` for a refusal)."""
     hashes: dict[str, str] = {}
     for tname in sorted(targets):
         for mname in sorted(machines):
-            try:
-                files = targets[tname].render(machines[mname], GenOptions())
-            except MachineDSLError as err:
-                hashes[f"{tname}/{mname}"] = f"refused: {err}"
-                continue
-            for fname in sorted(files):
-                data = files[fname]
-                data = data.encode("utf-8") if isinstance(data, str) else data
-                hashes[f"{tname}/{mname}/{fname}"] = hashlib.sha256(data).hexdigest()
+            for variant, options in VARIANTS.items():
+                key = f"{tname}/{mname}/{variant}"
+                try:
+                    files = targets[tname].render(machines[mname], options(machines[mname]))
+                except MachineDSLError as err:
+                    hashes[key] = f"refused: {err}"
+                    continue
+                for fname in sorted(files):
+                    data = files[fname]
+                    data = data.encode("utf-8") if isinstance(data, str) else data
+                    hashes[f"{key}/{fname}"] = hashlib.sha256(data).hexdigest()
     return hashes
 
 
@@ -104,9 +118,9 @@ def test_hashes_are_sha256_of_the_rendered_bytes():
     machines = {"vmc3": load_machine(MACHINES / "vmc3.machine")}
     hashes = output_hashes({"dummy": DummyTarget()}, machines)
     text = (MACHINES / "vmc3.machine").read_text(encoding="utf-8")
-    assert set(hashes) == {"dummy/vmc3/vmc3.txt", "dummy/vmc3/vmc3.bin"}
-    assert hashes["dummy/vmc3/vmc3.bin"] == hashlib.sha256(b"\x01\x02\x03").hexdigest()
-    assert hashes["dummy/vmc3/vmc3.txt"] == hashlib.sha256(
+    assert set(hashes) == {f"dummy/vmc3/{v}/vmc3.{e}" for v in ("default", "values") for e in ("txt", "bin")}
+    assert hashes["dummy/vmc3/default/vmc3.bin"] == hashlib.sha256(b"\x01\x02\x03").hexdigest()
+    assert hashes["dummy/vmc3/default/vmc3.txt"] == hashlib.sha256(
         DummyTarget().render(machines["vmc3"], GenOptions())["vmc3.txt"].encode("utf-8")).hexdigest()
     assert hashlib.sha256(text.encode()).hexdigest()[:16] in DummyTarget().render(machines["vmc3"], GenOptions())[
         "vmc3.txt"]
@@ -114,8 +128,8 @@ def test_hashes_are_sha256_of_the_rendered_bytes():
 
 def test_refusals_are_recorded():
     hashes = output_hashes({"refusing": RefusingTarget()}, shipped_machines())
-    assert hashes["refusing/kr5"] == "refused: axis 'A1' cannot be a G65 argument"
-    assert hashes["refusing/vmc3/ok.txt"] == hashlib.sha256(b"ok\n").hexdigest()
+    assert hashes["refusing/kr5/default"] == "refused: axis 'A1' cannot be a G65 argument"
+    assert hashes["refusing/vmc3/values/ok.txt"] == hashlib.sha256(b"ok\n").hexdigest()
 
 
 def test_update_then_compare(tmp_path):
@@ -138,9 +152,10 @@ def test_update_then_compare(tmp_path):
 
     changed = output_hashes({"dummy": Changed()}, machines)
     assert golden_differences(changed, golden, update=False) == [
-        "new output (not in hashes.json): dummy/ca_head5/extra.txt", "output changed: dummy/ca_head5/ca_head5.txt"]
-    del changed["dummy/vmc3/vmc3.bin"]
-    assert "output gone: dummy/vmc3/vmc3.bin" in golden_differences(changed, golden, update=False)
+        f"new output (not in hashes.json): dummy/ca_head5/{v}/extra.txt" for v in ("default", "values")] + [
+        f"output changed: dummy/ca_head5/{v}/ca_head5.txt" for v in ("default", "values")]
+    del changed["dummy/vmc3/default/vmc3.bin"]
+    assert "output gone: dummy/vmc3/default/vmc3.bin" in golden_differences(changed, golden, update=False)
 
 
 # ---- determinism across processes -----------------------------------------------------------------------------
