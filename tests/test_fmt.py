@@ -285,10 +285,12 @@ def test_fmt_check(tmp_path):
 def test_fmt_in_place_rewrites_only_what_changes(tmp_path):
     messy, tidy = tmp_path / "messy.machine", tmp_path / "tidy.machine"
     messy.write_text(MESSY, encoding="utf-8")
+    messy.chmod(0o640)
     tidy.write_text(MESSY_CANONICAL, encoding="utf-8")
     before = tidy.stat().st_mtime_ns
     rc, _, err = run(["fmt", "--in-place", str(messy), str(tidy)])
     assert rc == 0 and messy.read_text(encoding="utf-8") == MESSY_CANONICAL
+    assert messy.stat().st_mode & 0o777 == 0o640  # the rewritten file keeps its permissions
     assert f"reformatted {messy}" in err and str(tidy) not in err
     assert tidy.stat().st_mtime_ns == before
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
