@@ -128,11 +128,11 @@ def truncation_points(text: str) -> list[int]:
 
 
 def boundary_points(text: str) -> list[int]:
-    """The start and middle of every token from the `machine` line on, and every line end of the header."""
+    """The start of every token from the `machine` line on (vmc3 covers cuts inside tokens), every line end of
+    the header."""
     start = text.index("\nmachine ")
     points = {0, len(text), *(m.start() for m in re.finditer("\n", text[:start]))}
-    for match in re.finditer(r"\s+|\w+|.", text[start:]):
-        points.update((start + match.start(), start + (match.start() + match.end()) // 2))
+    points.update(start + m.start() for m in re.finditer(r"\s+|\w+|.", text[start:]))
     return sorted(points)
 
 

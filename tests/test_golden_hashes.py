@@ -17,6 +17,7 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 from conftest import MACHINES, SHIPPED
@@ -54,7 +55,9 @@ def output_hashes(targets: dict[str, Target], machines: dict[str, Machine]) -> d
             for variant, options in VARIANTS.items():
                 key = f"{tname}/{mname}/{variant}"
                 try:
-                    files = targets[tname].render(machines[mname], options(machines[mname]))
+                    with warnings.catch_warnings():  # warnings (a table capped at the controller's size) are
+                        warnings.simplefilter("ignore")  # the targets' own tests' business; bytes are ours
+                        files = targets[tname].render(machines[mname], options(machines[mname]))
                 except MachineDSLError as err:
                     hashes[key] = f"refused: {err}"
                     continue
@@ -159,6 +162,8 @@ def test_update_then_compare(tmp_path):
 
 
 # ---- determinism across processes -----------------------------------------------------------------------------
+# trt_gear5 is left out here only for time (its spline tables take most of a render); the golden file itself
+# pins its bytes across processes (hashes written in one run, checked in another with its own hash seed).
 RENDER_ALL = """\
 import json, sys
 sys.path.insert(0, {tests!r})
@@ -166,19 +171,26 @@ from test_golden_hashes import DummyTarget, SetOrderTarget, output_hashes, shipp
 from machinedsl.targets import available_targets
 targets = dict(available_targets())
 targets.update({{"dummy": DummyTarget(), "set_order": SetOrderTarget()}})
-print(json.dumps(output_hashes(targets, shipped_machines()), sort_keys=True))
+machines = {{k: v for k, v in shipped_machines().items() if k != "trt_gear5"}}
+print(json.dumps(output_hashes(targets, machines), sort_keys=True))
 """
 
 
-def render_in_subprocess(seed: str) -> dict[str, str]:
+def render_in_subprocesses(*seeds: str) -> list[dict[str, str]]:
+    """Render everything in one process per hash seed, side by side."""
     code = RENDER_ALL.format(tests=str(Path(__file__).resolve().parent))
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            env={**os.environ, "PYTHONHASHSEED": seed}, check=True)
-    return json.loads(result.stdout)
+    children = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                 text=True, env={**os.environ, "PYTHONHASHSEED": seed}) for seed in seeds]
+    results = []
+    for child in children:
+        out, err = child.communicate()
+        assert child.returncode == 0, err
+        results.append(json.loads(out))
+    return results
 
 
 def test_output_is_the_same_under_different_hash_seeds():
-    first, second = render_in_subprocess("1"), render_in_subprocess("2")
+    first, second = render_in_subprocesses("1", "2")
     assert set(first) == set(second)
     differing = sorted(k for k in first if first[k] != second[k])
     # every real target, and the deterministic dummy, give identical bytes

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
-import stat
 import sys
 from pathlib import Path
 
@@ -62,9 +60,7 @@ def run(args) -> int:
                 to_reformat.append(path)
         elif args.in_place:
             if changed:
-                mode = stat.S_IMODE(os.stat(path).st_mode)
                 atomic_write(path, formatted, force=True)  # --in-place is the explicit request to overwrite
-                os.chmod(path, mode)  # the rewritten file keeps its permissions (the temporary file is 0600)
                 print(f"reformatted {path}", file=sys.stderr)
         elif args.output:
             atomic_write(args.output, formatted, force=args.force)
