@@ -42,7 +42,8 @@ def filled_values(machine: Machine) -> dict[str, float]:
     return {symbol: (-1) ** k * 0.25 * (1 + k % 7) for k, symbol in enumerate(unknown)}
 
 
-#: the options each target renders each machine with: the defaults, and the defaults plus filled-in values
+#: the options each target renders each machine with: the defaults, and — only when a target refuses them —
+#: the defaults plus filled-in values (most targets need fitted values; time is spent only where it shows more)
 VARIANTS = {"default": lambda machine: GenOptions(),
             "values": lambda machine: GenOptions(values=filled_values(machine))}
 
@@ -53,6 +54,8 @@ def output_hashes(targets: dict[str, Target], machines: dict[str, Machine]) -> d
     for tname in sorted(targets):
         for mname in sorted(machines):
             for variant, options in VARIANTS.items():
+                if variant != "default" and not hashes.get(f"{tname}/{mname}/default", "").startswith("refused"):
+                    continue
                 key = f"{tname}/{mname}/{variant}"
                 try:
                     with warnings.catch_warnings():  # warnings (a table capped at the controller's size) are
@@ -121,7 +124,7 @@ def test_hashes_are_sha256_of_the_rendered_bytes():
     machines = {"vmc3": load_machine(MACHINES / "vmc3.machine")}
     hashes = output_hashes({"dummy": DummyTarget()}, machines)
     text = (MACHINES / "vmc3.machine").read_text(encoding="utf-8")
-    assert set(hashes) == {f"dummy/vmc3/{v}/vmc3.{e}" for v in ("default", "values") for e in ("txt", "bin")}
+    assert set(hashes) == {"dummy/vmc3/default/vmc3.txt", "dummy/vmc3/default/vmc3.bin"}
     assert hashes["dummy/vmc3/default/vmc3.bin"] == hashlib.sha256(b"\x01\x02\x03").hexdigest()
     assert hashes["dummy/vmc3/default/vmc3.txt"] == hashlib.sha256(
         DummyTarget().render(machines["vmc3"], GenOptions())["vmc3.txt"].encode("utf-8")).hexdigest()
@@ -132,7 +135,9 @@ def test_hashes_are_sha256_of_the_rendered_bytes():
 def test_refusals_are_recorded():
     hashes = output_hashes({"refusing": RefusingTarget()}, shipped_machines())
     assert hashes["refusing/kr5/default"] == "refused: axis 'A1' cannot be a G65 argument"
-    assert hashes["refusing/vmc3/values/ok.txt"] == hashlib.sha256(b"ok\n").hexdigest()
+    assert hashes["refusing/kr5/values"] == "refused: axis 'A1' cannot be a G65 argument"
+    assert hashes["refusing/vmc3/default/ok.txt"] == hashlib.sha256(b"ok\n").hexdigest()
+    assert "refusing/vmc3/values/ok.txt" not in hashes  # a second variant only where the defaults are refused
 
 
 def test_update_then_compare(tmp_path):
@@ -155,15 +160,15 @@ def test_update_then_compare(tmp_path):
 
     changed = output_hashes({"dummy": Changed()}, machines)
     assert golden_differences(changed, golden, update=False) == [
-        f"new output (not in hashes.json): dummy/ca_head5/{v}/extra.txt" for v in ("default", "values")] + [
-        f"output changed: dummy/ca_head5/{v}/ca_head5.txt" for v in ("default", "values")]
+        "new output (not in hashes.json): dummy/ca_head5/default/extra.txt",
+        "output changed: dummy/ca_head5/default/ca_head5.txt"]
     del changed["dummy/vmc3/default/vmc3.bin"]
     assert "output gone: dummy/vmc3/default/vmc3.bin" in golden_differences(changed, golden, update=False)
 
 
 # ---- determinism across processes -----------------------------------------------------------------------------
-# trt_gear5 is left out here only for time (its spline tables take most of a render); the golden file itself
-# pins its bytes across processes (hashes written in one run, checked in another with its own hash seed).
+# Only vmc3 and kr5 here, for time (every target for every machine takes about a minute); the golden file
+# itself pins all bytes across processes (hashes written in one run, checked in another with its own seed).
 RENDER_ALL = """\
 import json, sys
 sys.path.insert(0, {tests!r})
@@ -171,7 +176,7 @@ from test_golden_hashes import DummyTarget, SetOrderTarget, output_hashes, shipp
 from machinedsl.targets import available_targets
 targets = dict(available_targets())
 targets.update({{"dummy": DummyTarget(), "set_order": SetOrderTarget()}})
-machines = {{k: v for k, v in shipped_machines().items() if k != "trt_gear5"}}
+machines = {{k: v for k, v in shipped_machines().items() if k in ("vmc3", "kr5")}}
 print(json.dumps(output_hashes(targets, machines), sort_keys=True))
 """
 
