@@ -44,6 +44,7 @@ def c_functions(machine: Machine, low: Lowered, options: GenOptions, real: str, 
 
 class CTarget(CodeTarget):
     name = "c"
+    identifier_language = "c"
     summary = "C99 <name>_error.h/.c: error, nominal position, compensated command; no malloc, only <math.h>"
     template_folder = "c"
     files = ("{name}_error.h", "{name}_error.c")

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
 from machinedsl.targets.base import GenOptions, Target, banner_lines
+from machinedsl.targets.identifiers import check_identifiers
 from machinedsl.targets.lowering import IRFunction, Lowered, lower
 
 COMPONENTS = (("ex", "um"), ("ey", "um"), ("ez", "um"), ("ea", "urad"), ("eb", "urad"), ("ec", "urad"))
@@ -40,9 +42,25 @@ class CodeTarget(Target):
     """A target that prints the three lowered functions; subclasses say how."""
 
     degrees = False  # rs274ngc and Macro B: trigonometry in degrees
+    #: the language whose identifiers the machine's names become (None: names only appear in strings)
+    identifier_language: str | None = None
 
     def lowered(self, machine: Machine, options: GenOptions) -> Lowered:
+        self.check_names(machine)
         return lower(machine, options, degrees=self.degrees)
+
+    def check_names(self, machine: Machine) -> None:
+        """Refuse names from the machine file that are keywords or reserved in the target language.
+
+        The message names the spelling that would work; renaming in the file keeps the generated code's
+        inputs the same as the file's (a silently mangled name would not be).
+        """
+        if self.identifier_language is None:
+            return
+        problems = check_identifiers(machine, self.identifier_language)
+        if problems:
+            lines = [f"{p} — rename it in the machine file" + (f", e.g. to {r}" if r else "") for _, p, r in problems]
+            raise MachineDSLError(f"{machine.path}: cannot generate {self.name} code: " + "; ".join(lines))
 
     @staticmethod
     def banner(machine: Machine, prefix: str, suffix: str = "") -> str:

@@ -27,6 +27,7 @@ def signature(machine: Machine, defaults: dict[str, float], runtime: bool, with_
 
 class PythonTarget(CodeTarget):
     name = "python"
+    identifier_language = "python"
     summary = "numpy module <name>_error.py: error(), nominal_position(), compensate(), vectorised"
     template_folder = "python"
     files = ("{name}_error.py",)

@@ -1,0 +1,33 @@
+"""Names from the machine file that are keywords of the target language are refused with a message."""
+
+from __future__ import annotations
+
+import pytest
+
+from machinedsl import MachineDSLError, parse_machine
+from machinedsl.targets import GenOptions, available_targets
+
+TEXT = """machine m {{
+    param {param} = 10
+    base bed
+    linear X: table on bed along -x range -100 .. 100
+    workpiece part on table
+    tool tip on bed at (0, 0, {param})
+    errors {{ EXX = poly(1) [0.01] }}
+}}"""
+
+
+@pytest.mark.parametrize("target,param", [("c", "double"), ("c", "sinf"), ("python", "lambda"), ("python", "len")])
+def test_reserved_names_are_refused_with_the_spelling_that_would_work(target, param):
+    machine = parse_machine(TEXT.format(param=param), "m.machine")
+    with pytest.raises(MachineDSLError) as info:
+        available_targets()[target].render(machine, GenOptions())
+    message = str(info.value)
+    assert f"'{param}'" in message and "rename it in the machine file" in message and "e.g. to" in message
+
+
+def test_ordinary_names_pass():
+    machine = parse_machine(TEXT.format(param="L"), "m.machine")
+    for target in ("c", "python"):
+        files = available_targets()[target].render(machine, GenOptions())
+        assert files
