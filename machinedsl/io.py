@@ -49,3 +49,31 @@ def _default_mode() -> int:
     umask = os.umask(0)
     os.umask(umask)
     return 0o666 & ~umask
+
+
+def read_bytes(path: str | Path, what: str = "file") -> bytes:
+    """A file's bytes; a missing, folder or unreadable path is a one-line MachineDSLError naming it."""
+    path = Path(path)
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise MachineDSLError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise MachineDSLError(f"{path}: is a folder, not a {what}") from None
+    except OSError as err:
+        raise MachineDSLError(f"{path}: cannot read ({err.strerror or err})") from None
+
+
+def decode_text(data: bytes, path: str | Path, what: str = "file") -> str:
+    """UTF-8 text (a BOM dropped); other bytes are a MachineDSLError naming the line and column of the first bad one."""
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = data[: err.start].count(b"\n") + 1
+        column = err.start - (data.rfind(b"\n", 0, err.start) + 1) + 1
+        raise MachineDSLError(f"{path}:{line}:{column}: the {what} is not UTF-8 text — save it as UTF-8") from None
+
+
+def read_text(path: str | Path, what: str = "file") -> str:
+    """``read_bytes`` then ``decode_text``."""
+    return decode_text(read_bytes(path, what), path, what)

@@ -1,4 +1,8 @@
-"""Command-line front end: argparse only, no mathematics here. Each command lives in its own module."""
+"""Command-line front end: argparse only, no mathematics here. Each command lives in its own module.
+
+Command modules import their machinery (scipy, matplotlib, the fit) inside ``run``: every module is
+imported to build the parser, and start-up should stay at what the language needs.
+"""
 
 from __future__ import annotations
 

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from machinedsl.identify.demo import run_demo
-
 ORDER = 90
 
 
@@ -23,5 +21,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from machinedsl.identify.demo import run_demo
+
     run_demo(args.output, args.force, say=lambda line: print(line, flush=True))
     return 0

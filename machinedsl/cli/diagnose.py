@@ -7,13 +7,8 @@ import json
 from pathlib import Path
 
 from machinedsl.errors import MachineDSLError
-from machinedsl.identify.diagnose import diagnose
-from machinedsl.identify.diagnose_text import diagnosis_lines
-from machinedsl.identify.plots import candidates_chart, residual_views
-from machinedsl.identify.progress import Progress
 from machinedsl.io import atomic_write
 from machinedsl.language import load_machine
-from machinedsl.measure import read_measurements
 
 ORDER = 42
 
@@ -42,6 +37,12 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from machinedsl.identify.diagnose import diagnose
+    from machinedsl.identify.diagnose_text import diagnosis_lines
+    from machinedsl.identify.plots import candidates_chart, residual_views
+    from machinedsl.identify.progress import Progress
+    from machinedsl.measure import read_measurements
+
     if args.plots and Path(args.plots).exists() and not Path(args.plots).is_dir():
         raise MachineDSLError(f"--plots {args.plots}: exists and is not a folder")
     machine = load_machine(args.file)

@@ -6,12 +6,8 @@ import argparse
 import json
 import sys
 
-from machinedsl.identify.fit import fit
-from machinedsl.identify.fitted_file import fitted_text, read_original
-from machinedsl.identify.summary import fit_table
 from machinedsl.io import atomic_write, check_writable
 from machinedsl.language import load_machine
-from machinedsl.measure import read_measurements
 
 ORDER = 41
 
@@ -39,6 +35,11 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from machinedsl.identify.fit import fit
+    from machinedsl.identify.fitted_file import fitted_text, read_original
+    from machinedsl.identify.summary import fit_table
+    from machinedsl.measure import read_measurements
+
     if args.output:
         check_writable(args.output, args.force)
     machine = load_machine(args.file)

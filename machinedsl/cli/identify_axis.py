@@ -7,8 +7,6 @@ import json
 import sys
 
 from machinedsl.errors import MachineDSLError
-from machinedsl.identify.circle import as_json, format_statements, identify_axis, read_axis_points
-from machinedsl.identify.tolerancing import identified_tolerance
 from machinedsl.io import atomic_write, check_writable
 from machinedsl.language import load_machine
 
@@ -65,6 +63,9 @@ def _vector(text: str) -> tuple[float, float, float]:
 
 
 def run(args) -> int:
+    from machinedsl.identify.circle import as_json, format_statements, identify_axis, read_axis_points
+    from machinedsl.identify.tolerancing import identified_tolerance
+
     reflector = _vector(args.reflector)
     if args.bootstrap < 2:
         raise MachineDSLError("--bootstrap needs at least 2 samples")

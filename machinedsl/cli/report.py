@@ -5,12 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from machinedsl.identify.diagnose import diagnose
-from machinedsl.identify.progress import Progress
-from machinedsl.identify.report import render_report
 from machinedsl.io import atomic_write, check_writable
 from machinedsl.language import load_machine
-from machinedsl.measure import read_measurements
 
 ORDER = 43
 
@@ -30,6 +26,11 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from machinedsl.identify.diagnose import diagnose
+    from machinedsl.identify.progress import Progress
+    from machinedsl.identify.report import render_report
+    from machinedsl.measure import read_measurements
+
     check_writable(args.output, args.force)
     machine = load_machine(args.file)
     meas = read_measurements(args.data, machine)

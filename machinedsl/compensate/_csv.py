@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from machinedsl.errors import MachineDSLError
+from machinedsl.io import read_text
 
 
 @dataclass(frozen=True)
@@ -32,12 +33,7 @@ class Table:
 
 def read_table(path: str | Path) -> Table:
     """Read a numeric CSV; errors name the file, row (1-based line) and column."""
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as err:
-        raise MachineDSLError(f"{path}: cannot read: {err.strerror}") from None
-    except UnicodeDecodeError:
-        raise MachineDSLError(f"{path}: not a UTF-8 text file") from None
+    text = read_text(path, "CSV file")
     comments: list[str] = []
     header: list[str] | None = None
     rows: list[list[float]] = []

@@ -547,17 +547,11 @@ def compensate_program(machine: Machine, text: str, values: Mapping[str, float] 
 def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
                           tol_um: float = 0.5, model: str = "exact", force: bool = False, mode: str = "position") -> str:
     """Rewrite the program in ``source`` into ``output``; returns a one-paragraph summary."""
-    from pathlib import Path
 
-    from machinedsl.io import atomic_write, check_writable
+    from machinedsl.io import atomic_write, check_writable, read_text
 
     check_writable(output, force)
-    try:
-        text = Path(source).read_text(encoding="utf-8")
-    except OSError as err:
-        raise MachineDSLError(f"{source}: cannot read: {err.strerror}") from None
-    except UnicodeDecodeError:
-        raise MachineDSLError(f"{source}: not a UTF-8 text file") from None
+    text = read_text(source, "G-code program")
     new, summary = compensate_program(machine, text, values, tol_um, model, str(source), mode)
     atomic_write(output, new, force)
     return (f"{summary['moves']} moves -> {summary['segments']} straight moves within {tol_um:g} um "

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from machinedsl.errors import MachineDSLError
+from machinedsl.io import read_text
 from machinedsl.kinematics.exact import ExactModel
 from machinedsl.language import parse_machine
 from machinedsl.model import Machine
@@ -373,10 +374,7 @@ def read_axis_points(path: str | Path, machine: Machine) -> tuple[dict[str, np.n
     """Read a points CSV: one column per axis (commanded positions) and x, y, z (measured reflector position,
     workpiece frame, file length unit). ``#`` lines are comments. Bad input: MachineDSLError naming row and column."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise MachineDSLError(f"cannot read {path}: {err.strerror or err}") from None
+    text = read_text(path, "points file")
     rows = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
     if not rows:
         raise MachineDSLError(f"{path}: no data rows")

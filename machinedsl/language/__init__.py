@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from machinedsl.errors import Diagnostic, Location, MachineDSLError, MachineFileError
+from machinedsl.errors import Diagnostic, Location, MachineFileError
+from machinedsl.io import read_bytes
 from machinedsl.language.build import build
 from machinedsl.language.parse import parse_ast
 from machinedsl.model import Machine
@@ -18,14 +19,7 @@ def parse_machine(text: str, path: str = "<string>") -> Machine:
 def read_source(path: str | Path) -> str:
     """A machine file's text; unreadable or non-UTF-8 files raise a one-line MachineDSLError."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise MachineDSLError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise MachineDSLError(f"{path}: is a folder, not a machine file") from None
-    except OSError as err:
-        raise MachineDSLError(f"{path}: cannot read ({err.strerror})") from None
+    data = read_bytes(path, "machine file")
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as err:

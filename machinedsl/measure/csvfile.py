@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from machinedsl.errors import MachineDSLError
+from machinedsl.io import read_bytes
 from machinedsl.model import Machine
 from machinedsl.model.units import FACTORS, Units
 
@@ -77,16 +78,7 @@ class Measurements:
 
 def read_measurements(path: str | Path, machine: Machine) -> Measurements:
     """Read and validate the measurement file at ``path`` for ``machine`` (MachineDSLError on bad input)."""
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise MachineDSLError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise MachineDSLError(f"{path}: is a folder, not a measurement file") from None
-    except OSError as err:
-        raise MachineDSLError(f"{path}: cannot read ({err.strerror})") from None
-    return parse_measurements(data, machine, str(path))
+    return parse_measurements(read_bytes(path, "measurement file"), machine, str(path))
 
 
 def _decode(data: bytes, name: str) -> str:
