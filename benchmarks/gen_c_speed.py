@@ -98,21 +98,26 @@ int main(void) {
 """
 
 
-def main() -> None:
-    m = machine("ca_head5")
-    rng = np.random.default_rng(1)
-    values = scaled_values(m, rng)
+def time_c(m, values, order: int) -> tuple[float, float, float]:
     with tempfile.TemporaryDirectory() as tmp:
-        folder = write(render(m, "c", values=values), Path(tmp))
+        folder = write(render(m, "c", values=values, order=order), Path(tmp))
         (folder / "hand.c").write_text(HAND)
         (folder / "driver.c").write_text(DRIVER)
         exe = folder / "bench"
         subprocess.run(["gcc", "-std=c99", "-O2", "-D_POSIX_C_SOURCE=199309L", "-o", str(exe), str(folder / "driver.c"),
                         str(folder / "ca_head5_error.c"), str(folder / "hand.c"), "-lm"], check=True)
         generated, hand, _, zero = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
-    g, h = float(generated), float(hand)
-    print(f"ca_head5 error(): generated C {g:.1f} ns/call, hand-written 4x4 numeric C {h:.1f} ns/call, "
-          f"speed-up {h / g:.1f}x (goal >= 10x); hand-written without errors: {float(zero):.1e} um")
+    return float(generated), float(hand), float(zero)
+
+
+def main() -> None:
+    m = machine("ca_head5")
+    rng = np.random.default_rng(1)
+    values = scaled_values(m, rng)
+    for order, what in ((1, "first order (--order 1)"), (2, "second order (default)")):
+        g, h, zero = time_c(m, values, order)
+        print(f"ca_head5 error(), {what}: generated C {g:.1f} ns/call, hand-written 4x4 numeric C {h:.1f} ns/call, "
+              f"speed-up {h / g:.1f}x (goal >= 10x); hand-written without errors: {zero:.1e} um")
 
     py = python_module(m, values=values)
     inputs = random_inputs(m, np.random.default_rng(2), 1_000_000)

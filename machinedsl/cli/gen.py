@@ -36,6 +36,9 @@ def register(sub) -> None:
                    help="error-model parameters as an argument of the generated functions (load calibration at start-up)")
     p.add_argument("--program", type=int, default=9100, metavar="N", help="Fanuc program number O<N> (default 9100)")
     p.add_argument("--tol", type=float, default=0.5, metavar="UM", help="table targets: interpolation tolerance, um")
+    p.add_argument("--order", type=int, choices=(1, 2), default=2,
+                   help="code targets: 2 (default) adds the second-order terms of the chain (remainder ~1e-6 um at "
+                        "50 um / 50 urad), 1 is first order only (about 2.5x fewer operations, remainder ~1e-2 um)")
     p.add_argument("--list-targets", action="store_true", help="list the installed targets and exit")
     p.add_argument("--force", action="store_true", help="overwrite existing files")
     p.set_defaults(run=run)
@@ -60,7 +63,8 @@ def run(args) -> int:
     if not 1 <= args.program <= 9999:
         raise MachineDSLError(f"--program {args.program}: a Fanuc program number is 1 .. 9999")
     machine = load_machine(args.file)
-    options = GenOptions(float32=args.float32, runtime_params=args.runtime_params, program=args.program, tol=args.tol)
+    options = GenOptions(float32=args.float32, runtime_params=args.runtime_params, program=args.program, tol=args.tol,
+                         order=args.order)
     files = targets[args.target].render(machine, options)
     folder = Path(args.output)
     for name in sorted(files):

@@ -129,8 +129,10 @@ def insertion_order(machine: Machine) -> list[tuple[str, bool]]:
     return order
 
 
-def second_order_terms(derivation: Derivation) -> tuple[sp.Expr, ...]:
-    """The second-order part of the error (µm, µrad), in the term symbols; workpiece frame only.
+def second_order_stages(derivation: Derivation, prefix: str = "_g") -> tuple[dict[str, sp.Expr], tuple[sp.Expr, ...]]:
+    """The second-order part of the error, staged: per insertion g, named values of its first-order effect
+    (``{prefix}{g}_dp{i}``, ``_w{i}`` in rad, ``_r{i}`` = Δp − d, in the term symbols), and the six
+    second-order components written in those names. Workpiece frame only.
 
     Each insertion g acts on a point x of W as x -> x + d_g + ω_g × (x − p_g) + ½ ω_g × (ω_g × (x − p_g)), and
     they compose along the serial chain W -> T (g before h: g nearer the workpiece). With Δp_g and ω_g the
@@ -142,8 +144,18 @@ def second_order_terms(derivation: Derivation) -> tuple[sp.Expr, ...]:
     if derivation.frame != "workpiece":
         raise ValueError("the second-order terms are derived in the workpiece frame")
     machine = derivation.machine
-    groups = []
-    for key in insertion_order(machine):
+    stages: dict[str, sp.Expr] = {}
+
+    def staged(name: str, expr: sp.Expr) -> sp.Expr:
+        if expr == 0:
+            return sp.Integer(0)
+        stages[name] = expr
+        return sp.Symbol(name, real=True)
+
+    position, orientation = sp.zeros(3, 1), sp.zeros(3, 1)
+    first = sp.zeros(3, 1)  # Σ Δp_g: the first-order position error, in the staged names
+    outer = sp.zeros(3, 1)  # Σ ω_g over the groups before h
+    for g, key in enumerate(insertion_order(machine)):
         terms = [t for t in machine.terms if (t.axis, t.is_location) == key]
         if not terms:
             continue
@@ -152,17 +164,37 @@ def second_order_terms(derivation: Derivation) -> tuple[sp.Expr, ...]:
             col = derivation.columns[t.name]
             value = term_symbol(t.name)
             dp += sp.Matrix(col[:3]) * value
-            w += sp.Matrix(col[3:]) * value
+            w += sp.Matrix(col[3:]) * value / 10**6  # µrad -> rad
             if t.translational:
                 d += sp.Matrix(col[:3]) * value
-        groups.append((dp, d, w * sp.Rational(1, 10**6)))  # ω in rad
-    position, orientation = sp.zeros(3, 1), sp.zeros(3, 1)
-    outer = sp.zeros(3, 1)  # Σ ω_g over the groups before h
-    for dp, d, w in groups:
-        position += outer.cross(dp) + w.cross(dp - d) / 2
-        orientation += outer.cross(w) / 2 * 10**6
-        outer += w
-    return tuple(position) + tuple(orientation)
+        r_s = sp.Matrix([staged(f"{prefix}{g}_r{i}", (dp - d)[i]) for i in range(3)])
+        dp_s = sp.Matrix([staged(f"{prefix}{g}_dp{i}", d[i] + r_s[i]) for i in range(3)])
+        w_s = sp.Matrix([staged(f"{prefix}{g}_w{i}", w[i]) for i in range(3)])
+        first += dp_s
+        position += outer.cross(dp_s) + w_s.cross(r_s) / 2
+        orientation += outer.cross(w_s) * 10**6 / 2
+        # the running sum is staged too, so each group adds a fixed number of operations
+        outer = sp.Matrix([staged(f"{prefix}{g}_o{i}", outer[i] + w_s[i]) for i in range(3)])
+    stages["__first_order__"] = tuple(first) + tuple(outer * 10**6)  # popped by the callers below
+    return stages, tuple(position) + tuple(orientation)
+
+
+def second_order_error(derivation: Derivation, prefix: str = "_g") -> tuple[dict[str, sp.Expr], tuple[sp.Expr, ...]]:
+    """The error to second order, staged per insertion: (stages, six components in the staged names).
+
+    The first-order part is Σ_g Δp_g and Σ_g ω_g of the same stages, so nothing is computed twice.
+    """
+    stages, correction = second_order_stages(derivation, prefix)
+    first = stages.pop("__first_order__")
+    return stages, tuple(f + c for f, c in zip(first, correction))
+
+
+def second_order_terms(derivation: Derivation) -> tuple[sp.Expr, ...]:
+    """The second-order part of the error (µm, µrad) in the term symbols (see ``second_order_stages``)."""
+    stages, correction = second_order_stages(derivation)
+    stages.pop("__first_order__")
+    symbols = {sp.Symbol(name, real=True): expr for name, expr in stages.items()}
+    return tuple(c.xreplace(symbols) for c in correction)
 
 
 def derive(machine: Machine, frame: str = "workpiece") -> Derivation:
@@ -250,4 +282,4 @@ def pose_jacobian(machine: Machine) -> sp.ImmutableMatrix:
 
 __all__ = ["COMPONENT_NAMES", "DIRECTION", "Derivation", "ORIENTATION", "POSITION", "TIME", "TIME_SYMBOL", "derive",
            "direction_symbol", "insertion_order", "known_values", "param_symbols", "parameter_symbols", "pose_jacobian",
-           "second_order_terms", "term_symbol", "term_value", "tw_matrices"]
+           "second_order_error", "second_order_stages", "second_order_terms", "term_symbol", "term_value", "tw_matrices"]

@@ -27,6 +27,7 @@ class GenOptions:
     runtime_params: bool = False  # --runtime-params: error parameters as an argument, not constants
     program: int = 9100  # --program: Fanuc O-number
     tol: float = 0.5  # --tol: table interpolation tolerance, µm
+    order: int = 2  # --order: error expansion of the code targets, 1 (fastest) or 2 (third-order remainder)
     values: Mapping[str, float] | None = None  # error-parameter values by symbol, overriding the file's
     extra: Mapping[str, object] = field(default_factory=dict)
 

@@ -44,6 +44,7 @@ from machinedsl.kinematics.derive import (
     direction_symbol,
     parameter_symbols,
     pose_jacobian,
+    second_order_error,
     term_symbol,
 )
 from machinedsl.model import Machine
@@ -202,13 +203,20 @@ def model_expressions(machine: Machine, options: GenOptions) -> tuple[ModelExpre
             raise MachineDSLError(_missing_values_message(machine, missing))
         fill = {symbols[name]: sp.Float(value, 17) for name, value in sorted(known.items())}
         runtime, defaults = (), ()
-    error = derivation.error_second_order  # second order: the exact chain's remainder is third order
+    error = derivation.error
     used = sorted({s.name for e in error for s in e.free_symbols})
     values = {t.name: derivation.term_values[t.name].xreplace(fill) for t in machine.terms if t.name in used}
     nominal = tuple(derivation.nominal[i, 3] for i in range(3))
     plan = compensation_plan(machine)
     stages, command = _compensated_command(machine, error, values, plan)
-    exprs = ModelExpressions(tuple(error), values, nominal, command, stages, plan)
+    # with order 2 (the default) the error output carries the second-order terms, staged per insertion; the
+    # compensated command keeps first order plus its fixed-point iteration
+    if options.order == 1:
+        error_stages = dict(values)
+    else:
+        second, error = second_order_error(derivation)
+        error_stages = {**values, **second}
+    exprs = ModelExpressions(tuple(error), error_stages, nominal, command, stages, plan)
     return exprs, runtime, defaults
 
 
