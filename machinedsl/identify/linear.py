@@ -42,14 +42,19 @@ def column_norms(a: np.ndarray) -> np.ndarray:
 
 def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int]) -> Selection:
     """Decide the fitted set from a projected design matrix ``a`` (n × P), in ``priority`` order."""
-    norms = column_norms(a)
+    large = is_large(*a.shape)
+    gram = a.T @ a if large else None  # tall problems: everything from the Gram matrix, no scaled copy of a
+    norms = np.sqrt(np.clip(np.diag(gram), 0.0, None)) if large else column_norms(a)
     unobs = np.flatnonzero(norms <= UNOBSERVABLE_TOL * np.maximum(raw_norms, 1e-300) + 1e-300)
     scale = np.where(norms > 0, norms, 1.0)
     candidates = [j for j in priority if j not in set(unobs)]
     if not candidates:
         return Selection(np.array([], int), np.array([], int), unobs, {}, scale, np.zeros((0, 0)), 1.0)
-    scaled = a[:, candidates] / scale[candidates]
-    r_full = r_factor(scaled)
+    if large:
+        s = scale[candidates]
+        r_full = gram_factor(gram[np.ix_(candidates, candidates)] / np.outer(s, s))
+    else:
+        r_full = r_factor(a[:, candidates] / scale[candidates])
     kept_local: list[int] = []
     basis = np.zeros((r_full.shape[0], 0))
     held_local: list[int] = []
@@ -93,9 +98,13 @@ def r_factor(scaled: np.ndarray) -> np.ndarray:
     if not is_large(n, p):
         r = scipy.linalg.qr(scaled, mode="r", check_finite=False)[0]
         return np.vstack([r[:p], np.zeros((max(p - r.shape[0], 0), p))])[:p]
-    gram = scaled.T @ scaled
+    return gram_factor(scaled.T @ scaled)
+
+
+def gram_factor(gram: np.ndarray) -> np.ndarray:
+    """A square R with RᵀR = ``gram`` (symmetric positive semi-definite), from its eigen-decomposition."""
     lam, v = np.linalg.eigh(gram)
-    return (np.sqrt(np.clip(lam, 0.0, None))[:, None] * v.T)
+    return np.sqrt(np.clip(lam, 0.0, None))[:, None] * v.T
 
 
 def solve(a: np.ndarray, y: np.ndarray, sel: Selection) -> np.ndarray:
