@@ -1,0 +1,118 @@
+"""Seed methods that run through fit, compensate and sensitivity (issue 6 items beyond the core)."""
+
+from __future__ import annotations
+
+import numpy as np
+from conftest import MACHINES
+
+from machinedsl import parse_machine
+from machinedsl.compensate.points import correct
+from machinedsl.compensate.sensitivity import influences
+from machinedsl.identify.fit import fit
+from machinedsl.measure import parse_measurements
+
+# ---- seed 002: the ranking does not depend on the unit a parameter is written in ------------------------------
+
+
+def test_sensitivity_ranking_is_invariant_to_a_parameters_unit():
+    text = (MACHINES / "ca_head5.machine").read_text()
+    um_rad = parse_machine(text, "a.machine")
+    rng = np.random.default_rng(2)
+    values = {p.symbol: float(rng.uniform(0.5, 5.0)) / 300.0 ** (p.unit.count("/mm") + p.unit.count("/deg"))
+              for p in um_rad.parameters}
+    ranked = [r.symbol for r in influences(um_rad, values, per_axis=4)]
+    # the same machine with translations in mm and tilts in mrad: every value rescaled, the ranking unchanged
+    milli = parse_machine(text.replace("error um, tilt urad", "error mm, tilt mrad"), "b.machine")
+    scaled = {k: v / 1000 for k, v in values.items()}
+    rows = influences(milli, scaled, per_axis=4)
+    assert [r.symbol for r in rows] == ranked
+    first = {r.symbol: r.max_position for r in influences(um_rad, values, per_axis=4)}
+    assert all(abs(r.max_position - first[r.symbol]) <= 1e-9 * max(1.0, first[r.symbol]) for r in rows)
+
+
+# ---- seed 000: sum-of-sines fit of eq. 24's δx(x), with the paper's goodness figures ---------------------------
+SINES = """machine x1 {
+    units length m, angle rad, error um, tilt urad
+    base bed
+    linear X: xslide on bed along +x range 0 .. 0.365
+    tool wheel on xslide
+    workpiece part on bed
+    errors X { EXX = sines(3) }
+}"""
+
+
+def delta_x(x):
+    """Eq. 24, δx(x) (µm; x in m, our reading of the paper's units)."""
+    return 3.145 * np.sin(1.784 * x + 0.3403) + 1.638 * np.sin(3.492 * x + 1.196) + 1.055 * np.sin(12.57 * x - 2.129)
+
+
+def test_sum_of_sines_fit_of_eq24_recovers_the_curve_with_consistent_goodness():
+    machine = parse_machine(SINES, "x1.machine")
+    rng = np.random.default_rng(24)
+    x = np.linspace(0.0, 0.365, 40)
+    measured = delta_x(x) + rng.normal(0, 0.02, x.size)
+    csv = "X,line,ex\n" + "".join(f"{a:.6f},1,{b:.6f}\n" for a, b in zip(x, measured))
+    result = fit(machine, parse_measurements(csv, machine, "dx.csv"))
+    (good,) = result.goodness
+    assert good.r2 >= 0.99
+    # the four figures from their definitions, computed here from the fitted curve (one zero offset per line)
+    values = result.values()
+    curve = sum(values[f"EXX_a{k}"] * np.sin(values[f"EXX_b{k}"] * x + values[f"EXX_phi{k}"]) for k in (1, 2, 3))
+    residual = measured - curve
+    residual -= residual.mean()
+    sse = float(residual @ residual)
+    sst = float(((measured - measured.mean()) ** 2).sum())
+    p = good.n_params
+    assert good.n == 40 and 1 <= p <= 9
+    assert np.isclose(good.sse, sse, rtol=1e-3)  # the fit's SSE is the one of its reported values
+    assert np.isclose(good.r2, 1 - good.sse / sst, rtol=1e-9)
+    assert np.isclose(good.adjusted_r2, 1 - (1 - good.r2) * (40 - 1) / (40 - p - 1), rtol=1e-9)
+    assert np.isclose(good.rmse, np.sqrt(good.sse / (40 - p)), rtol=1e-9)
+    assert np.abs(residual).max() < 0.1  # the fitted sum of sines follows eq. 24 within the noise
+
+
+# ---- seed 003 §5.1: pitch error and backlash, fitted, then compensated -----------------------------------------
+PITCH = """machine gearx {
+    base bed
+    linear X: xtable on bed along -x range -300 .. 300
+    workpiece gear on xtable
+    tool cutter on bed at (0, 0, 150)
+    errors X { EXX = spline(step=50) + backlash }
+}"""
+
+
+def test_pitch_and_backlash_fitted_then_compensated():
+    model = parse_machine(PITCH, "gearx.machine")
+    knots = np.arange(-300, 301, 50.0)
+    rng = np.random.default_rng(3)
+    pitch = np.cumsum(rng.normal(0, 1.3, knots.size))
+    pitch -= np.interp(0.0, knots, pitch)  # an 8 µm-class pitch error, zero at the reference
+    truth = {f"EXX_v{i}": float(v) for i, v in enumerate(pitch) if knots[i] != 0.0}
+    truth["EXX_b"] = 20.0  # 20 µm of lost motion
+    from machinedsl.kinematics.exact import ExactModel
+
+    exact = ExactModel(model)
+    targets = np.sort(rng.uniform(-295, 295, 41))
+    rows = []
+    for run in range(3):
+        for d in (1.0, -1.0):
+            e = exact.error({"X": targets, "dir_X": np.full(targets.size, d)}, truth)[:, 0]
+            e = e + rng.normal(0, 0.1, targets.size) + 5.0 * run  # the interferometer re-zeroed for each run
+            rows += [f"{q:.4f},{d:+.0f},{run},{v:.5f}\n" for q, v in zip(targets, e)]  # one bidirectional line a run
+    data = parse_measurements("X,dir_X,line,ex\n" + "".join(rows), model, "pitch.csv")
+    result = fit(model, data)
+    fitted = result.values()
+    assert abs(fitted["EXX_b"] - 20.0) < 0.3
+    # the compensated commands on both approach directions, checked against the truth (exact model)
+    check = np.linspace(-290, 290, 59)
+    worst_before, worst_after = 0.0, 0.0
+    for d in (1.0, -1.0):
+        intended = {"X": check, "dir_X": np.full(check.size, d)}
+        before = np.abs(exact.error(intended, truth)[:, 0])
+        corrected = correct(model, intended, fitted, mode="position").commands["X"]
+        reached = exact.poses({"X": corrected, "dir_X": intended["dir_X"]}, truth)[:, 0, 3]
+        nominal = exact.nominal_position(intended)[:, 0]
+        worst_before = max(worst_before, before.max())
+        worst_after = max(worst_after, np.abs(reached - nominal).max() * 1000)
+    assert worst_before > 8.0  # positioning error of the order of the paper's 8 µm plus the 20 µm reversal
+    assert worst_after < 0.5  # §5.1: under 0.5 µm after compensation, reversal hysteresis removed
