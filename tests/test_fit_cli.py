@@ -85,3 +85,26 @@ def test_text_output_has_table_and_goodness_for_line_data(tmp_path: Path):
     assert len(lines) == 3
     for line in lines:  # R² of each positioning line is close to 1: the model explains the line
         assert float(line.split()[6]) > 0.9
+
+
+def test_extrapolation_outside_the_measured_span_is_a_warning_in_the_json(tmp_path: Path):
+    text = m3_text()
+    truth = truth_of(text, random_values(machine_from(text), seed=6))
+    _, csv = simulate(truth, machine_from(text), "grid", noise=0.5, seed=2)
+    lines = csv.splitlines()
+    header = lines[0].split(",") if not lines[0].startswith("#") else None
+    keep = [line for line in lines if line.startswith("#")]
+    rows = [line for line in lines if not line.startswith("#")]
+    col = rows[0].split(",").index("X")
+    span = [float(r.split(",")[col]) for r in rows[1:]]
+    half = max(span) / 2
+    data = tmp_path / "half.csv"
+    data.write_text("\n".join(keep + [rows[0]] + [r for r in rows[1:] if float(r.split(",")[col]) <= half]) + "\n")
+    assert header is None or header
+    model_path = tmp_path / "m3.machine"
+    model_path.write_text(text)
+    proc = _cli("fit", str(model_path), str(data), "--json")
+    assert proc.returncode == 0, proc.stderr
+    warnings = json.loads(proc.stdout)["warnings"]
+    assert any(w.startswith("X: measured over") and "extrapolate" in w for w in warnings), warnings
+    assert not any(w.startswith("Y: measured over") for w in warnings)

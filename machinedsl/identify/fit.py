@@ -211,6 +211,7 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
                         "matrix — some parameters are nearly aliased (see identifiability.weak)")
     for name in ident["weak"]:
         warnings.append(f"{name}: weakly determined by these data (variance inflation > {linear.WEAK_VIF:g})")
+    warnings += extrapolation_warnings(problem, sel)
     if dof <= 0:
         warnings.append(f"no degrees of freedom left ({n_obs} values, {obs.n_nuisance} offsets, {len(sel.kept)} "
                         "parameters): standard errors unknown")
@@ -245,6 +246,29 @@ def _exact_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection, x:
         return x, False, ("the exact error chain differs from the first-order model by more than the residual at these "
                           "values (nearly aliased parameters with large values): residuals and values are first order")
     return x, True, ""
+
+
+def extrapolation_warnings(problem: Problem, sel: linear.Selection) -> list[str]:
+    """Axes whose fitted position-dependent models were measured over less than the axis range: the fitted
+    model extrapolates outside the measured span (compensation there is a guess)."""
+    machine, meas = problem.machine, problem.meas
+    params = problem.free_parameters
+    fitted_axes = {machine.term(params[int(k)].term).models[params[int(k)].model_index].variable
+                   for k in sel.kept if machine.term(params[int(k)].term).models[params[int(k)].model_index].model
+                   not in ("const", "backlash", "drift")}
+    out = []
+    for joint in machine.axes:
+        if joint.axis not in fitted_axes or joint.range is None or joint.axis not in meas.inputs:
+            continue
+        q = meas.inputs[joint.axis]
+        lo, hi = float(np.min(q)), float(np.max(q))
+        span = joint.range[1] - joint.range[0]
+        if lo > joint.range[0] + 0.02 * span or hi < joint.range[1] - 0.02 * span:
+            unit = machine.units.position_unit(joint.kind)
+            out.append(f"{joint.axis}: measured over {lo:g} .. {hi:g} {unit} of its range {joint.range[0]:g} .. "
+                       f"{joint.range[1]:g} {unit} — the fitted models of {joint.axis} extrapolate outside the "
+                       "measured span")
+    return out
 
 
 def _combination(names: list[str], held: int, group: list[tuple[int, float]]) -> str:
