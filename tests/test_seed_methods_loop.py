@@ -116,3 +116,53 @@ def test_pitch_and_backlash_fitted_then_compensated():
         worst_after = max(worst_after, np.abs(reached - nominal).max() * 1000)
     assert worst_before > 8.0  # positioning error of the order of the paper's 8 µm plus the 20 µm reversal
     assert worst_after < 0.5  # §5.1: under 0.5 µm after compensation, reversal hysteresis removed
+
+
+# ---- seed 000 eq. 33–35: the compensation dosage through `compensate --orientation` ---------------------------
+def test_grinder_dosage_is_the_pseudo_inverse_of_derives_jacobian(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    import sympy as sp
+
+    from machinedsl.kinematics.exact import ExactModel
+
+    path = MACHINES / "b2k3032_grinder.machine"
+    machine = parse_machine(path.read_text(), str(path))
+    rng = np.random.default_rng(35)
+    n = 8
+    poses = {"X": rng.uniform(0.05, 0.3, n), "Z": rng.uniform(0.2, 1.3, n), "B": rng.uniform(0.2, 1.2, n),
+             "C": rng.uniform(0, 6, n)}
+    points = tmp_path / "in.csv"
+    points.write_text("X,Z,B,C\n" + "".join(",".join(f"{poses[a][k]:.9f}" for a in "XZBC") + "\n" for k in range(n)))
+    out = tmp_path / "out.csv"
+    cli = [sys.executable, "-m", "machinedsl"]
+    run = subprocess.run(cli + ["compensate", str(path), "--points", str(points), "-o", str(out), "--orientation",
+                                "--single-step"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    rows = [line.split(",") for line in out.read_text().splitlines() if not line.startswith("#")]
+    header, body = rows[0], np.array([[float(v) for v in r] for r in rows[1:]])
+    commands = {a: body[:, header.index(a)] for a in "XZBC"}
+    # eq. 35 by hand: the Jacobian as `derive` shows it (sympy strings), the error from the exact chain
+    derived = json.loads(subprocess.run(cli + ["derive", str(path), "--format", "json"], capture_output=True,
+                                        text=True, check=True).stdout)["pose_jacobian"]
+    names = {a: sp.Symbol(a) for a in derived["axes"]}
+    jac = sp.lambdify(list(names.values()), sp.Matrix([[sp.sympify(e, locals=names) for e in row]
+                                                       for row in derived["matrix"]]), "numpy")
+    exact = ExactModel(machine)
+    error = exact.error({a: poses[a] for a in "XZBC"})  # µm, µrad
+    tool_axis = exact.poses({a: poses[a] for a in "XZBC"}, errors=False)[:, :3, 2]
+    for k in range(n):
+        j = np.array(jac(*(poses[a][k] for a in derived["axes"])), dtype=float)  # m and rad per m or rad
+        spin = np.eye(3) - np.outer(tool_axis[k], tool_axis[k])  # the wheel's own spin is not an error
+        a = np.vstack([j[:3], spin @ j[3:]])  # µm per µm, µrad per µrad: the m and rad factors cancel
+        e = np.concatenate([error[k, :3], spin @ error[k, 3:]])
+        dosage = -np.linalg.pinv(a) @ e  # (dx, dz, db, dc) in µm and µrad, eq. 35
+        got = np.array([commands[axis][k] - poses[axis][k] for axis in derived["axes"]]) * 1e6
+        assert np.allclose(got, dosage, rtol=1e-6, atol=2e-3), (k, got, dosage)  # the CSV keeps 1e-9 m, 1e-9 rad
+    # and the dosage takes away what the four axes can reach: the exact error left is smaller
+    after = exact.poses(commands)
+    target = exact.poses({a: poses[a] for a in "XZBC"}, errors=False)
+    left = np.linalg.norm((after[:, :3, 3] - target[:, :3, 3]) * 1e6, axis=-1)
+    assert np.all(left < np.linalg.norm(error[:, :3], axis=-1))

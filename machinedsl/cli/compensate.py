@@ -35,6 +35,9 @@ def register(sub) -> None:
     src.add_argument("--points", metavar="IN.csv", help="intended positions (axis columns by name)")
     src.add_argument("--gcode", metavar="IN.nc", help="G-code program to rewrite")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output file (.csv or .nc)")
+    p.add_argument("--single-step", action="store_true",
+                   help="with --orientation: one pseudo-inverse step q' = q - J+ e (seed 000 eq. 35's dosage), "
+                        "no iteration")
     p.add_argument("--orientation", action="store_true",
                    help="correct position and orientation over all axes (default: position, through the linear axes)")
     p.add_argument("--model", choices=("exact", "first-order"), default="exact",
@@ -59,7 +62,7 @@ def run(args) -> int:
 
         report = compensate_points_file(machine, args.points, args.output, values,
                                         mode="orientation" if args.orientation else "position",
-                                        model=args.model, force=args.force)
+                                        model=args.model, force=args.force, single_step=args.single_step)
     else:
         if args.tol <= 0:
             raise MachineDSLError("--tol must be positive (um)")

@@ -143,8 +143,11 @@ def _damped_solve(a: np.ndarray, r: np.ndarray, sigma0: float, first: bool) -> t
 
 def correct(machine: Machine, intended: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None,
             mode: str = "position", model: str = "exact", tol_um: float = 1e-6, max_iter: int = 50,
-            solver: PoseSolver | None = None) -> Correction:
-    """Corrected commands for the intended axis commands ``intended`` (by input name; see module docstring)."""
+            solver: PoseSolver | None = None, single_step: bool = False) -> Correction:
+    """Corrected commands for the intended axis commands ``intended`` (by input name; see module docstring).
+
+    ``single_step`` (orientation mode): one Jacobian pseudo-inverse step q' = q − J⁺ e, seed 000 eq. 35's
+    compensation dosage, without the iteration and the final position refinement."""
     if mode not in MODES:
         raise MachineDSLError(f"unknown mode {mode!r}: use one of {', '.join(MODES)}")
     solver = solver or PoseSolver(machine, values, model)
@@ -163,7 +166,7 @@ def correct(machine: Machine, intended: Mapping[str, np.ndarray], values: Mappin
     limited = np.zeros(shape, dtype=bool)
     iterations = 0
     if mode == "orientation":
-        for step in range(1, max_iter + 1):
+        for step in range(1, (1 if single_step else max_iter) + 1):
             a = _scaled_jacobian(solver, inputs, scale)
             r = np.concatenate([dp, dw], axis=-1)
             if spin_free:
@@ -180,7 +183,7 @@ def correct(machine: Machine, intended: Mapping[str, np.ndarray], values: Mappin
     # position through the linear axes — also the last word in orientation mode, so that the position is met
     # where the pose could not be; a machine without linear axes (a robot) uses all axes, position first
     final = linear or list(range(len(axes)))
-    for _ in range(max_iter if (linear or mode == "orientation") else 0):
+    for _ in range(0 if single_step else max_iter if (linear or mode == "orientation") else 0):
         a = _scaled_jacobian(solver, inputs, scale)[..., :3, final]
         if linear:
             z = -np.einsum("...ij,...j->...i", np.linalg.pinv(a), dp)
@@ -221,7 +224,8 @@ def _orientation_norm(dw: np.ndarray, target: np.ndarray, spin_free: bool) -> np
 
 
 def compensate_points_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
-                           mode: str = "position", model: str = "exact", force: bool = False) -> str:
+                           mode: str = "position", model: str = "exact", force: bool = False,
+                           single_step: bool = False) -> str:
     """Read intended positions from CSV ``source``, write corrected commands to ``output``; returns a summary.
 
     The output keeps every input column and comment; axis columns hold the corrected commands. In
@@ -239,7 +243,7 @@ def compensate_points_file(machine: Machine, source, output, values: Mapping[str
     if table.n_rows == 0:
         raise MachineDSLError(f"{source}: no rows")
     inputs = {k: v for k, v in table.columns.items() if k in allowed}
-    result = correct(machine, inputs, values, mode=mode, model=model)
+    result = correct(machine, inputs, values, mode=mode, model=model, single_step=single_step)
     columns = dict(table.columns)
     columns.update(result.commands)
     header = list(table.header)
