@@ -166,3 +166,37 @@ def test_grinder_dosage_is_the_pseudo_inverse_of_derives_jacobian(tmp_path):
     target = exact.poses({a: poses[a] for a in "XZBC"}, errors=False)
     left = np.linalg.norm((after[:, :3, 3] - target[:, :3, 3]) * 1e6, axis=-1)
     assert np.all(left < np.linalg.norm(error[:, :3], axis=-1))
+
+
+# ---- seed 001 eq. 11: offline compensation by inverse error matrices, through `compensate` --------------------
+def test_robot_offline_compensation_through_the_cli(tmp_path):
+    import subprocess
+    import sys
+
+    from machinedsl.compensate.robot import inverse_error_compensation
+    from machinedsl.kinematics.exact import ExactModel
+
+    path = MACHINES / "kr5.machine"
+    machine = parse_machine(path.read_text(), str(path))
+    rng = np.random.default_rng(11)
+    n = 6
+    targets = {"A1": rng.uniform(-60, 60, n), "A2": rng.uniform(-120, -40, n), "A3": rng.uniform(20, 120, n),
+               "A4": rng.uniform(-90, 90, n), "A5": rng.uniform(20, 90, n), "A6": rng.uniform(-90, 90, n)}
+    points = tmp_path / "targets.csv"
+    points.write_text(",".join(targets) + "\n" + "".join(
+        ",".join(f"{targets[a][k]:.9f}" for a in targets) + "\n" for k in range(n)))
+    out = tmp_path / "commands.csv"
+    run = subprocess.run([sys.executable, "-m", "machinedsl", "compensate", str(path), "--points", str(points),
+                          "-o", str(out), "--inverse-errors"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    rows = [line.split(",") for line in out.read_text().splitlines() if not line.startswith("#")]
+    got = {a: np.array([float(r[rows[0].index(a)]) for r in rows[1:]]) for a in targets}
+    expected = inverse_error_compensation(machine, targets)
+    for a in targets:
+        assert np.allclose(got[a], expected.commanded[a], atol=1e-8)
+    # checked against the exact model (the paper's Rx·Ry error matrices): the mm-sized errors fall to µm
+    exact = ExactModel(machine)
+    nominal = exact.poses(targets, errors=False)[:, :3, 3]
+    before = np.linalg.norm(exact.poses(targets, rotation="xyz")[:, :3, 3] - nominal, axis=-1) * 1000
+    after = np.linalg.norm(exact.poses(got, rotation="xyz")[:, :3, 3] - nominal, axis=-1) * 1000
+    assert before.min() > 500 and after.max() < 0.02 * before.min()

@@ -35,6 +35,9 @@ def register(sub) -> None:
     src.add_argument("--points", metavar="IN.csv", help="intended positions (axis columns by name)")
     src.add_argument("--gcode", metavar="IN.nc", help="G-code program to rewrite")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output file (.csv or .nc)")
+    p.add_argument("--inverse-errors", action="store_true",
+                   help="with --points: seed 001's offline compensation, the chain with every error transform "
+                        "inverted (eq. 11), solved for the axis commands")
     p.add_argument("--single-step", action="store_true",
                    help="with --orientation: one pseudo-inverse step q' = q - J+ e (seed 000 eq. 35's dosage), "
                         "no iteration")
@@ -57,7 +60,11 @@ def run(args) -> int:
     if missing:
         raise MachineDSLError(f"{len(missing)} error parameters of {machine.name} have no value (e.g. {missing[0]}): "
                               "fit the machine first (machinedsl fit FILE DATA -o FITTED.machine) or give --values")
-    if args.points:
+    if args.points and args.inverse_errors:
+        from machinedsl.compensate.robot import inverse_error_points_file
+
+        report = inverse_error_points_file(machine, args.points, args.output, values, force=args.force)
+    elif args.points:
         from machinedsl.compensate.points import compensate_points_file
 
         report = compensate_points_file(machine, args.points, args.output, values,

@@ -112,3 +112,32 @@ def inverse_error_compensation(machine: Machine, targets: Mapping[str, np.ndarra
     before = pose_difference(model.poses(targets, values, rotation="xyz"), target, to_um)
     after = pose_difference(model.poses(inputs_after, values, rotation="xyz"), target, to_um)
     return InverseErrorCompensation(target, programmed, commanded, before, after, iterations)
+
+
+def inverse_error_points_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
+                              force: bool = False) -> str:
+    """``compensate --points IN --inverse-errors``: eq. 11's commands for the targets in CSV ``source``.
+
+    The output keeps every input column and comment; the axis columns hold the commanded positions θ'."""
+    from machinedsl.compensate._csv import format_table, read_table
+    from machinedsl.io import atomic_write, check_writable
+
+    check_writable(output, force)
+    table = read_table(source)
+    missing = [a for a in machine.axis_names if a not in table.columns]
+    if missing:
+        raise MachineDSLError(f"{source}: no column for axis {', '.join(missing)} (the header is {', '.join(table.header)})")
+    if table.n_rows == 0:
+        raise MachineDSLError(f"{source}: no rows")
+    allowed = set(machine.axis_names) | {p.name for p in machine.params}
+    result = inverse_error_compensation(machine, {k: v for k, v in table.columns.items() if k in allowed}, values)
+    columns = dict(table.columns)
+    columns.update(result.commanded)
+    comments = list(table.comments) + [
+        f"# machinedsl compensate: commands by inverse error matrices (seed 001 eq. 11) for machine {machine.name}; "
+        f"axis columns in {machine.units.length} / {machine.units.angle}"]
+    atomic_write(output, format_table(columns, list(table.header), comments), force)
+    before = np.linalg.norm(result.error_before[:, :3], axis=-1).max()
+    after = np.linalg.norm(result.error_after[:, :3], axis=-1).max()
+    return (f"{table.n_rows} targets, inverse error matrices (eq. 11): position error max {before:.3f} um -> "
+            f"{after:.3f} um ({result.iterations} Newton iterations)\nwrote {output}")
