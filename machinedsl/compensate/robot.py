@@ -24,7 +24,7 @@ import numpy as np
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.kinematics.exact import ExactModel
-from machinedsl.kinematics.transforms import np_inverse, np_rotvec
+from machinedsl.kinematics.transforms import np_rotvec
 from machinedsl.model import Machine
 
 
@@ -50,12 +50,7 @@ def pose_difference(actual: np.ndarray, target: np.ndarray, length_to_um: float)
 def modified_poses(model: ExactModel, inputs: Mapping[str, np.ndarray],
                    values: Mapping[str, float] | None = None) -> np.ndarray:
     """T_modified (…, 4, 4) of eq. 11: the chain with every error transform replaced by its inverse."""
-    full, shape = model._inputs(inputs)
-    insertions = {k: np_inverse(m) for k, m in model._insertions(inputs, values, shape, "xyz").items()}
-    machine = model.machine
-    tool = model._chain_pose(machine.tool, full, shape, insertions)
-    work = model._chain_pose(machine.workpiece, full, shape, insertions)
-    return np_inverse(work) @ tool
+    return model.poses(inputs, values, rotation="xyz", invert_errors=True)
 
 
 def nominal_inverse(model: ExactModel, poses: np.ndarray, start: Mapping[str, np.ndarray],

@@ -106,10 +106,14 @@ class ExactModel:
         return t
 
     def poses(self, inputs: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None,
-              errors: bool = True, rotation: str = "rotvec") -> np.ndarray:
-        """T_wt (..., 4, 4): the tool's pose in the workpiece frame, with the errors or nominal."""
+              errors: bool = True, rotation: str = "rotvec", invert_errors: bool = False) -> np.ndarray:
+        """T_wt (..., 4, 4): the tool's pose in the workpiece frame, with the errors or nominal.
+
+        ``invert_errors`` puts every error transform in as its inverse (seed 001 eq. 11's T_modified)."""
         full, shape = self._inputs(inputs)
         insertions = self._insertions(inputs, values, shape, rotation) if errors else {}
+        if invert_errors:
+            insertions = {key: np_inverse(s) for key, s in insertions.items()}
         tool = self._chain_pose(self.machine.tool, full, shape, insertions)
         work = self._chain_pose(self.machine.workpiece, full, shape, insertions)
         return np_inverse(work) @ tool
