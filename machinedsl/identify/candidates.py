@@ -133,7 +133,8 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
                 if term not in present:
                     add(term, joint, comp, False, f"fourier(1, period={_fmt(turn)})", "motion error",
                         _motion_cause(machine, term, axis, comp, own_r))
-            for comp in [c for c in "XYZ" if c != own_t] + list("ABC"):
+            # translations along the axis's own direction only shift a placement (one rule, in the model)
+            for comp in [c for c in "XYZ" if not machine.is_placement_offset(f"E{c}0{axis}")] + list("ABC"):
                 term = f"E{comp}0{axis}"
                 if term not in present:
                     add(term, joint, comp, True, "const", "location error", _location_cause(term, axis, comp, "rotary"))
