@@ -21,25 +21,22 @@ final model's residual degrees of freedom.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cache
 
 import numpy as np
-import sympy as sp
 from scipy import stats
 
-from machinedsl.identify.candidates import Candidate, axis_info, library, parse_model_text
+from machinedsl.identify.candidates import Candidate, library
 from machinedsl.identify.fit import FitResult, fit_problem
 from machinedsl.identify.problem import Problem
+from machinedsl.identify.screening import CandidateColumns, ModelSpan, Screen
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.language import parse_machine
 from machinedsl.measure import Measurements
 from machinedsl.model import Machine
-from machinedsl.terms import DIRECTION, TIME, Q, available_models, param_symbol
 
 ALPHA = 0.01
 BIC_GATE = -10.0
 PRACTICAL = 0.1
-ALIAS_TOL = 1e-6
 SAME_EFFECT = 0.98
 MAX_STEPS = 6
 #: between candidates that explain the data equally well, the simpler physical reading first
@@ -117,57 +114,11 @@ def augmented(machine: Machine, cands: list[Candidate]) -> Machine:
     return parse_machine(text[:end] + block + "\n" + text[end:], machine.path)
 
 
-@cache
-def _basis_functions(model: str, args: tuple, kwargs: tuple, info) -> tuple:
-    basis = available_models()[model].bind(args, dict(kwargs), info)
-    if not basis.linear:
-        raise ValueError("nonlinear candidate models are not supported")
-    # linear in its parameters: the k-th basis function is the value at the k-th unit vector
-    units = [{param_symbol(j): sp.Integer(int(j == k)) for j in range(basis.n_params)} for k in range(basis.n_params)]
-    exprs = [basis.expression.xreplace(u) for u in units]
-    return sp.lambdify((Q, DIRECTION, TIME), exprs, modules="numpy"), basis.n_params
-
-
-def candidate_columns(problem: Problem, term_columns: dict[str, np.ndarray], cand: Candidate) -> np.ndarray:
-    """(n_obs, k) design columns of a candidate, offsets not projected.
-
-    ``term_columns[term]``: (n_obs,) the observed effect of one unit of the term's value at each observation.
-    """
-    machine = problem.machine
-    joint = machine.axis(cand.axis)
-    name, args, kwargs = parse_model_text(cand.model)
-    fn, k = _basis_functions(name, args, tuple(sorted(kwargs.items())), axis_info(machine, joint, cand.component))
-    inputs = problem.meas.inputs
-    n = problem.meas.n_rows
-    q = inputs[cand.axis]
-    direction = inputs.get(f"dir_{cand.axis}", np.ones(n))
-    t = inputs.get("t", np.zeros(n))
-    values = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in fn(q, direction, t)], axis=1)
-    return term_columns[cand.term][:, None] * values[problem.obs.row]
-
-
-def _orthonormal(c: np.ndarray, raw: np.ndarray) -> np.ndarray:
-    """Orthonormal basis of the part of ``c`` (projected columns) that is not negligible vs the raw norms."""
-    scale = np.where(raw > 0, raw, 1.0)
-    scaled = c / scale
-    # eigen-decomposition of the small Gram matrix (singular values resolved well below ALIAS_TOL)
-    lam, v = np.linalg.eigh(scaled.T @ scaled)
-    keep = lam > ALIAS_TOL**2
-    # kept eigenvalues are above ALIAS_TOL² of the scaled norms, so this is orthonormal to working precision
-    return (scaled @ v[:, keep]) / np.sqrt(lam[keep])
-
-
 def repeat_noise(problem: Problem, residual: np.ndarray) -> tuple[float, int]:
     """Pooled std of residuals at repeated points (same line, component and inputs but time), and its dof."""
-    meas, obs = problem.meas, problem.obs
-    if obs.n == 0:
+    group = problem.repeats
+    if not len(group):
         return float("nan"), 0
-    _, line_code = np.unique(meas.line[obs.row].astype(str), return_inverse=True)
-    _, label_code = np.unique(obs.label.astype(str), return_inverse=True)
-    parts = [line_code.astype(float), label_code.astype(float)]
-    parts += [np.round(meas.inputs[k][obs.row], 9) for k in sorted(meas.inputs) if k != "t"]
-    _, group = np.unique(np.column_stack(parts), axis=0, return_inverse=True)
-    group = group.ravel()
     count = np.bincount(group)
     mean = np.bincount(group, residual) / count
     ss = float(np.sum((residual - mean[group]) ** 2))
@@ -178,14 +129,12 @@ def repeat_noise(problem: Problem, residual: np.ndarray) -> tuple[float, int]:
 def _where(problem: Problem, residual: np.ndarray) -> list[str]:
     """Plain words on where the residuals are large: the strongest structure along an axis, by approach
     direction or in time (binned means), and the worst points."""
-    from machinedsl.identify.plots import moving_mask
-
     meas, obs, machine = problem.meas, problem.obs, problem.machine
     found: list[tuple[float, str]] = []
     total = float(np.mean(residual**2)) if obs.n else 0.0
     for label in dict.fromkeys(obs.label):
         for axis in list(machine.axis_names) + (["t"] if "t" in meas.inputs else []):
-            sel = (obs.label == label) & (moving_mask(problem, axis) if axis != "t" else True)
+            sel = (obs.label == label) & (problem.moving(axis) if axis != "t" else True)
             q = meas.inputs[axis][obs.row[sel]]
             r = residual[sel]
             if len(r) < 6 or np.ptp(q) <= 0:
@@ -231,106 +180,68 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
     result = result or fit_problem(problem)
     duration = float(np.ptp(meas.inputs["t"])) if "t" in meas.inputs else 0.0
     cands = candidates if candidates is not None else library(machine, duration)
-    aug = augmented(machine, cands)
     obs = problem.obs
-    cols = obs.design(FirstOrderModel(aug).columns(problem.inputs))  # (n_obs, K)
-    term_columns = {t.name: cols[:, k] for k, t in enumerate(aug.terms)}
-    model_cols = obs.project(problem.jacobian(result.x))[:, list(result.kept)] if result.kept else np.zeros((obs.n, 0))
-    q_model = _orthonormal(model_cols, np.linalg.norm(model_cols, axis=0)) if model_cols.shape[1] else model_cols
-    r = result.residual.copy()
+    aug = augmented(machine, cands)
+    term_columns = obs.design(FirstOrderModel(aug).columns(problem.inputs))  # (n_obs, K)
+    source = CandidateColumns(problem, term_columns, {t.name: k for k, t in enumerate(aug.terms)}, cands)
+    model = ModelSpan.of(problem.design(result.x)[0], result.kept, problem.gram(result.x))
+    # the residual in the complement of offsets and model (the exact-chain residual is so only to first order)
+    r = model.remove(obs.project(result.residual))
     n = obs.n
     dof = result.dof
     noise_rep, rep_dof = repeat_noise(problem, r)
-    warnings: list[str] = []
-    projected: list[tuple[Candidate, np.ndarray, np.ndarray]] = []
-    aliased: list[AliasedCandidate] = []
-    batch: list[tuple[Candidate, np.ndarray]] = []
-
-    def flush() -> None:
-        # project a batch of candidates at once (one matrix product instead of one per candidate)
-        if not batch:
-            return
-        stacked = obs.project(np.concatenate([c for _, c in batch], axis=1))
-        if q_model.shape[1]:
-            stacked -= q_model @ (q_model.T @ stacked)
-        at = 0
-        for cand, c in batch:
-            cp = stacked[:, at:at + c.shape[1]]
-            at += c.shape[1]
-            raw = np.linalg.norm(c, axis=0)
-            basis = _orthonormal(cp, raw) if np.any(raw > 0) else np.zeros((n, 0))
-            if basis.shape[1] == 0:
-                invisible = not np.any(raw > 1e-12 * (1 + raw.max()))
-                reason = ("zero at every measured point: these data cannot see it" if invisible
-                          else "acts like the model's parameters and the instrument offsets on these data")
-                aliased.append(AliasedCandidate(cand, reason))
-            else:
-                projected.append((cand, basis, c))
-        batch.clear()
-
-    width = 0
-    for i, cand in enumerate(cands):
-        if progress:
-            progress(i, len(cands))
-        try:
-            c = candidate_columns(problem, term_columns, cand)
-        except (ValueError, KeyError, TypeError) as err:
-            warnings.append(f"candidate {cand.label} skipped: {err}")
-            continue
-        batch.append((cand, c))
-        width += c.shape[1]
-        if width >= 128:
-            flush()
-            width = 0
-    flush()
-    m_tests = max(len(projected), 1)
+    screen = Screen.open(source, model, r, progress)
+    aliased = [AliasedCandidate(source.candidates[j], _alias_reason(screen, j)) for j in range(len(source.candidates))
+               if not screen.adds(j)]
+    m_tests = max(len(screen.active), 1)
     missing: list[Scored] = []
     final: dict[str, Scored] = {}
+    chosen_bases: list[np.ndarray] = []
     rss = float(r @ r)
     for step in range(1, MAX_STEPS + 1):
         noise = noise_rep if rep_dof >= 10 else np.sqrt(rss / max(dof, 1))
-        scored = [_score(cand, basis, r, rss, dof, n, m_tests, noise) for cand, basis, _ in projected]
-        for s in scored:
-            final[s.candidate.label] = s
-        passing = [s for s in scored if s.significant]
+        scored = {j: _score(source.candidates[j], screen.explained(j), screen.adds(j), rss, dof, n, m_tests, noise)
+                  for j in screen.active}
+        final.update({s.candidate.label: s for s in scored.values()})
+        passing = [j for j, s in scored.items() if s.significant]
         if not passing:
             break
-        best = min(passing, key=lambda s: (round(s.delta_bic, 3), KIND_RANK.get(s.candidate.kind, 5), s.p_value))
-        k = next(i for i, (c, _, _) in enumerate(projected) if c.label == best.candidate.label)
-        _, b_basis, _ = projected.pop(k)
-        aliases = []
-        remaining = []
-        for cand, basis, raw_c in projected:
-            new = basis - b_basis @ (b_basis.T @ basis)
-            kept_fraction = np.linalg.norm(new) ** 2 / max(np.linalg.norm(basis) ** 2, 1e-300)
-            if 1 - kept_fraction > SAME_EFFECT:
-                aliases.append(cand.label)
-            nb = _orthonormal(new, np.ones(new.shape[1]))
-            if nb.shape[1]:
-                remaining.append((cand, nb, raw_c))
-        projected = remaining
+        j_best = min(passing, key=lambda j: (round(scored[j].delta_bic, 3),
+                                             KIND_RANK.get(source.candidates[j].kind, 5), scored[j].p_value))
+        best = scored[j_best]
+        screen.active.remove(j_best)
+        basis = screen.orthonormal(j_best, model, chosen_bases)
+        fraction = screen.remove(basis, r, model, chosen_bases)
+        aliases = tuple(source.candidates[j].label for j, f in fraction.items() if f > SAME_EFFECT)
         chosen = Scored(best.candidate, best.dof, best.rms_after, best.p_value, best.delta_bic, best.effect_rms,
-                        True, tuple(aliases), step)
+                        True, aliases, step)
         missing.append(chosen)
         final[best.candidate.label] = chosen
-        r = r - b_basis @ (b_basis.T @ r)
+        chosen_bases.append(basis)
+        r = r - basis @ (basis.T @ r)
         rss = float(r @ r)
         dof -= best.dof
     noise_fit = float(np.sqrt(rss / max(dof, 1)))
     noise_rep, rep_dof = repeat_noise(problem, r)
     if rep_dof >= 10:
-        noise, source = noise_rep, f"repeated points ({rep_dof} dof)"
+        noise, source_text = noise_rep, f"repeated points ({rep_dof} dof)"
     else:
-        noise, source = noise_fit, f"residual of the fit{' and the missing effects' if missing else ''} ({dof} dof)"
+        noise, source_text = noise_fit, f"residual of the fit{' and the missing effects' if missing else ''} ({dof} dof)"
     ranked = sorted(final.values(), key=lambda s: (not s.significant, s.step if s.significant else 0, s.delta_bic))
-    return Diagnosis(result, result.rms_after, noise, source, tuple(missing), tuple(ranked), tuple(aliased),
-                     tuple(_where(problem, result.residual)), tuple(result.warnings) + tuple(warnings))
+    return Diagnosis(result, result.rms_after, noise, source_text, tuple(missing), tuple(ranked), tuple(aliased),
+                     tuple(_where(problem, result.residual)), tuple(result.warnings) + tuple(source.skipped))
 
 
-def _score(cand: Candidate, basis: np.ndarray, r: np.ndarray, rss: float, dof: int, n: int, m_tests: int,
+def _alias_reason(screen: Screen, j: int) -> str:
+    raw = screen.scale[j]
+    if len(raw) and not np.any(raw > 1e-12 * (1 + raw.max())):
+        return "zero at every measured point: these data cannot see it"
+    return "acts like the model's parameters and the instrument offsets on these data"
+
+
+def _score(cand: Candidate, explained: float, k: int, rss: float, dof: int, n: int, m_tests: int,
            noise: float) -> Scored:
-    k = basis.shape[1]
-    explained = float(np.sum((basis.T @ r) ** 2))
+    """The score test of a candidate that explains ``explained`` µm² of ``rss`` with ``k`` new directions."""
     explained = min(explained, rss)
     after = rss - explained
     lm = max(dof, 1) * explained / rss if rss > 0 else 0.0

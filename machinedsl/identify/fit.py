@@ -23,7 +23,6 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from machinedsl.identify import linear
-from machinedsl.identify.linear import column_norms
 from machinedsl.identify.problem import Problem
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.measure import MEASURED, Measurements
@@ -129,7 +128,7 @@ def _nonlinear_fit(problem: Problem, sel: linear.Selection, x0: np.ndarray) -> n
     def jac(z):
         x = x0.copy()
         x[kept] = z
-        return -problem.obs.project(problem.jacobian(x))[:, kept]
+        return -problem.design(x)[0][:, kept]
 
     best = None
     nl = problem.nonlinear[kept]
@@ -139,7 +138,7 @@ def _nonlinear_fit(problem: Problem, sel: linear.Selection, x0: np.ndarray) -> n
         # linear parameters from a linear solve at this start
         x = x0.copy()
         x[kept] = start
-        a = problem.obs.project(problem.jacobian(x))
+        a = problem.design(x)[0]
         lin = ~problem.nonlinear
         sub = linear.select(a[:, lin], np.linalg.norm(a[:, lin], axis=0) + 1e-300, list(range(int(lin.sum()))))
         x[lin] += linear.solve(a[:, lin], problem.residual(x, exact=False), sub)
@@ -166,9 +165,8 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     params = problem.free_parameters
     n_free = len(params)
     x = problem.initial()
-    raw = problem.jacobian(x)
-    a = obs.project(raw)
-    sel = linear.select(a, column_norms(raw), priority(problem))
+    a, raw_norms = problem.design(x)
+    sel = linear.select(a, raw_norms, priority(problem), problem.gram(x) if linear.is_large(*a.shape) else None)
     first_residual = None
     if n_free:
         if problem.nonlinear.any():
@@ -183,12 +181,12 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
         x, exact, note = _exact_refinement(problem, a, sel, x, first_residual)
         notes += [note] if note else []
     residual = first_residual if (not exact and first_residual is not None) else problem.residual(x, exact=exact)
-    a_final = obs.project(problem.jacobian(x)) if problem.nonlinear.any() else a
+    a_final = problem.design(x)[0] if problem.nonlinear.any() else a
     n_obs = obs.n
     dof = n_obs - obs.n_nuisance - len(sel.kept)
     rss = float(residual @ residual)
     sigma = float(np.sqrt(rss / dof)) if dof > 0 else float("nan")
-    final = linear.select(a_final, column_norms(raw), [int(k) for k in sel.kept] +
+    final = linear.select(a_final, raw_norms, [int(k) for k in sel.kept] +
                           [int(k) for k in sel.held]) if len(sel.kept) and problem.nonlinear.any() else sel
     cov = linear.covariance(final, sigma**2 if dof > 0 else np.nan, n_free)
     results, warnings = _parameter_results(params, x, cov, sel)
@@ -232,7 +230,7 @@ def _exact_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection, x:
     rss = float(r @ r)
     for _ in range(EXACT_ITERATIONS):
         if problem.nonlinear.any():
-            a = problem.obs.project(problem.jacobian(x))
+            a = problem.design(x)[0]
         dx = linear.solve(a, r, sel)
         trial = x + dx
         r_new = problem.residual(trial, exact=True)

@@ -40,10 +40,12 @@ def column_norms(a: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->j", a, a))
 
 
-def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int]) -> Selection:
-    """Decide the fitted set from a projected design matrix ``a`` (n × P), in ``priority`` order."""
+def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int], gram: np.ndarray | None = None) -> Selection:
+    """Decide the fitted set from a projected design matrix ``a`` (n × P), in ``priority`` order (``gram``: aᵀa,
+    if known)."""
     large = is_large(*a.shape)
-    gram = a.T @ a if large else None  # tall problems: everything from the Gram matrix, no scaled copy of a
+    if large and gram is None:
+        gram = a.T @ a  # tall problems: everything from the Gram matrix, no scaled copy of a
     norms = np.sqrt(np.clip(np.diag(gram), 0.0, None)) if large else column_norms(a)
     unobs = np.flatnonzero(norms <= UNOBSERVABLE_TOL * np.maximum(raw_norms, 1e-300) + 1e-300)
     scale = np.where(norms > 0, norms, 1.0)

@@ -47,21 +47,6 @@ def _by_label(ax, x, r, labels) -> None:
     ax.grid(alpha=0.3)
 
 
-def moving_mask(problem: Problem, axis: str) -> np.ndarray:
-    """Observations on lines along which ``axis`` moves (all of them when the data have no lines)."""
-    meas, obs = problem.meas, problem.obs
-    q = meas.inputs[axis][obs.row]
-    if not meas.has_lines:
-        return np.ones(obs.n, dtype=bool)
-    lines = meas.line[obs.row]
-    mask = np.zeros(obs.n, dtype=bool)
-    for line in dict.fromkeys(lines):
-        sel = lines == line
-        if np.ptp(q[sel]) > 0:
-            mask |= sel
-    return mask
-
-
 def residual_views(problem: Problem, residual: np.ndarray, title: str = "") -> dict[str, bytes]:
     meas, obs, machine = problem.meas, problem.obs, problem.machine
     rows = obs.row
@@ -70,7 +55,7 @@ def residual_views(problem: Problem, residual: np.ndarray, title: str = "") -> d
     fig, axes = _grid(len(moving))
     for ax, axis in zip(axes, moving):
         unit = machine.units.position_unit(machine.axis(axis).kind)
-        m = moving_mask(problem, axis)
+        m = problem.moving(axis)
         _by_label(ax, meas.inputs[axis][rows][m], residual[m], obs.label[m])
         ax.set_xlabel(f"{axis} ({unit})")
         ax.set_ylabel("residual (um)")
@@ -83,7 +68,7 @@ def residual_views(problem: Problem, residual: np.ndarray, title: str = "") -> d
         fig, axes = _grid(len(directional))
         for ax, axis in zip(axes, directional):
             q, d = meas.inputs[axis][rows], meas.inputs[f"dir_{axis}"][rows]
-            m = moving_mask(problem, axis)
+            m = problem.moving(axis)
             for sign, colour, name in ((1, "tab:blue", "+ approach"), (-1, "tab:red", "- approach")):
                 sel = (d == sign) & m
                 ax.plot(q[sel], residual[sel], ".", ms=4, color=colour, label=name)
@@ -127,7 +112,7 @@ def residual_views(problem: Problem, residual: np.ndarray, title: str = "") -> d
             q = meas.inputs[axis][rows]
             span = np.ptp(q)
             periods = np.geomspace(max(span / 400, 0.5 * np.min(np.diff(np.unique(q)))), span, 400)
-            m = moving_mask(problem, axis)
+            m = problem.moving(axis)
             for label in dict.fromkeys(obs.label[m]):
                 sel = (obs.label == label) & m
                 if sel.sum() < 8:

@@ -16,7 +16,7 @@ from machinedsl.kinematics.exact import ExactModel
 from machinedsl.measure import Measurements, Observations, observations
 from machinedsl.model import Machine, Parameter
 
-#: rows per block when evaluating design matrices
+#: observations per block when assembling the Jacobian (keeps temporaries in cache)
 BLOCK = 2048
 
 
@@ -31,6 +31,8 @@ class Problem:
     def __post_init__(self) -> None:
         if self.first_order is None:
             self.first_order = FirstOrderModel(self.machine)
+        self._linear_design: tuple[np.ndarray, np.ndarray] | None = None
+        self._linear_gram: np.ndarray | None = None
 
     @cached_property
     def obs(self) -> Observations:
@@ -86,30 +88,83 @@ class Problem:
         return out
 
     @cached_property
-    def _row_order(self) -> tuple[np.ndarray, np.ndarray]:
-        order = np.argsort(self.obs.row, kind="stable")
-        return order, self.obs.row[order]
+    def observed_columns(self) -> np.ndarray:
+        """(n_obs, K): w · column_k at each observation's row, for every term k (one per term, not per parameter)."""
+        return self.obs.design(self.first_order.columns(self.inputs))
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """(n_obs, n_free): ∂ prediction / ∂ free parameters, first order, offsets not projected.
 
-        Evaluated in blocks of rows, so the (rows, 6, P) design matrix never exists for all rows at once.
+        An observation sees w · column_term(pose) · basis_p(pose): the weights act on the K term columns
+        once, the per-row basis of each parameter multiplies in after (no (rows, 6, P) array).
         """
         obs = self.obs
         if not self.free:
             return np.zeros((obs.n, 0))
-        values = self.values(x)
+        basis = self.first_order.basis(self.inputs, self.values(x))[:, self.free]
+        term = self.first_order.term_index[self.free]
+        cols = self.observed_columns
         out = np.empty((obs.n, len(self.free)))
-        order, rows_sorted = self._row_order
-        n_rows = self.meas.n_rows
-        for start in range(0, n_rows, BLOCK):
-            lo, hi = np.searchsorted(rows_sorted, [start, start + BLOCK])
-            if hi <= lo:
-                continue
-            block = {k: v[start:start + BLOCK] for k, v in self.inputs.items()}
-            d = self.first_order.design_matrix(block, values)[..., self.free]
-            out[order[lo:hi]] = obs.pick(d, order[lo:hi], start)
+        for lo in range(0, obs.n, BLOCK):
+            hi = min(lo + BLOCK, obs.n)
+            np.multiply(basis[obs.row[lo:hi]], cols[lo:hi][:, term], out=out[lo:hi])
         return out
+
+    def design(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The Jacobian at ``x`` with the offsets projected out (read-only), and its raw column norms.
+
+        A model linear in its parameters has one design matrix, whatever ``x``: it is computed once and kept
+        (fit and diagnose share it).
+        """
+        if self._linear_design is not None:
+            return self._linear_design
+        a = self.jacobian(x)
+        norms = np.sqrt(np.einsum("ij,ij->j", a, a))
+        a = self.obs.project(a, copy=False)
+        a.flags.writeable = False
+        if not self.nonlinear.any():
+            self._linear_design = (a, norms)
+        return a, norms
+
+    @cached_property
+    def repeats(self) -> np.ndarray:
+        """(n_obs,) group number: observations of the same line, component and inputs (all but time) share one."""
+        meas, obs = self.meas, self.obs
+        if obs.n == 0:
+            return np.zeros(0, dtype=int)
+        _, line_code = np.unique(meas.line[obs.row].astype(str), return_inverse=True)
+        _, label_code = np.unique(obs.label.astype(str), return_inverse=True)
+        keys = [line_code.ravel(), label_code.ravel()]
+        keys += [np.round(meas.inputs[k][obs.row], 9) for k in sorted(meas.inputs) if k != "t"]
+        order = np.lexsort(keys[::-1])
+        sorted_keys = np.column_stack([k[order] for k in keys])
+        new = np.concatenate([[True], np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1)])
+        group = np.empty(obs.n, dtype=int)
+        group[order] = np.cumsum(new) - 1
+        return group
+
+    def gram(self, x: np.ndarray) -> np.ndarray:
+        """aᵀa of ``design(x)`` (kept with it for a linear model)."""
+        a = self.design(x)[0]
+        if self._linear_design is not None:
+            if self._linear_gram is None:
+                self._linear_gram = a.T @ a
+            return self._linear_gram
+        return a.T @ a
+
+    def moving(self, axis: str) -> np.ndarray:
+        """(n_obs,) mask: observations on lines along which ``axis`` moves (all of them when there are no lines)."""
+        meas, obs = self.meas, self.obs
+        if not meas.has_lines:
+            return np.ones(obs.n, dtype=bool)
+        q = meas.inputs[axis][obs.row]
+        lines = meas.line[obs.row]
+        mask = np.zeros(obs.n, dtype=bool)
+        for line in dict.fromkeys(lines):
+            sel = lines == line
+            if np.ptp(q[sel]) > 0:
+                mask |= sel
+        return mask
 
     def predict(self, x: np.ndarray, exact: bool = True) -> np.ndarray:
         """Predicted observations (offsets not included) at free values ``x``."""

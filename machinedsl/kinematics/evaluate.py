@@ -25,16 +25,22 @@ def _symbols(machine: Machine) -> list[sp.Symbol]:
     return out + [TIME_SYMBOL] + [sp.Symbol(p.name, real=True) for p in machine.params]
 
 
+def compile_groups(exprs: list[sp.Expr], args: list[sp.Symbol], use_cse) -> list[tuple[list[int], object]]:
+    """numpy functions for ``exprs``: [(indices, fn)], one fn for the expressions ``use_cse(expr)`` says gain from
+    sympy's cse and one for the rest; ``fn(*args)`` returns the values of its expressions (arrays or scalars)."""
+    wants = [bool(use_cse(e)) for e in exprs]
+    groups = [[i for i, w in enumerate(wants) if w == flag] for flag in (True, False)]
+    return [(idx, sp.lambdify(args, [exprs[i] for i in idx], modules="numpy", cse=flag))
+            for idx, flag in zip(groups, (True, False)) if idx]
+
+
 def _compile(exprs: list[sp.Expr], args: list[sp.Symbol], cse: bool = True):
     """One numpy function for many expressions, sharing subexpressions (sympy cse).
 
     Piecewise expressions (splines) are compiled apart without cse: cse gains nothing on them and
     takes seconds; polynomial series (legendre) gain much from it.
     """
-    piecewise = [i for i, e in enumerate(exprs) if e.has(sp.Piecewise)]
-    plain = [i for i in range(len(exprs)) if i not in set(piecewise)]
-    parts = [(idx, sp.lambdify(args, [exprs[i] for i in idx], modules="numpy", cse=use_cse))
-             for idx, use_cse in ((plain, cse), (piecewise, False)) if idx]
+    parts = compile_groups(exprs, args, lambda e: cse and not e.has(sp.Piecewise))
 
     def evaluate(shape, *values):
         if not exprs:
@@ -114,8 +120,19 @@ class FirstOrderModel:
         """(..., 6): first-order error, µm and µrad."""
         return np.einsum("...ik,...k->...i", self.columns(inputs), self.term_values(inputs, values))
 
-    def design_matrix(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
-        """(..., 6, P): ∂error/∂parameter for every parameter of ``machine.parameters`` (at ``values``)."""
+    @property
+    def term_index(self) -> np.ndarray:
+        """(P,): for each parameter of ``machine.parameters``, the index of its term in ``machine.terms``."""
+        return self._term_index
+
+    def basis(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
+        """(..., P): ∂(its term's value)/∂parameter for every parameter (at ``values``; file's units)."""
         args, shape = self._prepare(inputs)
-        basis = self._basis(shape, *args, *parameter_vector(self.machine, values))
-        return self.columns(inputs)[..., self._term_index] * basis[..., None, :]
+        return self._basis(shape, *args, *parameter_vector(self.machine, values))
+
+    def design_matrix(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
+        """(..., 6, P): ∂error/∂parameter for every parameter of ``machine.parameters`` (at ``values``).
+
+        ``columns(...)[..., term_index] * basis(...)[..., None, :]``: a term's column times its model's basis.
+        """
+        return self.columns(inputs)[..., self._term_index] * self.basis(inputs, values)[..., None, :]

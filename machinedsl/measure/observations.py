@@ -44,9 +44,10 @@ class Observations:
     def n_nuisance(self) -> int:
         return sum(g.basis.shape[1] for g in self.groups)
 
-    def project(self, x: np.ndarray) -> np.ndarray:
-        """x (n_obs, ...) with the nuisance span removed (the offsets fitted away)."""
-        out = np.array(x, dtype=float, copy=True)
+    def project(self, x: np.ndarray, copy: bool = True) -> np.ndarray:
+        """x (n_obs, ...) with the nuisance span removed (the offsets fitted away); ``copy=False`` works in place
+        on a float array the caller owns (a design matrix of 10⁵ × 200 is 160 MB)."""
+        out = np.array(x, dtype=float, copy=True) if copy or x.dtype != float else x
         for g in self.groups:
             if len(g.index) and g.index[-1] - g.index[0] + 1 == len(g.index) and np.all(np.diff(g.index) == 1):
                 view = out[g.index[0]:g.index[-1] + 1]  # contiguous: update in place, no copy
@@ -107,6 +108,15 @@ def _orthonormal(raw: np.ndarray) -> np.ndarray:
     return u[:, keep]
 
 
+def _by_line(lines: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    """(line, positions in ``lines``) for each distinct line, in order of first appearance."""
+    names, first, inverse = np.unique(lines.astype(str), return_index=True, return_inverse=True)
+    order = np.argsort(inverse, kind="stable")
+    bounds = np.searchsorted(inverse[order], np.arange(len(names) + 1))
+    groups = [(str(names[j]), order[bounds[j]:bounds[j + 1]]) for j in range(len(names))]
+    return [groups[j] for j in np.argsort(first)]
+
+
 def observations(meas: Measurements) -> Observations:
     """Flatten ``meas`` into observations with their nuisance groups."""
     rows, weights, values, labels, keys = [], [], [], [], []
@@ -121,7 +131,7 @@ def observations(meas: Measurements) -> Observations:
         weights.append(w)
         values.append(meas.values[given, k])
         labels.append(np.full(len(given), col, dtype=object))
-        keys.append([(meas.line[i], col) for i in given])
+        keys.append(col)
     given = np.flatnonzero(np.isfinite(meas.e))
     if len(given):
         w = np.zeros((len(given), 6))
@@ -130,26 +140,24 @@ def observations(meas: Measurements) -> Observations:
         weights.append(w)
         values.append(meas.e[given])
         labels.append(np.full(len(given), "e", dtype=object))
-        keys.append([(meas.line[i], "e") for i in given])
+        keys.append("e")
     row = np.concatenate(rows) if rows else np.zeros(0, dtype=int)
     weight = np.concatenate(weights) if weights else np.zeros((0, 6))
     value = np.concatenate(values) if values else np.zeros(0)
     label = np.concatenate(labels) if labels else np.zeros(0, dtype=object)
-    flat_keys = [key for block in keys for key in block]
     groups: list[NuisanceGroup] = []
     if not meas.registered and n:
-        by_key: dict[tuple[str, str], list[int]] = {}
-        for i, key in enumerate(flat_keys):
-            by_key.setdefault(key, []).append(i)
-        for (line, col), members in by_key.items():
-            index = np.array(members, dtype=int)
-            where = f" (line {line})" if meas.has_lines else ""
-            if col == "e":
-                g = NuisanceGroup(f"instrument reference{where}", index, np.zeros((len(index), 0)),
-                                  ("centre x", "centre y", "centre z", "zero"))
-            else:
-                g = NuisanceGroup(f"{col} zero offset{where}", index, np.zeros((len(index), 0)), ("offset",))
-            obs_tmp = Observations(row, weight, value, label, ())
-            basis = _orthonormal(_raw_columns(g, obs_tmp))
-            groups.append(NuisanceGroup(g.name, index, basis, g.columns))
+        start = 0
+        for col, block in zip(keys, rows):
+            for line, index in _by_line(meas.line[block]):
+                where = f" (line {line})" if meas.has_lines else ""
+                index = index + start
+                if col == "e":
+                    g = NuisanceGroup(f"instrument reference{where}", index, np.zeros((len(index), 0)),
+                                      ("centre x", "centre y", "centre z", "zero"))
+                else:
+                    g = NuisanceGroup(f"{col} zero offset{where}", index, np.zeros((len(index), 0)), ("offset",))
+                obs_tmp = Observations(row, weight, value, label, ())
+                groups.append(NuisanceGroup(g.name, index, _orthonormal(_raw_columns(g, obs_tmp)), g.columns))
+            start += len(block)
     return Observations(row, weight, value, label, tuple(groups))
