@@ -13,6 +13,8 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import cProfile  # noqa: E402
+import pstats  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -21,6 +23,7 @@ from machinedsl.identify.candidates import library  # noqa: E402
 from machinedsl.identify.diagnose import diagnose  # noqa: E402
 from machinedsl.identify.fit import fit  # noqa: E402
 from machinedsl.identify.fitted_file import with_values  # noqa: E402
+from machinedsl.kinematics.evaluate import FirstOrderModel  # noqa: E402
 from machinedsl.language import parse_machine  # noqa: E402
 from machinedsl.measure import parse_measurements  # noqa: E402
 from machinedsl.measure.simulate import PlanOptions, simulate_csv  # noqa: E402
@@ -46,6 +49,16 @@ def _power(unit: str) -> int:
     return int(tail.split("^")[1]) if "^" in tail else 1
 
 
+def _simulate(model, values: dict, rows: int, extra: str = "") -> object:
+    """Measurements of ``model`` with ``values`` (and the statements ``extra`` with their values), 1 µm noise."""
+    text = with_values(model, values)
+    if extra:
+        end = text.rstrip().rfind("}")
+        text = text[:end] + extra + "\n" + text[end:]
+    csv = simulate_csv(parse_machine(text, "truth.machine"), "random", 1.0, 1, PlanOptions(points=rows))
+    return parse_measurements(csv, model, "bench.csv")
+
+
 def main() -> None:
     t0 = time.perf_counter()
     model = parse_machine(MODEL, "bench.machine")
@@ -53,30 +66,27 @@ def main() -> None:
     rng = np.random.default_rng(0)
     # shapes of a few µm (µrad): a poly coefficient of q^k scaled by the stroke (400 mm) to the k
     values = {p.symbol: float(rng.normal(0, 0.5)) / 400.0 ** _power(p.unit) for p in model.parameters}
-    truth = parse_machine(with_values(model, values), "truth.machine")
     rows = 33334
-    csv = simulate_csv(truth, "random", 1.0, 1, PlanOptions(points=rows))
-    meas = parse_measurements(csv, model, "bench.csv")
-    from machinedsl.kinematics.evaluate import FirstOrderModel
-
+    meas = _simulate(model, values, rows)
+    # the same machine with two effects the model lacks: lead-screw cycles of 20 mm on X and 32 mm on Y
+    hidden = _simulate(model, values, rows, "    errors { EXX += fourier(1, period=20) [1.5, 0.5] }\n"
+                       "    errors { EYY += fourier(1, period=32) [1.0, -0.8] }")
     first_order = FirstOrderModel(model)
     first_order.design_matrix({a: np.zeros(2) for a in model.axis_names})  # compile
     first_order.error({a: np.zeros(2) for a in model.axis_names})
     setup = time.perf_counter() - t0
-    print(f"setup (parse, derive, compile, simulate {rows} poses, read CSV): {setup:.2f} s")
+    print(f"setup (parse, derive, compile, simulate 2 x {rows} poses, read CSV): {setup:.2f} s")
     print(f"problem: {meas.n_values} measured values, {n_free} parameters, "
           f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}")
-
-    import cProfile
-    import pstats
     prof = cProfile.Profile()
-    prof.enable()
+    if os.environ.get("PROFILE"):
+        prof.enable()
     t = time.perf_counter()
     result = fit(model, meas, exact=False, first_order=first_order)
     t_fit = time.perf_counter() - t
+    prof.disable()
     print(f"fit (linear, first order):      {t_fit:.2f} s   (goal < 2 s)  rms {result.rms_after:.3f} um, "
           f"rank {result.identifiability['rank']}/{n_free}")
-    prof.disable()
     if os.environ.get("PROFILE"):
         pstats.Stats(prof).sort_stats("cumtime").print_stats(25)
     if os.environ.get("STOP"):
@@ -92,6 +102,13 @@ def main() -> None:
     t_diag = time.perf_counter() - t
     print(f"diagnose ({len(cands)} candidates):     {t_diag:.2f} s   (goal < 5 s)  verdict: {d.verdict}, "
           f"{len(d.aliased)} aliased")
+    result = fit(model, hidden, exact=False, first_order=first_order)
+    t = time.perf_counter()
+    d = diagnose(model, hidden, result=result, candidates=cands)
+    t_diag = time.perf_counter() - t
+    found = ", ".join(s.candidate.label for s in d.missing)
+    print(f"diagnose, two hidden effects:   {t_diag:.2f} s   found {found}; rms {d.rms:.3f} -> "
+          f"{d.missing[-1].rms_after if d.missing else d.rms:.3f} um")
 
 
 if __name__ == "__main__":

@@ -38,8 +38,14 @@ ALIAS_TOL = 1e-6
 DOUBT = 10.0
 #: ... and so is one that an added effect takes all but this fraction of a direction from
 TAKEN = 1e-2
+#: a basis function whose values at the measured rows stay below this fraction of its size over the measured span
+#: (SWEEP points) is zero there — a cycle sampled at its zeros, seen only through rounding — not a direction
+UNSEEN = 1e-9
+SWEEP = 1025
 #: columns per batch of generated candidate columns (n_obs × this many floats at a time)
 BATCH_COLUMNS = 128
+#: from the second pass on (a forward step), the basis functions at every row are kept up to this many bytes
+KEEP_BYTES = 512 * 2**20
 
 
 @cache
@@ -152,6 +158,15 @@ class _Batch:
     parts: tuple  # [(column indices, fn(q, dir, t))] from compile_groups
 
 
+def _evaluate(parts, width: int, args: tuple[np.ndarray, ...]) -> np.ndarray:
+    """(width, len(args[0])): the compiled basis functions of ``parts`` at the points ``args``."""
+    out = np.empty((width, len(args[0])))
+    for idx, fn in parts:
+        for i, v in zip(idx, fn(*args)):
+            out[i] = v
+    return out
+
+
 class CandidateColumns:
     """The design columns of many candidates (offsets not projected), generated in batches.
 
@@ -177,6 +192,7 @@ class CandidateColumns:
         self.starts = np.concatenate([[0], np.cumsum(self.widths)]).astype(int)
         self.term_of = np.array([term_index[c.term] for c in kept], dtype=int)
         self.batches = tuple(self._batches(exprs))
+        self._kept: dict[int, np.ndarray] = {}
 
     def _batches(self, exprs: list[tuple[sp.Expr, ...]]) -> Iterator[_Batch]:
         """Runs of candidates of one axis, about ``BATCH_COLUMNS`` columns each, one compiled function apiece."""
@@ -201,21 +217,34 @@ class CandidateColumns:
         inputs, n = self.problem.meas.inputs, self.problem.meas.n_rows
         return inputs[axis], inputs.get(f"dir_{axis}", np.ones(n)), inputs.get("t", np.zeros(n))
 
+    def _sweep(self, axis: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``SWEEP`` points across the measured span of the axis (and of time), both approach directions."""
+        q, _, t = self._inputs(axis)
+        direction = np.where(np.arange(SWEEP) % 2 == 0, 1.0, -1.0)
+        return np.linspace(q.min(), q.max(), SWEEP), direction, np.linspace(t.min(), t.max(), SWEEP)
+
     def _per_row(self, parts, width: int, axis: str) -> np.ndarray:
-        """(width, n_rows): the basis functions of ``parts`` at every row."""
-        out = np.empty((width, self.problem.meas.n_rows))
-        args = self._inputs(axis)
-        for idx, fn in parts:
-            for i, v in zip(idx, fn(*args)):
-                out[i] = v
+        """(width, n_rows): the basis functions of ``parts`` at every row; those that are zero at every row but
+        for rounding (sin 2πk) are exactly zero."""
+        out = _evaluate(parts, width, self._inputs(axis))
+        size = np.max(np.abs(_evaluate(parts, width, self._sweep(axis))), axis=1)
+        out[np.max(np.abs(out), axis=1) <= UNSEEN * size] = 0.0
         return out
 
-    def generate(self) -> Iterator[tuple[_Batch, np.ndarray]]:
-        """Each batch with its columns, transposed: (width, n_obs). The array is reused for the next batch."""
+    def generate(self, keep: bool = False) -> Iterator[tuple[_Batch, np.ndarray]]:
+        """Each batch with its columns, transposed: (width, n_obs). The array is reused for the next batch.
+
+        ``keep``: keep the basis functions at every row for the next pass (within ``KEEP_BYTES``); the first pass
+        does not, as most diagnoses make no other (and fresh memory is not free)."""
         obs = self.problem.obs
+        keep = keep and self.width * self.problem.meas.n_rows * 8 <= KEEP_BYTES
         buffer = np.empty((max((b.width for b in self.batches), default=0), obs.n))
-        for batch in self.batches:
-            per_row = self._per_row(batch.parts, batch.width, batch.axis)
+        for b, batch in enumerate(self.batches):
+            per_row = self._kept.get(b)
+            if per_row is None:
+                per_row = self._per_row(batch.parts, batch.width, batch.axis)
+                if keep:
+                    self._kept[b] = per_row
             cols = buffer[:batch.width]
             for i in range(batch.width):  # row by row: faster than one np.take(axis=1), and no new array
                 np.take(per_row[i], obs.row, out=cols[i])
@@ -321,7 +350,7 @@ class Screen:
         r_after = r - basis @ beta
         fraction: dict[int, float] = {}
         active = set(self.active)
-        for batch, ct in self.source.generate():
+        for batch, ct in self.source.generate(keep=True):
             x_all = basis.T @ ct.T
             for j in batch.members:
                 if j not in active:

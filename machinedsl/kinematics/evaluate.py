@@ -30,7 +30,8 @@ def compile_groups(exprs: list[sp.Expr], args: list[sp.Symbol], use_cse) -> list
     sympy's cse and one for the rest; ``fn(*args)`` returns the values of its expressions (arrays or scalars)."""
     wants = [bool(use_cse(e)) for e in exprs]
     groups = [[i for i, w in enumerate(wants) if w == flag] for flag in (True, False)]
-    return [(idx, sp.lambdify(args, [exprs[i] for i in idx], modules="numpy", cse=flag))
+    # docstring_limit=0: lambdify would print every expression a second time for a docstring nobody reads
+    return [(idx, sp.lambdify(args, [exprs[i] for i in idx], modules="numpy", cse=flag, docstring_limit=0))
             for idx, flag in zip(groups, (True, False)) if idx]
 
 
