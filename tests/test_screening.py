@@ -141,3 +141,21 @@ def test_a_cycle_sampled_at_its_zeros_is_unseen_not_a_noise_direction():
     reasons = {(a["term"], a["model"]): a["reason"] for a in out["aliased"]}
     assert "cannot see" in reasons[("EZZ", "fourier(1, period=2.5)")]
     assert not any(c["term"] == "EZZ" and c["model"] == "fourier(1, period=2.5)" for c in out["candidates"])
+
+
+def test_generated_batches_match_columns_and_errors_reach_the_caller(monkeypatch):
+    _, source = _setup("grid", points=5)
+    assert len(source.batches) > 2
+    for batch, ct in source.generate():  # produced in a second thread, in order
+        for j in batch.members:
+            lo, hi = source.starts[j] - batch.first, source.starts[j + 1] - batch.first
+            assert np.array_equal(ct[lo:hi].T, source.columns(j)), source.candidates[j].label
+    for _ in source.generate():  # leaving early stops the producer (no hang)
+        break
+
+    def broken(b, out, keep):
+        raise ZeroDivisionError("in the producer")
+
+    monkeypatch.setattr(source, "_fill", broken)
+    with pytest.raises(ZeroDivisionError, match="in the producer"):
+        list(source.generate())

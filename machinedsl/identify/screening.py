@@ -19,6 +19,8 @@ a hundred times below the ``ALIAS_TOL``² = 1e-12 that decides aliasing.
 
 from __future__ import annotations
 
+import queue
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cache
@@ -231,26 +233,60 @@ class CandidateColumns:
         out[np.max(np.abs(out), axis=1) <= UNSEEN * size] = 0.0
         return out
 
-    def generate(self, keep: bool = False) -> Iterator[tuple[_Batch, np.ndarray]]:
-        """Each batch with its columns, transposed: (width, n_obs). The array is reused for the next batch.
+    def _fill(self, b: int, out: np.ndarray, keep: bool) -> np.ndarray:
+        """Batch ``b``'s columns, transposed (width, n_obs), written into ``out``."""
+        batch, obs = self.batches[b], self.problem.obs
+        per_row = self._kept.get(b)
+        if per_row is None:
+            per_row = self._per_row(batch.parts, batch.width, batch.axis)
+            if keep:
+                self._kept[b] = per_row
+        cols = out[:batch.width]
+        for i in range(batch.width):  # row by row: faster than one np.take(axis=1), and no new array
+            np.take(per_row[i], obs.row, out=cols[i])
+        for j in batch.members:
+            cols[self.starts[j] - batch.first:self.starts[j + 1] - batch.first] *= self._term_rows[self.term_of[j]]
+        return cols
 
+    def generate(self, keep: bool = False) -> Iterator[tuple[_Batch, np.ndarray]]:
+        """Each batch with its columns, transposed: (width, n_obs); an array is reused once the caller asks for
+        the next batch.
+
+        The next batch is generated in a second thread while the caller works on this one (numpy and BLAS
+        release the GIL: the basis functions and the products overlap on two cores).
         ``keep``: keep the basis functions at every row for the next pass (within ``KEEP_BYTES``); the first pass
         does not, as most diagnoses make no other (and fresh memory is not free)."""
-        obs = self.problem.obs
         keep = keep and self.width * self.problem.meas.n_rows * 8 <= KEEP_BYTES
-        buffer = np.empty((max((b.width for b in self.batches), default=0), obs.n))
-        for b, batch in enumerate(self.batches):
-            per_row = self._kept.get(b)
-            if per_row is None:
-                per_row = self._per_row(batch.parts, batch.width, batch.axis)
-                if keep:
-                    self._kept[b] = per_row
-            cols = buffer[:batch.width]
-            for i in range(batch.width):  # row by row: faster than one np.take(axis=1), and no new array
-                np.take(per_row[i], obs.row, out=cols[i])
-            for j in batch.members:
-                cols[self.starts[j] - batch.first:self.starts[j + 1] - batch.first] *= self._term_rows[self.term_of[j]]
-            yield batch, cols
+        width = max((b.width for b in self.batches), default=0)
+        free: queue.Queue = queue.Queue()
+        for _ in range(2):
+            free.put(np.empty((width, self.problem.obs.n)))
+        full: queue.Queue = queue.Queue()
+        stop = threading.Event()
+
+        def produce() -> None:
+            try:
+                for b in range(len(self.batches)):
+                    out = free.get()
+                    if stop.is_set():
+                        return
+                    full.put((b, self._fill(b, out, keep)))
+            except BaseException as err:  # handed to the caller's thread
+                full.put((None, err))
+
+        worker = threading.Thread(target=produce, daemon=True)
+        worker.start()
+        try:
+            for _ in range(len(self.batches)):
+                b, cols = full.get()
+                if b is None:
+                    raise cols
+                yield self.batches[b], cols
+                free.put(cols.base if cols.base is not None else cols)
+        finally:
+            stop.set()
+            free.put(np.empty((0, 0)))  # wakes a producer waiting for a buffer
+            worker.join()
 
     def columns(self, j: int) -> np.ndarray:
         """(n_obs, k_j): one candidate's columns."""
@@ -280,6 +316,7 @@ class Screen:
         obs = source.problem.obs
         n_cand = len(source.candidates)
         screen = cls(source, [np.zeros(0)] * n_cand, [np.zeros((0, 0))] * n_cand, [np.zeros(0)] * n_cand, [])
+        held: list[tuple[int, np.ndarray, np.ndarray]] = []  # candidates near the alias threshold
         for batch, ct in source.generate():
             if progress:
                 progress(batch.members[0], n_cand)
@@ -299,13 +336,14 @@ class Screen:
                 else:
                     screen.w[j] = _visible(gram)
                     screen.z[j] = screen.w[j].T @ (score[lo:hi] / sj)
-            if doubtful:  # one product for all of them: the design matrix is read once per batch, not per candidate
-                cols = np.concatenate([np.arange(lo, hi) for _, lo, hi in doubtful])
-                projected = ct[cols].T - model.expand(m[:, cols])
-                at = 0
-                for j, lo, hi in doubtful:
-                    screen._set_explicit(j, projected[:, at:at + hi - lo], r)
-                    at += hi - lo
+            for j, lo, hi in doubtful:  # copied out of the reused batch array, projected together below
+                held.append((j, ct[lo:hi].T.copy(), m[:, lo:hi]))
+        if held:  # one product for all of them: the model basis is read once, not once per candidate
+            projected = np.hstack([c for _, c, _ in held]) - model.expand(np.hstack([mj for _, _, mj in held]))
+            at = 0
+            for j, c, _ in held:
+                screen._set_explicit(j, projected[:, at:at + c.shape[1]], r)
+                at += c.shape[1]
         screen.active = [j for j in range(n_cand) if screen.adds(j)]
         return screen
 
