@@ -34,6 +34,10 @@ CASES = {
                       {"duration": 3600}, "EXX", "thermal"),
     "lead-screw cyclic": (m3_text(), "errors { EXX += fourier(1, period=20) }", {"EXX_s1": 2.0, "EXX_c1": 1.0},
                           "iso230-2", {"axis": "X", "points": 41, "runs": 3}, "EXX", "fourier(1, period=20)"),
+    # not one of the listed pitches: found as the strongest period of the residuals' periodogram
+    "lead-screw cyclic, unlisted period": (m3_text(), "errors { EXX += fourier(1, period=13.7) }",
+                                           {"EXX_s1": 1.5, "EXX_c1": -1.0}, "iso230-2",
+                                           {"axis": "X", "points": 161, "runs": 2}, "EXX", "fourier(1, period=13.7"),
     "five-axis A zero offset": (_ca_head5_c_positioning_only(), "errors { EA0A = const }", {"EA0A_v": 30.0},
                                 "random", {"points": 300}, "EA0A", "const"),
     "robot joint offset": ((MACHINES / "kr5.machine").read_text(), "errors { EC0A2 = 0.005 }", {}, "random",
@@ -88,6 +92,9 @@ def test_control_on_line_data_is_consistent_with_noise():
     meas, _ = simulate(truth, model, "iso230-2", noise=NOISE, seed=2)
     out = diagnose(model, meas).to_json()
     assert out["verdict"] == "consistent with noise" and out["missing"] == []
+    # the periodogram always has a strongest period: offered, and corrected for the frequencies searched
+    searched = [c for c in out["candidates"] if "periodogram" in c["cause"]]
+    assert searched and not any(c["significant"] for c in searched)
 
 
 def test_cyclic_error_on_a_regular_grid_is_reported_aliased_not_absent():
@@ -113,3 +120,17 @@ def test_full_ca_head5_reports_the_a_zero_offset_aliased():
     # never proposed: translations along a rotary axis's own direction, or of a linear axis
     proposed = {c["term"] for c in out["candidates"]} | {a["term"] for a in out["aliased"]}
     assert not proposed & {"EZ0C", "EX0A", "EX0X", "EY0X", "EZ0X", "EX0Y", "EZ0Z"}
+
+
+def test_cycle_found_by_the_periodogram_of_thousands_of_tracker_points():
+    # 4500 random poses: the periodogram works on binned means (FFT), not on every point
+    model_text = m3_text()
+    model = machine_from(model_text)
+    truth = _truth(model_text, "errors { EXX += fourier(1, period=45) }", {"EXX_s1": 1.2, "EXX_c1": 0.8})
+    meas, _ = simulate(truth, model, "random", noise=NOISE, seed=4, points=4500)
+    out = diagnose(model, meas).to_json()
+    first = out["missing"][0]
+    period = float(first["model"].split("period=")[1].rstrip(")"))
+    assert first["term"] == "EXX" and abs(period - 45) < 0.5 and "periodogram" in first["cause"], out["missing"]
+    refit = fit(machine_from(add_snippet(model_text, first["snippet"])), meas)
+    assert refit.rms_after <= 1.25 * NOISE

@@ -13,9 +13,10 @@ from machinedsl.language import load_machine
 ORDER = 42
 
 EPILOG = """After fitting the model, every candidate effect (ISO terms the model lacks, backlash, drift,
-thermal growth, cyclic errors, higher orders) is scored against the residuals by a score test, with
-alias detection. A candidate is reported missing when its Bonferroni-corrected p-value < 0.01, its
-dBIC < -10 and its size > 0.1 x the noise. Paste its snippet before the machine's closing brace.
+thermal growth, cyclic errors of the usual pitches and of the residuals' strongest period, higher
+orders) is scored against the residuals by a score test, with alias detection. A candidate is
+reported missing when its Bonferroni-corrected p-value < 0.01, its dBIC < -10 and its size > 0.1 x
+the noise. Paste its snippet before the machine's closing brace.
 
 examples:
   machinedsl diagnose machines/vmc3.machine tracker.csv

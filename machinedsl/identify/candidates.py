@@ -21,6 +21,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+import numpy as np
+
 from machinedsl.language.iso import describe
 from machinedsl.model import Joint, Machine
 from machinedsl.terms import AxisInfo, available_models
@@ -41,6 +43,9 @@ class Candidate:
     kind: str
     cause: str
     new_term: bool
+    #: how many hypotheses this one was picked from (a period found by searching a periodogram stands for
+    #: every independent frequency searched): its weight in the multiple-testing correction
+    searched: int = 1
 
     @property
     def snippet(self) -> str:
@@ -186,6 +191,65 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
             seen.add(c.label)
             unique.append(c)
     return unique
+
+
+def periodogram_candidates(machine: Machine, problem, residual, present: list[Candidate]) -> list[Candidate]:
+    """Per linear axis, the strongest period of the residuals of its own component along it (Lomb–Scargle), as a
+    cyclic candidate — unless a listed period lies within the periodogram's resolution of it already.
+
+    ``problem``: the fit's :class:`~machinedsl.identify.problem.Problem`; ``residual``: µm per observation.
+    """
+    meas, obs = problem.meas, problem.obs
+    out = []
+    listed = {(c.term, c.axis): [] for c in present}
+    for c in present:
+        m = re.fullmatch(r"fourier\(1, period=([0-9.eE+-]+)\)", c.model)
+        if m:
+            listed[(c.term, c.axis)].append(float(m.group(1)))
+    for joint in machine.axes:
+        if joint.kind != "linear" or not joint.range or machine.axis_side(joint.axis) not in ("tool", "workpiece"):
+            continue
+        comp = "XYZ"[_own(joint)]
+        term = f"E{comp}{joint.axis}"
+        sel = problem.moving(joint.axis) & np.isin(obs.label, [f"e{comp.lower()}", "e"])
+        q, r = meas.inputs[joint.axis][obs.row[sel]], residual[sel]
+        span = float(np.ptp(q)) if len(q) else 0.0
+        p_min = max(PITCHES_MM[0] / _length_mm(machine), 2.5 * span / max(len(np.unique(q)) - 1, 1))
+        p_max = span / 1.5
+        if len(q) < 12 or p_min >= p_max:
+            continue
+        period, searched = _strongest_period(q, r, p_min, p_max, span)
+        near = [p for p in listed.get((term, joint.axis), []) if abs(1 / p - 1 / period) < 0.5 / span]
+        if near:
+            continue
+        out.append(Candidate(term, joint.axis, comp, False, f"fourier(1, period={_fmt(float(f'{period:.4g}'))})",
+                             "cyclic", f"a cyclic error of period {period:.4g} {machine.units.length} on {joint.axis}, "
+                             "the strongest in the residuals' periodogram: lead-screw pitch error, or an encoder/"
+                             "scale interpolation error", term not in {t.name for t in machine.terms}, searched))
+    return out
+
+
+def _strongest_period(q, r, p_min: float, p_max: float, span: float) -> tuple[float, int]:
+    """The period (file units) of the highest periodogram peak between ``p_min`` and ``p_max``, and how many
+    independent frequencies that search covered.
+
+    Few points (lines of targets): Lomb–Scargle on the points themselves. Many (a tracker's thousands): their
+    means in bins of ``p_min``/8 on a uniform grid, and the FFT of that (Lomb–Scargle would take seconds)."""
+    searched = max(int(span * (1 / p_min - 1 / p_max)), 1)
+    if len(q) <= 4000:
+        from scipy.signal import lombscargle
+
+        f = np.arange(1 / p_max, 1 / p_min, 1 / (4 * span))
+        power = lombscargle(q, r - r.mean(), 2 * np.pi * f, normalize=True)
+        return float(1 / f[int(np.argmax(power))]), searched
+    width = p_min / 8
+    which = np.minimum(((q - q.min()) / width).astype(int), int(span / width))
+    count = np.bincount(which)
+    means = np.divide(np.bincount(which, r - r.mean()), count, out=np.zeros(len(count)), where=count > 0)
+    spectrum = np.abs(np.fft.rfft(means, n=4 * len(means))) ** 2
+    f = np.fft.rfftfreq(4 * len(means), d=width)
+    inside = (f >= 1 / p_max) & (f <= 1 / p_min)
+    return float(1 / f[inside][int(np.argmax(spectrum[inside]))]), searched
 
 
 def _has_model(term, name: str) -> bool:

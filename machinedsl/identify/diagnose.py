@@ -1,14 +1,16 @@
 """What the model misses: score candidate effects against the residuals of the current fit.
 
 After the fit, the residual r is orthogonal to the instrument offsets and to the fitted model's
-columns. For each candidate (a statement from :mod:`machinedsl.identify.candidates`) its design
-columns C are projected onto the same complement (C⊥). Then:
+columns. For each candidate (a statement from :mod:`machinedsl.identify.candidates`: the library, and
+the strongest period of the residuals' periodogram) its design columns C are projected onto the same
+complement (C⊥) — in coefficient space, see :mod:`machinedsl.identify.screening`. Then:
 
 - **alias detection**: a candidate whose C⊥ vanishes (relative to C) cannot be told apart from the
   model and the offsets, or is invisible at the measured points (a cyclic error sampled once per
   period) — it is listed under ``aliased``, not scored as absent;
 - **score (Lagrange-multiplier) test**: LM = dof · ‖P_C⊥ r‖² / ‖r‖² ~ χ²(rank C⊥) under "no effect";
-- **stopping rule**: a candidate is *significant* when its Bonferroni-corrected p-value is below
+- **stopping rule**: a candidate is *significant* when its Bonferroni-corrected p-value (over all candidates,
+  a periodogram's counting as every frequency it searched) is below
   ``ALPHA``, its ΔBIC below ``BIC_GATE``, and the effect it explains is at least ``PRACTICAL`` × the
   noise (RMS), so that tiny real-but-irrelevant effects do not count;
 - **forward selection**: the best significant candidate (lowest ΔBIC) is added, the others are
@@ -25,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-from machinedsl.identify.candidates import Candidate, library
+from machinedsl.identify.candidates import Candidate, library, periodogram_candidates
 from machinedsl.identify.fit import FitResult, fit_problem
 from machinedsl.identify.problem import Problem
 from machinedsl.identify.screening import CandidateColumns, ModelSpan, Screen
@@ -180,6 +182,7 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
     result = result or fit_problem(problem)
     duration = float(np.ptp(meas.inputs["t"])) if "t" in meas.inputs else 0.0
     cands = candidates if candidates is not None else library(machine, duration)
+    cands = cands + periodogram_candidates(machine, problem, result.residual, cands)
     obs = problem.obs
     aug = augmented(machine, cands)
     term_columns = obs.design(FirstOrderModel(aug).columns(problem.inputs))  # (n_obs, K)
@@ -193,7 +196,7 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
     screen = Screen.open(source, model, r, progress)
     aliased = [AliasedCandidate(source.candidates[j], _alias_reason(screen, j)) for j in range(len(source.candidates))
                if not screen.adds(j)]
-    m_tests = max(len(screen.active), 1)
+    m_tests = max(sum(source.candidates[j].searched for j in screen.active), 1)
     missing: list[Scored] = []
     final: dict[str, Scored] = {}
     chosen_bases: list[np.ndarray] = []
