@@ -134,3 +134,15 @@ def test_cycle_found_by_the_periodogram_of_thousands_of_tracker_points():
     assert first["term"] == "EXX" and abs(period - 45) < 0.5 and "periodogram" in first["cause"], out["missing"]
     refit = fit(machine_from(add_snippet(model_text, first["snippet"])), meas)
     assert refit.rms_after <= 1.25 * NOISE
+
+
+def test_higher_order_snippet_adds_the_next_order_alone():
+    model_text = m3_text()  # EXX = legendre(3)
+    model = machine_from(model_text)
+    truth = _truth(model_text, "errors { EXX += legendre(4, first=4) }", {"EXX_a4": 3.0})
+    meas, _ = simulate(truth, model, "iso230-2", noise=NOISE, seed=1, axis="X", points=41, runs=3)
+    first = diagnose(model, meas).to_json()["missing"][0]
+    assert first["snippet"] == "errors { EXX += legendre(4, first=4) }" and first["kind"] == "higher order"
+    refit = fit(machine_from(add_snippet(model_text, first["snippet"])), meas)
+    assert refit.rms_after <= 1.25 * NOISE
+    assert not any("aliased" in w for w in refit.warnings)  # nothing it adds duplicates legendre(3)

@@ -132,7 +132,7 @@ def test_unknown_model():
 
 def test_wrong_argument_count():
     assert_one(replace("legendre(3)", "legendre(3, 4)"), "legendre(3, 4)", "takes 1 positional argument, got 2",
-               "legendre(n)")
+               "legendre(n[, first=k])")
     assert_one(replace("legendre(3)", "poly"), "poly", "takes 1 positional argument, got 0")
     assert_one(replace("legendre(3)", "fourier(2)"), "fourier(2)", "needs period=", "fourier(n, period=P)")
 

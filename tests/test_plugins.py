@@ -75,7 +75,7 @@ def test_outside_plugin_is_listed_by_models(plugin_env):
     out = run(env, "models")
     assert out.returncode == 0, out.stderr
     assert "ramp(width=W)" in out.stdout and "mdsl_ramp:Ramp" in out.stdout
-    assert "legendre(n)" in out.stdout  # the built-ins are still there
+    assert "legendre(n[, first=k])" in out.stdout  # the built-ins are still there
 
 
 def test_outside_plugin_is_usable_in_a_machine_file(plugin_env):

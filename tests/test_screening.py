@@ -109,9 +109,9 @@ def test_screen_after_adding_an_effect_matches_explicit_least_squares():
 def test_candidate_columns_leave_out_what_the_term_already_fits():
     result, source = _setup()
     problem = result.problem
-    j = next(j for j, c in enumerate(source.candidates) if c.label == "EXX += legendre(4)")
+    j = next(j for j, c in enumerate(source.candidates) if c.label == "EXX += legendre(4, first=4)")
     # m3 fits EXX = legendre(3): the candidate adds P4 alone
-    assert source.widths[j] == 1
+    assert source.widths[j] == 1 and source.candidates[j].kind == "higher order"
     info = AxisInfo("X", "linear", (-400.0, 400.0), "mm", "um")
     expression = available_models()["legendre"].bind((4,), {}, info).expression
     p4 = expression.xreplace({param_symbol(k): int(k == 3) for k in range(4)})

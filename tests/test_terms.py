@@ -121,7 +121,25 @@ def test_of_makes_a_model_a_function_of_another_axis():
 def test_models_command_lists_every_model_with_its_values(capsys):
     assert main(["models"]) == 0
     out = capsys.readouterr().out
-    for name in ("const", "poly(n)", "legendre(n)", "fourier(n, period=P)", "sines(n)", "spline(step=S)",
+    for name in ("const", "poly(n[, first=k])", "legendre(n[, first=k])", "fourier(n, period=P)", "sines(n)", "spline(step=S)",
                  "backlash", "drift", "thermal(tau=T)"):
         assert name in out
     assert "b/2 * dir" in out and "sum c_k q^k" in out
+
+
+@pytest.mark.parametrize("family, names", [("poly", ["c3", "c4"]), ("legendre", ["a3", "a4"])])
+def test_first_starts_a_series_at_order_k(family, names):
+    m_full, full, p_full = value_of(f"{family}(4)")
+    m_part, part, p_part = value_of(f"{family}(4, first=3)")
+    assert [p.name for p in m_part.parameters] == names
+    assert [p.unit for p in m_part.parameters] == [p.unit for p in m_full.parameters][2:]
+    # the full series with its first two coefficients zero, the other two renamed
+    rest = full.xreplace({p_full[0]: 0, p_full[1]: 0, p_full[2]: p_part[0], p_full[3]: p_part[1]})
+    assert sp.simplify(part - rest) == 0
+
+
+@pytest.mark.parametrize("text, says", [("poly(3, first=4)", "above the order"), ("legendre(3, first=0)", "first"),
+                                         ("poly(3, first=1.5)", "whole number")])
+def test_first_out_of_range_is_refused_with_the_call_that_works(text, says):
+    with pytest.raises(Exception, match=says):
+        parse_machine(TEMPLATE.format(terms=f"EXX = {text}"))

@@ -10,7 +10,8 @@ Every candidate is one statement a user can paste before the machine's closing b
 - backlash on each axis's positioning;
 - drift and thermal growth on each linear axis's positioning (when the data have time);
 - cyclic errors of each linear axis over a range of periods (lead-screw pitches, fractions of the stroke);
-- higher orders of the polynomial models already in the model.
+- higher orders of the polynomial models already in the model (``EXX += legendre(4, first=4)`` on
+  ``legendre(3)``: the next order alone, so nothing added duplicates what is there).
 
 Plugins: a term-model plugin (entry-point group ``machinedsl.terms``) may define
 ``candidates(axis: AxisInfo, machine) -> list[tuple[term, model_text, cause]]``; its proposals join the library.
@@ -171,18 +172,21 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
                         f"a cyclic error of period {_fmt(period)} {machine.units.length} on {axis}: lead-screw pitch "
                         "error or drunkenness (once per screw turn), or an encoder/scale interpolation error")
     for term in machine.terms:
+        highest: dict[str, tuple[int, str]] = {}  # family -> (highest order, the use's text)
         for use in term.models:
-            m = re.fullmatch(r"(legendre|poly)\((\d+)\)", use.text.split("[")[0].strip())
-            if m and use.variable == term.axis:
-                joint = machine.axis(term.axis)
-                if machine.axis_side(term.axis) not in ("tool", "workpiece"):
-                    continue
-                n = int(m.group(2)) + 1
-                if m.group(1) == "legendre" and joint.range is None:
-                    continue
-                add(term.name, joint, term.component, False, f"{m.group(1)}({n})", "higher order",
-                    f"{term.name} has more shape along {term.axis} than {use.text} can follow: "
-                    "a higher-order term (worn or bent guideway, pitch error of a longer wavelength)")
+            m = re.fullmatch(r"(legendre|poly)\((\d+)(?:,\s*first=\d+)?\)", use.text.split("[")[0].strip())
+            if m and use.variable == term.axis and int(m.group(2)) > highest.get(m.group(1), (0, ""))[0]:
+                highest[m.group(1)] = (int(m.group(2)), use.text)
+        joint = machine.axis(term.axis)
+        if machine.axis_side(term.axis) not in ("tool", "workpiece"):
+            continue
+        for family, (order, text) in highest.items():
+            if family == "legendre" and joint.range is None:
+                continue
+            n = order + 1
+            add(term.name, joint, term.component, False, f"{family}({n}, first={n})", "higher order",
+                f"{term.name} has more shape along {term.axis} than {text} can follow: "
+                "a higher-order term (worn or bent guideway, pitch error of a longer wavelength)")
     out += _plugin_candidates(machine, present)
     seen: set[str] = set()
     unique = []

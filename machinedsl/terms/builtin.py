@@ -48,18 +48,29 @@ class Const(TermModel):
         return Basis(self.name, ("v",), (axis.term_unit,), param_symbol(0), description="v")
 
 
+def _orders(model: TermModel, args, kwargs) -> range:
+    """k = first..n of ``model(n[, first=k])`` (first defaults to 1)."""
+    model.expect(args, kwargs, 1, optional=("first",))
+    n = model.order(args[0])
+    first = model.order(kwargs.get("first", 1), "first")
+    if first > n:
+        raise ModelArgumentError(f"{model.name}: first={first} is above the order n={n}",
+                                 f"write {model.name}({n}, first=k) with k <= {n}")
+    return range(first, n + 1)
+
+
 class Poly(TermModel):
     name = "poly"
-    signature = "poly(n)"
-    summary = "power series q^1..q^n (zero at q = 0)"
-    meaning = "poly(n) [c1..cn] = sum c_k q^k"
+    signature = "poly(n[, first=k])"
+    summary = "power series q^1..q^n (zero at q = 0); first=k starts it at q^k"
+    meaning = "poly(n) [c1..cn] = sum c_k q^k  (poly(n, first=k): k..n only)"
+    keywords = ("first",)
 
     def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
-        self.expect(args, kwargs, 1)
-        n = self.order(args[0])
-        expr = sp.Add(*[param_symbol(k - 1) * Q**k for k in range(1, n + 1)])
-        names = tuple(f"c{k}" for k in range(1, n + 1))
-        units = tuple(_per(axis.term_unit, axis.position_unit, k) for k in range(1, n + 1))
+        orders = _orders(self, args, kwargs)
+        expr = sp.Add(*[param_symbol(i) * Q**k for i, k in enumerate(orders)])
+        names = tuple(f"c{k}" for k in orders)
+        units = tuple(_per(axis.term_unit, axis.position_unit, k) for k in orders)
         return Basis(self.name, names, units, expr, description=f"sum_k c_k {axis.name}^k")
 
 
@@ -73,17 +84,18 @@ def _legendre_from_zero(k: int, lo: sp.Rational, hi: sp.Rational) -> sp.Expr:
 
 class Legendre(TermModel):
     name = "legendre"
-    signature = "legendre(n)"
-    summary = "Legendre polynomials P1..Pn over the axis range, shifted to zero at q = 0"
-    meaning = "legendre(n) [a1..an] = sum a_k (P_k(s) - P_k(s0)), s = (2q - lo - hi)/(hi - lo), s0 = s at q = 0"
+    signature = "legendre(n[, first=k])"
+    summary = "Legendre polynomials P1..Pn over the axis range, shifted to zero at q = 0; first=k starts at Pk"
+    meaning = ("legendre(n) [a1..an] = sum a_k (P_k(s) - P_k(s0)), s = (2q - lo - hi)/(hi - lo), s0 = s at q = 0"
+               "  (legendre(n, first=k): k..n only)")
+    keywords = ("first",)
 
     def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
-        self.expect(args, kwargs, 1)
-        n = self.order(args[0])
+        orders = _orders(self, args, kwargs)
         lo, hi = (_exact(v) for v in self.need_range(axis))
-        expr = sp.Add(*[param_symbol(k - 1) * _legendre_from_zero(k, lo, hi) for k in range(1, n + 1)])
-        names = tuple(f"a{k}" for k in range(1, n + 1))
-        return Basis(self.name, names, (axis.term_unit,) * n, expr, description="sum_k a_k P_k(s)")
+        expr = sp.Add(*[param_symbol(i) * _legendre_from_zero(k, lo, hi) for i, k in enumerate(orders)])
+        names = tuple(f"a{k}" for k in orders)
+        return Basis(self.name, names, (axis.term_unit,) * len(names), expr, description="sum_k a_k P_k(s)")
 
 
 class Fourier(TermModel):
