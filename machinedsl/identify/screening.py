@@ -1,20 +1,21 @@
 """Score hundreds of candidate effects against a residual without forming their projected columns.
 
-A candidate j adds design columns C_j (n_obs × k_j). What it can explain is measured in the
-complement of the instrument offsets, the fitted model and the effects chosen so far, with projector
-P. Everything the score test needs is small and kept per candidate, in column-scaled units
-(S_j = the raw column norms):
+A candidate j adds design columns C_j (n_obs × k_j, raw column norms S_j). What it can explain is
+measured in the complement of the instrument offsets, the fitted model and the effects chosen so
+far (projector P). Per candidate only W_j (k_j × d_j) and z_j (d_j) are kept: B_j = P C_j S⁻¹ W_j is an
+orthonormal basis of the d_j directions j adds, z_j = B_jᵀ r, so j explains ‖z_j‖² of the residual r.
 
-    G_j = S⁻¹ C_jᵀ P C_j S⁻¹     (k_j × k_j)      g_j = S⁻¹ C_jᵀ r     (k_j)
+- **first pass** (``Screen.open``): with Q an orthonormal basis of the fitted model (``ModelSpan``),
+  G_j = S⁻¹(C_jᵀ P_off C_j − M_jᵀ M_j)S⁻¹, M_j = Qᵀ P_off C_j; W_j from its eigenvectors above
+  ``ALIAS_TOL``², z_j = W_jᵀ S⁻¹ C_jᵀ r. None above: aliased.
+- **adding an effect** with orthonormal columns B (``Screen.remove``): Y = Bᵀ B_j, what is left of j has
+  Gram I − YᵀY in j's own orthonormal coordinates; W_j and z_j are updated from it.
 
-so ‖P_(P C_j) r‖² = g_jᵀ G_j⁺ g_j, with directions of G_j below ``ALIAS_TOL``² dropped (aliased).
-At the start P = P_off − Q Qᵀ (Q: orthonormal model columns), G_j = S⁻¹(C_jᵀ P_off C_j − M_jᵀ M_j)S⁻¹
-with M_j = Qᵀ P_off C_j; adding an effect with orthonormal columns B subtracts X_jᵀ X_j (X_j = Bᵀ C_j S⁻¹)
-from G_j and X_jᵀ Bᵀ r from g_j. Each of these is one pass over the candidates' columns, generated
-batch by batch from one compiled function per batch; no n × (all candidates) matrix exists.
-
-Eigenvalues of G_j are resolved to about 1e-14 (a Gram difference, not an explicit projection):
-a hundred times below the ``ALIAS_TOL``² = 1e-12 that decides aliasing.
+Each is one pass over the candidates' columns, generated batch by batch by one compiled function per
+batch; no n × (all candidates) matrix exists. With Q orthonormal to working precision, the Gram
+differences agree with explicit projection to ~2e-15 (measured on the 500-candidate benchmark),
+against the ``ALIAS_TOL``² = 1e-12 that decides aliasing; candidates near that line, or nearly taken
+whole by an added effect, are recomputed from explicitly projected columns all the same.
 """
 
 from __future__ import annotations
