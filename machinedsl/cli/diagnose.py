@@ -48,11 +48,8 @@ def run(args) -> int:
         raise MachineDSLError(f"--plots {args.plots}: exists and is not a folder")
     machine = load_machine(args.file)
     meas = read_measurements(args.data, machine)
-    progress = Progress("diagnose: candidates")
-    try:
+    with Progress("diagnose: candidates") as progress:
         d = diagnose(machine, meas, progress=progress)
-    finally:
-        progress.close()
     written = []
     if args.plots:
         images = residual_views(d.fit.problem, d.fit.residual)

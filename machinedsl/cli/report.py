@@ -34,11 +34,8 @@ def run(args) -> int:
     check_writable(args.output, args.force)
     machine = load_machine(args.file)
     meas = read_measurements(args.data, machine)
-    progress = Progress("report: candidates")
-    try:
+    with Progress("report: candidates") as progress:
         d = diagnose(machine, meas, progress=progress)
-    finally:
-        progress.close()
     atomic_write(args.output, render_report(d), args.force)
     print(f"wrote {args.output}: {d.verdict}; rms {d.rms:.3g} um, noise {d.noise:.3g} um", file=sys.stderr)
     return 0

@@ -197,13 +197,13 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
     return unique
 
 
-def periodogram_candidates(machine: Machine, problem, residual, present: list[Candidate]) -> list[Candidate]:
+def periodogram_candidates(problem, residual, present: list[Candidate]) -> list[Candidate]:
     """Per linear axis, the strongest period of the residuals of its own component along it (Lomb–Scargle), as a
     cyclic candidate — unless a listed period lies within the periodogram's resolution of it already.
 
     ``problem``: the fit's :class:`~machinedsl.identify.problem.Problem`; ``residual``: µm per observation.
     """
-    meas, obs = problem.meas, problem.obs
+    machine, meas, obs = problem.machine, problem.meas, problem.obs
     out = []
     listed = {(c.term, c.axis): [] for c in present}
     for c in present:

@@ -11,6 +11,7 @@ from functools import cached_property
 
 import numpy as np
 
+from machinedsl.identify.linear import column_norms
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.kinematics.exact import ExactModel
 from machinedsl.measure import Measurements, Observations, observations
@@ -119,7 +120,7 @@ class Problem:
         if self._linear_design is not None:
             return self._linear_design
         a = self.jacobian(x)
-        norms = np.sqrt(np.einsum("ij,ij->j", a, a))
+        norms = column_norms(a)
         a = self.obs.project(a, copy=False)
         a.flags.writeable = False
         if not self.nonlinear.any():

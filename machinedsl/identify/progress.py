@@ -24,6 +24,12 @@ class Progress:
         self.stream.write(f"\r{self.label}: {done}/{total}")
         self.stream.flush()
 
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
     def close(self) -> None:
         if self.shown:
             self.stream.write("\r" + " " * (len(self.label) + 24) + "\r")

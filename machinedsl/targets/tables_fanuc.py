@@ -26,6 +26,7 @@ import itertools
 import math
 
 import numpy as np
+from scipy.interpolate import RegularGridInterpolator
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
@@ -41,26 +42,6 @@ from machinedsl.targets.tables import (
 )
 
 MAX_PITCH_POINTS = 1024
-
-
-def multilinear(grid: list[np.ndarray], values: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Multilinear interpolation of ``values`` (shape of the grid + (k,)) at ``points`` (N, d)."""
-    d = len(grid)
-    idx, frac = [], []
-    for a in range(d):
-        g = grid[a]
-        i = np.clip(np.searchsorted(g, points[:, a], side="right") - 1, 0, len(g) - 2)
-        idx.append(i)
-        frac.append((points[:, a] - g[i]) / (g[i + 1] - g[i]))
-    out = np.zeros((len(points),) + values.shape[d:])
-    for corner in itertools.product((0, 1), repeat=d):
-        w = np.ones(len(points))
-        at = []
-        for a, c in enumerate(corner):
-            w = w * (frac[a] if c else 1 - frac[a])
-            at.append(idx[a] + c)
-        out += w[:, None] * values[tuple(at)]
-    return out
 
 
 class FanucPitch(TableTarget):
@@ -213,7 +194,7 @@ class FanucGrid(TableTarget):
             mesh = np.stack(np.meshgrid(*grid, indexing="ij"), axis=-1)
             values = vectors(mesh.reshape(-1, len(linear))).reshape(mesh.shape)
             test = np.stack([rng.uniform(lo, hi, 4000) for lo, hi in ranges], axis=-1)
-            err = np.max(np.linalg.norm(multilinear(grid, values, test) - vectors(test), axis=-1))
+            err = np.max(np.linalg.norm(RegularGridInterpolator(grid, values)(test) - vectors(test), axis=-1))
             if err <= 0.8 * tol_file:
                 break
             counts = [n + max(1, n // 4) for n in counts]
