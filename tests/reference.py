@@ -1,0 +1,249 @@
+"""An independent reference for test data: plain numpy 4×4 transforms, sharing no code with machinedsl.
+
+Physics tests must not check the package against itself, so their measured data come from here. A machine is
+written out by hand (``vmc3()``, ``trt_gear5()``, ``kr5()`` below restate the shipped files), as two chains of
+joints from the base: one to the tool, one to the workpiece. The rules are DESIGN.md §2, implemented again:
+
+- a joint is ``P · L · Tr(q·u) · E(q)`` (linear) or ``P · L · E(q) · Rot(u, q)`` (rotary), with P = Trans(at)·Rot(turns);
+- a small transform is the exact ``Tr(δ) · Rot(ε)`` (ε a rotation vector);
+- on the workpiece chain, L and E enter as their inverses (the functional sign convention);
+- the tool's pose relative to the workpiece is ``T_bw⁻¹ · T_bt``; the position error is measured minus nominal in
+  the workpiece frame (µm), the orientation error ω (µrad) with ``R_actual = Rot(ω) · R_nominal``.
+
+Errors are given as plain Python functions: ``Errors(location={"X": Small(ec=35)}, motion={"X": f})`` where
+``f(q, direction, t)`` returns a :class:`Small` (µm, µrad) at the axis position q (mm or deg), the approach direction
+(+1/-1) and the time t (s).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+UM = 1e-3  # mm per µm
+URAD = 1e-6  # rad per µrad
+
+
+# --- 4×4 building blocks -----------------------------------------------------------------------------------------
+
+def trans(v) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, 3] = v
+    return t
+
+
+def rot(axis, angle_rad: float) -> np.ndarray:
+    """Rotation by ``angle_rad`` about the unit ``axis`` (Rodrigues), as a 4×4."""
+    u = np.asarray(axis, dtype=float)
+    u = u / np.linalg.norm(u)
+    k = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
+    r = np.eye(3) + np.sin(angle_rad) * k + (1 - np.cos(angle_rad)) * (k @ k)
+    t = np.eye(4)
+    t[:3, :3] = r
+    return t
+
+
+_AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
+
+
+def placement(at=(0.0, 0.0, 0.0), turns=()) -> np.ndarray:
+    """Trans(at) · Rot(turn₁) · Rot(turn₂) …, turns as (``"x"|"y"|"z"``, degrees), intrinsic, in order."""
+    t = trans(at)
+    for name, deg in turns:
+        t = t @ rot(_AXES[name], np.radians(deg))
+    return t
+
+
+def rotvec(r: np.ndarray) -> np.ndarray:
+    """The rotation vector of a 3×3 rotation (small or not, below π)."""
+    c = np.clip((np.trace(r) - 1) / 2, -1.0, 1.0)
+    angle = np.arccos(c)
+    w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    if angle < 1e-6:
+        return w / 2
+    return w * angle / (2 * np.sin(angle))
+
+
+@dataclass(frozen=True)
+class Small:
+    """A small displacement: translations (µm) and rotations (µrad) about x, y, z of the frame it acts in."""
+
+    ex: float = 0.0
+    ey: float = 0.0
+    ez: float = 0.0
+    ea: float = 0.0
+    eb: float = 0.0
+    ec: float = 0.0
+
+    def __add__(self, other: Small) -> Small:
+        return Small(*(a + b for a, b in zip(self.vector, other.vector)))
+
+    @property
+    def vector(self) -> np.ndarray:
+        return np.array([self.ex, self.ey, self.ez, self.ea, self.eb, self.ec], dtype=float)
+
+    def matrix(self) -> np.ndarray:
+        """Exact Tr(δ)·Rot(ε) in mm and rad."""
+        v = self.vector
+        eps = v[3:] * URAD
+        angle = np.linalg.norm(eps)
+        r = rot(eps, angle) if angle > 0 else np.eye(4)
+        return trans(v[:3] * UM) @ r
+
+
+Motion = Callable[[float, float, float], Small]
+
+
+@dataclass(frozen=True)
+class Errors:
+    """Errors by axis: constant location errors and motion errors as functions of (q, direction, t)."""
+
+    location: Mapping[str, Small] = field(default_factory=dict)
+    motion: Mapping[str, Motion] = field(default_factory=dict)
+
+
+NO_ERRORS = Errors()
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One step of a chain: a placement P, then (for an axis) the motion along/about the unit ``u``."""
+
+    placement: np.ndarray
+    axis: str | None = None  # None: a fixed placement
+    kind: str = "fixed"  # "linear" (q in mm) | "rotary" (q in deg) | "fixed"
+    u: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+
+def linear(axis: str, u, at=(0, 0, 0), turns=()) -> Joint:
+    return Joint(placement(at, turns), axis, "linear", tuple(u))
+
+
+def rotary(axis: str, u, at=(0, 0, 0), turns=()) -> Joint:
+    return Joint(placement(at, turns), axis, "rotary", tuple(u))
+
+
+def fixed(at=(0, 0, 0), turns=()) -> Joint:
+    return Joint(placement(at, turns))
+
+
+@dataclass(frozen=True)
+class Machine:
+    """Two chains from the base: to the tool point, and to the workpiece frame."""
+
+    tool: tuple[Joint, ...]
+    workpiece: tuple[Joint, ...] = ()
+    ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+
+    @property
+    def axes(self) -> list[str]:
+        return [j.axis for j in self.tool + self.workpiece if j.axis is not None]
+
+
+def _chain(joints, q: Mapping[str, float], errors: Errors, direction: Mapping[str, float], t: float,
+           inverse: bool) -> np.ndarray:
+    total = np.eye(4)
+    for joint in joints:
+        total = total @ joint.placement
+        if joint.axis is None:
+            continue
+        value = float(q[joint.axis])
+        d = float(direction.get(joint.axis, 1.0))
+        loc = errors.location.get(joint.axis)
+        mot = errors.motion.get(joint.axis)
+        lm = loc.matrix() if loc is not None else np.eye(4)
+        em = mot(value, d, t).matrix() if mot is not None else np.eye(4)
+        if inverse:
+            lm, em = np.linalg.inv(lm), np.linalg.inv(em)
+        u = np.asarray(joint.u, dtype=float)
+        if joint.kind == "linear":
+            total = total @ lm @ trans(value * u) @ em
+        else:
+            total = total @ lm @ em @ rot(u, np.radians(value))
+    return total
+
+
+def pose(machine: Machine, q: Mapping[str, float], errors: Errors = NO_ERRORS,
+         direction: Mapping[str, float] | None = None, t: float = 0.0) -> np.ndarray:
+    """T_wt: the tool's pose in the workpiece frame (mm), with the given errors."""
+    direction = direction or {}
+    bt = _chain(machine.tool, q, errors, direction, t, inverse=False)
+    bw = _chain(machine.workpiece, q, errors, direction, t, inverse=True)
+    return np.linalg.inv(bw) @ bt
+
+
+def error(machine: Machine, q: Mapping[str, float], errors: Errors,
+          direction: Mapping[str, float] | None = None, t: float = 0.0) -> np.ndarray:
+    """(ex, ey, ez) µm and (ea, eb, ec) µrad: actual minus nominal, workpiece frame."""
+    nominal = pose(machine, q, NO_ERRORS, direction, t)
+    actual = pose(machine, q, errors, direction, t)
+    position = (actual[:3, 3] - nominal[:3, 3]) / UM
+    omega = rotvec(actual[:3, :3] @ nominal[:3, :3].T) / URAD
+    return np.concatenate([position, omega])
+
+
+def errors_at(machine: Machine, rows: list[Mapping[str, float]], errors: Errors) -> np.ndarray:
+    """``error`` for each row of axis positions; a row may carry ``dir_<AXIS>`` and ``t``. Shape (n, 6)."""
+    out = []
+    for row in rows:
+        direction = {k[4:]: v for k, v in row.items() if k.startswith("dir_")}
+        out.append(error(machine, row, errors, direction, float(row.get("t", 0.0))))
+    return np.array(out)
+
+
+def legendre_shape(k: int, lo: float, hi: float) -> Callable[[float], float]:
+    """P_k(s) − P_k(s₀) over [lo, hi] (s₀ at q = 0), written out with numpy's Legendre class."""
+    p = np.polynomial.legendre.Legendre.basis(k)
+    s0 = (-lo - hi) / (hi - lo)
+    return lambda q: float(p((2 * q - lo - hi) / (hi - lo)) - p(s0))
+
+
+# --- the shipped machines, restated by hand from machines/*.machine ----------------------------------------------
+
+def vmc3(tool_length: float = 120.0) -> Machine:
+    """machines/vmc3.machine: Y saddle on the bed carries the X table; Z head on the bed; tool L below the head."""
+    return Machine(
+        tool=(linear("Z", (0, 0, 1), at=(0, 0, 450)), fixed(at=(0, 0, -tool_length))),
+        workpiece=(linear("Y", (0, -1, 0)), linear("X", (-1, 0, 0)), fixed(at=(0, 0, 80))),
+        ranges={"X": (-400, 400), "Y": (-250, 250), "Z": (-350, 0)},
+    )
+
+
+def trt_gear5(tool_length: float = 150.0) -> Machine:
+    """machines/trt_gear5.machine: X table carries the A cradle and the C rotary table; Y column carries Z."""
+    return Machine(
+        tool=(linear("Y", (0, 1, 0)), linear("Z", (0, 0, 1), at=(0, 0, 600)), fixed(at=(0, 0, -tool_length))),
+        workpiece=(linear("X", (-1, 0, 0)), rotary("A", (1, 0, 0), at=(0, 0, 250)),
+                   rotary("C", (0, 0, 1), at=(0, 0, 100))),
+        ranges={"X": (-300, 300), "Y": (-250, 250), "Z": (-400, 0), "A": (-120, 30), "C": (-180, 180)},
+    )
+
+
+def kr5() -> Machine:
+    """machines/kr5.machine: the KUKA KR5 of seed 001 (workpiece = the base), flange as the tool."""
+    return Machine(
+        tool=(
+            rotary("A1", (0, 0, 1), at=(0, 0, 225), turns=[("x", 180)]),
+            rotary("A2", (0, 0, 1), at=(180, 120, -175), turns=[("x", 90)]),
+            rotary("A3", (0, 0, 1), at=(600, 0, -15), turns=[("z", -90)]),
+            rotary("A4", (0, 0, 1), at=(120, 413.5, 135), turns=[("x", 90)]),
+            rotary("A5", (0, 0, 1), at=(0, 0, -206.5), turns=[("x", -90)]),
+            rotary("A6", (0, 0, 1), at=(0, 108.8, 0), turns=[("x", 90)]),
+            fixed(at=(0, 0, -6.2), turns=[("y", 180)]),
+        ),
+        ranges={"A1": (-170, 170), "A2": (-190, 45), "A3": (-120, 156), "A4": (-185, 185), "A5": (-120, 120),
+                "A6": (-350, 350)},
+    )
+
+
+# --- measurement files -------------------------------------------------------------------------------------------
+
+def write_csv(path, columns: list[str], rows: list[Mapping[str, float]], comments: list[str] = ()) -> None:
+    """A measurement file: ``# comment`` lines, a header, one row per mapping (missing cells empty)."""
+    lines = [f"# {c}" for c in comments] + [",".join(columns)]
+    for row in rows:
+        lines.append(",".join("" if row.get(c) is None else repr(float(row[c])) for c in columns))
+    with open(path, "w", encoding="utf-8") as f:
+        f.write("\n".join(lines) + "\n")
