@@ -24,6 +24,7 @@ from machinedsl import load_machine  # noqa: E402
 from machinedsl.kinematics.chain import Chains  # noqa: E402
 from machinedsl.kinematics.derive import derive  # noqa: E402
 from machinedsl.kinematics.transforms import skew  # noqa: E402
+from machinedsl.model import Side  # noqa: E402
 
 
 def wall(args: list[str], repeat: int = 3) -> float:
@@ -54,16 +55,16 @@ def naive_position_columns(machine):
     def chain(body):
         factors = []
         for joint in machine.chain_to(body):
-            steps = chains._steps[joint.body]
+            steps = chains.steps(joint.body)
             side = machine.side(joint.body)
-            sign = -1 if side == "workpiece" else 1
+            sign = -1 if side is Side.WORKPIECE else 1
             for step in steps:
-                if step.key[1] == "move" and joint.kind == "rotary":
+                if step.key[1] == "move" and joint.is_rotary:
                     factors += [small(joint.axis, True, sign), small(joint.axis, False, sign)]
-                if step.key[1] == "move" and joint.kind == "linear":
+                if step.key[1] == "move" and joint.is_linear:
                     factors.append(small(joint.axis, True, sign))
                 factors.append(step.matrix)
-                if step.key[1] == "move" and joint.kind == "linear":
+                if step.key[1] == "move" and joint.is_linear:
                     factors.append(small(joint.axis, False, sign))
         return factors
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 
 from machinedsl.language import load_machine
-from machinedsl.language.iso import describe, split_iso_name
 from machinedsl.model import Joint, Machine
+from machinedsl.model.iso import describe, split_iso_name
 
 ORDER = 10
 
@@ -35,7 +35,7 @@ def _number(expr) -> str:
 def joint_summary(machine: Machine, joint: Joint) -> str:
     parts = [joint.kind]
     if joint.is_axis:
-        word = "along" if joint.kind == "linear" else "about"
+        word = "along" if joint.is_linear else "about"
         direction = ", ".join(_number(c) for c in joint.direction)
         parts = [f"{joint.kind} {joint.axis} {word} ({direction})"]
         if joint.range:
@@ -76,7 +76,7 @@ def term_lines(machine: Machine) -> list[str]:
         known = sum(u.basis.n_params for u in term.models if u.values is not None)
         side = machine.axis_side(term.axis)
         counts = f"{n} param{'s' if n != 1 else ''}" + (f" ({known} known)" if known else "")
-        flag = "" if side in ("tool", "workpiece") else f"  (no effect: axis on {side} chain)"
+        flag = "" if side.acts else f"  (no effect: axis on {side} chain)"
         if not flag and machine.is_placement_offset(term.name):
             flag = "  (an offset of the placement, aliased with the others: not a physical effect)"
         lines.append(f"  {term.name:<7} {describe(term.name, iso, axis.kind):<36} {models:<40} {counts}{flag}")

@@ -25,16 +25,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
-import sympy as sp
 
 from machinedsl.errors import MachineDSLError
-from machinedsl.kinematics.chain import axis_symbol
-from machinedsl.kinematics.derive import pose_jacobian
-from machinedsl.kinematics.evaluate import FirstOrderModel
-from machinedsl.kinematics.exact import ExactModel
+from machinedsl.kinematics.context import Context, context_of
 from machinedsl.kinematics.inputs import normalize_inputs
 from machinedsl.kinematics.transforms import np_rotvec, np_rotvec_matrix
 from machinedsl.model import Machine
@@ -66,26 +61,20 @@ class Correction:
 
 
 class PoseSolver:
-    """Actual and nominal poses and the nominal pose Jacobian of one machine at given error values."""
+    """Actual and nominal poses and the nominal pose Jacobian of one machine at given error values.
 
-    def __init__(self, machine: Machine, values: Mapping[str, float] | None = None, model: str = "exact"):
+    ``source``: the machine's evaluation context (or the machine, for a context of its own)."""
+
+    def __init__(self, source: Machine | Context, values: Mapping[str, float] | None = None, model: str = "exact"):
         if model not in MODELS:
             raise MachineDSLError(f"unknown model {model!r}: use one of {', '.join(MODELS)}")
-        self.machine = machine
+        self.context = context_of(source)
+        self.machine = machine = self.context.machine
         self.values = dict(values or {})
         self.model = model
-        self.exact = ExactModel(machine)
+        self.exact = self.context.exact
         self.to_um = float(machine.units.length_to_um)
         self.angle_to_rad = float(machine.units.angle_to_rad)
-
-    @cached_property
-    def _first(self) -> FirstOrderModel:
-        return FirstOrderModel(machine=self.machine)
-
-    @cached_property
-    def _jacobian_fn(self):
-        args = [axis_symbol(a) for a in self.machine.axis_names] + [sp.Symbol(p.name, real=True) for p in self.machine.params]
-        return sp.lambdify(args, pose_jacobian(self.machine).tolist(), modules="numpy")
 
     def nominal(self, inputs: Mapping[str, np.ndarray]) -> np.ndarray:
         """T_wt (N, 4, 4) without errors (position in the file's length unit)."""
@@ -96,25 +85,18 @@ class PoseSolver:
         if self.model == "exact":
             return self.exact.poses(inputs, self.values, errors=True)
         pose = self.nominal(inputs).copy()
-        e = self._first.error(inputs, self.values)
+        e = self.context.first_order().error(inputs, self.values)
         pose[..., :3, 3] += e[..., :3] / self.to_um
         pose[..., :3, :3] = np_rotvec_matrix(e[..., 3:] * 1e-6)[..., :3, :3] @ pose[..., :3, :3]
         return pose
 
     def jacobian(self, inputs: Mapping[str, np.ndarray]) -> np.ndarray:
         """(N, 6, n_axes): ∂(position [length unit], orientation [rad]) / ∂(axis [file unit]), nominal."""
-        full, shape = normalize_inputs(self.machine, inputs)
-        args = [full[a] for a in self.machine.axis_names] + [full[p.name] for p in self.machine.params]
-        raw = self._jacobian_fn(*args)
-        out = np.empty(shape + (6, len(self.machine.axis_names)))
-        for i in range(6):
-            for k in range(len(self.machine.axis_names)):
-                out[..., i, k] = np.broadcast_to(np.asarray(raw[i][k], dtype=float), shape)
-        return out
+        return self.context.pose_jacobian_at(inputs)
 
     def column_scale(self) -> np.ndarray:
         """Per axis: µm (linear) or µrad (rotary) per file unit of command."""
-        return np.array([self.to_um if j.kind == "linear" else self.angle_to_rad * 1e6 for j in self.machine.axes])
+        return np.array([self.to_um if j.is_linear else self.angle_to_rad * 1e6 for j in self.machine.axes])
 
 
 def _residual(solver: PoseSolver, target: np.ndarray, inputs: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -141,7 +123,7 @@ def _damped_solve(a: np.ndarray, r: np.ndarray, sigma0: float, first: bool) -> t
     return z, smin < sigma0
 
 
-def correct(machine: Machine, intended: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None,
+def correct(machine: Machine | Context, intended: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None,
             mode: str = "position", model: str = "exact", tol_um: float = 1e-6, max_iter: int = 50,
             solver: PoseSolver | None = None, single_step: bool = False) -> Correction:
     """Corrected commands for the intended axis commands ``intended`` (by input name; see module docstring).
@@ -151,12 +133,13 @@ def correct(machine: Machine, intended: Mapping[str, np.ndarray], values: Mappin
     if mode not in MODES:
         raise MachineDSLError(f"unknown mode {mode!r}: use one of {', '.join(MODES)}")
     solver = solver or PoseSolver(machine, values, model)
+    machine = solver.machine
     full, shape = normalize_inputs(machine, intended)
     inputs = {k: np.array(np.broadcast_to(np.asarray(v, dtype=float), shape)) for k, v in intended.items()}
     target = solver.nominal(inputs)
     axes = list(machine.axis_names)
     scale = solver.column_scale()
-    linear = [k for k, j in enumerate(machine.axes) if j.kind == "linear"]
+    linear = [k for k, j in enumerate(machine.axes) if j.is_linear]
     if mode == "position" and not linear:
         raise MachineDSLError(f"machine {machine.name} has no linear axes to correct the position with; "
                               "use --orientation (all axes)")

@@ -65,7 +65,7 @@ def nominal_inverse(model: ExactModel, poses: np.ndarray, start: Mapping[str, np
     q = np.stack([np.asarray(start[a], dtype=float) for a in axes], axis=-1)
     fixed = {k: v for k, v in start.items() if k not in axes}
     to_rad = float(machine.units.angle_to_rad)
-    steps = np.array([1e-6 / to_rad if j.kind == "rotary" else 1e-6 * length_scale for j in machine.axes])
+    steps = np.array([1e-6 / to_rad if j.is_rotary else 1e-6 * length_scale for j in machine.axes])
 
     def residual(qq):
         inputs = dict(fixed, **{a: qq[..., i] for i, a in enumerate(axes)})

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from machinedsl.language.iso import describe
 from machinedsl.model import Joint, Machine
+from machinedsl.model.iso import describe
 from machinedsl.terms import AxisInfo, available_models
 
 #: lead-screw pitches and other cycle lengths tried, mm (converted to the file's length unit)
@@ -112,13 +112,13 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
         out.append(Candidate(term, joint.axis, component, location, model, kind, cause, new))
 
     for joint in machine.axes:
-        if machine.axis_side(joint.axis) not in ("tool", "workpiece"):
+        if not machine.axis_side(joint.axis).acts:
             continue
         axis = joint.axis
         d = _own(joint)
         own_t, own_r = "XYZ"[d], "ABC"[d]
         span = (joint.range[1] - joint.range[0]) if joint.range else None
-        if joint.kind == "linear":
+        if joint.is_linear:
             for comp in "XYZABC":
                 term = f"E{comp}{axis}"
                 if term in present:
@@ -144,13 +144,13 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
                 term = f"E{comp}0{axis}"
                 if term not in present:
                     add(term, joint, comp, True, "const", "location error", _location_cause(term, axis, comp, "rotary"))
-        pos = f"E{own_t if joint.kind == 'linear' else own_r}{axis}"
-        pos_comp = own_t if joint.kind == "linear" else own_r
+        pos = f"E{own_t if joint.is_linear else own_r}{axis}"
+        pos_comp = own_t if joint.is_linear else own_r
         if not _has_model(present.get(pos), "backlash"):
             add(pos, joint, pos_comp, False, "backlash", "backlash",
                 f"lost motion when {axis} reverses: play in the drive (ball-screw nut, bearings, gears) or an "
                 "uncompensated reversal error")
-        if joint.kind != "linear":
+        if not joint.is_linear:
             continue
         if duration > 0:
             for tau in (duration / 3, duration):
@@ -178,7 +178,7 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
             if m and use.variable == term.axis and int(m.group(2)) > highest.get(m.group(1), (0, ""))[0]:
                 highest[m.group(1)] = (int(m.group(2)), use.text)
         joint = machine.axis(term.axis)
-        if machine.axis_side(term.axis) not in ("tool", "workpiece"):
+        if not machine.axis_side(term.axis).acts:
             continue
         for family, (order, text) in highest.items():
             if family == "legendre" and joint.range is None:
@@ -211,7 +211,7 @@ def periodogram_candidates(problem, residual, present: list[Candidate]) -> list[
         if m:
             listed[(c.term, c.axis)].append(float(m.group(1)))
     for joint in machine.axes:
-        if joint.kind != "linear" or not joint.range or machine.axis_side(joint.axis) not in ("tool", "workpiece"):
+        if not joint.is_linear or not joint.range or not machine.axis_side(joint.axis).acts:
             continue
         comp = "XYZ"[_own(joint)]
         term = f"E{comp}{joint.axis}"
@@ -261,11 +261,11 @@ def _has_model(term, name: str) -> bool:
 
 
 def _motion_cause(machine: Machine, term: str, axis: str, comp: str, own: str) -> str:
-    from machinedsl.language.iso import split_iso_name
+    from machinedsl.model.iso import split_iso_name
 
     iso = split_iso_name(term, machine.axis_names)
     what = describe(term, iso, machine.axis(axis).kind)
-    if machine.axis(axis).kind == "linear":
+    if machine.axis(axis).is_linear:
         if comp in "XYZ":
             why = "the guideway is not straight" if comp != own else "pitch error of the drive or scale"
         else:

@@ -201,7 +201,7 @@ def location_terms(machine: Machine, axis: str) -> tuple[str, ...]:
 
 def _principal(machine: Machine, axis: str) -> tuple[int, float]:
     joint = machine.axis(axis)
-    if joint.kind != "rotary":
+    if not joint.is_rotary:
         raise MachineDSLError(f"identify-axis needs a rotary joint; {axis} is {joint.kind}")
     u = [float(c) for c in joint.direction]
     k = int(np.argmax(np.abs(u)))

@@ -104,7 +104,7 @@ def residual_views(problem: Problem, residual: np.ndarray, title: str = "") -> d
         fig.suptitle("residuals against params")
         fig.tight_layout()
         out["residuals_vs_params.png"] = _png(fig)
-    linear_axes = [a for a in moving if machine.axis(a).kind == "linear"
+    linear_axes = [a for a in moving if machine.axis(a).is_linear
                    and len(np.unique(np.round(meas.inputs[a][rows], 6))) >= 8]
     if linear_axes:
         fig, axes = _grid(len(linear_axes))

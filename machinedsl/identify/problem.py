@@ -12,6 +12,7 @@ from functools import cached_property
 import numpy as np
 
 from machinedsl.identify.linear import column_norms
+from machinedsl.kinematics.context import Context
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.kinematics.exact import ExactModel
 from machinedsl.measure import Measurements, Observations, observations
@@ -23,7 +24,9 @@ BLOCK = 2048
 
 @dataclass
 class Problem:
-    """The machine, its measurements, and which parameters are free (``value is None``)."""
+    """The machine, its measurements, and which parameters are free (``value is None``).
+
+    The first-order and exact models share one evaluation context (``first_order.context``)."""
 
     machine: Machine
     meas: Measurements
@@ -31,7 +34,7 @@ class Problem:
 
     def __post_init__(self) -> None:
         if self.first_order is None:
-            self.first_order = FirstOrderModel(self.machine)
+            self.first_order = Context(self.machine).first_order()
         self._linear_design: tuple[np.ndarray, np.ndarray] | None = None
         self._linear_gram: np.ndarray | None = None
 
@@ -55,7 +58,7 @@ class Problem:
 
     @cached_property
     def exact(self) -> ExactModel:
-        return ExactModel(self.machine)
+        return self.first_order.context.exact
 
     @cached_property
     def y(self) -> np.ndarray:

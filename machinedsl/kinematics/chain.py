@@ -18,7 +18,7 @@ from functools import cached_property
 import sympy as sp
 
 from machinedsl.kinematics.transforms import rigid_inverse, rotation, translation
-from machinedsl.model import Joint, Machine
+from machinedsl.model import Joint, JointKind, Machine
 
 _AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
 
@@ -52,7 +52,7 @@ def placement_matrix(joint: Joint, units_angle_to_rad: sp.Expr) -> sp.ImmutableM
 
 def motion_matrix(joint: Joint, units_angle_to_rad: sp.Expr) -> sp.ImmutableMatrix:
     q = axis_symbol(joint.axis)
-    if joint.kind == "linear":
+    if joint.is_linear:
         return translation([c * q for c in joint.direction])
     return rotation(joint.direction, q * units_angle_to_rad)
 
@@ -66,13 +66,21 @@ class Chains:
         self._steps: dict[str, tuple[Step, ...]] = {}
         for joint in machine.joints:
             steps = []
-            if joint.kind != "base":
+            if joint.kind is not JointKind.BASE:
                 place = placement_matrix(joint, f)
                 if place != sp.eye(4):
                     steps.append(Step((joint.body, "P"), place))
             if joint.is_axis:
                 steps.append(Step((joint.body, "move"), motion_matrix(joint, f)))
             self._steps[joint.body] = tuple(steps)
+
+    def steps(self, body: str) -> tuple[Step, ...]:
+        """The steps of ``body``'s own joint: its placement (unless the identity), then its motion (an axis)."""
+        return self._steps[body]
+
+    def placement(self, body: str) -> sp.ImmutableMatrix | None:
+        """The constant placement ``Trans(at)·Rot(turn)`` of ``body``'s joint, or None where it is the identity."""
+        return next((s.matrix for s in self._steps[body] if s.key[1] == "P"), None)
 
     def body(self, body: str) -> Frame:
         """The frame of ``body``: every step from the base down to and including its own joint."""
@@ -82,7 +90,7 @@ class Chains:
         """The frame J at which the location (``location=True``) or motion errors of ``axis`` act."""
         joint = self.machine.axis(axis)
         own = self.body(joint.body)
-        move_last = joint.kind == "linear" and not location
+        move_last = joint.is_linear and not location
         return own if move_last else own[:-1]
 
     @staticmethod

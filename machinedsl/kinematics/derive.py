@@ -18,7 +18,7 @@ import sympy as sp
 
 from machinedsl.kinematics.chain import Chains, axis_symbol
 from machinedsl.kinematics.transforms import differential_transform
-from machinedsl.model import ErrorTerm, Machine
+from machinedsl.model import ErrorTerm, JointKind, Machine, Side
 from machinedsl.terms import DIRECTION, TIME
 
 POSITION = ("ex", "ey", "ez")
@@ -84,11 +84,6 @@ class Derivation:
         return tuple(total)
 
     @cached_property
-    def error_second_order(self) -> tuple[sp.Expr, ...]:
-        """The error to second order in the term values (workpiece frame), see ``second_order_terms``."""
-        return tuple(a + b for a, b in zip(self.error, second_order_terms(self)))
-
-    @cached_property
     def term_values(self) -> dict[str, sp.Expr]:
         return {t.name: term_value(self.machine, t) for t in self.machine.terms}
 
@@ -124,8 +119,8 @@ def insertion_order(machine: Machine) -> list[tuple[str, bool]]:
     """
     work = [j.axis for j in reversed(machine.chain_to(machine.workpiece)) if j.is_axis]
     tool = [j.axis for j in machine.chain_to(machine.tool) if j.is_axis]
-    order = [(a, loc) for a in work if machine.axis_side(a) == "workpiece" for loc in (False, True)]
-    order += [(a, loc) for a in tool if machine.axis_side(a) == "tool" for loc in (True, False)]
+    order = [(a, loc) for a in work if machine.axis_side(a) is Side.WORKPIECE for loc in (False, True)]
+    order += [(a, loc) for a in tool if machine.axis_side(a) is Side.TOOL for loc in (True, False)]
     return order
 
 
@@ -189,19 +184,12 @@ def second_order_error(derivation: Derivation, prefix: str = "_g") -> tuple[dict
     return stages, tuple(f + c for f, c in zip(first, correction))
 
 
-def second_order_terms(derivation: Derivation) -> tuple[sp.Expr, ...]:
-    """The second-order part of the error (µm, µrad) in the term symbols (see ``second_order_stages``)."""
-    stages, correction = second_order_stages(derivation)
-    stages.pop("__first_order__")
-    symbols = {sp.Symbol(name, real=True): expr for name, expr in stages.items()}
-    return tuple(c.xreplace(symbols) for c in correction)
-
-
-def derive(machine: Machine, frame: str = "workpiece") -> Derivation:
-    """The first-order error columns of every term of ``machine`` (frame: ``workpiece`` or ``tool``)."""
+def derive(machine: Machine, frame: str = "workpiece", chains: Chains | None = None) -> Derivation:
+    """The first-order error columns of every term of ``machine`` (frame: ``workpiece`` or ``tool``);
+    ``chains``: the machine's symbolic frames, if already built."""
     if frame not in ("workpiece", "tool"):
         raise ValueError(f"frame must be 'workpiece' or 'tool', not {frame!r}")
-    chains = Chains(machine)
+    chains = chains or Chains(machine)
     units = machine.units
     f_err = units.error_to_um
     f_tilt = units.tilt_to_urad
@@ -209,7 +197,7 @@ def derive(machine: Machine, frame: str = "workpiece") -> Derivation:
     cache: dict[tuple[str, bool], tuple] = {}
     columns: dict[str, tuple[sp.Expr, ...]] = {}
     for term in machine.terms:
-        if machine.axis_side(term.axis) not in ("tool", "workpiece"):
+        if not machine.axis_side(term.axis).acts:
             columns[term.name] = (sp.Integer(0),) * 6  # carried by both chains (or neither): no effect
             continue
         key = (term.axis, term.is_location)
@@ -238,7 +226,7 @@ def tw_matrices(machine: Machine) -> dict[str, sp.ImmutableMatrix]:
     chains = Chains(machine)
     out = {}
     for joint in machine.joints:
-        if machine.side(joint.body) in ("tool", "workpiece") or joint.kind == "base":
+        if machine.side(joint.body).acts or joint.kind is JointKind.BASE:
             tw = differential_transform(chains.relative(chains.body(joint.body), chains.tool))
             out[joint.body] = tw.applyfunc(_tidy)
     return out
@@ -256,13 +244,14 @@ def _tidy(expr: sp.Expr) -> sp.Expr:
     return best
 
 
-def pose_jacobian(machine: Machine) -> sp.ImmutableMatrix:
+def pose_jacobian(machine: Machine, chains: Chains | None = None) -> sp.ImmutableMatrix:
     """6 × n_axes: ∂(tool position [file length unit], orientation [rad]) / ∂(axis position), workpiece frame.
 
     Position rows by differentiating the (small) nominal position; orientation rows from each rotary
     axis's direction in the workpiece frame (negative on the workpiece side, where the part turns).
+    ``chains``: the machine's symbolic frames, if already built.
     """
-    chains = Chains(machine)
+    chains = chains or Chains(machine)
     position = chains.nominal[:3, 3]
     f = machine.units.angle_to_rad
     cols = []
@@ -270,10 +259,10 @@ def pose_jacobian(machine: Machine) -> sp.ImmutableMatrix:
         q = axis_symbol(joint.axis)
         dp = [sp.diff(c, q) for c in position]
         side = machine.side(joint.body)
-        if joint.kind == "rotary" and side in ("tool", "workpiece"):
+        if joint.is_rotary and side.acts:
             j = chains.insertion(joint.axis, True)
             rot = chains.relative(chains.workpiece, j)[:3, :3]
-            dw = list(rot * sp.Matrix(joint.direction) * f * (1 if side == "tool" else -1))
+            dw = list(rot * sp.Matrix(joint.direction) * f * (1 if side is Side.TOOL else -1))
         else:
             dw = [sp.Integer(0)] * 3
         cols.append(dp + dw)
@@ -282,4 +271,4 @@ def pose_jacobian(machine: Machine) -> sp.ImmutableMatrix:
 
 __all__ = ["COMPONENT_NAMES", "DIRECTION", "Derivation", "ORIENTATION", "POSITION", "TIME", "TIME_SYMBOL", "derive",
            "direction_symbol", "insertion_order", "known_values", "param_symbols", "parameter_symbols", "pose_jacobian",
-           "second_order_error", "second_order_stages", "second_order_terms", "term_symbol", "term_value", "tw_matrices"]
+           "second_order_error", "second_order_stages", "term_symbol", "term_value", "tw_matrices"]

@@ -15,14 +15,9 @@ import numpy as np
 import sympy as sp
 
 from machinedsl.kinematics.chain import axis_symbol
-from machinedsl.kinematics.derive import TIME_SYMBOL, Derivation, derive, direction_symbol, parameter_symbols
-from machinedsl.kinematics.inputs import argument_order, normalize_inputs, parameter_vector
+from machinedsl.kinematics.context import Context, context_of
+from machinedsl.kinematics.derive import TIME_SYMBOL, Derivation, direction_symbol
 from machinedsl.model import Machine
-
-
-def _symbols(machine: Machine) -> list[sp.Symbol]:
-    out = [axis_symbol(a) for a in machine.axis_names] + [direction_symbol(a) for a in machine.axis_names]
-    return out + [TIME_SYMBOL] + [sp.Symbol(p.name, real=True) for p in machine.params]
 
 
 def compile_groups(exprs: list[sp.Expr], args: list[sp.Symbol], use_cse) -> list[tuple[list[int], object]]:
@@ -56,14 +51,17 @@ def _compile(exprs: list[sp.Expr], args: list[sp.Symbol], cse: bool = True):
 
 
 class FirstOrderModel:
-    """Numeric evaluation of a machine's first-order error model (see module docstring)."""
+    """Numeric evaluation of a machine's first-order error model (see module docstring).
 
-    def __init__(self, machine: Machine, frame: str = "workpiece", derivation: Derivation | None = None):
-        self.machine = machine
-        self.derivation = derivation or derive(machine, frame)
-        self._args = _symbols(machine)
-        self._order = argument_order(machine)
-        self._psyms = list(parameter_symbols(machine).values())
+    ``source``: the machine's evaluation context (or the machine, for a context of its own); ``Context.first_order``
+    gives the shared one."""
+
+    def __init__(self, source: Machine | Context, frame: str = "workpiece", derivation: Derivation | None = None):
+        self.context = context_of(source)
+        self.machine = self.context.machine
+        self.derivation = derivation or self.context.derivation(frame)
+        self._args = list(self.context.argument_symbols)
+        self._psyms = list(self.context.parameter_symbols.values())
 
     @cached_property
     def _columns(self):
@@ -83,7 +81,7 @@ class FirstOrderModel:
         For a model linear in its parameters that is its value with the parameters set to a unit vector
         (cheap, exact); nonlinear ones (sines) are differentiated.
         """
-        syms = parameter_symbols(self.machine)
+        syms = self.context.parameter_symbols
         exprs = []
         for p in self.machine.parameters:
             use = self.machine.term(p.term).models[p.model_index]
@@ -103,8 +101,7 @@ class FirstOrderModel:
         return np.array([names.index(p.term) for p in self.machine.parameters], dtype=int)
 
     def _prepare(self, inputs: Mapping[str, object]):
-        full, shape = normalize_inputs(self.machine, inputs)
-        return [full[name] for name in self._order], shape
+        return self.context.arguments(inputs)
 
     def columns(self, inputs: Mapping[str, object]) -> np.ndarray:
         """(..., 6, K): the error that one unit of each term's value makes, K = number of terms."""
@@ -115,7 +112,7 @@ class FirstOrderModel:
     def term_values(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
         """(..., K): each term's value (file's error/tilt unit) at the inputs."""
         args, shape = self._prepare(inputs)
-        return self._values(shape, *args, *parameter_vector(self.machine, values))
+        return self._values(shape, *args, *self.context.parameter_vector(values))
 
     def error(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
         """(..., 6): first-order error, µm and µrad."""
@@ -129,7 +126,7 @@ class FirstOrderModel:
     def basis(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
         """(..., P): ∂(its term's value)/∂parameter for every parameter (at ``values``; file's units)."""
         args, shape = self._prepare(inputs)
-        return self._basis(shape, *args, *parameter_vector(self.machine, values))
+        return self._basis(shape, *args, *self.context.parameter_vector(values))
 
     def design_matrix(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
         """(..., 6, P): ∂error/∂parameter for every parameter of ``machine.parameters`` (at ``values``).

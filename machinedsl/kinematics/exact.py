@@ -13,9 +13,8 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
-from machinedsl.kinematics.chain import Chains, axis_symbol
-from machinedsl.kinematics.derive import TIME_SYMBOL, direction_symbol, parameter_symbols, term_value
-from machinedsl.kinematics.inputs import argument_order, normalize_inputs, parameter_vector
+from machinedsl.kinematics.context import Context, context_of
+from machinedsl.kinematics.inputs import normalize_inputs
 from machinedsl.kinematics.transforms import (
     np_inverse,
     np_rotation,
@@ -24,7 +23,7 @@ from machinedsl.kinematics.transforms import (
     np_translation,
     np_xyz_matrix,
 )
-from machinedsl.model import Machine
+from machinedsl.model import Machine, Side
 
 
 def _lambdify(expr: sp.Expr, symbols: list[sp.Symbol]):
@@ -38,28 +37,25 @@ class ExactModel:
     (+1/-1, default +1), ``t`` (s, default 0) and params (default: the file's values). Error
     parameter values are taken from the file where known; ``values`` (by qualified symbol name,
     e.g. ``EXX_a1``) supplies or overrides them; missing ones are zero.
+
+    ``source``: the machine's evaluation context (or the machine, for a context of its own); ``Context.exact``
+    gives the shared one.
     """
 
-    def __init__(self, machine: Machine):
-        self.machine = machine
-        chains = Chains(machine)
-        self._params = [sp.Symbol(p.name, real=True) for p in machine.params]
+    def __init__(self, source: Machine | Context):
+        self.context = context_of(source)
+        self.machine = machine = self.context.machine
+        chains = self.context.chains
+        params = list(self.context.param_symbols)
         self._param_names = [p.name for p in machine.params]
-        # placement and motion of each joint, as functions of params / the axis position
+        # the constant placement of each joint, as functions of the params
         self._placement = {}
         for joint in machine.joints:
-            steps = chains._steps[joint.body]
-            place = next((s.matrix for s in steps if s.key[1] == "P"), None)
+            place = chains.placement(joint.body)
             if place is not None:
-                self._placement[joint.body] = [[_lambdify(e, self._params) for e in row] for row in place.tolist()]
-        self._errors_symbols = parameter_symbols(machine)
-        inputs = [axis_symbol(a) for a in machine.axis_names]
-        inputs += [direction_symbol(a) for a in machine.axis_names] + [TIME_SYMBOL] + self._params
-        self._term_inputs = inputs
-        self._term_fn = {}
-        for term in machine.terms:
-            expr = term_value(machine, term)
-            self._term_fn[term.name] = (_lambdify(expr, inputs + list(self._errors_symbols.values())), expr)
+                self._placement[joint.body] = [[_lambdify(e, params) for e in row] for row in place.tolist()]
+        args = list(self.context.argument_symbols) + list(self.context.parameter_symbols.values())
+        self._term_fn = {name: _lambdify(expr, args) for name, expr in self.context.term_values.items()}
 
     @cached_property
     def _length_per_um(self) -> float:
@@ -70,11 +66,10 @@ class ExactModel:
 
     def term_values(self, inputs: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None) -> dict:
         """Each term's value at the inputs (file's error/tilt units), arrays of the inputs' shape."""
-        full, shape = self._inputs(inputs)
-        args = [full[name] for name in argument_order(self.machine)]
-        errs = parameter_vector(self.machine, values)
+        args, shape = self.context.arguments(inputs)
+        errs = self.context.parameter_vector(values)
         return {name: np.broadcast_to(np.asarray(fn(*args, *errs), dtype=float), shape)
-                for name, (fn, _) in self._term_fn.items()}
+                for name, fn in self._term_fn.items()}
 
     def _chain_pose(self, body: str, full, shape, insertions) -> np.ndarray:
         t = np.broadcast_to(np.eye(4), shape + (4, 4)).copy()
@@ -95,7 +90,7 @@ class ExactModel:
             motion = insertions.get((joint.axis, False))
             if location is not None:
                 t = t @ location
-            if joint.kind == "linear":
+            if joint.is_linear:
                 t = t @ np_translation(direction * q[..., None])
                 if motion is not None:
                     t = t @ motion
@@ -134,7 +129,7 @@ class ExactModel:
         for key, v in small.items():
             rot = np_rotvec_matrix(v[..., 3:]) if rotation == "rotvec" else np_xyz_matrix(v[..., 3:])
             s = np_translation(v[..., :3]) @ rot
-            if self.machine.axis_side(key[0]) == "workpiece":
+            if self.machine.axis_side(key[0]) is Side.WORKPIECE:
                 s = np_inverse(s)
             out[key] = s
         return out

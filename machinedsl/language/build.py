@@ -15,8 +15,8 @@ import sympy as sp
 from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.language import ast
 from machinedsl.language.expressions import ExpressionError, to_float, to_sympy
-from machinedsl.language.iso import split_iso_name
 from machinedsl.model import ErrorTerm, Joint, Machine, ModelUse, Param, Units
+from machinedsl.model.iso import split_iso_name
 from machinedsl.model.units import DEFAULTS, FACTORS
 from machinedsl.terms import AxisInfo, ModelArgumentError, TermModel, available_models
 

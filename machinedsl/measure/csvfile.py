@@ -292,7 +292,7 @@ def _inputs(numeric: dict[str, np.ndarray], machine: Machine, units: Units) -> d
     length = float(FACTORS["length"][units.length] / FACTORS["length"][machine.units.length])
     angle = float(FACTORS["angle"][units.angle] / FACTORS["angle"][machine.units.angle])
     for joint in machine.axes:
-        out[joint.axis] = numeric[joint.axis] * (length if joint.kind == "linear" else angle)
+        out[joint.axis] = numeric[joint.axis] * (length if joint.is_linear else angle)
     for col, values in numeric.items():
         if col.startswith("dir_") or col == "t" or col in machine.param_values:
             out[col] = values

@@ -75,11 +75,11 @@ def _span(machine: Machine, axis: str) -> tuple[float, float]:
     joint = machine.axis(axis)
     if joint.range is not None:
         return joint.range
-    return (-180.0, 180.0) if joint.kind == "rotary" else (-100.0, 100.0)
+    return (-180.0, 180.0) if joint.is_rotary else (-100.0, 100.0)
 
 
 def _linear_axes(machine: Machine) -> list[str]:
-    return [j.axis for j in machine.axes if j.kind == "linear"]
+    return [j.axis for j in machine.axes if j.is_linear]
 
 
 def _base_inputs(machine: Machine, n: int) -> dict[str, np.ndarray]:
@@ -139,7 +139,7 @@ def irregular_targets(lo: float, hi: float, m: int, rng: np.random.Generator) ->
 
 def plan_iso230_2(machine: Machine, opt: PlanOptions, rng: np.random.Generator) -> PlanRows:
     axes = [opt.axis] if opt.axis else _need_linear(machine, "iso230-2")
-    if opt.axis and (opt.axis not in machine.axis_names or machine.axis(opt.axis).kind != "linear"):
+    if opt.axis and (opt.axis not in machine.axis_names or not machine.axis(opt.axis).is_linear):
         raise MachineDSLError(f"--axis {opt.axis}: not a linear axis of {machine.name} "
                               f"({', '.join(_linear_axes(machine))})")
     m = opt.points or 11

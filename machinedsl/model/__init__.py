@@ -4,11 +4,13 @@ from machinedsl.model.machine import (
     COMPONENTS,
     ErrorTerm,
     Joint,
+    JointKind,
     Machine,
     ModelUse,
     Param,
     Parameter,
+    Side,
 )
 from machinedsl.model.units import Units
 
-__all__ = ["COMPONENTS", "ErrorTerm", "Joint", "Machine", "ModelUse", "Param", "Parameter", "Units"]
+__all__ = ["COMPONENTS", "ErrorTerm", "Joint", "JointKind", "Machine", "ModelUse", "Param", "Parameter", "Side", "Units"]

@@ -14,13 +14,15 @@ from typing import TYPE_CHECKING
 import sympy as sp
 
 from machinedsl.errors import Location
+from machinedsl.model.iso import split_iso_name
+from machinedsl.model.kinds import JointKind, Side
 from machinedsl.model.units import Units
 
 if TYPE_CHECKING:
     from machinedsl.terms.base import Basis
 
-JOINT_KINDS = ("base", "linear", "rotary", "fixed", "workpiece", "tool")
 COMPONENTS = ("X", "Y", "Z", "A", "B", "C")
+JOINT_KINDS = tuple(k.value for k in JointKind)
 
 
 @dataclass(frozen=True)
@@ -41,7 +43,7 @@ class Joint:
     (linear) or about which it turns (rotary) for increasing position.
     """
 
-    kind: str
+    kind: JointKind
     body: str
     parent: str | None
     at: tuple[sp.Expr, sp.Expr, sp.Expr] = (sp.Integer(0), sp.Integer(0), sp.Integer(0))
@@ -51,9 +53,20 @@ class Joint:
     range: tuple[float, float] | None = None
     location: Location | None = None
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kind", JointKind(self.kind))
+
     @property
     def is_axis(self) -> bool:
-        return self.kind in ("linear", "rotary")
+        return self.kind in (JointKind.LINEAR, JointKind.ROTARY)
+
+    @property
+    def is_linear(self) -> bool:
+        return self.kind is JointKind.LINEAR
+
+    @property
+    def is_rotary(self) -> bool:
+        return self.kind is JointKind.ROTARY
 
 
 @dataclass(frozen=True)
@@ -141,15 +154,15 @@ class Machine:
 
     @cached_property
     def base(self) -> str:
-        return next(j.body for j in self.joints if j.kind == "base")
+        return next(j.body for j in self.joints if j.kind is JointKind.BASE)
 
     @cached_property
     def tool(self) -> str:
-        return next(j.body for j in self.joints if j.kind == "tool")
+        return next(j.body for j in self.joints if j.kind is JointKind.TOOL)
 
     @cached_property
     def workpiece(self) -> str:
-        return next(j.body for j in self.joints if j.kind == "workpiece")
+        return next(j.body for j in self.joints if j.kind is JointKind.WORKPIECE)
 
     def chain_to(self, body: str) -> tuple[Joint, ...]:
         """The joints from the base (excluded) down to ``body`` (included)."""
@@ -172,19 +185,19 @@ class Machine:
     def axis(self, name: str) -> Joint:
         return next(j for j in self.axes if j.axis == name)
 
-    def side(self, body: str) -> str:
-        """Which chain a body is on: ``tool``, ``workpiece``, ``common`` (carries both) or ``none``."""
+    def side(self, body: str) -> Side:
+        """Which chain a body is on (``Side``)."""
         on_tool = any(j.body == body for j in self.chain_to(self.tool))
         on_work = any(j.body == body for j in self.chain_to(self.workpiece))
         if on_tool and on_work:
-            return "common"
+            return Side.COMMON
         if on_tool:
-            return "tool"
+            return Side.TOOL
         if on_work:
-            return "workpiece"
-        return "common" if body == self.base else "none"
+            return Side.WORKPIECE
+        return Side.COMMON if body == self.base else Side.NONE
 
-    def axis_side(self, axis: str) -> str:
+    def axis_side(self, axis: str) -> Side:
         return self.side(self.axis(axis).body)
 
     def children(self, body: str) -> tuple[Joint, ...]:
@@ -198,13 +211,11 @@ class Machine:
         """True for a location error that only shifts a placement (DESIGN.md §2 "which location errors mean
         something"): a translation of a linear axis, or along a rotary axis's own direction. ``term`` may
         also be a name not in the file (e.g. a candidate), as long as its axis exists."""
-        from machinedsl.language.iso import split_iso_name
-
         iso = split_iso_name(term, self.axis_names)
         if iso is None or not iso.is_location or iso.component not in "XYZ" or iso.axis not in self.axis_names:
             return False
         axis = self.axis(iso.axis)
-        return axis.kind == "linear" or abs(float(axis.direction[COMPONENTS.index(iso.component)])) == 1.0
+        return axis.is_linear or abs(float(axis.direction[COMPONENTS.index(iso.component)])) == 1.0
 
     @cached_property
     def parameters(self) -> tuple[Parameter, ...]:

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from machinedsl.model.kinds import JointKind
+
 #: quantity -> unit name -> factor to the canonical unit (mm, rad, µm, µrad)
 FACTORS: dict[str, dict[str, sp.Expr]] = {
     "length": {"mm": sp.Integer(1), "m": sp.Integer(1000), "in": sp.Rational(254, 10)},
@@ -52,9 +54,9 @@ class Units:
     def tilt_to_urad(self) -> sp.Expr:
         return self.factor("tilt")
 
-    def position_unit(self, kind: str) -> str:
+    def position_unit(self, kind: JointKind) -> str:
         """Unit of an axis position: length for linear axes, angle for rotary ones."""
-        return self.length if kind == "linear" else self.angle
+        return self.length if kind is JointKind.LINEAR else self.angle
 
     def term_unit(self, translational: bool) -> str:
         return self.error if translational else self.tilt

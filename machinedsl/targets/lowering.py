@@ -170,7 +170,7 @@ def _missing_values_message(machine: Machine, missing: Sequence[str]) -> str:
 
 
 def compensation_plan(machine: Machine) -> CompensationPlan:
-    linear = tuple(j.axis for j in machine.axes if j.kind == "linear" and machine.axis_side(j.axis) in ("tool", "workpiece"))
+    linear = tuple(j.axis for j in machine.axes if j.is_linear and machine.axis_side(j.axis).acts)
     held = tuple(a for a in machine.axis_names if a not in linear)
     return CompensationPlan(linear, held)
 

@@ -62,7 +62,7 @@ class RtBuffer:
 
 def grid_axes(machine: Machine) -> tuple[str, str, str]:
     """The three linear axes the table spans: X, Y, Z if the machine has them, else its linear axes in order."""
-    linear = [j.axis for j in machine.axes if j.kind == "linear"]
+    linear = [j.axis for j in machine.axes if j.is_linear]
     if {"X", "Y", "Z"} <= set(linear):
         return ("X", "Y", "Z")
     if len(linear) != 3:

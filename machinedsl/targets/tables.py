@@ -13,15 +13,11 @@ import math
 import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
-import sympy as sp
 
 from machinedsl.errors import MachineDSLError
-from machinedsl.kinematics.chain import axis_symbol
-from machinedsl.kinematics.derive import pose_jacobian
-from machinedsl.kinematics.evaluate import FirstOrderModel
+from machinedsl.kinematics.context import Context, context_of
 from machinedsl.model import Machine
 from machinedsl.targets.base import GenOptions, Target, banner_lines
 
@@ -104,20 +100,18 @@ def require_values(machine: Machine, options: GenOptions) -> dict[str, float]:
 
 
 class AxisErrors:
-    """The errors of one machine at given values, seen one axis at a time (the other axes at 0)."""
+    """The errors of one machine at given values, seen one axis at a time (the other axes at 0).
 
-    def __init__(self, machine: Machine, values: Mapping[str, float]):
-        self.machine = machine
+    ``source``: the machine's evaluation context (or the machine, for a context of its own)."""
+
+    def __init__(self, source: Machine | Context, values: Mapping[str, float]):
+        self.context = context_of(source)
+        self.machine = machine = self.context.machine
         self.values = dict(values)
-        self.model = FirstOrderModel(machine)
+        self.model = self.context.first_order()
         self.to_um = float(machine.units.length_to_um)
         self.mm_per_unit = float(machine.units.factor("length"))
         self.deg_per_unit = float(machine.units.angle_to_rad) * 180.0 / math.pi
-
-    @cached_property
-    def _jacobian(self):
-        args = [axis_symbol(a) for a in self.machine.axis_names] + [sp.Symbol(p.name, real=True) for p in self.machine.params]
-        return sp.lambdify(args, pose_jacobian(self.machine).tolist(), modules="numpy")
 
     def inputs(self, axis: str, q: np.ndarray, direction: float = 1.0, others: Mapping[str, float] | None = None) -> dict:
         q = np.asarray(q, dtype=float)
@@ -130,8 +124,7 @@ class AxisErrors:
     def jacobian(self, point: Mapping[str, float] | None = None) -> np.ndarray:
         """6 × n pose Jacobian at a pose (default: all axes 0): position (file length unit), orientation (rad)."""
         point = point or {}
-        args = [float(point.get(a, 0.0)) for a in self.machine.axis_names] + [p.value for p in self.machine.params]
-        return np.array(self._jacobian(*args), dtype=float)
+        return self.context.pose_jacobian_at({a: float(point.get(a, 0.0)) for a in self.machine.axis_names})
 
     def along_axis(self, axis: str, q: np.ndarray, direction: float = 1.0) -> np.ndarray:
         """Error of ``axis``'s own motion at q, in the axis's command unit (file length or angle unit):
@@ -140,7 +133,7 @@ class AxisErrors:
         k = self.machine.axis_names.index(axis)
         col = self.jacobian()[:, k]
         e = self.model.error(self.inputs(axis, q, direction), self.values)
-        if self.machine.axis(axis).kind == "linear":
+        if self.machine.axis(axis).is_linear:
             c = col[:3]
             return (e[..., :3] @ c) / (c @ c) / self.to_um
         w = col[3:]
@@ -161,17 +154,17 @@ class AxisErrors:
         return np.asarray(value) * self.deg_per_unit
 
     def position_unit(self, axis: str) -> str:
-        return "mm" if self.machine.axis(axis).kind == "linear" else "deg"
+        return "mm" if self.machine.axis(axis).is_linear else "deg"
 
     def to_output(self, axis: str, value):
         """Axis values (file units) in the controller's unit: mm for linear axes, deg for rotary ones."""
-        return self.to_mm(value) if self.machine.axis(axis).kind == "linear" else self.to_deg(value)
+        return self.to_mm(value) if self.machine.axis(axis).is_linear else self.to_deg(value)
 
     def tol_in_axis_units(self, axis: str, tol_um: float) -> float:
         """The tolerance (µm at the tool; µrad for a rotary axis) in the axis's own command unit."""
         k = self.machine.axis_names.index(axis)
         col = self.jacobian()[:, k]
-        if self.machine.axis(axis).kind == "linear":
+        if self.machine.axis(axis).is_linear:
             return tol_um / self.to_um / float(np.linalg.norm(col[:3]))
         return tol_um * 1e-6 / float(np.linalg.norm(col[3:]))
 
@@ -186,7 +179,7 @@ def axis_range(machine: Machine, axis: str) -> tuple[float, float]:
 def is_full_turn(machine: Machine, axis: str) -> bool:
     """A rotary axis whose range is a whole turn (360°): its tables wrap around."""
     joint = machine.axis(axis)
-    if joint.kind != "rotary" or joint.range is None:
+    if not joint.is_rotary or joint.range is None:
         return False
     span_deg = (joint.range[1] - joint.range[0]) * float(machine.units.angle_to_rad) * 180 / math.pi
     return abs(span_deg - 360.0) < 1e-9

@@ -57,7 +57,7 @@ class FanucPitch(TableTarget):
         next_number = 0
         for number, axis in enumerate(machine.axis_names, start=1):
             lo, hi = axis_range(machine, axis)
-            rotary = machine.axis(axis).kind == "rotary"
+            rotary = machine.axis(axis).is_rotary
             turn = is_full_turn(machine, axis)
             unit = errors.position_unit(axis)
             detect = unit_deg if rotary else unit_um * 1e-3  # deg or mm per detection unit
@@ -163,7 +163,7 @@ class FanucGrid(TableTarget):
 
     def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
         errors = AxisErrors(machine, require_values(machine, options))
-        linear = [j.axis for j in machine.axes if j.kind == "linear"]
+        linear = [j.axis for j in machine.axes if j.is_linear]
         if not linear:
             raise MachineDSLError(f"fanuc-grid: machine {machine.name} has no linear axes")
         k_lin = [machine.axis_names.index(a) for a in linear]

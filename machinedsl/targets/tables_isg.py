@@ -34,7 +34,7 @@ def tabulated_terms(machine: Machine) -> tuple[dict[str, list], list, list]:
     per_axis: dict[str, list] = {a: [] for a in machine.axis_names}
     location, skipped = [], []
     for term in machine.terms:
-        if machine.axis_side(term.axis) not in ("tool", "workpiece"):
+        if not machine.axis_side(term.axis).acts:
             continue
         if term.is_location:
             if all(not (use.basis.expression.free_symbols & {Q, TIME, DIRECTION}) for use in term.models):
@@ -88,9 +88,9 @@ class ISGVolumetric(TableTarget):
             spacing = choose_spacing(f, lo, hi, budget, what=f"isg {axis}")
             q = spacing.points
             joint = machine.axis(axis)
-            arg_scale = float(machine.units.factor("length")) if joint.kind == "linear" else \
+            arg_scale = float(machine.units.factor("length")) if joint.is_linear else \
                 float(machine.units.angle_to_rad) * 180 / np.pi
-            unit = "mm" if joint.kind == "linear" else "deg"
+            unit = "mm" if joint.is_linear else "deg"
             for d in directions:
                 inputs = {a: np.zeros_like(q) for a in machine.axis_names}
                 inputs[axis] = q

@@ -51,7 +51,7 @@ class LinuxCNCComp(TableTarget):
             fwd, rev = f(q).T
             out = errors.to_output(axis, np.stack([q, fwd, rev]))
             nominal, e_fwd, e_rev = out
-            decimals = 6 if machine.axis(axis).kind == "linear" else 7
+            decimals = 6 if machine.axis(axis).is_linear else 7
             second, third = (nominal + e_fwd, nominal + e_rev) if comp_type == 0 else (-e_fwd, -e_rev)
             rows = [f"{fmt(a, decimals)} {fmt(b, decimals)} {fmt(c, decimals)}" for a, b, c in zip(nominal, second, third)]
             name = f"{axis}.comp"

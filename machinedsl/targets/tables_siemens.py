@@ -45,7 +45,7 @@ class SiemensComp(TableTarget):
             "axis negative",
             "CEC values = correction added to the output axis (the negative of its error while the input axis moves)",
         ]
-        linear = [j.axis for j in machine.axes if j.kind == "linear"]
+        linear = [j.axis for j in machine.axes if j.is_linear]
         # a linear axis's command is corrected by its LEC and by the CEC of every other linear axis: each
         # table gets 1/len(linear) of the tolerance, so that their sum stays within it
         share = options.tol / max(len(linear), 1)
