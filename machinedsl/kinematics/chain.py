@@ -12,6 +12,7 @@ P (the stationary frame, as ISO 230-7 measures them).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -21,6 +22,9 @@ from machinedsl.kinematics.transforms import rigid_inverse, rotation, translatio
 from machinedsl.model import Joint, JointKind, Machine
 
 _AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
+#: a constant turn within this many rad of a multiple of 15° is that multiple (see ``turn_angle``)
+SNAP_RAD = 1e-9
+_STEP = math.pi / 12
 
 
 @dataclass(frozen=True)
@@ -42,11 +46,27 @@ def axis_symbol(name: str) -> sp.Symbol:
     return sp.Symbol(name, real=True)
 
 
+def turn_angle(angle: sp.Expr) -> sp.Expr:
+    """A placement's turn angle (rad) as the derivation uses it: a constant within ``SNAP_RAD`` (1e-9 rad) of a
+    multiple of 15° (π/12) is that exact multiple, so that its sine and cosine are exact (0, ±1, ½, √2/2, ...).
+
+    URDF files write π/2 as 1.57079632679 (5e-12 rad short): taken as written, every 90° turn leaves
+    cos = 4.9e-12 where a round angle gives 0, the products of the chain keep all their terms and the
+    expressions swell (derivation, code generation and fitting slow down many times). 1e-9 rad is 1 nm at
+    1 m, far below what any machine or instrument resolves; angles farther off are kept exactly as written.
+    An angle with params in it is kept as it is."""
+    if angle.free_symbols:
+        return angle
+    x = float(angle)
+    k = round(x / _STEP)
+    return k * sp.pi / 12 if abs(x - k * _STEP) <= SNAP_RAD else angle
+
+
 def placement_matrix(joint: Joint, units_angle_to_rad: sp.Expr) -> sp.ImmutableMatrix:
-    """``Trans(at) · Rot(turn...)`` with the turn angles converted to rad."""
+    """``Trans(at) · Rot(turn...)`` with the turn angles converted to rad (``turn_angle``)."""
     m = translation(joint.at)
     for axis, angle in joint.turn:
-        m = m * rotation(_AXES[axis], angle * units_angle_to_rad)
+        m = m * rotation(_AXES[axis], turn_angle(angle * units_angle_to_rad))
     return sp.ImmutableMatrix(m)
 
 
