@@ -16,7 +16,6 @@ from machinedsl.compensate.values import random_values
 from machinedsl.kinematics.exact import ExactModel
 from machinedsl.language import load_machine
 from machinedsl.targets import available_targets
-from machinedsl.targets.base import GenOptions
 
 MACHINES = Path(__file__).resolve().parent.parent / "machines"
 PROGRAM = "G21 G90 G17\nG0 X10 Y20 Z-50\nG1 X100 Y-30 F500\nG2 X150 Y20 I50 J0\nG3 X100 Y70 R50\n" \
@@ -51,7 +50,7 @@ def main() -> None:
               f"({summary['segments'] / dt:.0f} segments/s)")
     for target in ("linuxcnc-comp", "isg", "siemens", "fanuc-pitch", "fanuc-grid"):
         t = time.perf_counter()
-        files = available_targets()[target].render(machine, GenOptions(tol=0.5, values=values))
+        files = available_targets()[target].render(machine, available_targets()[target].Options(tol=0.5, values=values))
         dt = time.perf_counter() - t
         size = sum(len(v) for v in files.values())
         print(f"vmc3 table {target:14s}: {len(files)} files, {size / 1024:6.1f} KiB in {dt:.2f} s")

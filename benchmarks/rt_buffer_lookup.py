@@ -20,8 +20,8 @@ import numpy as np
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.language import load_machine
 from machinedsl.resources import machine_path
-from machinedsl.targets import GenOptions, available_targets
-from machinedsl.targets.rt_buffer import build_buffer
+from machinedsl.targets import available_targets
+from machinedsl.targets.rt_buffer import RtBufferOptions, build_buffer
 
 MAIN = r"""
 #include <stdio.h>
@@ -63,11 +63,11 @@ def main() -> int:
     values = {p.symbol: float(rng.normal(0, 0.002 if "/" in p.unit else 2.0)) for p in machine.parameters}
     model = FirstOrderModel(machine)
     target = available_targets()["rt-buffer"]
-    buffer = build_buffer(machine, GenOptions(values=values, tol=0.5), model)
+    buffer = build_buffer(machine, RtBufferOptions(values=values, tol=0.5), model)
     print(f"trt_gear5 table: grid {buffer.intervals} intervals, {buffer.size} values, "
           f"tolerance {buffer.tolerance:.3g} um")
     for float32 in (False, True):
-        options = GenOptions(values=values, tol=0.5, float32=float32)
+        options = RtBufferOptions(values=values, tol=0.5, float32=float32)
         files = target.render_buffer(machine, buffer, options)
         with tempfile.TemporaryDirectory() as tmp:
             folder = Path(tmp)

@@ -13,7 +13,7 @@ import numpy as np
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.language import load_machine
 from machinedsl.model import Machine
-from machinedsl.targets import GenOptions, available_targets
+from machinedsl.targets import available_targets
 
 ROOT = Path(__file__).resolve().parent.parent
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"]
@@ -68,7 +68,8 @@ def scaled_values(m: Machine, rng: np.random.Generator, limit: float = 50.0) -> 
 
 
 def render(m: Machine, target: str, **options) -> dict[str, str]:
-    return available_targets()[target].render(m, GenOptions(**options))
+    t = available_targets()[target]
+    return t.render(m, t.Options(**options))
 
 
 def python_module(m: Machine, **options) -> types.ModuleType:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from machinedsl import MachineDSLError, parse_machine
-from machinedsl.targets import GenOptions, available_targets
+from machinedsl.targets import available_targets
 
 TEXT = """machine m {{
     param {param} = 10
@@ -21,7 +21,7 @@ TEXT = """machine m {{
 def test_reserved_names_are_refused_with_the_spelling_that_would_work(target, param):
     machine = parse_machine(TEXT.format(param=param), "m.machine")
     with pytest.raises(MachineDSLError) as info:
-        available_targets()[target].render(machine, GenOptions())
+        available_targets()[target].render(machine, available_targets()[target].Options())
     message = str(info.value)
     assert f"'{param}'" in message and "rename it in the machine file" in message and "e.g. to" in message
 
@@ -29,5 +29,5 @@ def test_reserved_names_are_refused_with_the_spelling_that_would_work(target, pa
 def test_ordinary_names_pass():
     machine = parse_machine(TEXT.format(param="L"), "m.machine")
     for target in ("c", "python"):
-        files = available_targets()[target].render(machine, GenOptions())
+        files = available_targets()[target].render(machine, available_targets()[target].Options())
         assert files

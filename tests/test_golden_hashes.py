@@ -1,5 +1,5 @@
 """Generated code is byte-identical across runs and machines: the sha256 of every output file of every target
-for every shipped machine, rendered with default GenOptions (and once more with made-up values for the
+for every shipped machine, rendered with default options (and once more with made-up values for the
 parameters still to be fitted, since most targets refuse unfitted machines), against tests/golden/hashes.json.
 
 After a deliberate change of generated code, regenerate the file and review its diff:
@@ -26,7 +26,7 @@ from machinedsl.errors import MachineDSLError
 from machinedsl.io import atomic_write
 from machinedsl.language import load_machine
 from machinedsl.model import Machine
-from machinedsl.targets import GenOptions, Target, available_targets, banner_lines
+from machinedsl.targets import Options, Target, available_targets, banner_lines
 
 GOLDEN = Path(__file__).resolve().parent / "golden" / "hashes.json"
 UPDATE = os.environ.get("MACHINEDSL_UPDATE_GOLDEN", "") == "1"
@@ -44,8 +44,8 @@ def filled_values(machine: Machine) -> dict[str, float]:
 
 #: the options each target renders each machine with: the defaults, and — only when a target refuses them —
 #: the defaults plus filled-in values (most targets need fitted values; time is spent only where it shows more)
-VARIANTS = {"default": lambda machine: GenOptions(),
-            "values": lambda machine: GenOptions(values=filled_values(machine))}
+VARIANTS = {"default": lambda machine: {},
+            "values": lambda machine: dict(values=filled_values(machine))}
 
 
 def output_hashes(targets: dict[str, Target], machines: dict[str, Machine]) -> dict[str, str]:
@@ -60,7 +60,8 @@ def output_hashes(targets: dict[str, Target], machines: dict[str, Machine]) -> d
                 try:
                     with warnings.catch_warnings():  # warnings (a table capped at the controller's size) are
                         warnings.simplefilter("ignore")  # the targets' own tests' business; bytes are ours
-                        files = targets[tname].render(machines[mname], options(machines[mname]))
+                        target = targets[tname]
+                        files = target.render(machines[mname], target.Options(**options(machines[mname])))
                 except MachineDSLError as err:
                     hashes[key] = f"refused: {err}"
                     continue
@@ -127,8 +128,8 @@ def test_hashes_are_sha256_of_the_rendered_bytes():
     assert set(hashes) == {"dummy/vmc3/default/vmc3.txt", "dummy/vmc3/default/vmc3.bin"}
     assert hashes["dummy/vmc3/default/vmc3.bin"] == hashlib.sha256(b"\x01\x02\x03").hexdigest()
     assert hashes["dummy/vmc3/default/vmc3.txt"] == hashlib.sha256(
-        DummyTarget().render(machines["vmc3"], GenOptions())["vmc3.txt"].encode("utf-8")).hexdigest()
-    assert hashlib.sha256(text.encode()).hexdigest()[:16] in DummyTarget().render(machines["vmc3"], GenOptions())[
+        DummyTarget().render(machines["vmc3"], Options())["vmc3.txt"].encode("utf-8")).hexdigest()
+    assert hashlib.sha256(text.encode()).hexdigest()[:16] in DummyTarget().render(machines["vmc3"], Options())[
         "vmc3.txt"]
 
 

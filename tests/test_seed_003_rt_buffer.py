@@ -16,8 +16,8 @@ from conftest import MACHINES, require_tool
 from machinedsl.errors import MachineDSLError
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.language import load_machine
-from machinedsl.targets import GenOptions, available_targets
-from machinedsl.targets.rt_buffer import build_buffer, trilinear
+from machinedsl.targets import available_targets
+from machinedsl.targets.rt_buffer import RtBufferOptions, build_buffer, trilinear
 
 FLAGS = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC"]
 
@@ -67,7 +67,7 @@ def compile_lookup(tmp_path, files: dict[str, str], float32: bool):
 def test_generated_lookup_matches_the_first_order_model_within_its_tolerance(tmp_path, float32, gear):
     machine, model = gear
     values = gear_values()
-    options = GenOptions(values=values, float32=float32, extra={"grid": (24, 20, 16)})
+    options = RtBufferOptions(values=values, float32=float32, grid=(24, 20, 16))
     target = available_targets()["rt-buffer"]  # the plugin, found through its entry point
     buffer = build_buffer(machine, options, model)
     files = target.render_buffer(machine, buffer, options)
@@ -104,15 +104,15 @@ def test_generated_lookup_matches_the_first_order_model_within_its_tolerance(tmp
 
 def test_grid_is_chosen_for_the_requested_tolerance(gear):
     machine, model = gear
-    coarse = build_buffer(machine, GenOptions(values=gear_values(1), tol=2.0), model)
-    fine = build_buffer(machine, GenOptions(values=gear_values(1), tol=0.5), model)
+    coarse = build_buffer(machine, RtBufferOptions(values=gear_values(1), tol=2.0), model)
+    fine = build_buffer(machine, RtBufferOptions(values=gear_values(1), tol=0.5), model)
     assert coarse.tolerance <= 2.0 and fine.tolerance <= 0.5
     assert np.prod(fine.intervals) > np.prod(coarse.intervals)
 
 
 def test_render_through_the_plugin_interface_is_the_same_text(gear):
     machine, model = gear
-    options = GenOptions(values=gear_values(), extra={"grid": (6, 5, 4)})
+    options = RtBufferOptions(values=gear_values(), grid=(6, 5, 4))
     target = available_targets()["rt-buffer"]
     assert target.render(machine, options) == target.render_buffer(machine, build_buffer(machine, options, model), options)
 
@@ -120,4 +120,4 @@ def test_render_through_the_plugin_interface_is_the_same_text(gear):
 def test_a_machine_with_unfitted_parameters_is_refused(gear):
     machine, model = gear
     with pytest.raises(MachineDSLError, match="still to be fitted"):
-        build_buffer(machine, GenOptions(extra={"grid": (4, 4, 4)}), model)
+        build_buffer(machine, RtBufferOptions(grid=(4, 4, 4)), model)

@@ -20,8 +20,8 @@ from machinedsl.kinematics.exact import ExactModel
 from machinedsl.kinematics.transforms import np_rotvec
 from machinedsl.language import load_machine
 from machinedsl.targets import available_targets
-from machinedsl.targets.base import GenOptions
 from machinedsl.targets.tables import TableWarning
+from machinedsl.targets.tables_linuxcnc import LinuxCNCComp
 
 TOL = 0.5
 NAMES = ("linuxcnc-comp", "isg", "siemens", "fanuc-pitch", "fanuc-grid")
@@ -37,7 +37,8 @@ def setups():
 
 
 def _render(target: str, machine, values, **extra):
-    return available_targets()[target].render(machine, GenOptions(tol=TOL, values=values, extra=extra))
+    t = available_targets()[target]
+    return t.render(machine, t.Options(tol=TOL, values=values, **extra))
 
 
 def _along(exact, machine, values, axis, q, direction=1.0):
@@ -95,7 +96,7 @@ def test_linuxcnc_comp_warns_beyond_256_points(setups):
     machine, values, _ = setups["vmc3"]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        files = available_targets()["linuxcnc-comp"].render(machine, GenOptions(tol=0.0005, values=values))
+        files = available_targets()["linuxcnc-comp"].render(machine, LinuxCNCComp.Options(tol=0.0005, values=values))
     assert any(issubclass(w.category, TableWarning) and "256" in str(w.message) for w in caught)
     assert all(len(files[f"{a}.comp"].splitlines()) <= 256 for a in machine.axis_names)
 
@@ -181,7 +182,7 @@ def test_siemens(setups):
 @pytest.mark.parametrize("name", ["vmc3", "trt_gear5"])
 def test_fanuc_pitch(setups, name):
     machine, values, exact = setups[name]
-    files = _render("fanuc-pitch", machine, values, fanuc_unit_um=0.1, fanuc_unit_deg=1e-5)
+    files = _render("fanuc-pitch", machine, values, unit_um=0.1, unit_deg=1e-5)
     tape = files["fanuc_pitch.prm"]
     assert "incremental" in files["fanuc_pitch.txt"]
     param = {(int(m.group(1)), int(m.group(2))): int(m.group(3)) for m in re.finditer(r"N(36\d\d)A(\d+)P(-?\d+)", tape)}

@@ -1,75 +1,113 @@
-"""``machinedsl gen FILE --target NAME``: compensation code from templates (target plugins)."""
+"""``machinedsl gen FILE --target NAME [target options]``: compensation code from templates (target plugins).
+
+Each target owns its options (``Target.Options``, a frozen dataclass): the command line is built from its
+fields once ``--target`` is known, so ``gen --target NAME --help`` lists exactly that target's options and files.
+"""
 
 from __future__ import annotations
 
 import argparse
+import textwrap
 from pathlib import Path
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.io import atomic_write, check_writable
-from machinedsl.language import load_machine
-from machinedsl.targets import GenOptions, available_targets
 
 ORDER = 30
 
 EPILOG = """examples:
   machinedsl gen --list-targets
+  machinedsl gen --target fanuc --help          # the options and files of one target
   machinedsl gen vmc3.fitted.machine --target c -o gen/c
   machinedsl gen vmc3.machine --target c --float --runtime-params -o gen/c
   machinedsl gen vmc3.fitted.machine --target fanuc --program 9100 -o gen/fanuc
+  machinedsl gen trt_gear5.fitted.machine --target rt-buffer --grid 24,20,16 --at A=0,C=90 -o buffer
 
 Error-parameter values come from the file (a fitted file has them all); a parameter without a value is an
-error unless --runtime-params makes the parameters an argument of the generated functions."""
+error unless --runtime-params (code targets) makes the parameters an argument of the generated functions."""
+
+DESCRIPTION = textwrap.fill(
+    "Generate the error model and compensated commands of a machine as code for a target: python (numpy), c (C99), "
+    "linuxcnc (rs274ngc subs), fanuc (Macro B), linuxcnc-hal (HAL component), controller tables, or any installed "
+    "target plugin. Every target has options of its own: machinedsl gen --target NAME --help lists them.", 100)
 
 
 def register(sub) -> None:
-    p = sub.add_parser("gen", help="generate compensation code (python, c, linuxcnc, fanuc, ...)",
-                       description="Generate the error model and compensated commands of a machine as code for a "
-                                   "target: python (numpy), c (C99), linuxcnc (rs274ngc subs), fanuc (Macro B), "
-                                   "linuxcnc-hal (HAL component) or any installed target plugin.",
-                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("file", metavar="FILE.machine", nargs="?")
-    p.add_argument("--target", "-t", metavar="NAME", help="target name (see --list-targets)")
-    p.add_argument("-o", "--output", metavar="DIR", default=".", help="output folder (default: .)")
-    p.add_argument("--float", dest="float32", action="store_true", help="single precision throughout (C targets)")
-    p.add_argument("--runtime-params", action="store_true",
-                   help="error-model parameters as an argument of the generated functions (load calibration at start-up)")
-    p.add_argument("--program", type=int, default=9100, metavar="N", help="Fanuc program number O<N> (default 9100)")
-    p.add_argument("--tol", type=float, default=0.5, metavar="UM", help="table targets: interpolation tolerance, um")
-    p.add_argument("--order", type=int, choices=(1, 2), default=2,
-                   help="code targets: 2 (default) adds the second-order terms of the chain (remainder ~1e-6 um at "
-                        "50 um / 50 urad), 1 is first order only (about 2.5x fewer operations, remainder ~1e-2 um)")
-    p.add_argument("--list-targets", action="store_true", help="list the installed targets and exit")
-    p.add_argument("--force", action="store_true", help="overwrite existing files")
+    # every argument is taken verbatim (no option prefix) and parsed in ``run`` once the target, and so the
+    # target's options, are known
+    p = sub.add_parser("gen", help="generate compensation code (python, c, linuxcnc, fanuc, ...)", add_help=False,
+                       prefix_chars="\0", description=DESCRIPTION)
+    p.add_argument("argv", nargs="*")
     p.set_defaults(run=run)
 
 
-def list_targets() -> int:
-    targets = available_targets()
+def build_parser(target=None) -> argparse.ArgumentParser:
+    """The full ``gen`` command line; with a target, its options in a group of their own and its files."""
+    epilog = EPILOG
+    if target is not None:
+        epilog = f"files of target {target.name}: {', '.join(target.files) or '(not declared)'}\n\n{EPILOG}"
+    p = argparse.ArgumentParser(prog="machinedsl gen", description=DESCRIPTION, epilog=epilog, add_help=False,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("-h", "--help", action="store_true",
+                   help="show this help and exit (with --target NAME: that target's options too)")
+    p.add_argument("file", metavar="FILE.machine", nargs="?")
+    p.add_argument("--target", "-t", metavar="NAME", help="target name (see --list-targets)")
+    p.add_argument("-o", "--output", metavar="DIR", default=".", help="output folder (default: .)")
+    p.add_argument("--list-targets", action="store_true", help="list the installed targets and exit")
+    p.add_argument("--force", action="store_true", help="overwrite existing files")
+    if target is not None:
+        from machinedsl.targets.options import add_arguments
+
+        group = p.add_argument_group(f"options of target {target.name}", target.summary)
+        add_arguments(group, target.Options)
+    return p
+
+
+def list_targets(targets: dict) -> int:
     width = max((len(n) for n in targets), default=0)
     for name, target in targets.items():
         print(f"{name:<{width}}  {target.summary}")
     return 0
 
 
-def run(args) -> int:
-    if args.list_targets:
-        return list_targets()
-    if not args.file or not args.target:
-        raise MachineDSLError("give a machine file and --target NAME (machinedsl gen --list-targets shows the targets)")
+def chosen_target(argv: list[str]):
+    """The target named by ``--target`` in ``argv`` (None without one); an unknown name is refused."""
+    first = argparse.ArgumentParser(add_help=False)
+    first.add_argument("--target", "-t")
+    name = first.parse_known_args(argv)[0].target
+    if name is None:
+        return None, {}
+    from machinedsl.targets import available_targets
+
     targets = available_targets()
-    if args.target not in targets:
-        raise MachineDSLError(f"unknown target {args.target!r} — installed: {', '.join(targets)}")
-    if not 1 <= args.program <= 9999:
-        raise MachineDSLError(f"--program {args.program}: a Fanuc program number is 1 .. 9999")
-    machine = load_machine(args.file)
-    options = GenOptions(float32=args.float32, runtime_params=args.runtime_params, program=args.program, tol=args.tol,
-                         order=args.order)
-    files = targets[args.target].render(machine, options)
-    folder = Path(args.output)
+    if name not in targets:
+        raise MachineDSLError(f"unknown target {name!r} — installed: {', '.join(targets)}")
+    return targets[name], targets
+
+
+def run(args) -> int:
+    target, targets = chosen_target(args.argv)
+    parser = build_parser(target)
+    ns = parser.parse_args(args.argv)
+    if ns.help:
+        parser.print_help()
+        return 0
+    if ns.list_targets:
+        from machinedsl.targets import available_targets
+
+        return list_targets(available_targets())
+    if not ns.file or target is None:
+        raise MachineDSLError("give a machine file and --target NAME (machinedsl gen --list-targets shows the targets)")
+    from machinedsl.language import load_machine
+    from machinedsl.targets.options import from_arguments
+
+    options = from_arguments(target.Options, ns)
+    machine = load_machine(ns.file)
+    files = target.render(machine, options)
+    folder = Path(ns.output)
     for name in sorted(files):
-        check_writable(folder / name, args.force)  # refuse before writing anything
+        check_writable(folder / name, ns.force)  # refuse before writing anything
     for name in sorted(files):
-        path = atomic_write(folder / name, files[name], force=args.force)
+        path = atomic_write(folder / name, files[name], force=ns.force)
         print(f"wrote {path}")
     return 0

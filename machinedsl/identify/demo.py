@@ -105,7 +105,7 @@ def run_demo(out: Path, force: bool = False, say: Callable[[str], None] = print)
 def generate(machine, folder: Path, force: bool) -> dict:
     """Render the fitted machine with every installed target of ``GEN_TARGETS`` into ``folder/<target>/``."""
     try:
-        from machinedsl.targets import GenOptions, available_targets
+        from machinedsl.targets import available_targets
 
         targets = available_targets()
     except Exception:  # a broken outside plugin must not stop the demo
@@ -116,7 +116,7 @@ def generate(machine, folder: Path, force: bool) -> dict:
         if target is None:
             missing.append(name)
             continue
-        for filename, text in target.render(machine, GenOptions()).items():
+        for filename, text in target.render(machine, target.Options()).items():
             atomic_write(folder / name / filename, text, force)
         written.append(name)
     return {"written": written, "missing": missing, "installed": sorted(targets)}

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from importlib.metadata import entry_points
 
-from machinedsl.targets.base import GenOptions, Target, banner_lines, source_hash
+from machinedsl.targets.base import Target, banner_lines, source_hash
+from machinedsl.targets.options import CodeOptions, COptions, Options, TableOptions, option
 
 GROUP = "machinedsl.targets"
 
@@ -19,4 +20,5 @@ def available_targets() -> dict[str, Target]:
     return found
 
 
-__all__ = ["GROUP", "GenOptions", "Target", "available_targets", "banner_lines", "source_hash"]
+__all__ = ["GROUP", "COptions", "CodeOptions", "Options", "TableOptions", "Target", "available_targets", "banner_lines",
+           "option", "source_hash"]

@@ -1,15 +1,16 @@
 """What a code or table target is: a plugin that renders Jinja templates from ``templates/<name>/``.
 
 A target (entry-point group ``machinedsl.targets``) declares its ``name``, a one-line ``summary``,
-its template folder and ``render(machine, options) -> {file name: text}``. Computation happens in
-Python; templates only lay out text (StrictUndefined, trim_blocks, lstrip_blocks).
+its template folder, its options (``Options``: a frozen dataclass, see ``targets.options``; the command line
+is generated from it), the files it renders (``files``: name patterns) and
+``render(machine, options) -> {file name: text}``. Computation happens in Python; templates only lay out
+text (StrictUndefined, trim_blocks, lstrip_blocks).
 """
 
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import fields
 from pathlib import Path
 
 import jinja2
@@ -17,19 +18,7 @@ import jinja2
 from machinedsl import __version__
 from machinedsl.model import Machine
 from machinedsl.resources import resource_dir
-
-
-@dataclass(frozen=True)
-class GenOptions:
-    """Options every target may read; ``extra`` carries target-specific ones (name -> value)."""
-
-    float32: bool = False  # --float: single precision throughout
-    runtime_params: bool = False  # --runtime-params: error parameters as an argument, not constants
-    program: int = 9100  # --program: Fanuc O-number
-    tol: float = 0.5  # --tol: table interpolation tolerance, µm
-    order: int = 2  # --order: error expansion of the code targets, 1 (fastest) or 2 (third-order remainder)
-    values: Mapping[str, float] | None = None  # error-parameter values by symbol, overriding the file's
-    extra: Mapping[str, object] = field(default_factory=dict)
+from machinedsl.targets.options import Options
 
 
 def source_hash(machine: Machine) -> str:
@@ -54,9 +43,26 @@ class Target:
     summary: str = ""
     #: folder under the package's ``templates/`` (built-ins) or an absolute path (outside plugins)
     template_folder: str | Path = ""
+    #: the target's options (a frozen dataclass of ``option(...)`` fields)
+    Options: type = Options
+    #: the files ``render`` may write: ``str.format`` patterns of ``name``, ``NAME`` (the machine's name),
+    #: ``axis`` (one file per axis) and the options' fields (``O{program:04d}_{name}.nc``)
+    files: tuple[str, ...] = ()
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: Options) -> dict[str, str]:
         raise NotImplementedError  # pragma: no cover - abstract
+
+    def file_names(self, machine: Machine, options: Options) -> tuple[str, ...]:
+        """Every file name ``render`` may return for this machine and these options (``files`` expanded)."""
+        known = {f.name: getattr(options, f.name) for f in fields(options)}
+        known.update(name=machine.name, NAME=machine.name.upper())
+        out: list[str] = []
+        for pattern in self.files:
+            if "{axis}" in pattern:
+                out += [pattern.format(axis=a, **known) for a in machine.axis_names]
+            else:
+                out.append(pattern.format(**known))
+        return tuple(out)
 
     def environment(self) -> jinja2.Environment:
         folder = Path(self.template_folder)

@@ -8,9 +8,9 @@ literals so that ``-Wdouble-promotion`` stays quiet).
 from __future__ import annotations
 
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
 from machinedsl.targets.code import CodeTarget, Printed, reads
 from machinedsl.targets.lowering import IRFunction, Lowered
+from machinedsl.targets.options import COptions
 from machinedsl.targets.printers import CPrinter, float_literal
 
 
@@ -29,7 +29,7 @@ def print_function(function: IRFunction, runtime: tuple[str, ...], real: str, fl
     return Printed(function.name, used, tuple(lines), function.operations)
 
 
-def c_functions(machine: Machine, low: Lowered, options: GenOptions, real: str, prefix: str = "") -> dict[str, Printed]:
+def c_functions(machine: Machine, low: Lowered, options: COptions, real: str, prefix: str = "") -> dict[str, Printed]:
     """The three functions' bodies, keyed error / nominal / compensate."""
     runtime = low.runtime_params
     error_out = {name: f"out[{k}]" for k, name in enumerate(("ex", "ey", "ez", "ea", "eb", "ec"))}
@@ -47,9 +47,10 @@ class CTarget(CodeTarget):
     identifier_language = "c"
     summary = "C99 <name>_error.h/.c: error, nominal position, compensated command; no malloc, only <math.h>"
     template_folder = "c"
+    Options = COptions
     files = ("{name}_error.h", "{name}_error.c")
 
-    def c_context(self, machine: Machine, options: GenOptions, prefix: str = "") -> dict:
+    def c_context(self, machine: Machine, options: COptions, prefix: str = "") -> dict:
         low = self.lowered(machine, options)
         ctx = self.context(machine, options, low)
         real = f"{machine.name}_real"
@@ -64,7 +65,7 @@ class CTarget(CodeTarget):
         )
         return ctx
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: COptions) -> dict[str, str]:
         ctx = self.c_context(machine, options)
         env = self.environment()
         return {f"{machine.name}_error.h": env.get_template("error.h.j2").render(ctx),

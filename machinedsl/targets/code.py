@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from machinedsl.errors import MachineDSLError
+from machinedsl.errors import Diagnostic, Location, MachineDSLError, MachineFileError
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions, Target, banner_lines
+from machinedsl.targets.base import Target, banner_lines
 from machinedsl.targets.identifiers import check_identifiers
 from machinedsl.targets.lowering import IRFunction, Lowered, lower
+from machinedsl.targets.options import CodeOptions
 
 COMPONENTS = (("ex", "um"), ("ey", "um"), ("ez", "um"), ("ea", "urad"), ("eb", "urad"), ("ec", "urad"))
 
@@ -38,14 +39,29 @@ def compensation_note(low: Lowered) -> str:
     return f"moves {', '.join(plan.axes)} to correct the position error{held}"
 
 
+def input_location(machine: Machine, name: str) -> Location | None:
+    """Where an input of the generated functions is declared: its axis (also for ``dir_<AXIS>``) or its param."""
+    axis = name.removeprefix("dir_")
+    for joint in machine.joints:
+        if joint.axis == axis:
+            return joint.location
+    return next((p.location for p in machine.params if p.name == name), None)
+
+
+def refuse_input(machine: Machine, name: str, message: str) -> MachineFileError:
+    """A located one-line refusal about one input (FILE:LINE:COL: message), to be raised by the caller."""
+    return MachineFileError([Diagnostic(input_location(machine, name) or Location(machine.path, 1, 1), message)])
+
+
 class CodeTarget(Target):
     """A target that prints the three lowered functions; subclasses say how."""
 
+    Options = CodeOptions
     degrees = False  # rs274ngc and Macro B: trigonometry in degrees
     #: the language whose identifiers the machine's names become (None: names only appear in strings)
     identifier_language: str | None = None
 
-    def lowered(self, machine: Machine, options: GenOptions) -> Lowered:
+    def lowered(self, machine: Machine, options: CodeOptions) -> Lowered:
         self.check_names(machine)
         return lower(machine, options, degrees=self.degrees)
 
@@ -66,7 +82,7 @@ class CodeTarget(Target):
     def banner(machine: Machine, prefix: str, suffix: str = "") -> str:
         return "\n".join(f"{prefix}{line}{suffix}" for line in banner_lines(machine))
 
-    def context(self, machine: Machine, options: GenOptions, low: Lowered) -> dict:
+    def context(self, machine: Machine, options: CodeOptions, low: Lowered) -> dict:
         """What every template gets: machine facts, inputs, parameters, units."""
         return {
             "name": machine.name,
@@ -82,6 +98,5 @@ class CodeTarget(Target):
             "compensated_axes": list(low.plan.axes),
             "held_axes": list(low.plan.held),
             "components": COMPONENTS,
-            "float32": options.float32,
             "compensation_note": compensation_note(low),
         }

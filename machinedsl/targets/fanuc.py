@@ -14,13 +14,15 @@ SIN/COS in degrees, piecewise models as ``IF [..] THEN`` lines, ``M99`` at the e
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import sympy as sp
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
 from machinedsl.targets.code import CodeTarget
 from machinedsl.targets.lowering import IRFunction, Statement, hoist_piecewise, limit_size
+from machinedsl.targets.options import CodeOptions, option
 from machinedsl.targets.printers import MacroBPrinter, bracket_depth, deeper_than
 
 ARGUMENTS = {"A": 1, "B": 2, "C": 3, "I": 4, "J": 5, "K": 6, "D": 7, "E": 8, "F": 9, "H": 11, "M": 13, "Q": 17,
@@ -31,6 +33,18 @@ MAX_DEPTH = 5
 RESULTS = 100  # #100..#105 errors, #106.. commands
 COMMON_TEMPS = range(120, 200)
 RETAINED = 500
+
+
+@dataclass(frozen=True)
+class FanucOptions(CodeOptions):
+    """Macro B: the program number as well."""
+
+    program: int = option(9100, "Fanuc program number O<N> (the G65 P<N> call), 1 .. 9999")
+
+    def check(self) -> None:
+        super().check()
+        if not 1 <= self.program <= 9999:
+            raise MachineDSLError(f"--program {self.program}: a Fanuc program number is 1 .. 9999")
 
 
 def argument_letters(inputs: tuple[str, ...]) -> dict[str, str]:
@@ -103,9 +117,11 @@ class FanucTarget(CodeTarget):
     name = "fanuc"
     summary = "Fanuc Custom Macro B program O9100 (G65 P9100 X.. Y..): errors in #100-#105, commands in #106.."
     template_folder = "fanuc"
+    Options = FanucOptions
+    files = ("O{program:04d}_{name}.nc",)
     degrees = True
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: FanucOptions) -> dict[str, str]:
         low = self.lowered(machine, options)
         letters = argument_letters(low.inputs)
         fixed = {n: f"#{ARGUMENTS[letters[n]]}" for n in low.inputs}

@@ -11,11 +11,11 @@ after load. Also written: ``<name>_comp.hal`` (wiring to LinuxCNC's external off
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass
 
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
 from machinedsl.targets.c import CTarget
+from machinedsl.targets.options import COptions, Options, check_order, order_option
 
 
 def pin_name(name: str) -> str:
@@ -23,13 +23,26 @@ def pin_name(name: str) -> str:
     return name.lower()
 
 
+@dataclass(frozen=True)
+class HalOptions(Options):
+    """The component always takes its parameters as HAL parameters (runtime) and computes in double."""
+
+    order: int = order_option()
+
+    def check(self) -> None:
+        super().check()
+        check_order(self.order)
+
+
 class HalTarget(CTarget):
     name = "linuxcnc-hal"
     summary = "LinuxCNC HAL component <name>_comp (.comp for halcompile) + HAL/INI wiring to external offsets"
     template_folder = "linuxcnc-hal"
+    Options = HalOptions
+    files = ("{name}_comp.comp", "{name}_comp.hal", "{name}_eoffset.ini")
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
-        options = replace(options, runtime_params=True, float32=False)
+    def render(self, machine: Machine, options: HalOptions) -> dict[str, str]:
+        options = COptions(values=options.values, order=options.order, runtime_params=True, float32=False)
         ctx = self.c_context(machine, options, prefix="v_")
         ctx.update(
             comp=f"{machine.name}_comp",

@@ -16,11 +16,12 @@ from __future__ import annotations
 import sympy as sp
 
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
-from machinedsl.targets.code import CodeTarget, reads
+from machinedsl.targets.code import CodeTarget, reads, refuse_input
 from machinedsl.targets.lowering import IRFunction, hoist_piecewise, limit_size
+from machinedsl.targets.options import CodeOptions
 from machinedsl.targets.printers import NgcPrinter, deeper_than, fixed_literal
 
+MAX_ARGUMENTS = 30  # o<sub> call takes #1..#30
 MAX_LINE = 200  # rs274ngc reads lines of up to 255 characters; keep a margin for the assignment
 
 
@@ -63,14 +64,18 @@ class LinuxCNCTarget(CodeTarget):
     name = "linuxcnc"
     summary = "rs274ngc subroutines <name>_error.ngc (#<_ex>..) and <name>_comp.ngc (#<_c_X>..) for LinuxCNC"
     template_folder = "linuxcnc"
+    files = ("{name}_error.ngc", "{name}_comp.ngc", "{name}_params.ngc")  # params only with --runtime-params
     degrees = True
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: CodeOptions) -> dict[str, str]:
         low = self.lowered(machine, options)
         ctx = self.context(machine, options, low)
         names = {n: f"#{k + 1}" for k, n in enumerate(low.inputs)}
-        if len(low.inputs) > 30:
-            raise ValueError(f"{machine.name}: rs274ngc takes at most 30 arguments, the machine has {len(low.inputs)} inputs")
+        if len(low.inputs) > MAX_ARGUMENTS:
+            raise refuse_input(machine, low.inputs[MAX_ARGUMENTS],
+                               f"cannot generate linuxcnc code: rs274ngc takes at most {MAX_ARGUMENTS} arguments, "
+                               f"machine {machine.name} has {len(low.inputs)} inputs ({low.inputs[MAX_ARGUMENTS]} "
+                               "is the first too many) — use the python or c target")
         params = {p: f"#<_{machine.name}_{p}>" for p in low.runtime_params}
         names.update(params)
         error_out = {c: f"#<_{c}>" for c, _ in ctx["components"]}

@@ -22,7 +22,7 @@ components would trade orientation for position. A machine without linear axes g
 unchanged (``CompensationPlan.axes`` is empty) and the targets say so in a comment.
 
 Error-parameter values: without ``runtime_params`` the file's known values (overridden by
-``GenOptions.values``) are put in as constants; a parameter with no value is an error (MachineDSLError),
+``CodeOptions.values``) are put in as constants; a parameter with no value is an error (MachineDSLError),
 never silently zero. With ``runtime_params`` every error parameter (``machine.parameters`` order) is an
 input of the functions, with the known values (else 0) as defaults.
 """
@@ -48,7 +48,7 @@ from machinedsl.kinematics.derive import (
     term_symbol,
 )
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
+from machinedsl.targets.options import CodeOptions
 
 TEMP_PREFIX = "_t"
 
@@ -151,7 +151,7 @@ def input_defaults(machine: Machine) -> dict[str, float]:
     return out
 
 
-def parameter_values(machine: Machine, options: GenOptions) -> dict[str, float]:
+def parameter_values(machine: Machine, options: CodeOptions) -> dict[str, float]:
     """Known error-parameter values by symbol: the file's, overridden by ``options.values``."""
     values = {p.symbol: float(p.value) for p in machine.parameters if p.value is not None}
     given = dict(options.values or {})
@@ -182,7 +182,7 @@ def _pseudo_inverse(jac: sp.Matrix) -> sp.Matrix:
     return (inverse * jac.T).applyfunc(sp.cancel)
 
 
-def model_expressions(machine: Machine, options: GenOptions) -> tuple[ModelExpressions, tuple[str, ...], tuple[float, ...]]:
+def model_expressions(machine: Machine, options: CodeOptions) -> tuple[ModelExpressions, tuple[str, ...], tuple[float, ...]]:
     """Error, nominal position and compensated command of ``machine`` (see module docstring).
 
     The error is Σ column_k · value_k with each term's value a stage of its own (named as the term, e.g.
@@ -394,7 +394,7 @@ def limit_size(function: IRFunction, fits: Callable[[sp.Expr], bool], prefix: st
     return _function(function.name, function.inputs, temporaries + out, outputs)
 
 
-def lower(machine: Machine, options: GenOptions, degrees: bool = False) -> Lowered:
+def lower(machine: Machine, options: CodeOptions, degrees: bool = False) -> Lowered:
     """The three functions of every code target: error, nominal_position, compensate."""
     exprs, runtime, defaults = model_expressions(machine, options)
     inputs = tuple(machine.inputs) + runtime

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
 from machinedsl.targets.code import CodeTarget, Printed, reads
 from machinedsl.targets.lowering import IRFunction
+from machinedsl.targets.options import CodeOptions
 from machinedsl.targets.printers import NumpyPrinter, float_literal
 
 
@@ -32,7 +32,7 @@ class PythonTarget(CodeTarget):
     template_folder = "python"
     files = ("{name}_error.py",)
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: CodeOptions) -> dict[str, str]:
         low = self.lowered(machine, options)
         runtime = low.runtime_params
         ctx = self.context(machine, options, low)

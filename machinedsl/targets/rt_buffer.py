@@ -8,12 +8,12 @@ The buffer holds 4 × (Nx+1)(Ny+1)(Nz+1) values (seed 003 §4.1). At each grid n
   3     |ω|: the magnitude of the orientation error at the node, µrad — what X, Y, Z cannot compensate,
         for the controller to monitor or limit (the paper does not say what its fourth value is).
 
-The table is evaluated with the rotary axes held at fixed positions (default 0; GenOptions.extra["at"]),
+The table is evaluated with the rotary axes held at fixed positions (default 0; option ``at``, ``--at A=90,C=0``),
 at t = 0, and with every approach direction dir_<AXIS> = 0: the mean of the two directions, so backlash
 (b/2·dir) stays out of the table and is left to the controller's reversal compensation.
 
-The grid: GenOptions.extra["grid"] = (Nx, Ny, Nz) intervals, or chosen per axis so that the interpolation
-error of Δx, Δy, Δz stays below GenOptions.tol (µm, default 0.5; the 4th value does not drive the grid). The
+The grid: option ``grid`` = (Nx, Ny, Nz) intervals (``--grid 24,20,16``), or chosen per axis so that the interpolation
+error of Δx, Δy, Δz stays below option ``tol`` (µm, default 0.5; the 4th value does not drive the grid). The
 stated tolerances (``RtBuffer.tolerance`` in µm for Δx, Δy, Δz and ``orientation_tolerance`` in µrad for |ω|,
 also in the generated header) are 1.25 × the largest difference between the trilinear lookup and the
 first-order model at the check points (cell centres and edge midpoints, up to 20 000 of them, and 4 000
@@ -26,6 +26,7 @@ it returns 1 when a position was outside the table and was clamped to its edge, 
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,9 +34,26 @@ import numpy as np
 from machinedsl.errors import MachineDSLError
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions, Target, banner_lines
+from machinedsl.targets.base import Target, banner_lines
+from machinedsl.targets.options import TableOptions, option
 
 MAX_INTERVALS = 128
+
+
+@dataclass(frozen=True)
+class RtBufferOptions(TableOptions):
+    """The buffer: scalar type, grid, the positions of the axes it does not span."""
+
+    float32: bool = option(False, "single precision table and lookup (float, F literals)", flag="--float")
+    grid: tuple[int, ...] | None = option(None, "intervals along the three grid axes, e.g. 24,20,16 (default: chosen "
+                                                "for --tol)")
+    at: Mapping[str, float] | None = option(None, "positions of the other axes (and values of params) the table "
+                                                  "is evaluated at, e.g. A=90,C=0 (default: 0)")
+
+    def check(self) -> None:
+        super().check()
+        if self.grid is not None and (len(self.grid) != 3 or min(self.grid) < 1 or max(self.grid) > 4096):
+            raise MachineDSLError("rt-buffer: --grid takes three interval counts between 1 and 4096")
 
 
 @dataclass(frozen=True)
@@ -73,11 +91,11 @@ def grid_axes(machine: Machine) -> tuple[str, str, str]:
 class _Field:
     """Compensation and orientation-error magnitude at arrays of grid-axis positions."""
 
-    def __init__(self, machine: Machine, options: GenOptions, model: FirstOrderModel | None = None):
+    def __init__(self, machine: Machine, options: RtBufferOptions, model: FirstOrderModel | None = None):
         self.machine = machine
         self.model = model or FirstOrderModel(machine)
         self.axes = grid_axes(machine)
-        at = dict(options.extra.get("at", {}) or {})
+        at = dict(options.at or {})
         unknown = set(at) - set(machine.axis_names) - {p.name for p in machine.params}
         if unknown:
             raise MachineDSLError(f"rt-buffer: 'at' names unknown inputs: {', '.join(sorted(unknown))}")
@@ -136,7 +154,7 @@ def _axis_intervals(field: _Field, lo, hi, axis: int, budget: float) -> int:
         n = min(2 * n, MAX_INTERVALS)
 
 
-def build_buffer(machine: Machine, options: GenOptions, model: FirstOrderModel | None = None) -> RtBuffer:
+def build_buffer(machine: Machine, options: RtBufferOptions, model: FirstOrderModel | None = None) -> RtBuffer:
     """The table for ``machine`` (see the module docstring for its content, grid and stated tolerance).
 
     ``model``: the machine's FirstOrderModel, if one is at hand (compiling it is the slow part).
@@ -147,14 +165,9 @@ def build_buffer(machine: Machine, options: GenOptions, model: FirstOrderModel |
         raise MachineDSLError("rt-buffer needs a range on each of " + ", ".join(field.axes))
     lo = np.array([float(j.range[0]) for j in joints])
     hi = np.array([float(j.range[1]) for j in joints])
-    grid = options.extra.get("grid")
-    if grid is not None:
-        intervals = tuple(int(v) for v in grid)
-        if len(intervals) != 3 or min(intervals) < 1 or max(intervals) > 4096:
-            raise MachineDSLError("rt-buffer: grid takes three interval counts between 1 and 4096")
+    if options.grid is not None:
+        intervals = tuple(int(v) for v in options.grid)
     else:
-        if options.tol <= 0:
-            raise MachineDSLError("rt-buffer: --tol must be positive (µm)")
         intervals = tuple(_axis_intervals(field, lo, hi, k, options.tol / 3) for k in range(3))
     mesh = np.meshgrid(*[_nodes(lo[k], hi[k], intervals[k]) for k in range(3)], indexing="ij")
     values = field(*mesh)
@@ -193,11 +206,13 @@ class RtBufferTarget(Target):
     name = "rt-buffer"
     summary = "seed 003's compensation buffer: static C table 4 x (Nx+1)(Ny+1)(Nz+1) and a trilinear lookup"
     template_folder = "rt-buffer"
+    Options = RtBufferOptions
+    files = ("{name}_rt_buffer.h", "{name}_rt_buffer.c")
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: RtBufferOptions) -> dict[str, str]:
         return self.render_buffer(machine, build_buffer(machine, options), options)
 
-    def render_buffer(self, machine: Machine, buffer: RtBuffer, options: GenOptions) -> dict[str, str]:
+    def render_buffer(self, machine: Machine, buffer: RtBuffer, options: RtBufferOptions) -> dict[str, str]:
         """The header and C file of an already built ``buffer``."""
         prefix = f"{c_identifier(machine.name)}_rt"
         fmt = (lambda v: c_literal(v, True)) if options.float32 else (lambda v: c_literal(v, False))

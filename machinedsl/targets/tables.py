@@ -2,7 +2,7 @@
 
 A table holds compensation values at equidistant points of an axis (or a grid of axes); the controller
 interpolates between them. The spacing is chosen as the widest whose interpolation error, checked on a
-fine grid, stays under the tolerance (``GenOptions.tol``, µm; µrad for angular values), and reported in
+fine grid, stays under the tolerance (``TableOptions.tol``, µm; µrad for angular values), and reported in
 every table's header. Compensation values are the negative of errors (DESIGN.md §2) unless a
 controller's own convention says otherwise; every header states which.
 """
@@ -23,7 +23,8 @@ from machinedsl.kinematics.chain import axis_symbol
 from machinedsl.kinematics.derive import pose_jacobian
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions, Target, banner_lines
+from machinedsl.targets.base import Target, banner_lines
+from machinedsl.targets.options import Options, TableOptions
 
 
 class TableWarning(UserWarning):
@@ -93,7 +94,7 @@ def choose_spacing(f: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, 
     return Spacing(lo, hi, n, err(n))
 
 
-def require_values(machine: Machine, options: GenOptions) -> dict[str, float]:
+def require_values(machine: Machine, options: Options) -> dict[str, float]:
     """Error-parameter values for a table: the file's, overridden by ``options.values``; all must be known."""
     values = dict(options.values or {})
     missing = [p.symbol for p in machine.parameters if p.value is None and p.symbol not in values]
@@ -201,7 +202,9 @@ def fmt(value: float, decimals: int = 6) -> str:
 class TableTarget(Target):
     """Base of the table targets: templates under ``templates/<name>/``; header lines shared."""
 
-    def header(self, machine: Machine, options: GenOptions) -> list[str]:
+    Options = TableOptions
+
+    def header(self, machine: Machine, options: TableOptions) -> list[str]:
         return banner_lines(machine) + [f"tolerance: {options.tol:g} um (interpolation error of every table below it)"]
 
     def warn(self, message: str) -> None:

@@ -9,9 +9,9 @@ point, where it is zero. On a rotary axis that turns a full revolution the value
 zero. Written as ``fanuc_pitch.txt`` (the header and a readable table) and ``fanuc_pitch.prm``
 (parameter tape: 3620 reference point, 3621/3622 first/last point, 3623 magnification, 3624 interval in
 detection units, 1851 backlash, 10000+ data). Interval chosen for linear interpolation between points
-(parameter 3605#0 = 1, interpolated pitch error compensation). ``GenOptions.extra``:
-``fanuc_unit_um`` (linear detection unit, default 0.1 µm), ``fanuc_unit_deg`` (rotary, default 0.00001°,
-IS-D: a coarser unit rounds by more than 0.5 µrad).
+(parameter 3605#0 = 1, interpolated pitch error compensation). Options: ``unit_um`` (``--unit-um``, linear
+detection unit, default 0.1 µm), ``unit_deg`` (``--unit-deg``, rotary, default 0.00001°, IS-D: a coarser
+unit rounds by more than 0.5 µrad).
 
 ``fanuc-grid``: a grid over the linear axes (all rotary axes at 0) of compensation vectors: the
 change of the linear-axis commands that cancels the position error there (first order, the pose
@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
+from machinedsl.targets.options import TableOptions, option
 from machinedsl.targets.tables import (
     AxisErrors,
     TableTarget,
@@ -44,15 +45,32 @@ from machinedsl.targets.tables import (
 MAX_PITCH_POINTS = 1024
 
 
+@dataclass(frozen=True)
+class PitchOptions(TableOptions):
+    """The detection units as well."""
+
+    unit_um: float = option(0.1, "detection unit of the linear axes, um", metavar="UM")
+    unit_deg: float = option(0.00001, "detection unit of the rotary axes, deg (IS-D; a coarser unit rounds by "
+                                      "more than 0.5 urad)", metavar="DEG")
+
+    def check(self) -> None:
+        super().check()
+        for flag, value in (("--unit-um", self.unit_um), ("--unit-deg", self.unit_deg)):
+            if not value > 0:
+                raise MachineDSLError(f"{flag} {value:g}: a detection unit must be positive")
+
+
 class FanucPitch(TableTarget):
     name = "fanuc-pitch"
     summary = "Fanuc pitch error compensation (incremental values, reference point, parameter tape)"
     template_folder = "fanuc-pitch"
+    Options = PitchOptions
+    files = ("fanuc_pitch.txt", "fanuc_pitch.prm")
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: PitchOptions) -> dict[str, str]:
         errors = AxisErrors(machine, require_values(machine, options))
-        unit_um = float(options.extra.get("fanuc_unit_um", 0.1))
-        unit_deg = float(options.extra.get("fanuc_unit_deg", 0.00001))
+        unit_um = options.unit_um
+        unit_deg = options.unit_deg
         axes, data = [], []
         next_number = 0
         for number, axis in enumerate(machine.axis_names, start=1):
@@ -160,8 +178,9 @@ class FanucGrid(TableTarget):
     name = "fanuc-grid"
     summary = "Fanuc 3-D error compensation: grid of compensation vectors over the linear axes (trilinear)"
     template_folder = "fanuc-grid"
+    files = ("fanuc_grid.csv",)
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: TableOptions) -> dict[str, str]:
         errors = AxisErrors(machine, require_values(machine, options))
         linear = [j.axis for j in machine.axes if j.kind == "linear"]
         if not linear:

@@ -18,7 +18,7 @@ import numpy as np
 from machinedsl.compensate.values import workspace_grid
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
+from machinedsl.targets.options import TableOptions
 from machinedsl.targets.tables import TableTarget, axis_range, choose_spacing, fmt, require_values
 from machinedsl.terms.base import DIRECTION, TIME, Q
 
@@ -52,8 +52,9 @@ class ISGVolumetric(TableTarget):
     name = "isg"
     summary = "Beckhoff/ISG volumetric compensation: component-error tables per axis (ISO symbols, mm/rad)"
     template_folder = "isg"
+    files = ("ISG_{axis}.csv", "ISG_{axis}_neg.csv", "ISG_location.csv")
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: TableOptions) -> dict[str, str]:
         values = require_values(machine, options)
         model = FirstOrderModel(machine)
         names = [t.name for t in machine.terms]

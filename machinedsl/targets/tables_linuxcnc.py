@@ -5,32 +5,46 @@ lines, no comments: LinuxCNC stops reading at the first line that is not three n
 the actual positions (nominal + error), type 1 the trims (nominal − actual, the correction LinuxCNC adds);
 forward/reverse are the two approach directions (backlash). The error is the model's error along the
 joint's own motion with the other joints at 0. ``comp.ini`` carries the header (units, sign convention,
-spacing, interpolation error) and the ``[JOINT_n]`` entries. ``GenOptions.extra["comp_type"]``: 0 or 1.
+spacing, interpolation error) and the ``[JOINT_n]`` entries. Option ``comp_type`` (``--comp-type``): 0 or 1.
 """
 
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
+from machinedsl.targets.options import TableOptions, option
 from machinedsl.targets.tables import AxisErrors, TableTarget, axis_range, choose_spacing, fmt, require_values
 
 MAX_POINTS = 256
+
+
+@dataclass(frozen=True)
+class CompOptions(TableOptions):
+    """The compensation file type as well."""
+
+    comp_type: int = option(0, "COMP_FILE_TYPE: 0 holds actual positions (nominal + error), 1 the trims "
+                               "(nominal - actual)", choices=(0, 1))
+
+    def check(self) -> None:
+        super().check()
+        if self.comp_type not in (0, 1):
+            raise MachineDSLError(f"--comp-type {self.comp_type}: LinuxCNC's compensation file type is 0 or 1")
 
 
 class LinuxCNCComp(TableTarget):
     name = "linuxcnc-comp"
     summary = "LinuxCNC joint compensation files (COMP_FILE, types 0/1) with INI entries"
     template_folder = "linuxcnc-comp"
+    Options = CompOptions
+    files = ("{axis}.comp", "comp.ini")
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
-        comp_type = int(options.extra.get("comp_type", 0))
-        if comp_type not in (0, 1):
-            raise MachineDSLError("linuxcnc-comp: comp_type must be 0 or 1")
+    def render(self, machine: Machine, options: CompOptions) -> dict[str, str]:
+        comp_type = options.comp_type
         errors = AxisErrors(machine, require_values(machine, options))
         env = self.environment()
         files: dict[str, str] = {}

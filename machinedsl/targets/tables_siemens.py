@@ -9,15 +9,18 @@ output): the correction added to the output axis (the negative of the error alon
 while the input axis moves), in mm; only pairs with an effect above tol/10 are written. The LEC of a
 linear axis and the CEC tables into it share the tolerance (tol / number of linear axes each). Axes are named
 ``<AXIS>1`` (X1, Y1, ...), the usual machine-axis names; rename them to the machine's. At most
-``GenOptions.extra["siemens_max_points"]`` (default 125, MD38000 / MD18342) points per table.
+``max_points`` (``--max-points``, default 125, MD38000 / MD18342) points per table.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
+from machinedsl.targets.options import TableOptions, option
 from machinedsl.targets.tables import (
     AxisErrors,
     TableTarget,
@@ -29,14 +32,28 @@ from machinedsl.targets.tables import (
 )
 
 
+@dataclass(frozen=True)
+class SiemensOptions(TableOptions):
+    """The controller's table size as well."""
+
+    max_points: int = option(125, "points per table the controller takes (MD38000 / MD18342)")
+
+    def check(self) -> None:
+        super().check()
+        if self.max_points < 2:
+            raise MachineDSLError(f"--max-points {self.max_points}: a table needs at least 2 points")
+
+
 class SiemensComp(TableTarget):
     name = "siemens"
     summary = "SINUMERIK $AA_ENC_COMP (LEC) and $AN_CEC (cross-error) compensation program"
     template_folder = "siemens"
+    Options = SiemensOptions
+    files = ("COMP_{NAME}.MPF",)
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: SiemensOptions) -> dict[str, str]:
         errors = AxisErrors(machine, require_values(machine, options))
-        max_points = int(options.extra.get("siemens_max_points", 125))
+        max_points = options.max_points
         lec, cec = [], []
         header = self.header(machine, options) + [
             "SINUMERIK compensation tables: LEC ($AA_ENC_COMP) per axis, CEC ($AN_CEC) per pair of linear axes",
