@@ -81,3 +81,18 @@ def test_runtime_params_as_globals(tmp_path):
     got = _run(tmp_path, f"o<vmc3_params> call\n{sets}\n" + _program(m, inputs, 3))
     error = python_module(m, values=values).error(**inputs)
     assert np.abs(got["ex"] / 1000 - error[:, 0]).max() < 1e-5
+
+
+def test_more_than_thirty_inputs_is_a_located_refusal(tmp_path, capsys):
+    """rs274ngc's o-call takes #1..#30: the 31st input is named, with its line, and gen exits 2 (no traceback)."""
+    from machinedsl.cli import main
+
+    params = "\n".join(f"    param P{k} = {k}" for k in range(30))
+    path = tmp_path / "wide.machine"
+    path.write_text(f"machine wide {{\n{params}\n    base bed\n    linear X: slide on bed along +x range 0 .. 1\n"
+                    "    workpiece part on slide\n    tool tip on bed at (0, 0, P0 + P29)\n"
+                    "    errors X { EXX = poly(1) [1] }\n}\n")
+    assert main(["gen", str(path), "--target", "linuxcnc", "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.splitlines()[0] == (f"{path}:31:11: cannot generate linuxcnc code: rs274ngc takes at most 30 arguments, "
+                                   "machine wide has 31 inputs (P29 is the first too many) — use the python or c target")
