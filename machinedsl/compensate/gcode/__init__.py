@@ -1,0 +1,59 @@
+"""G-code rewriting: every G0/G1/G2/G3 move replaced by straight moves to corrected absolute targets.
+
+The program's axis words are machine-axis commands (no work offsets are applied: G54..G59 and tool
+length offsets pass through, and the program is taken as written in machine coordinates). Each move is
+a path q₀(s) in axis space — a straight line for G0/G1, an arc (helical where the normal axis moves) for
+G2/G3 in the G17/G18/G19 plane. The rewritten program visits corrected commands q_c(s) =
+correct(q₀(s)) at nodes along the path, joined by straight moves; a segment is halved until the exact
+model, moved along the straight segment between corrected nodes, stays within ``0.6 · tol`` µm of the
+intended path at the quarter points (the rest of ``tol`` is left for what lies between those samples
+and for the output resolution of 1e-6 mm / 1e-7 in / 1e-6 deg). Corrections are computed on absolute
+targets; in G91 the increments are differences of the rounded absolute outputs, so nothing accumulates.
+
+Approach directions (``dir_<AXIS>``, for backlash) follow each axis's direction of travel; moves are
+split where an axis reverses (arcs at quadrant points), and a reversal emits the short move that takes
+up the change of correction. Time ``t`` is 0; params keep the file's values.
+
+Passed through untouched: comments, unrecognised words (M, S, T, F on its own line, G54, G64 P.., ...),
+and every line without axis words. Rejected with FILE:LINE:COL: G-codes that move the machine or change
+coordinates in ways the rewriter cannot follow (G28, G30, G53, G92, G10, canned cycles, G93 inverse time,
+splines, lathe diameter mode), o-word control flow, and expressions or parameters in a move.
+
+The modules follow the data: ``tokens`` (one pass per line) → ``interpret`` (the modal state, each line's
+move) → ``geometry`` (``Arc``, paths, pieces) → ``subdivide`` (corrected nodes within tol) → ``output``
+(text); ``rewrite`` runs them block by block.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from machinedsl.compensate.gcode.rewrite import Rewriter
+from machinedsl.errors import MachineDSLError
+from machinedsl.model import Machine
+
+__all__ = ["Rewriter", "compensate_gcode_file", "compensate_program"]
+
+
+def compensate_program(machine: Machine, text: str, values: Mapping[str, float] | None = None, tol_um: float = 0.5,
+                       model: str = "exact", path: str = "<program>", mode: str = "position") -> tuple[str, dict]:
+    """Rewrite a G-code program (text) for ``machine``; returns (text, summary)."""
+    if not tol_um > 0:
+        raise MachineDSLError("the tolerance must be positive (um)")
+    out: list[str] = []
+    summary = Rewriter(machine, values, tol_um, model, mode).rewrite(text.splitlines(), path, out.append)
+    return "\n".join(out) + ("\n" if text.endswith("\n") or not text else ""), summary
+
+
+def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
+                          tol_um: float = 0.5, model: str = "exact", force: bool = False, mode: str = "position") -> str:
+    """Rewrite the program in ``source`` into ``output``; returns a one-paragraph summary."""
+
+    from machinedsl.io import atomic_write, check_writable, read_text
+
+    check_writable(output, force)
+    text = read_text(source, "G-code program")
+    new, summary = compensate_program(machine, text, values, tol_um, model, str(source), mode)
+    atomic_write(output, new, force)
+    return (f"{summary['moves']} moves -> {summary['segments']} straight moves within {tol_um:g} um "
+            f"(largest correction {summary['largest_correction_um']:.2f} um)\nwrote {output}")

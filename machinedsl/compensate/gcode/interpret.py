@@ -1,0 +1,197 @@
+"""The modal interpreter: reads tokens line by line, keeps the one modal state, and returns each line's move.
+
+It follows what changes where the machine goes — units (G20/G21), distance mode (G90/G91, G90.1/G91.1), plane
+(G17/G18/G19), motion mode (G0..G3, G80) — and refuses with FILE:LINE:COL what it cannot follow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from machinedsl.compensate.gcode.geometry import PLANES, ArcWords, Move, make_arc
+from machinedsl.compensate.gcode.tokens import Token, gcode_error, is_flow_control, tokenize
+from machinedsl.compensate.gcode.units import GCODE_AXES, ProgramUnits
+from machinedsl.model import Machine
+
+REJECTED = {5.0: "G5 splines", 5.1: "G5.1 splines", 5.2: "G5.2 NURBS", 5.3: "G5.3 NURBS", 7.0: "G7 diameter mode",
+            10.0: "G10 data setting", 28.0: "G28 return home", 28.1: "G28.1", 30.0: "G30 return", 30.1: "G30.1",
+            33.0: "G33 spindle sync", 33.1: "G33.1 tapping", 38.2: "G38.2 probing", 38.3: "G38.3 probing",
+            38.4: "G38.4 probing", 38.5: "G38.5 probing", 52.0: "G52 local offset", 53.0: "G53 machine coordinates",
+            73.0: "G73 canned cycle", 74.0: "G74 canned cycle", 76.0: "G76 threading", 92.0: "G92 offset",
+            92.1: "G92.1", 92.2: "G92.2", 92.3: "G92.3", 93.0: "G93 inverse-time feed"}
+REJECTED.update({float(g): f"G{g} canned cycle" for g in range(81, 90)})
+MOTION = (0.0, 1.0, 2.0, 3.0)
+_ARC_LETTERS = "IJKR"
+
+
+@dataclass
+class Modal:
+    """The modal state that decides where a move goes."""
+
+    inch: bool = False
+    incremental: bool = False
+    arc_incremental: bool = True
+    plane: float = 17.0
+    motion: float | None = None
+
+
+@dataclass(frozen=True)
+class Line:
+    """One source line as read: its number, text, tokens, its move (or None) and the units and distance mode
+    in force after it."""
+
+    number: int
+    text: str
+    tokens: list[Token]
+    move: Move | None
+    inch: bool
+    incremental: bool
+
+
+class Interpreter:
+    """Reads a program line by line for one machine (positions in the machine file's units)."""
+
+    def __init__(self, machine: Machine, path: str):
+        self.machine = machine
+        self.path = path
+        self.units = ProgramUnits.of(machine)
+        self.axes = list(self.units.axes)
+        self.index = {a: k for k, a in enumerate(self.axes)}
+        self.range = [j.range for j in machine.axes]
+        self.modal = Modal()
+        self.position = np.zeros(len(self.axes))
+
+    def _error(self, number: int, column: int, message: str):
+        return gcode_error(self.path, number, column, message)
+
+    def read(self, number: int, raw: str) -> Line:
+        """The line numbered ``number`` (1-based) with its move, the modal state updated."""
+        if is_flow_control(raw):
+            raise self._error(number, 1, "o-word control flow (sub, call, while, if, ...) is not supported: "
+                                         "expand the program first")
+        tokens = tokenize(raw, self.path, number)
+        words = [t for t in tokens if t.kind == "word"]
+        axis_words = [t for t in words if t.letter in GCODE_AXES]
+        self._check_words(number, raw, tokens, words, axis_words)
+        self._modal_codes(number, [t for t in words if t.letter == "G"])
+        move = self._move(number, tokens, words, axis_words) if axis_words else None
+        if not axis_words:
+            arc_words = [t for t in words if t.letter in _ARC_LETTERS]
+            if arc_words and self.modal.motion in (2.0, 3.0):
+                raise self._error(number, arc_words[0].column, "an arc needs at least one axis word")
+        return Line(number, raw, tokens, move, self.modal.inch, self.modal.incremental)
+
+    def _check_words(self, number: int, raw: str, tokens: list[Token], words: list[Token],
+                     axis_words: list[Token]) -> None:
+        """Refuse block delete on a move, G-codes the rewriter cannot follow and expressions in a move."""
+        motion_words = [t for t in words if t.letter in GCODE_AXES or t.letter in _ARC_LETTERS]
+        stray = [t for t in tokens if t.kind == "other" and t.text.strip()]
+        if stray and stray[0].text.startswith("/") and stray[0] is next(t for t in tokens if t.text.strip()):
+            stray = stray[1:] if stray[0].text.strip() == "/" else stray
+        if raw.lstrip().startswith("/") and motion_words:
+            raise self._error(number, raw.index("/") + 1, "block delete ('/') on a move is not supported")
+        gs = [t for t in words if t.letter == "G"]
+        for g in gs:
+            code = round(g.value, 1)
+            if code in REJECTED:
+                raise self._error(number, g.column, f"{REJECTED[code]} is not supported by compensate (it moves or "
+                                                    "offsets the machine in ways the rewriter cannot follow)")
+        motions = [g for g in gs if round(g.value, 1) in MOTION]
+        if len(motions) > 1:
+            raise self._error(number, motions[1].column, "two motion G-codes on one line")
+        if stray and (axis_words or motions or stray[0].text[0].upper() in GCODE_AXES):
+            raise self._error(number, stray[0].column, f"{stray[0].text.strip()!r}: not a word (expressions and "
+                                                       "parameters are not supported in a move)")
+        seen: set[str] = set()
+        for t in motion_words if axis_words else ():
+            if t.letter in seen:
+                raise self._error(number, t.column, f"{t.letter} appears twice on this line")
+            seen.add(t.letter)
+        for t in axis_words:
+            if t.letter not in self.index:
+                raise self._error(number, t.column, f"axis {t.letter}: machine {self.machine.name} has no such axis "
+                                                    f"(its axes: {', '.join(self.axes)})")
+
+    def _modal_codes(self, number: int, gs: list[Token]) -> None:
+        """Apply the line's modal G-codes (a motion code after G80 on the same line wins)."""
+        m = self.modal
+        for g in gs:
+            code = round(g.value, 1)
+            if code in (20.0, 21.0):
+                m.inch = code == 20.0
+            elif code in PLANES:
+                m.plane = code
+            elif code in (90.0, 91.0):
+                m.incremental = code == 91.0
+            elif code in (90.1, 91.1):
+                m.arc_incremental = code == 91.1
+            elif code == 80.0:
+                m.motion = None
+        motions = [round(g.value, 1) for g in gs if round(g.value, 1) in MOTION]
+        if motions:
+            m.motion = motions[0]
+
+    def _move(self, number: int, tokens: list[Token], words: list[Token], axis_words: list[Token]) -> Move:
+        m = self.modal
+        if m.motion is None:
+            raise self._error(number, axis_words[0].column, "axis words without a motion mode (G0, G1, G2, G3)")
+        start = self.position.copy()
+        end = start.copy()
+        for t in axis_words:
+            k = self.index[t.letter]
+            v = self.units.to_file(k, t.value, m.inch)
+            end[k] = start[k] + v if m.incremental else v
+        arc = None
+        if m.motion in (2.0, 3.0):
+            arc = self._arc(number, words, start, end, axis_words[0].column)
+        else:
+            stray = [t for t in words if t.letter in _ARC_LETTERS]
+            if stray:
+                raise self._error(number, stray[0].column, f"{stray[0].letter} is an arc word, and the motion "
+                                                           f"mode is G{m.motion:g}")
+        self._check_range(number, end, axis_words)
+        self.position = end
+        return Move(number, tokens, m.motion == 0.0, start, end, arc)
+
+    def _check_range(self, number: int, end: np.ndarray, axis_words: list[Token]) -> None:
+        for k, a in enumerate(self.axes):
+            lo_hi = self.range[k]
+            if lo_hi is not None and not (lo_hi[0] - 1e-9 <= end[k] <= lo_hi[1] + 1e-9):
+                col = next((t.column for t in axis_words if t.letter == a), axis_words[0].column)
+                kind = "linear" if self.units.linear[k] else "rotary"
+                raise self._error(number, col, f"{a} target {self.units.to_program(k, end[k], self.modal.inch):g} "
+                                               f"is outside the axis range {lo_hi[0]:g} .. {lo_hi[1]:g} "
+                                               f"({self.machine.units.position_unit(kind)})")
+
+    def _arc(self, number: int, words: list[Token], start: np.ndarray, end: np.ndarray, column: int):
+        m = self.modal
+        a1, a2, _, o1, o2 = PLANES[m.plane]
+        for a in (a1, a2):
+            if a not in self.index or not self.units.linear[self.index[a]]:
+                raise self._error(number, column, f"an arc in G{m.plane:g} needs linear axes {a1} and {a2}; "
+                                                  f"machine {self.machine.name} has no linear axis {a}")
+        by = {t.letter: t for t in words}
+        turns = 1
+        if "P" in by:
+            p = by["P"].value
+            if p != int(p) or p < 1:
+                raise self._error(number, by["P"].column, "P (number of turns) must be a whole number >= 1")
+            turns = int(p)
+        if "R" in by and (o1 in by or o2 in by):
+            raise self._error(number, by["R"].column, "an arc takes R or the centre offsets, not both")
+        if "R" not in by and o1 not in by and o2 not in by:
+            raise self._error(number, column, f"an arc in G{m.plane:g} needs {o1}/{o2} centre offsets or R")
+        length = lambda letter: self.units.length_to_file(by[letter].value, m.inch) if letter in by else None  # noqa: E731
+        arc_words = ArcWords(length(o1), length(o2), length("R"), by["R"].value if "R" in by else 0.0, turns,
+                             m.motion == 2.0, m.arc_incremental)
+        columns = {"R": by["R"].column if "R" in by else column, "axis": column}
+        fail = lambda at, message: self._error(number, columns[at], message)  # noqa: E731
+        return make_arc(arc_words, self.index[a1], self.index[a2], start, end, fail, self.units.length_per_mm)
+
+
+def read_lines(lines, interpreter: Interpreter):
+    """Yield each line of ``lines`` (strings without newline) as a ``Line``, numbered from 1."""
+    for number, raw in enumerate(lines, start=1):
+        yield interpreter.read(number, raw)

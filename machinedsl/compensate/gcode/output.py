@@ -1,0 +1,93 @@
+"""Writing the rewritten lines: axis words of corrected nodes, the move's own line with its other words kept.
+
+Positions are written rounded to 1e-6 mm / 1e-7 in / 1e-6 deg ("ticks"). The writer remembers the last written
+position per axis, so an axis is written only where it changes, and in G91 the increments are differences of
+the rounded absolute outputs (nothing accumulates). A unit change (G20/G21) re-expresses that position.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from machinedsl.compensate.gcode.interpret import MOTION, Line
+from machinedsl.compensate.gcode.tokens import Token
+from machinedsl.compensate.gcode.units import GCODE_AXES, ProgramUnits
+
+
+class Writer:
+    """The output side of one rewrite: the last written position and the units and distance mode in force."""
+
+    def __init__(self, units: ProgramUnits):
+        self.units = units
+        n = len(units.axes)
+        self.emitted = [0] * n  # last written position per axis, in ticks of the current units
+        self.emitted_file = [0.0] * n  # the same in file units (to re-express it on a unit change)
+        self.inch = False
+        self.incremental = False
+        self.order = sorted(range(n), key=lambda k: GCODE_AXES.index(units.axes[k]))
+        self.decimals = {inch: [units.decimals(k, inch) for k in range(n)] for inch in (False, True)}
+        self._per_tick = {inch: np.array([units.per_program_unit(k, inch) for k in range(n)]) for inch in (False, True)}
+        self._scale = {inch: np.array([float(10 ** d) for d in self.decimals[inch]]) for inch in (False, True)}
+
+    def ticks(self, q: np.ndarray, inch: np.ndarray) -> np.ndarray:
+        """Rounded program values (N, n_axes) of file-unit commands ``q``, per row in G20 where ``inch``."""
+        inch = np.asarray(inch, dtype=bool)[:, None]
+        per = np.where(inch, self._per_tick[True], self._per_tick[False])
+        scale = np.where(inch, self._scale[True], self._scale[False])
+        return np.rint((q / per) * scale).astype(np.int64)
+
+    def follow(self, line: Line) -> None:
+        """Take the line's units and distance mode (a unit change re-expresses the written position)."""
+        if line.inch != self.inch:
+            self.inch = line.inch
+            self.emitted = [int(round(self.units.to_program(k, v, self.inch) * 10 ** self.decimals[self.inch][k]))
+                            for k, v in enumerate(self.emitted_file)]
+        self.incremental = line.incremental
+
+    def axis_words(self, ticks: list[int], q: list[float]) -> list[str]:
+        """The words that take the machine from the written position to ``ticks`` (and remember it)."""
+        words = []
+        decimals = self.decimals[self.inch]
+        for k in self.order:
+            t = ticks[k]
+            if t == self.emitted[k]:
+                continue
+            value = t - self.emitted[k] if self.incremental else t
+            words.append(f"{self.units.axes[k]}{fixed(value, decimals[k])}")
+            self.emitted[k] = t
+            self.emitted_file[k] = q[k]
+        return words
+
+
+def first_line(tokens: list[Token], code: str, words: list[str], number: int) -> str:
+    """The move's own line: its other words and comments verbatim, the motion code and the new axis words."""
+    arc = any(t.kind == "word" and t.letter == "G" and round(t.value, 1) in (2.0, 3.0) for t in tokens)
+    parts: list[str] = []
+    tail = ""
+    at = None
+    has_code = False
+    for t in tokens:
+        if t.kind == "comment" and t.text.startswith(";"):
+            tail = t.text
+        elif t.kind == "word" and t.letter == "G" and round(t.value, 1) in MOTION:
+            parts.append(code)
+            has_code = True
+        elif t.kind == "word" and (t.letter in GCODE_AXES or t.letter in "IJKR" or (t.letter == "P" and arc)):
+            if at is None:
+                at = len(parts)
+        elif t.text.strip():
+            parts.append(t.text)
+    at = len(parts) if at is None else at
+    parts[at:at] = ([] if has_code else [code]) + words
+    parts.append(f"(line {number})")
+    if tail:
+        parts.append(tail)
+    return " ".join(parts)
+
+
+def fixed(ticks: int, decimals: int) -> str:
+    """An integer number of 10^-decimals units as a decimal string without float rounding."""
+    sign = "-" if ticks < 0 else ""
+    digits = str(abs(ticks)).rjust(decimals + 1, "0")
+    whole, frac = digits[:-decimals], digits[-decimals:].rstrip("0")
+    return f"{sign}{whole}.{frac}" if frac else f"{sign}{whole}"

@@ -1,0 +1,130 @@
+"""The rewrite, block by block: read lines, find the corrected nodes of their moves, write them.
+
+Lines flow one way — tokens (``tokens``) → the modal interpreter's moves (``interpret``) → pieces and paths
+(``geometry``) → corrected nodes (``subdivide``) → text (``output``) — in blocks of a bounded number of moves, so a
+program of any length is rewritten in bounded memory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+
+import numpy as np
+
+from machinedsl.compensate.gcode.geometry import Paths, pieces
+from machinedsl.compensate.gcode.interpret import Interpreter, Line
+from machinedsl.compensate.gcode.output import Writer, first_line
+from machinedsl.compensate.gcode.subdivide import MoveError, NodeModel, Nodes, subdivide
+from machinedsl.compensate.gcode.tokens import gcode_error
+from machinedsl.compensate.gcode.units import GCODE_AXES
+from machinedsl.model import Machine
+
+#: moves per block (bounded memory; large enough that the model is evaluated on arrays)
+BLOCK_MOVES = 2000
+#: lines per block at most (a long run of lines without moves)
+BLOCK_LINES = 20000
+
+
+class Rewriter:
+    """Rewrites one program for one machine at given error values (see the package docstring)."""
+
+    def __init__(self, machine: Machine, values: Mapping[str, float] | None = None, tol_um: float = 0.5,
+                 model: str = "exact", mode: str = "position"):
+        self.machine = machine
+        self.tol_um = tol_um
+        self.model = NodeModel(machine, dict(values or {}), model, mode)
+
+    def rewrite(self, lines: Iterable[str], path: str, emit: Callable[[str], None]) -> dict:
+        """Rewrite ``lines`` (without newlines), passing each output line to ``emit``; returns a summary
+        (moves, segments, largest correction in µm)."""
+        run = _Run(self, path, emit)
+        block: list[Line] = []
+        n_moves = 0
+        for number, raw in enumerate(lines, start=1):
+            line = run.interpreter.read(number, raw)
+            block.append(line)
+            n_moves += line.move is not None
+            if n_moves >= BLOCK_MOVES or len(block) >= BLOCK_LINES:
+                run.flush(block)
+                block, n_moves = [], 0
+        run.flush(block)
+        return {"moves": run.moves, "segments": run.segments,
+                "largest_correction_um": run.largest / run.interpreter.units.length_per_mm * 1000.0}
+
+
+class _Run:
+    """The state of one rewrite that lasts from block to block."""
+
+    def __init__(self, rewriter: Rewriter, path: str, emit: Callable[[str], None]):
+        self.rewriter = rewriter
+        self.path = path
+        self.emit = emit
+        self.interpreter = Interpreter(rewriter.machine, path)
+        self.writer = Writer(self.interpreter.units)
+        n = len(self.interpreter.axes)
+        self.directions = np.ones(n)
+        self.previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.started = False
+        self.moves = 0
+        self.segments = 0
+        self.largest = 0.0
+
+    def flush(self, block: list[Line]) -> None:
+        """Compensate and write the lines of one block."""
+        moves = [line.move for line in block if line.move is not None]
+        if not moves:
+            for line in block:
+                self.writer.follow(line)
+                self.emit(line.text)
+            return
+        units = self.interpreter.units
+        paths = Paths(moves, len(units.axes))
+        pcs = pieces(paths, len(moves), self.directions)
+        try:
+            nodes = subdivide(paths, pcs, self.rewriter.model, self.rewriter.tol_um, units, self.previous)
+        except MoveError as err:
+            move = moves[err.move]
+            column = next((t.column for t in move.tokens if t.kind == "word" and t.letter in GCODE_AXES), 1)
+            raise gcode_error(self.path, move.line, column, err.message) from None
+        self.directions = pcs.directions[-1]
+        end = nodes.per_piece[-1][-1]
+        self.previous = (paths.at(np.array([len(moves) - 1]), np.array([1.0]))[0], pcs.directions[-1], nodes.q[end])
+        self.largest = max(self.largest, nodes.largest)
+        self.moves += len(moves)
+        self._write(block, pcs.move, nodes)
+
+    def _write(self, block: list[Line], piece_move: np.ndarray, nodes: Nodes) -> None:
+        inches = {line.inch for line in block if line.move is not None}
+        ticks = {inch: self.writer.ticks(nodes.q, np.full(len(nodes.q), inch)).tolist() for inch in inches}
+        q = nodes.q.tolist()
+        n_moves = sum(line.move is not None for line in block)
+        bounds = np.searchsorted(piece_move, np.arange(n_moves + 1)).tolist()
+        index = 0
+        for line in block:
+            self.writer.follow(line)
+            move = line.move
+            if move is None:
+                self.emit(line.text)
+                continue
+            code = "G0" if move.rapid else "G1"
+            t = ticks[line.inch]
+            first = True
+            for p in range(bounds[index], bounds[index + 1]):
+                for k, node in enumerate(nodes.per_piece[p].tolist()):
+                    # a piece's first node repeats where the machine is: it moves only if the approach directions
+                    # changed (backlash take-up); before the program's first move the position is unknown
+                    if k == 0 and not self.started:
+                        continue
+                    words = self.writer.axis_words(t[node], q[node])
+                    if not words:
+                        continue
+                    if first:
+                        self.emit(first_line(move.tokens, code, words, move.line))
+                        first = False
+                    else:
+                        self.emit(f"{code} {' '.join(words)} (line {move.line})")
+                    self.segments += 1
+                self.started = True
+            if first:  # nothing to move (corrected target equals the current output): keep the line's other words
+                self.emit(first_line(move.tokens, code, [], move.line))
+            index += 1

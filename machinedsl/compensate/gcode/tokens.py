@@ -1,0 +1,70 @@
+"""A small RS274/NGC line reader for G-code rewriting: words, comments and their columns, in one pass per line.
+
+Only what compensation needs: each line becomes tokens (words ``LETTER NUMBER``, comments ``(...)`` and
+``; ...``, runs of blanks, and anything else verbatim), each with its 1-based column, so that errors say
+``FILE:LINE:COL`` and untouched text is written back exactly as it came.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from machinedsl.errors import MachineDSLError
+
+_NUMBER = r"[+-]?(?:\d+\.?\d*|\.\d+)"
+_TOKEN = re.compile(
+    r"(?P<blank>[ \t\r]+)"
+    r"|(?P<comment>\([^)]*\)?|;.*)"
+    rf"|(?P<word>[A-Za-z][ \t]*(?P<number>{_NUMBER}))"
+    r"|(?P<bad>[A-Za-z][^ \t(;]*)"
+    r"|(?P<other>[^A-Za-z \t\r(;][^A-Za-z \t(;]*)"
+)
+_OWORD_FLOW = re.compile(r"^\s*o\s*(?:<[^>]*>|\d+)\s*(sub|endsub|call|do|while|endwhile|if|elseif|else|endif|repeat|"
+                         r"endrepeat|return|break|continue)\b", re.IGNORECASE)
+
+
+@dataclass(frozen=True, slots=True)
+class Token:
+    """One piece of a line: ``kind`` is ``word``, ``comment`` or ``other``; ``text`` exactly as written.
+
+    ``letter`` (upper case) and ``value`` are set for words; ``column`` is 1-based."""
+
+    kind: str
+    text: str
+    column: int
+    letter: str = ""
+    value: float = 0.0
+
+
+def gcode_error(path: str, line: int, column: int, message: str) -> MachineDSLError:
+    """The one-line error ``PATH:LINE:COL: message``."""
+    return MachineDSLError(f"{path}:{line}:{column}: {message}")
+
+
+def tokenize(text: str, path: str, line: int) -> list[Token]:
+    """Tokens of one line (without its newline). Raises MachineDSLError for an unclosed or nested comment."""
+    tokens: list[Token] = []
+    for m in _TOKEN.finditer(text):
+        kind = m.lastgroup
+        start = m.start()
+        if kind == "number":  # the inner group of a word
+            kind = "word"
+        if kind == "word":
+            tokens.append(Token("word", m.group(), start + 1, text[start].upper(), float(m.group("number"))))
+        elif kind == "comment":
+            body = m.group()
+            if body[0] == "(":
+                if not body.endswith(")"):
+                    raise gcode_error(path, line, start + 1, "comment '(' is not closed on this line")
+                if "(" in body[1:]:
+                    raise gcode_error(path, line, start + 1 + body[1:].index("(") + 1, "nested comment")
+            tokens.append(Token("comment", body, start + 1))
+        else:
+            tokens.append(Token("other", m.group(), start + 1))
+    return tokens
+
+
+def is_flow_control(text: str) -> bool:
+    """An o-word control-flow line (sub, call, while, if, ...)."""
+    return bool(_OWORD_FLOW.match(text))
