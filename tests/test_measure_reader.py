@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.language import load_machine
-from machinedsl.measure import observations, parse_measurements
+from machinedsl.measure import observations, parse_measurements, read_measurement_files
 from tests.conftest import MACHINES
 
 VMC3 = load_machine(MACHINES / "vmc3.machine")
@@ -50,32 +50,33 @@ def test_out_of_range_is_a_warning_naming_rows_not_a_drop():
 
 
 @pytest.mark.parametrize("data, must", [
-    (b"", ["empty"]),
-    (b"X,Y,Z,ex\n", ["no data rows"]),
-    (b"X,Y,Z,ex,ex\n1,2,3,4,5\n", ["duplicate", "column 5", "ex"]),
-    (b"X,Y,Z,ex,foo\n1,2,3,4,5\n", ["unknown column", "foo"]),
-    (b"X,Y,ex\n1,2,3\n", ["'Z' is missing"]),
-    (b"X,Y,Z\n1,2,3\n", ["no measured component"]),
-    (b"X,Y,Z,ex\n1,2,3,4\n1,2\n", ["row 2", "line 3", "short row"]),
-    (b"X,Y,Z,ex\n1,2,3,4,5\n", ["row 1", "long row"]),
-    (b"X,Y,Z,ex\n1,2,3,abc\n", ["row 1", "column ex", "not a number"]),
-    (b"X,Y,Z,ex\n1,nan,3,4\n", ["row 1", "column Y", "finite"]),
-    (b"X,Y,Z,ex\n1,2,3,inf\n", ["row 1", "column ex", "finite"]),
-    (b"X,Y,Z,ex\n1,2,3,1e300\n", ["column ex", "large"]),
-    (b"X,Y,Z,ex\n1,,3,4\n", ["column Y", "empty"]),
-    (b"X,Y,Z,ex,ey\n1,2,3,,\n", ["row 1", "nothing measured"]),
-    (b"X,Y,Z,dir_X,ex\n1,2,3,0,1\n", ["dir_X", "+1 or -1"]),
-    (b"X,Y,Z,ux,uy,uz,e\n1,2,3,0,0,0,1\n", ["zero"]),
-    (b"X,Y,Z,ux,uy,e\n1,2,3,0,0,1\n", ["uz"]),
-    (b"X,Y,Z,ex\n1,2,3,\xff\n", ["line 2", "not UTF-8"]),
-    (b"# units: length furlong\nX,Y,Z,ex\n1,2,3,4\n", ["line 1", "units"]),
+    (b"", ["bad.csv: ", "empty"]),
+    (b"X,Y,Z,ex\n", ["bad.csv:1: ", "no data rows"]),
+    (b"X,Y,Z,ex,ex\n1,2,3,4,5\n", ["bad.csv:1:10: ", "duplicate", "column 7", "ex"]),
+    (b"X,Y,Z,ex,foo\n1,2,3,4,5\n", ["bad.csv:1:10: ", "unknown column", "foo"]),
+    (b"X,Y,ex\n1,2,3\n", ["bad.csv:1: ", "'Z' is missing"]),
+    (b"X,Y,Z\n1,2,3\n", ["bad.csv:1: ", "no measured component"]),
+    (b"X,Y,Z,ex\n1,2,3,4\n1,2\n", ["bad.csv:3: ", "short row"]),
+    (b"X,Y,Z,ex\n1,2,3,4,5\n", ["bad.csv:2: ", "long row"]),
+    (b"X,Y,Z,ex\n1,2,3,abc\n", ["bad.csv:2:7: ", "column ex", "not a number"]),
+    (b"X,Y,Z,ex\n1,nan,3,4\n", ["bad.csv:2:3: ", "column Y", "finite"]),
+    (b"X,Y,Z,ex\n1,2,3,inf\n", ["bad.csv:2:7: ", "column ex", "finite"]),
+    (b"X,Y,Z,ex\n1,2,3,1e300\n", ["bad.csv:2:7: ", "column ex", "large"]),
+    (b"X,Y,Z,ex\n1,,3,4\n", ["bad.csv:2:3: ", "column Y", "empty"]),
+    (b"X,Y,Z,ex,ey\n1,2,3,,\n", ["bad.csv:2: ", "nothing measured"]),
+    (b"X,Y,Z,dir_X,ex\n1,2,3,0,1\n", ["bad.csv:2:7: ", "dir_X", "+1 or -1"]),
+    (b"X,Y,Z,ux,uy,uz,e\n1,2,3,0,0,0,1\n", ["bad.csv:2:7: ", "zero"]),
+    (b"X,Y,Z,ux,uy,e\n1,2,3,0,0,1\n", ["bad.csv:1: ", "uz"]),
+    (b"X,Y,Z,ex\n1,2,3,\xff\n", ["bad.csv:2:7: ", "not UTF-8"]),
+    (b"X,Y,Z,ex\n1,2,3,\x00\n", ["bad.csv:2:7: ", "NUL"]),
+    (b"# units: length furlong\nX,Y,Z,ex\n1,2,3,4\n", ["bad.csv:1: ", "units"]),
 ])
 def test_bad_input_names_file_row_and_column(data, must):
     with pytest.raises(MachineDSLError) as info:
         parse_measurements(data, VMC3, "bad.csv")
     message = str(info.value)
-    assert message.startswith("bad.csv") and "\n" not in message
-    for word in must:
+    assert message.startswith(must[0]) and "\n" not in message
+    for word in must[1:]:
         assert word in message
 
 
@@ -85,7 +86,7 @@ def test_cli_bad_csv_is_one_line_and_exit_2(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "machinedsl", "fit", str(MACHINES / "vmc3.machine"), str(data)],
                           capture_output=True, text=True)
     assert proc.returncode == 2
-    assert "Traceback" not in proc.stderr and "row 1" in proc.stderr and "column ex" in proc.stderr
+    assert "Traceback" not in proc.stderr and f"{data}:2:7: column ex: not a number" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
@@ -111,3 +112,60 @@ def test_fuzzed_csv_is_read_or_refused_with_one_line(header, rows, prefix, crlf)
         return
     assert np.all(np.isfinite(np.concatenate([v for v in m.inputs.values()])))
     assert m.n_values >= m.n_rows
+
+
+KR5 = load_machine(MACHINES / "kr5.machine")
+ROBOT_HEAD = "A1,A2,A3,A4,A5,A6"
+
+
+def test_measured_points_quaternions_stations_and_sigma_are_carried():
+    text = ("# units: length m, angle deg, error um\n# instrument: on base\n"
+            f"{ROBOT_HEAD},station,sigma,x,y,z,qw,qx,qy,qz\n"
+            "0,0,0,0,0,0,s1,20,1.5,0.25,-0.5,0.7071068,0.7071068,0,0\n"
+            "10,0,0,0,0,0,s2,30,1.4,0.3,-0.5,,,,\n")
+    m = parse_measurements(text, KR5, "tracker.csv")
+    assert m.has_points and m.has_orientations and m.has_sigma
+    assert m.points[0] == pytest.approx([1500.0, 250.0, -500.0])  # m -> the machine's mm
+    assert m.quaternions[0] == pytest.approx([1 / np.sqrt(2), 1 / np.sqrt(2), 0, 0])  # normalised
+    assert np.isnan(m.quaternions[1]).all()
+    assert list(m.sigma) == [20.0, 30.0] and m.stations == ("s1", "s2")
+    assert m.instrument == "base" and m.instrument_line == 2 and not m.registered
+    assert m.n_values == 3 + 3 + 3
+
+
+def test_defaults_one_station_workpiece_instrument_no_sigma():
+    m = parse_measurements(GOOD, VMC3, "d.csv")
+    assert m.stations == ("",) and m.instrument == VMC3.workpiece and m.instrument_line == 0
+    assert np.isnan(m.sigma).all() and np.isnan(m.points).all() and np.isnan(m.quaternions).all()
+    assert not m.has_points and not m.has_sigma
+
+
+def test_several_files_are_several_instruments(tmp_path):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    a.write_text(GOOD)
+    b.write_text("# instrument: on head\nX,Y,Z,x,y,z\n1,2,-3,1,2,3\n")
+    first, second = read_measurement_files([a, b], VMC3)
+    assert first.path == str(a) and not first.has_points and first.instrument == VMC3.workpiece
+    assert second.has_points and second.instrument == "head" and second.points[0] == pytest.approx([1, 2, 3])
+
+
+@pytest.mark.parametrize("data, must", [
+    ("# instrument: on moon\nX,Y,Z,ex\n1,2,3,4\n", ["bad.csv:1:18: ", "no body 'moon'", "part"]),
+    ("# instrument: base\nX,Y,Z,ex\n1,2,3,4\n", ["bad.csv:1:15: ", "on BODY"]),
+    ("# instrument: on part\n# instrument: on head\nX,Y,Z,ex\n1,2,3,4\n", ["bad.csv:2: ", "second"]),
+    ("X,Y,Z,x,y\n1,2,3,4,5\n", ["bad.csv:1: ", "x, y, z go together"]),
+    ("X,Y,Z,x,y,z,ex\n1,2,3,4,5,6,7\n", ["bad.csv:1: ", "one file is one instrument"]),
+    ("X,Y,Z,qw,qx,qy,qz,ex\n1,2,3,1,0,0,0,7\n", ["bad.csv:1: ", "need the measured point"]),
+    ("X,Y,Z,x,y,z\n1,2,3,4,,6\n", ["bad.csv:2:9: ", "column y", "empty"]),
+    ("X,Y,Z,x,y,z,qw,qx,qy,qz\n1,2,3,4,5,6,1,0.1,0,0\n", ["bad.csv:2:13: ", "norm 1.00499", "unit quaternion"]),
+    ("X,Y,Z,x,y,z,qw,qx,qy,qz\n1,2,3,,,,1,0,0,0\n", ["bad.csv:2:7: ", "needs the point"]),
+    ("X,Y,Z,sigma,ex\n1,2,3,0,4\n", ["bad.csv:2:7: ", "sigma", "> 0"]),
+    ("X,Y,Z,sigma,ex\n1,2,3,,4\n", ["bad.csv:2:7: ", "sigma", "every row"]),
+])
+def test_bad_instrument_data_is_located(data, must):
+    with pytest.raises(MachineDSLError) as info:
+        parse_measurements(data, VMC3, "bad.csv")
+    message = str(info.value)
+    assert message.startswith(must[0]) and "\n" not in message, message
+    for word in must[1:]:
+        assert word in message

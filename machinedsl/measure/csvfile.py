@@ -11,35 +11,41 @@ length and angle units, error µm, tilt µrad).
 
 from __future__ import annotations
 
-import csv
-import io
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.io import read_bytes
+from machinedsl.measure.columns import DIRECTIONAL, LABELS, MEASURED, POINT, QUATERNION
+from machinedsl.measure.table import RawTable, check_header, check_width, decode, number, split_table
 from machinedsl.model import Machine
 from machinedsl.model.units import FACTORS, Units
 
-#: the measured-deviation columns, in the order of the 6-vector error (µm, µm, µm, µrad, µrad, µrad)
-MEASURED = ("ex", "ey", "ez", "ea", "eb", "ec")
-DIRECTIONAL = ("ux", "uy", "uz", "e")
+__all__ = ["DIRECTIONAL", "MEASURED", "Measurements", "parse_measurements", "read_measurement_files",
+           "read_measurements"]
+
 #: cells larger than this (in magnitude) are refused: no machine moves a kilometre or errs by one
 HUGE = 1e9
 
 
 @dataclass(frozen=True)
 class Measurements:
-    """The rows of a measurement file, as arrays (one entry per data row).
+    """The rows of one measurement file, as arrays (one entry per data row); one file is one instrument.
 
     ``inputs``: axis positions (machine units), ``dir_<AXIS>`` (±1), ``t`` (s) and param columns.
     ``values``: (n, 6) measured ex..ec in µm / µrad, NaN where not measured.
     ``u``, ``e``: (n, 3) unit vectors and (n,) readings along them in µm (NaN where a row has none).
-    ``line``, ``run``: ids as text ("" where the file has no such column).
+    ``points``: (n, 3) measured tool point x, y, z in the machine's length unit, in the instrument's frame
+    (NaN where a row has none). ``quaternions``: (n, 4) measured tool orientation qw, qx, qy, qz, a unit
+    quaternion (normalised) from the instrument's frame to the tool's, NaN where a row has none.
+    ``sigma``: (n,) standard uncertainty of each row's readings in µm (NaN where the file gives none).
+    ``line``, ``run``, ``station``: ids as text ("" where the file has no such column: one station).
     ``file_lines``: the line in the file of each row (for messages).
+    ``instrument``: the body the instrument is fixed to (``# instrument: on BODY``; default the workpiece body);
+    ``instrument_line``: the file line of that comment (0 if the file has none). ``registered``: the
+    instrument's placement is known (``# registered: yes``): no offsets and no placement are fitted.
     """
 
     path: str
@@ -54,6 +60,20 @@ class Measurements:
     units: Units = field(default_factory=Units)
     columns: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
+    points: np.ndarray | None = None
+    quaternions: np.ndarray | None = None
+    sigma: np.ndarray | None = None
+    station: np.ndarray | None = None
+    instrument: str = ""
+    instrument_line: int = 0
+
+    def __post_init__(self) -> None:
+        n = len(self.file_lines)
+        for name, shape in (("points", (n, 3)), ("quaternions", (n, 4)), ("sigma", (n,))):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(shape, np.nan))
+        if self.station is None:
+            object.__setattr__(self, "station", np.full(n, "", dtype=object))
 
     @property
     def n_rows(self) -> int:
@@ -64,16 +84,30 @@ class Measurements:
         return "line" in self.columns
 
     @property
-    def has_time(self) -> bool:
-        return "t" in self.columns
+    def has_points(self) -> bool:
+        """The file gives measured tool points (x, y, z), not deviations."""
+        return "x" in self.columns
+
+    @property
+    def has_orientations(self) -> bool:
+        """The file gives measured tool orientations (qw, qx, qy, qz) with its points."""
+        return "qw" in self.columns
+
+    @property
+    def has_sigma(self) -> bool:
+        return "sigma" in self.columns
+
+    @property
+    def stations(self) -> tuple[str, ...]:
+        """The station ids in file order (one, "", for a file without a station column)."""
+        return tuple(dict.fromkeys(self.station.tolist()))
 
     @property
     def n_values(self) -> int:
-        """How many measured numbers the file holds (each ex..ec cell and each e cell)."""
-        return int(np.isfinite(self.values).sum() + np.isfinite(self.e).sum())
-
-    def machine_inputs(self) -> dict[str, np.ndarray]:
-        return dict(self.inputs)
+        """How many measured numbers the file holds: each ex..ec cell, each e cell, three per measured point
+        and three per measured orientation."""
+        points = np.isfinite(self.points[:, 0]).sum() + np.isfinite(self.quaternions[:, 0]).sum()
+        return int(np.isfinite(self.values).sum() + np.isfinite(self.e).sum() + 3 * points)
 
 
 def read_measurements(path: str | Path, machine: Machine) -> Measurements:
@@ -81,18 +115,11 @@ def read_measurements(path: str | Path, machine: Machine) -> Measurements:
     return parse_measurements(read_bytes(path, "measurement file"), machine, str(path))
 
 
-def _decode(data: bytes, name: str) -> str:
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        line = data[: err.start].count(b"\n") + 1
-        column = err.start - (data.rfind(b"\n", 0, err.start) + 1) + 1
-        raise MachineDSLError(f"{name}: line {line}, column {column}: the file is not UTF-8 text — save it as UTF-8 "
-                              "(or plain ASCII) CSV") from None
-    if "\x00" in text:
-        line = text[: text.index("\x00")].count("\n") + 1
-        raise MachineDSLError(f"{name}: line {line}: the file holds a NUL byte — a measurement file is text")
-    return text.replace("\r\n", "\n").replace("\r", "\n")
+def read_measurement_files(paths: list[str | Path] | tuple[str | Path, ...], machine: Machine) -> list[Measurements]:
+    """Read several measurement files for ``machine``: one :class:`Measurements` (one instrument) per file, in order."""
+    if not paths:
+        raise MachineDSLError("no measurement file given")
+    return [read_measurements(p, machine) for p in paths]
 
 
 def _parse_units(text: str, name: str, line: int) -> Units:
@@ -103,35 +130,65 @@ def _parse_units(text: str, name: str, line: int) -> Units:
             continue
         if len(words) != 2 or words[0] not in FACTORS or words[1] not in FACTORS[words[0]]:
             allowed = "; ".join(f"{q} {'|'.join(u)}" for q, u in FACTORS.items())
-            raise MachineDSLError(f"{name}: line {line}: cannot read units {part.strip()!r} — write e.g. "
+            raise MachineDSLError(f"{name}:{line}: cannot read units {part.strip()!r} — write e.g. "
                                   f"'# units: length mm, angle deg, error um, tilt urad' ({allowed})")
         given[words[0]] = words[1]
     return Units(**given)
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Header:
+    """What the ``#`` lines say: units, registered, the instrument's body and the line that names it."""
+
     units: Units | None = None
     registered: bool = False
+    instrument: str = ""
+    instrument_line: int = 0
 
 
-def _comment(line_text: str, header: _Header, name: str, number: int) -> None:
-    body = line_text.lstrip()[1:].strip()
-    key, _, rest = body.partition(":")
-    key = key.strip().lower()
-    if key == "units":
-        header.units = _parse_units(rest, name, number)
-    elif key == "registered":
-        answer = rest.strip().lower()
-        if answer not in ("yes", "no", "true", "false"):
-            raise MachineDSLError(f"{name}: line {number}: '# registered:' takes yes or no, not {rest.strip()!r}")
-        header.registered = answer in ("yes", "true")
+def _read_comments(table: RawTable, machine: Machine) -> _Header:
+    header = _Header()
+    for line, line_text in table.comments:
+        body = line_text.lstrip()[1:]
+        key, colon, rest = body.partition(":")
+        key = key.strip().lower()
+        if not colon:
+            continue
+        if key == "units":
+            header = replace(header, units=_parse_units(rest, table.name, line))
+        elif key == "registered":
+            answer = rest.strip().lower()
+            if answer not in ("yes", "no", "true", "false"):
+                raise MachineDSLError(f"{table.name}:{line}: '# registered:' takes yes or no, not {rest.strip()!r}")
+            header = replace(header, registered=answer in ("yes", "true"))
+        elif key == "instrument":
+            header = replace(header, instrument=_instrument(line_text, rest, header, machine, table.name, line),
+                             instrument_line=line)
+    return header
+
+
+def _instrument(line_text: str, rest: str, header: _Header, machine: Machine, name: str, number: int) -> str:
+    """The body of ``# instrument: on BODY``, checked against the machine's bodies."""
+    if header.instrument_line:
+        raise MachineDSLError(f"{name}:{number}: a second '# instrument:' line (the first is line "
+                              f"{header.instrument_line}) — one file is one instrument")
+    words = rest.split()
+    column = len(line_text) - len(rest.lstrip()) + 1
+    if len(words) != 2 or words[0] != "on":
+        raise MachineDSLError(f"{name}:{number}:{column}: write '# instrument: on BODY' (BODY: the body the "
+                              f"instrument is fixed to, e.g. {machine.workpiece}), not {rest.strip()!r}")
+    bodies = [j.body for j in machine.joints]
+    if words[1] not in bodies:
+        column = line_text.index(words[1], column - 1 + 2) + 1
+        raise MachineDSLError(f"{name}:{number}:{column}: no body {words[1]!r} in machine {machine.name} — the "
+                              f"instrument is fixed to one of {', '.join(bodies)}")
+    return words[1]
 
 
 def _allowed_columns(machine: Machine) -> list[str]:
     axes = list(machine.axis_names)
-    return (axes + [f"dir_{a}" for a in axes] + ["t", "run", "line"] + [p.name for p in machine.params]
-            + list(MEASURED) + list(DIRECTIONAL))
+    return (axes + [f"dir_{a}" for a in axes] + ["t", *LABELS, "sigma"] + [p.name for p in machine.params]
+            + list(MEASURED) + list(DIRECTIONAL) + list(POINT) + list(QUATERNION))
 
 
 def _format_rows(rows: list[int]) -> str:
@@ -146,86 +203,53 @@ def _format_rows(rows: list[int]) -> str:
     return ", ".join(parts[:8]) + (", ..." if len(parts) > 8 else "")
 
 
+def _check_columns(table: RawTable, machine: Machine) -> None:
+    """The header: known columns, every axis, complete groups (u and e, x y z, q with x y z), something measured."""
+    name = table.name
+    check_header(table)
+    allowed = _allowed_columns(machine)
+    for cell in table.header:
+        if cell.text not in allowed:
+            raise MachineDSLError(f"{table.at(cell)}: unknown column {cell.text!r} — machine {machine.name} takes "
+                                  f"{', '.join(allowed)}")
+    seen = set(table.columns)
+    line = table.header[0].line
+    for axis in machine.axis_names:
+        if axis not in seen:
+            raise MachineDSLError(f"{name}:{line}: column {axis!r} is missing — every axis of {machine.name} needs "
+                                  f"a column ({', '.join(machine.axis_names)})")
+    for group, needs in ((DIRECTIONAL, "ux, uy, uz, e go together"), (POINT, "x, y, z go together"),
+                         (QUATERNION, "qw, qx, qy, qz go together")):
+        has = [c for c in group if c in seen]
+        if has and len(has) != len(group):
+            missing = [c for c in group if c not in seen]
+            raise MachineDSLError(f"{name}:{line}: columns {', '.join(has)} need {', '.join(missing)} too ({needs})")
+    if "qw" in seen and "x" not in seen:
+        raise MachineDSLError(f"{name}:{line}: columns qw, qx, qy, qz need the measured point x, y, z too")
+    errors = any(c in seen for c in MEASURED) or "e" in seen
+    if errors and "x" in seen:
+        raise MachineDSLError(f"{name}:{line}: the file gives deviations (ex..ec, e) and measured points (x, y, z) "
+                              "— one file is one instrument: put each kind in a file of its own")
+    if not errors and "x" not in seen:
+        raise MachineDSLError(f"{name}:{line}: no measured component — give ex, ey, ez (ea, eb, ec), ux, uy, uz, e "
+                              "or the measured point x, y, z")
+
+
 def parse_measurements(data: bytes | str, machine: Machine, name: str = "<data>") -> Measurements:
     """Parse measurement CSV text or bytes (see module docstring); raises MachineDSLError on bad input."""
-    text = _decode(data, name) if isinstance(data, bytes) else data.lstrip("\ufeff").replace("\r\n", "\n")
+    text = decode(data, name, "measurement file")
     if not text.strip():
         raise MachineDSLError(f"{name}: the file is empty — a measurement file needs a header line "
                               f"({', '.join(machine.axis_names)}, ex, ey, ez, ...) and data rows")
-    header = _Header()
-    numbered: list[tuple[int, str]] = []
-    for number, line_text in enumerate(text.split("\n"), start=1):
-        stripped = line_text.strip()
-        if not stripped:
-            continue
-        if stripped.startswith("#"):
-            _comment(line_text, header, name, number)
-            continue
-        numbered.append((number, line_text))
-    if not numbered:
-        raise MachineDSLError(f"{name}: no header line — the first line that is not a comment must name the columns")
-    head_number, head_text = numbered[0]
-    columns = [c.strip() for c in next(csv.reader(io.StringIO(head_text)))]
-    allowed = _allowed_columns(machine)
-    seen: dict[str, int] = {}
-    for k, col in enumerate(columns, start=1):
-        if not col:
-            raise MachineDSLError(f"{name}: line {head_number}, column {k}: empty column name in the header")
-        if col in seen:
-            raise MachineDSLError(f"{name}: line {head_number}, column {k}: duplicate column {col!r} "
-                                  f"(also column {seen[col]})")
-        if col not in allowed:
-            raise MachineDSLError(f"{name}: line {head_number}, column {k}: unknown column {col!r} — machine "
-                                  f"{machine.name} takes {', '.join(allowed)}")
-        seen[col] = k
-    for axis in machine.axis_names:
-        if axis not in seen:
-            raise MachineDSLError(f"{name}: header (line {head_number}): column {axis!r} is missing — every axis "
-                                  f"of {machine.name} needs a column ({', '.join(machine.axis_names)})")
-    has_u = [c for c in DIRECTIONAL if c in seen]
-    if has_u and len(has_u) != 4:
-        missing = [c for c in DIRECTIONAL if c not in seen]
-        raise MachineDSLError(f"{name}: header (line {head_number}): columns {', '.join(has_u)} need "
-                              f"{', '.join(missing)} too (ux, uy, uz, e go together)")
-    if not any(c in seen for c in MEASURED) and "e" not in seen:
-        raise MachineDSLError(f"{name}: header (line {head_number}): no measured component — give ex, ey, ez "
-                              "(ea, eb, ec) or ux, uy, uz, e")
+    table = split_table(text, name)
+    header = _read_comments(table, machine)
+    _check_columns(table, machine)
+    if not table.rows:
+        raise MachineDSLError(f"{name}:{table.header[0].line}: no data rows after the header")
+    cells = _Cells.read(table)
+    _check_rows(cells, machine)
     units = header.units or Units(length=machine.units.length, angle=machine.units.angle)
-    rows = numbered[1:]
-    if not rows:
-        raise MachineDSLError(f"{name}: no data rows after the header (line {head_number})")
-    n = len(rows)
-    numeric: dict[str, np.ndarray] = {c: np.full(n, np.nan) for c in columns if c not in ("line", "run")}
-    labels: dict[str, list[str]] = {"line": [""] * n, "run": [""] * n}
-    optional = set(MEASURED) | {"e", "ux", "uy", "uz"}
-    file_lines = np.array([num for num, _ in rows], dtype=int)
-    for r, (number, row_text) in enumerate(rows):
-        cells = next(csv.reader(io.StringIO(row_text)), [])
-        where = f"{name}: row {r + 1} (line {number})"
-        if len(cells) != len(columns):
-            word = "short" if len(cells) < len(columns) else "long"
-            raise MachineDSLError(f"{where}: {word} row: {len(cells)} cells, the header has {len(columns)} "
-                                  f"({', '.join(columns)})")
-        for col, cell in zip(columns, cells):
-            cell = cell.strip()
-            if col in ("line", "run"):
-                labels[col][r] = cell
-                continue
-            if cell == "":
-                if col in optional:
-                    continue
-                raise MachineDSLError(f"{where}, column {col}: empty cell — {col} must be given on every row")
-            try:
-                value = float(cell)
-            except ValueError:
-                raise MachineDSLError(f"{where}, column {col}: not a number: {cell!r}") from None
-            if not math.isfinite(value):
-                raise MachineDSLError(f"{where}, column {col}: {cell!r} is not a finite number (NaN and inf are "
-                                      "refused; leave a measured cell empty if it was not measured)")
-            if abs(value) > HUGE:
-                raise MachineDSLError(f"{where}, column {col}: {cell!r} is implausibly large (|value| > {HUGE:g})")
-            numeric[col][r] = value
-    _check_rows(numeric, columns, file_lines, machine, name)
+    numeric, n = cells.numeric, len(table.rows)
     inputs = _inputs(numeric, machine, units)
     values = np.full((n, 6), np.nan)
     for k, col in enumerate(MEASURED):
@@ -237,59 +261,143 @@ def parse_measurements(data: bytes | str, machine: Machine, name: str = "<data>"
     if "e" in numeric:
         raw = np.stack([numeric["ux"], numeric["uy"], numeric["uz"]], axis=1)
         given = np.isfinite(numeric["e"])
-        norms = np.linalg.norm(np.where(np.isfinite(raw), raw, 0.0), axis=1)
-        u[given] = raw[given] / norms[given, None]
+        u[given] = raw[given] / np.linalg.norm(raw[given], axis=1)[:, None]
         e[given] = numeric["e"][given] * float(units.error_to_um)
-    warnings = tuple(_range_warnings(inputs, machine, file_lines))
-    return Measurements(name, inputs, values, u, e, np.array(labels["line"], dtype=object),
-                        np.array(labels["run"], dtype=object), file_lines, header.registered, units,
-                        tuple(columns), warnings)
+    points = quaternions = None
+    if "x" in numeric:
+        points = np.stack([numeric[c] for c in POINT], axis=1) * _length_factor(units, machine)
+    if "qw" in numeric:
+        q = np.stack([numeric[c] for c in QUATERNION], axis=1)
+        quaternions = q / np.linalg.norm(q, axis=1)[:, None]
+    sigma = numeric["sigma"] * float(units.error_to_um) if "sigma" in numeric else None
+    warnings = tuple(_range_warnings(inputs, machine, cells.file_lines))
+    return Measurements(name, inputs, values, u, e, cells.labels["line"], cells.labels["run"], cells.file_lines,
+                        header.registered, units, table.columns, warnings, points, quaternions, sigma,
+                        cells.labels["station"], header.instrument or machine.workpiece, header.instrument_line)
 
 
-def _check_rows(numeric: dict[str, np.ndarray], columns: list[str], file_lines: np.ndarray, machine: Machine,
-                name: str) -> None:
-    """Per-row rules: something measured; u complete, non-zero, with e; dir_ ±1; t ≥ 0."""
-    n = len(file_lines)
+@dataclass(frozen=True)
+class _Cells:
+    """The data cells: numbers by column (NaN for an empty optional cell), labels, and where each cell starts."""
+
+    table: RawTable
+    numeric: dict[str, np.ndarray]
+    labels: dict[str, np.ndarray]
+    where: dict[str, np.ndarray]
+    file_lines: np.ndarray
+
+    @staticmethod
+    def read(table: RawTable) -> _Cells:
+        columns = table.columns
+        n = len(table.rows)
+        numeric = {c: np.full(n, np.nan) for c in columns if c not in LABELS}
+        labels = {c: [""] * n for c in LABELS}
+        where = {c: np.zeros(n, dtype=int) for c in columns}
+        for r, row in enumerate(table.rows):
+            check_width(table, row)
+            for col, cell in zip(columns, row):
+                where[col][r] = cell.column
+                if col in LABELS:
+                    labels[col][r] = cell.text
+                elif cell.text:
+                    numeric[col][r] = number(cell, table, col)
+                elif col not in OPTIONAL:
+                    raise MachineDSLError(f"{table.at(cell)}: column {col}: empty cell — {col} must be given on "
+                                          "every row")
+        return _Cells(table, numeric, {c: np.array(v, dtype=object) for c, v in labels.items()}, where,
+                      np.array([row[0].line for row in table.rows], dtype=int))
+
+    def at(self, r: int, column: str) -> str:
+        """``FILE:LINE:COL`` of row ``r``'s cell in ``column``."""
+        return f"{self.table.name}:{self.file_lines[r]}:{self.where[column][r]}"
+
+
+#: columns whose cells may be empty (a component not measured on that row)
+OPTIONAL = frozenset(MEASURED) | frozenset(DIRECTIONAL) | frozenset(POINT) | frozenset(QUATERNION)
+
+
+def _check_rows(cells: _Cells, machine: Machine) -> None:
+    """Per-row rules: something measured; groups complete; unit vectors and quaternions; dir_ ±1; t ≥ 0; σ > 0."""
+    numeric, n = cells.numeric, len(cells.file_lines)
     measured = np.zeros(n, dtype=bool)
     for col in MEASURED:
         if col in numeric:
             measured |= np.isfinite(numeric[col])
     if "e" in numeric:
-        has_e = np.isfinite(numeric["e"])
-        u_cells = np.stack([np.isfinite(numeric[c]) for c in ("ux", "uy", "uz")], axis=1)
-        for r in np.flatnonzero(has_e & ~u_cells.all(axis=1)):
-            col = ("ux", "uy", "uz")[int(np.argmin(u_cells[r]))]
-            raise MachineDSLError(f"{name}: row {r + 1} (line {file_lines[r]}), column {col}: empty — a row with e "
-                                  "needs the unit vector ux, uy, uz")
-        norms = np.linalg.norm(np.stack([np.nan_to_num(numeric[c]) for c in ("ux", "uy", "uz")], axis=1), axis=1)
-        for r in np.flatnonzero(has_e & (norms < 1e-9)):
-            raise MachineDSLError(f"{name}: row {r + 1} (line {file_lines[r]}), column ux: the vector (ux, uy, uz) "
-                                  "is zero — it must point along the measured direction")
-        for r in np.flatnonzero(has_e & (np.abs(norms - 1) > 1e-3)):
-            raise MachineDSLError(f"{name}: row {r + 1} (line {file_lines[r]}), column ux: (ux, uy, uz) has length "
-                                  f"{norms[r]:.6g}, not 1 — give a unit vector")
-        for r in np.flatnonzero(~has_e & u_cells.any(axis=1)):
-            raise MachineDSLError(f"{name}: row {r + 1} (line {file_lines[r]}), column e: empty, but ux, uy, uz are "
-                                  "given — give the reading e, or leave all four empty")
-        measured |= has_e
-    for r in np.flatnonzero(~measured):
-        raise MachineDSLError(f"{name}: row {r + 1} (line {file_lines[r]}), column {columns[-1]}: nothing measured "
-                              "on this row — give at least one of ex, ey, ez, ea, eb, ec or e")
-    for col in columns:
+        measured |= _check_directional(cells)
+    if "x" in numeric:
+        measured |= _check_group(cells, POINT, "the measured point x, y, z")
+    if "qw" in numeric:
+        has_q = _check_group(cells, QUATERNION, "the orientation qw, qx, qy, qz")
+        for r in np.flatnonzero(has_q & ~np.isfinite(numeric["x"])):
+            raise MachineDSLError(f"{cells.at(r, 'x')}: empty — a row with an orientation qw..qz needs the point "
+                                  "x, y, z")
+        norms = np.linalg.norm(np.stack([np.nan_to_num(numeric[c]) for c in QUATERNION], axis=1), axis=1)
+        for r in np.flatnonzero(has_q & (np.abs(norms - 1) > QUATERNION_TOLERANCE))[:1]:
+            raise MachineDSLError(f"{cells.at(r, 'qw')}: (qw, qx, qy, qz) has norm {norms[r]:.6g}, not 1 — give a "
+                                  f"unit quaternion (within {QUATERNION_TOLERANCE:g})")
+    for r in np.flatnonzero(~measured)[:1]:
+        raise MachineDSLError(f"{cells.table.name}:{cells.file_lines[r]}: nothing measured on this row — give at "
+                              "least one of ex, ey, ez, ea, eb, ec, e or the point x, y, z")
+    for col in cells.table.columns:
         if col.startswith("dir_"):
-            bad = np.flatnonzero(~np.isin(numeric[col], (1.0, -1.0)))
-            for r in bad[:1]:
-                raise MachineDSLError(f"{name}: row {r + 1} (line {file_lines[r]}), column {col}: approach direction "
-                                      f"must be +1 or -1, not {numeric[col][r]:g}")
+            for r in np.flatnonzero(~np.isin(numeric[col], (1.0, -1.0)))[:1]:
+                raise MachineDSLError(f"{cells.at(r, col)}: column {col}: approach direction must be +1 or -1, "
+                                      f"not {numeric[col][r]:g}")
     if "t" in numeric:
         for r in np.flatnonzero(numeric["t"] < 0)[:1]:
-            raise MachineDSLError(f"{name}: row {r + 1} (line {file_lines[r]}), column t: time must be ≥ 0 s "
-                                  "(seconds since the start)")
+            raise MachineDSLError(f"{cells.at(r, 't')}: column t: time must be ≥ 0 s (seconds since the start)")
+    if "sigma" in numeric:
+        for r in np.flatnonzero(~(numeric["sigma"] > 0))[:1]:
+            raise MachineDSLError(f"{cells.at(r, 'sigma')}: column sigma: the standard uncertainty must be > 0 "
+                                  f"(um), not {numeric['sigma'][r]:g}")
+
+
+#: how far from 1 the norm of a given unit vector or quaternion may be (rounding in the file)
+UNIT_TOLERANCE = 1e-3
+QUATERNION_TOLERANCE = 1e-3
+
+
+def _check_group(cells: _Cells, group: tuple[str, ...], what: str) -> np.ndarray:
+    """Rows where every cell of ``group`` is given; a row with only some of them is refused."""
+    given = np.stack([np.isfinite(cells.numeric[c]) for c in group], axis=1)
+    for r in np.flatnonzero(given.any(axis=1) & ~given.all(axis=1))[:1]:
+        col = group[int(np.argmin(given[r]))]
+        raise MachineDSLError(f"{cells.at(r, col)}: column {col}: empty — give all of {what}, or leave them all "
+                              "empty")
+    return given.all(axis=1)
+
+
+def _check_directional(cells: _Cells) -> np.ndarray:
+    """Rows with a reading e along a unit vector u; u without e, e without u, a zero or non-unit u are refused."""
+    numeric = cells.numeric
+    has_e = np.isfinite(numeric["e"])
+    u_cells = np.stack([np.isfinite(numeric[c]) for c in ("ux", "uy", "uz")], axis=1)
+    for r in np.flatnonzero(has_e & ~u_cells.all(axis=1))[:1]:
+        col = ("ux", "uy", "uz")[int(np.argmin(u_cells[r]))]
+        raise MachineDSLError(f"{cells.at(r, col)}: column {col}: empty — a row with e needs the unit vector ux, uy, "
+                              "uz")
+    norms = np.linalg.norm(np.stack([np.nan_to_num(numeric[c]) for c in ("ux", "uy", "uz")], axis=1), axis=1)
+    for r in np.flatnonzero(has_e & (norms < 1e-9))[:1]:
+        raise MachineDSLError(f"{cells.at(r, 'ux')}: the vector (ux, uy, uz) is zero — it must point along the "
+                              "measured direction")
+    for r in np.flatnonzero(has_e & (np.abs(norms - 1) > UNIT_TOLERANCE))[:1]:
+        raise MachineDSLError(f"{cells.at(r, 'ux')}: (ux, uy, uz) has length {norms[r]:.6g}, not 1 — give a unit "
+                              "vector")
+    for r in np.flatnonzero(~has_e & u_cells.any(axis=1))[:1]:
+        raise MachineDSLError(f"{cells.at(r, 'e')}: column e: empty, but ux, uy, uz are given — give the reading e, "
+                              "or leave all four empty")
+    return has_e
+
+
+def _length_factor(units: Units, machine: Machine) -> float:
+    """File length unit -> machine length unit."""
+    return float(FACTORS["length"][units.length] / FACTORS["length"][machine.units.length])
 
 
 def _inputs(numeric: dict[str, np.ndarray], machine: Machine, units: Units) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
-    length = float(FACTORS["length"][units.length] / FACTORS["length"][machine.units.length])
+    length = _length_factor(units, machine)
     angle = float(FACTORS["angle"][units.angle] / FACTORS["angle"][machine.units.angle])
     for joint in machine.axes:
         out[joint.axis] = numeric[joint.axis] * (length if joint.kind == "linear" else angle)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from machinedsl.errors import MachineDSLError
 from machinedsl.measure.csvfile import MEASURED, Measurements
 
 
@@ -119,6 +120,9 @@ def _by_line(lines: np.ndarray) -> list[tuple[str, np.ndarray]]:
 
 def observations(meas: Measurements) -> Observations:
     """Flatten ``meas`` into observations with their nuisance groups."""
+    if meas.has_points:  # measured minus nominal needs the kinematics and the instrument's placement
+        raise MachineDSLError(f"{meas.path}: measured points (x, y, z) cannot be fitted yet — give the deviations "
+                              "ex, ey, ez")
     rows, weights, values, labels, keys = [], [], [], [], []
     n = meas.n_rows
     for k, col in enumerate(MEASURED):
