@@ -141,7 +141,7 @@ def test_cli_points_errors(tmp_path, capsys):
     assert "no column for axis Z" in capsys.readouterr().err
     (tmp_path / "in.csv").write_text("X,Y,Z\n1,2,abc\n")
     assert main(args + ["--values", str(tmp_path / "v.json")]) == 2
-    assert ":2: column Z: not a number" in capsys.readouterr().err
+    assert f"{tmp_path / 'in.csv'}:2:5: column Z: not a number" in capsys.readouterr().err
 
 
 def test_robot_full_pose_and_wrist_singularity():

@@ -9,6 +9,7 @@ import pytest
 
 from machinedsl.cli import main
 from machinedsl.compensate.iso230_2 import infer_directions, statistics
+from tests.conftest import MACHINES
 
 # target 0:   up 1, 2, 3   (mean 2, s 1)    down -1, 0, 1 (mean 0, s 1)
 # target 100: up 4, 4, 4   (mean 4, s 0)    down  2, 3, 4 (mean 3, s 1)
@@ -76,3 +77,32 @@ def test_cli_errors(tmp_path, capsys):
     path.write_text("X,ex,dir_X\n0,1,1\n0,2,-1\n")
     assert main(["iso230-2", str(path), "--axis", "X"]) == 2
     assert "both directions" in capsys.readouterr().err
+
+
+def test_a_file_of_several_lines_with_text_ids_and_empty_cells(tmp_path, capsys):
+    """As `simulate --plan iso230-2` writes: one line per axis (text `line` ids), each line's own component,
+    the other components empty; the X test is read from the X line's rows alone."""
+    lines = ["X,Y,dir_X,dir_Y,run,line,ex,ey"]
+    for r, x, d, e in ROWS:
+        lines.append(f"{x},0,{d},1,{r},X,{e},")
+        lines.append(f"0,{x + 7},1,{d},{r},Y,,{e + 100}")  # a Y line: it must change nothing of the X result
+    path = tmp_path / "two_lines.csv"
+    path.write_text("\n".join(lines) + "\n")
+    assert main(["iso230-2", str(path), "--axis", "X", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key, value in EXPECTED.items():
+        assert out[key] == pytest.approx(value), key
+    assert main(["iso230-2", str(path), "--axis", "Y", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [t["position"] for t in out["targets"]] == [7, 107] and out["B"] == pytest.approx(EXPECTED["B"])
+
+
+def test_reads_what_simulate_writes(tmp_path, capsys):
+    data = tmp_path / "iso.csv"
+    assert main(["simulate", str(MACHINES / "vmc3.machine"), "--plan", "iso230-2", "--points", "6", "-o",
+                 str(data)]) == 0
+    capsys.readouterr()
+    for axis in ("X", "Y", "Z"):
+        assert main(["iso230-2", str(data), "--axis", axis, "--json"]) == 0, axis
+        out = json.loads(capsys.readouterr().out)
+        assert len(out["targets"]) == 6 and all(t["n_up"] == 5 == t["n_down"] for t in out["targets"])

@@ -169,3 +169,47 @@ def test_bad_instrument_data_is_located(data, must):
     assert message.startswith(must[0]) and "\n" not in message, message
     for word in must[1:]:
         assert word in message
+
+
+@pytest.mark.parametrize("cell, why", [("1_5", "no '_'"), ("٣", "ASCII digits"), ("１２", "ASCII digits"),
+                                       ("0x10", ""), ("1,5", "semicolons or tabs"), ("1.5.2", ""), ("١.٥", "ASCII")])
+def test_number_cells_are_ascii_decimal_only(cell, why):
+    text = f'X,Y,Z,ex\n1,2,3,"{cell}"\n'
+    with pytest.raises(MachineDSLError) as info:
+        parse_measurements(text, VMC3, "n.csv")
+    assert str(info.value).startswith("n.csv:2:7: column ex: not a number") and why in str(info.value)
+
+
+@pytest.mark.parametrize("text", [
+    "X;Y;Z;ex\n10;20;-5;1,5\n-10;20;-5;2.5\n",     # semicolons, a decimal comma
+    "X\tY\tZ\tex\n10\t20\t-5\t1,5\n-10\t20\t-5\t2.5\n",  # tabs
+    'X,Y,Z,ex\n"10",20, -5 ,1.5\n-10,20,-5,"2.5"\n',  # quoted cells, spaces around cells
+])
+def test_semicolon_tab_and_quoted_files_are_read(text):
+    m = parse_measurements(text, VMC3, "s.csv")
+    assert list(m.inputs["X"]) == [10, -10] and list(m.inputs["Z"]) == [-5, -5]
+    assert list(m.values[:, 0]) == [1.5, 2.5]
+
+
+@pytest.mark.parametrize("text, must", [
+    ("X;Y,Z;ex\n1;2,3;4\n", ["s.csv:1: ", "mixes separators (comma and semicolon)"]),
+    ("X Y Z ex\n1 2 3 4\n", ["s.csv:1: ", "separated by spaces"]),
+    ("X;Y;Z;ex\n1;2;3;1,000.5\n", ["s.csv:2:7: ", "not a number"]),
+    ('X,Y,Z,ex\n1,2,3,"4\n', ["s.csv:2:7: ", "quote that is not closed"]),
+])
+def test_separator_problems_are_refused_with_the_reason(text, must):
+    with pytest.raises(MachineDSLError) as info:
+        parse_measurements(text, VMC3, "s.csv")
+    assert str(info.value).startswith(must[0]) and must[1] in str(info.value)
+
+
+def test_point_lists_use_the_same_reader(tmp_path):
+    from machinedsl.measure.table import read_table
+
+    path = tmp_path / "p.csv"
+    path.write_text("# targets\nX;Y;Z\n1,5;2;3\n")
+    table = read_table(path)
+    assert list(table.columns["X"]) == [1.5] and table.comments == ("# targets",) and table.header_line == 2
+    path.write_text("X,Y,Z\n1_5,2,3\n")
+    with pytest.raises(MachineDSLError, match=r"p.csv:2:1: column X: not a number: '1_5'"):
+        read_table(path)

@@ -203,7 +203,7 @@ def test_cli_rejects_bad_input_with_one_line(tmp_path, capsys):
     assert "missing column" in capsys.readouterr().err
     csv.write_text("A1,A2,A3,A4,A5,A6,x,y,z\n0,0,0,0,0,0,1,2,abc\n")
     assert main(["identify-axis", str(csv), "--joint", "A3", str(KR5)]) == 2
-    assert "row 2, column z" in capsys.readouterr().err
+    assert f"{csv}:2:17: column z: not a number" in capsys.readouterr().err
     assert main(["identify-axis", str(csv), "--joint", "Q7", str(KR5)]) == 2
 
 

@@ -8,6 +8,7 @@ import json
 import numpy as np
 
 from machinedsl.errors import MachineDSLError
+from machinedsl.measure.columns import LABELS
 
 ORDER = 70
 COMPONENTS = {"X": "ex", "Y": "ey", "Z": "ez", "A": "ea", "B": "eb", "C": "ec"}
@@ -37,29 +38,32 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from machinedsl.compensate._csv import read_table
     from machinedsl.compensate.iso230_2 import KEYS, infer_directions, plot, statistics
     from machinedsl.io import check_writable
+    from machinedsl.measure.table import read_table
 
-    table = read_table(args.data)
+    table = read_table(args.data, labels=tuple(dict.fromkeys((*LABELS, args.run_column))), empty=True)
     component = args.component or COMPONENTS.get(args.axis.upper(), "ex")
+    at = f"{args.data}:{table.header_line}"
     for name in (args.axis, component):
         if name not in table.columns:
-            raise MachineDSLError(f"{args.data}: no column {name!r} (the header is {', '.join(table.header)})")
+            raise MachineDSLError(f"{at}: no column {name!r} (the header is {', '.join(table.header)})")
     if args.plot:
         check_writable(args.plot, args.force)
-    runs = table.columns.get(args.run_column)
-    if args.run_column != "run" and runs is None:
-        raise MachineDSLError(f"{args.data}: no run column {args.run_column!r}")
-    positions = table.columns[args.axis]
+    if args.run_column != "run" and args.run_column not in table.labels:
+        raise MachineDSLError(f"{at}: no run column {args.run_column!r}")
+    rows = _rows(table, args.axis, component, f"{args.data}")
+    runs = table.labels[args.run_column][rows] if args.run_column in table.labels else None
+    positions = table.columns[args.axis][rows]
     dcol = f"dir_{args.axis}"
     if dcol in table.columns:
-        directions = table.columns[dcol]
-        if not np.all(np.isin(directions, (-1.0, 1.0))):
-            raise MachineDSLError(f"{args.data}: column {dcol} must hold +1 or -1")
+        directions = table.columns[dcol][rows]
+        bad = np.flatnonzero(~np.isin(directions, (-1.0, 1.0)))
+        if len(bad):
+            raise MachineDSLError(f"{args.data}:{table.file_lines[rows][bad[0]]}: column {dcol} must hold +1 or -1")
     else:
         directions = infer_directions(positions, runs)
-    result = statistics(positions, table.columns[component], directions)
+    result = statistics(positions, table.columns[component][rows], directions)
     if args.plot:
         plot(result, args.plot, args.axis)
     if args.json:
@@ -74,3 +78,21 @@ def run(args) -> int:
     if args.plot:
         print(f"wrote {args.plot}")
     return 0
+
+
+def _rows(table, axis: str, component: str, name: str) -> np.ndarray:
+    """The rows of one ISO 230-2 test: where the deviation is given (a file of several axes' lines, as
+    ``simulate --plan iso230-2`` writes, gives each line's own component) and, with a ``line`` column naming the
+    axis, that line's rows. Empty axis cells are refused."""
+    given = np.isfinite(table.columns[component])
+    lines = table.labels.get("line")
+    if lines is not None and np.any(given & (lines == axis)):
+        given &= lines == axis
+    rows = np.flatnonzero(given)
+    if not len(rows):
+        raise MachineDSLError(f"{name}: no row gives {component}")
+    empty = rows[~np.isfinite(table.columns[axis][rows])]
+    if len(empty):
+        raise MachineDSLError(f"{name}:{table.file_lines[empty[0]]}: column {axis}: empty cell — every row needs "
+                              "its target position")
+    return rows

@@ -49,7 +49,7 @@ def run(args) -> int:
         raise MachineDSLError("--grid must be between 2 and 50")
     inputs = None
     if args.over:
-        from machinedsl.compensate._csv import read_table
+        from machinedsl.measure.table import read_table
 
         table = read_table(args.over)
         allowed = set(machine.axis_names) | {f"dir_{a}" for a in machine.axis_names} | {"t"} | {p.name for p in machine.params}

@@ -80,7 +80,7 @@ def infer_directions(positions: np.ndarray, runs: np.ndarray | None) -> np.ndarr
         idx = np.flatnonzero(runs == run)
         steps = np.sign(np.diff(positions[idx]))
         if len(steps) == 0:
-            raise MachineDSLError(f"run {run:g} has a single row: the approach direction is unknown (give dir_ column)")
+            raise MachineDSLError(f"run {run} has a single row: the approach direction is unknown (give dir_ column)")
         d = np.concatenate([[0.0], steps])
         # a row at the same target as the one before is a reversal (the usual overrun at the end of a
         # pass): it takes the direction of the next move; the first row takes the direction of the first move

@@ -231,8 +231,8 @@ def compensate_points_file(machine: Machine, source, output, values: Mapping[str
     The output keeps every input column and comment; axis columns hold the corrected commands. In
     orientation mode a column ``limited`` (1/0) marks the poses where the damped solution limited the
     correction."""
-    from machinedsl.compensate._csv import format_table, read_table
     from machinedsl.io import atomic_write, check_writable
+    from machinedsl.measure.table import format_table, read_table
 
     check_writable(output, force)
     table = read_table(source)

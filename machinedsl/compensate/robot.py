@@ -114,8 +114,8 @@ def inverse_error_points_file(machine: Machine, source, output, values: Mapping[
     """``compensate --points IN --inverse-errors``: eq. 11's commands for the targets in CSV ``source``.
 
     The output keeps every input column and comment; the axis columns hold the commanded positions θ'."""
-    from machinedsl.compensate._csv import format_table, read_table
     from machinedsl.io import atomic_write, check_writable
+    from machinedsl.measure.table import format_table, read_table
 
     check_writable(output, force)
     table = read_table(source)

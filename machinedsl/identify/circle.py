@@ -33,7 +33,6 @@ residuals, 2N values, 6 fitted parameters) — and the same pipeline run on each
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,9 +40,9 @@ from pathlib import Path
 import numpy as np
 
 from machinedsl.errors import MachineDSLError
-from machinedsl.io import read_text
 from machinedsl.kinematics.exact import ExactModel
 from machinedsl.language import parse_machine
+from machinedsl.measure.table import read_table
 from machinedsl.model import Machine
 
 Z = np.array([0.0, 0.0, 1.0])
@@ -372,38 +371,21 @@ def _in_units(machine: Machine, axis: str, e: np.ndarray, tilts: dict[str, float
 # ---- input and output ---------------------------------------------------------------------------------
 def read_axis_points(path: str | Path, machine: Machine) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Read a points CSV: one column per axis (commanded positions) and x, y, z (measured reflector position,
-    workpiece frame, file length unit). ``#`` lines are comments. Bad input: MachineDSLError naming row and column."""
-    path = Path(path)
-    text = read_text(path, "points file")
-    rows = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
-    if not rows:
-        raise MachineDSLError(f"{path}: no data rows")
-    reader = list(csv.reader(rows))
-    header = [h.strip() for h in reader[0]]
-    if len(set(header)) != len(header):
-        raise MachineDSLError(f"{path}: duplicate column in the header")
+    workpiece frame, file length unit). ``#`` lines are comments. Bad input: a located MachineDSLError
+    (``FILE:LINE[:COL]: ...``, see :mod:`machinedsl.measure.table`)."""
+    table = read_table(path)
     needed = list(machine.axis_names) + ["x", "y", "z"]
-    missing = [c for c in needed if c not in header]
+    missing = [c for c in needed if c not in table.columns]
+    where = f"{path}:{table.header_line}"
     if missing:
-        raise MachineDSLError(f"{path}: missing column(s) {', '.join(missing)} (need {', '.join(needed)})")
-    unknown = [c for c in header if c not in needed]
+        raise MachineDSLError(f"{where}: missing column(s) {', '.join(missing)} (need {', '.join(needed)})")
+    unknown = [c for c in table.header if c not in needed]
     if unknown:
-        raise MachineDSLError(f"{path}: unknown column(s) {', '.join(unknown)} (expected {', '.join(needed)})")
-    data = np.empty((len(reader) - 1, len(header)))
-    for r, row in enumerate(reader[1:], start=2):
-        if len(row) != len(header):
-            raise MachineDSLError(f"{path}: row {r} has {len(row)} cells, the header has {len(header)}")
-        for c, cell in enumerate(row):
-            try:
-                value = float(cell)
-            except ValueError:
-                raise MachineDSLError(f"{path}: row {r}, column {header[c]}: not a number: {cell.strip()!r}") from None
-            if not math.isfinite(value):
-                raise MachineDSLError(f"{path}: row {r}, column {header[c]}: not a finite number")
-            data[r - 2, c] = value
-    columns = {h: data[:, i] for i, h in enumerate(header)}
-    inputs = {a: columns[a] for a in machine.axis_names}
-    return inputs, np.column_stack([columns["x"], columns["y"], columns["z"]])
+        raise MachineDSLError(f"{where}: unknown column(s) {', '.join(unknown)} (expected {', '.join(needed)})")
+    if not table.n_rows:
+        raise MachineDSLError(f"{path}: no data rows")
+    inputs = {a: table.columns[a] for a in machine.axis_names}
+    return inputs, np.column_stack([table.columns["x"], table.columns["y"], table.columns["z"]])
 
 
 ALONG_AXIS_NOTE = ("along the joint's own axis: aliased with the reflector's position and every offset downstream "

@@ -210,13 +210,15 @@ def check_width(table: RawTable, row: tuple[Cell, ...]) -> None:
 @dataclass(frozen=True)
 class Table:
     """A numeric CSV by column name: float arrays (NaN for an empty cell where allowed), text columns in
-    ``labels``, the header order, the comment lines before the header and each row's line in the file."""
+    ``labels``, the header order, the comment lines before the header, each row's line in the file and the
+    header's line."""
 
     columns: dict[str, np.ndarray]
     header: tuple[str, ...]
     comments: tuple[str, ...] = ()
     labels: dict[str, np.ndarray] = field(default_factory=dict)
     file_lines: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    header_line: int = 0
 
     @property
     def n_rows(self) -> int:
@@ -247,7 +249,7 @@ def read_table(path: str | Path, labels: tuple[str, ...] = (), empty: bool = Fal
     comments = tuple(t for line, t in table.comments if not table.header or line < table.header[0].line)
     return Table({name: data[:, i].copy() for i, name in enumerate(numeric)}, header, comments,
                  {c: np.array(v, dtype=object) for c, v in text.items()},
-                 np.array([row[0].line for row in table.rows], dtype=int))
+                 np.array([row[0].line for row in table.rows], dtype=int), table.header[0].line)
 
 
 def format_table(columns: dict[str, np.ndarray], header: list[str], comments: list[str], digits: int = 9) -> str:
