@@ -1,6 +1,7 @@
 """Safe output files: never overwrite without ``force``; write to a temporary file, then rename.
 
-An interrupted run leaves either the old file or the new one, never half of one.
+An interrupted run leaves either the old file or the new one, never half of one; two runs racing for one new name
+cannot both win; a symbolic link is followed (its target is replaced, the link kept).
 """
 
 from __future__ import annotations
@@ -13,36 +14,68 @@ from machinedsl.errors import MachineDSLError
 
 
 def check_writable(path: str | Path, force: bool = False) -> Path:
-    """The output path, refusing an existing file unless ``force`` (MachineDSLError, exit 2)."""
+    """The output path, refusing an existing file (or a link, even a dangling one) unless ``force``.
+
+    Raises MachineDSLError (exit 2). A symbolic link is followed: the file it points to is what gets written."""
     path = Path(path)
-    if path.exists() and not force:
-        raise MachineDSLError(f"{path} exists — pass --force to overwrite it")
-    if path.exists() and path.is_dir():
+    if os.path.lexists(path) and not force:
+        kind = " (a symbolic link, followed when written)" if path.is_symlink() else ""
+        raise MachineDSLError(f"{path} exists{kind} — pass --force to overwrite it")
+    if path.is_dir():
         raise MachineDSLError(f"{path} is a folder, not a file")
     return path
 
 
 def atomic_write(path: str | Path, data: str | bytes, force: bool = False) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and an atomic rename."""
+    """Write ``data`` to ``path`` through a temporary file in the same folder and an atomic rename.
+
+    Without ``force`` the final step is an exclusive create (a hard link of the finished temporary file), so two
+    runs racing for the same new name cannot both succeed. A symbolic link is followed and its target replaced
+    atomically; the link itself stays. Unwritable places are a one-line MachineDSLError."""
     path = check_writable(path, force)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    mode_bits = path.stat().st_mode & 0o777 if path.exists() else _default_mode()
+    target = Path(os.path.realpath(path)) if path.is_symlink() else path
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        blocker = next((p for p in (target.parent, *target.parent.parents) if p.exists() and not p.is_dir()), None)
+        why = f"{blocker} is a file, not a folder" if blocker else f"cannot make its folder {target.parent}"
+        raise MachineDSLError(f"{path}: {why} ({err.strerror or err})") from None
+    mode_bits = target.stat().st_mode & 0o777 if target.exists() else _default_mode()
     mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name[:100]}.", suffix=".tmp", dir=target.parent)
+    except OSError as err:
+        raise MachineDSLError(f"{path}: cannot write in {target.parent} ({err.strerror or err})") from None
     try:
         with os.fdopen(fd, mode, **({} if isinstance(data, bytes) else {"encoding": "utf-8", "newline": "\n"})) as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, mode_bits)  # mkstemp makes 0600; give the file the mode a plain open() would
-        os.replace(tmp, path)
-    except BaseException:
-        try:
+        if force:
+            os.replace(tmp, target)
+        else:
+            _create_exclusive(tmp, target, path)
+    except OSError as err:
+        raise MachineDSLError(f"{path}: cannot write ({err.strerror or err})") from None
+    finally:
+        if os.path.lexists(tmp):
             os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
     return path
+
+
+def _create_exclusive(tmp: str, target: Path, shown: Path) -> None:
+    """Give the finished ``tmp`` the name ``target`` only if nothing has that name yet (atomic)."""
+    try:
+        os.link(tmp, target)
+    except FileExistsError:
+        raise MachineDSLError(f"{shown} exists — pass --force to overwrite it") from None
+    except OSError:  # a file system without hard links: O_EXCL create, then the rename over our own empty file
+        try:
+            os.close(os.open(target, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+        except FileExistsError:
+            raise MachineDSLError(f"{shown} exists — pass --force to overwrite it") from None
+        os.replace(tmp, target)
 
 
 def _default_mode() -> int:

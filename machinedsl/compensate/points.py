@@ -223,6 +223,20 @@ def _orientation_norm(dw: np.ndarray, target: np.ndarray, spin_free: bool) -> np
     return np.linalg.norm(dw, axis=-1)
 
 
+def refuse_non_finite(source, inputs: Mapping[str, np.ndarray], commands: Mapping[str, np.ndarray],
+                       machine: Machine) -> None:
+    """MachineDSLError naming the first row whose corrected command is not a finite number (nothing is written)."""
+    bad = np.zeros(len(next(iter(commands.values()))), dtype=bool)
+    for column in commands.values():
+        bad |= ~np.isfinite(column)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        where = ", ".join(f"{a} = {inputs[a][k]:g}" for a in machine.axis_names)
+        raise MachineDSLError(f"{source}: data row {k + 1} ({where}): the model's error is not a finite number there "
+                              f"({int(bad.sum())} rows in all) — the position lies far outside what the model was "
+                              "made for; nothing was written")
+
+
 def compensate_points_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
                            mode: str = "position", model: str = "exact", force: bool = False,
                            single_step: bool = False) -> str:
@@ -243,7 +257,9 @@ def compensate_points_file(machine: Machine, source, output, values: Mapping[str
     if table.n_rows == 0:
         raise MachineDSLError(f"{source}: no rows")
     inputs = {k: v for k, v in table.columns.items() if k in allowed}
-    result = correct(machine, inputs, values, mode=mode, model=model, single_step=single_step)
+    with np.errstate(over="ignore", invalid="ignore"):
+        result = correct(machine, inputs, values, mode=mode, model=model, single_step=single_step)
+    refuse_non_finite(source, inputs, result.commands, machine)
     columns = dict(table.columns)
     columns.update(result.commands)
     header = list(table.header)

@@ -115,6 +115,7 @@ def inverse_error_points_file(machine: Machine, source, output, values: Mapping[
 
     The output keeps every input column and comment; the axis columns hold the commanded positions θ'."""
     from machinedsl.compensate._csv import format_table, read_table
+    from machinedsl.compensate.points import refuse_non_finite
     from machinedsl.io import atomic_write, check_writable
 
     check_writable(output, force)
@@ -125,7 +126,10 @@ def inverse_error_points_file(machine: Machine, source, output, values: Mapping[
     if table.n_rows == 0:
         raise MachineDSLError(f"{source}: no rows")
     allowed = set(machine.axis_names) | {p.name for p in machine.params}
-    result = inverse_error_compensation(machine, {k: v for k, v in table.columns.items() if k in allowed}, values)
+    inputs = {k: v for k, v in table.columns.items() if k in allowed}
+    with np.errstate(over="ignore", invalid="ignore"):
+        result = inverse_error_compensation(machine, inputs, values)
+    refuse_non_finite(source, inputs, result.commanded, machine)
     columns = dict(table.columns)
     columns.update(result.commanded)
     comments = list(table.comments) + [

@@ -14,7 +14,7 @@ import sympy as sp
 
 from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.language import ast
-from machinedsl.language.expressions import ExpressionError, to_float, to_sympy
+from machinedsl.language.expressions import MAX_VALUE, ExpressionError, checked_value, to_float, to_sympy
 from machinedsl.language.iso import split_iso_name
 from machinedsl.model import ErrorTerm, Joint, Machine, ModelUse, Param, Units
 from machinedsl.model.units import DEFAULTS, FACTORS
@@ -55,7 +55,10 @@ class _Builder:
 
     def symbolic(self, expr: ast.Expr, names: dict) -> sp.Expr | None:
         try:
-            return to_sympy(expr, names)
+            value = to_sympy(expr, names)
+            if value.is_number:
+                checked_value(float(value), expr)
+            return value
         except ExpressionError as err:
             self.error(err.node.pos, err.message, err.hint)
             return None
@@ -382,6 +385,12 @@ class _Builder:
                            f"give [{', '.join('…' for _ in basis.param_names)}] with {basis.n_params} values")
                 return None
             values = tuple(numbers_)
+            reach = _largest_value(basis, values, info.range)
+            if reach is not None:
+                self.error(node.pos, f"{stmt.name.text} = {text} reaches {reach[0]:.3g} {term_unit} at "
+                           f"{variable.axis} = {reach[1]:g}", f"known values keep a term within ±{MAX_VALUE:g} "
+                           "over its axis range; check the values and their units")
+                return None
         return ModelUse(name, basis, variable.axis, values, text, self.loc(node.pos))
 
     def text(self, pos: ast.Pos) -> str:
@@ -390,6 +399,26 @@ class _Builder:
         line = self.lines[pos.line - 1]
         end = pos.end_column - 1 if pos.end_column else len(line)
         return line[pos.column - 1:end].strip()
+
+
+def _largest_value(basis, values: tuple[float, ...], axis_range) -> tuple[float, float] | None:
+    """(value, q) where a model with known values first exceeds MAX_VALUE at its axis range's ends, else None.
+
+    Evaluated at both ends and both approach directions at t = 0 and after an hour; beyond MAX_VALUE the exact
+    chain and the compensation would overflow to inf and write NaN."""
+    if axis_range is None:
+        return None
+    for q in axis_range:
+        for direction in (1, -1):
+            for t in (0.0, 3600.0):
+                value = basis.value(sp.Float(q), sp.Integer(direction), sp.Float(t), tuple(sp.Float(v) for v in values))
+                try:
+                    number = abs(float(value))
+                except (TypeError, ValueError):
+                    continue  # a model whose value needs more than q, dir and t (e.g. another axis)
+                if not number <= MAX_VALUE:
+                    return number, float(q)
+    return None
 
 
 def build(node: ast.MachineNode, path: str, source: str) -> Machine:

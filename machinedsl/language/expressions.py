@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import sympy as sp
 
 from machinedsl.language.ast import BinOp, Call, Expr, Neg, Num, Ref
@@ -37,7 +39,7 @@ def _checked(value: sp.Expr, node: Expr) -> sp.Expr:
     return value
 
 
-def to_sympy(expr: Expr, names: dict[str, sp.Expr]) -> sp.Expr:
+def to_sympy(expr: Expr, names: Mapping[str, sp.Expr]) -> sp.Expr:
     """Exact value of ``expr``; ``names`` maps param names to a number or a symbol."""
     if isinstance(expr, Num):
         return _number(expr)
@@ -91,13 +93,46 @@ def _operation(expr: Expr, names: dict[str, sp.Expr]) -> sp.Expr:
     raise TypeError(f"not an expression: {expr!r}")  # pragma: no cover
 
 
-def to_float(expr: Expr, values: dict[str, float]) -> float:
+class _AsSympy(Mapping):
+    """A read-only view of param values as sympy numbers, converted on lookup (so one evaluation costs what the
+    expression references, not what the file defines: 10,000 params stay linear)."""
+
+    def __init__(self, values: Mapping[str, float | sp.Basic]):
+        self._values = values
+
+    def __getitem__(self, name: str) -> sp.Basic:
+        v = self._values[name]
+        return v if isinstance(v, sp.Basic) else sp.Float(v)
+
+    def __iter__(self):
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+
+def to_float(expr: Expr, values: Mapping[str, float]) -> float:
     """Numeric value of ``expr`` with params at their values; finite or ExpressionError."""
-    value = to_sympy(expr, {k: sp.Float(v) if not isinstance(v, sp.Basic) else v for k, v in values.items()})
+    value = to_sympy(expr, _AsSympy(values))
     try:
         number = float(value)
     except (TypeError, ValueError):
         raise ExpressionError("not a real number", "use real arithmetic", expr) from None
-    if number != number or number in (float("inf"), float("-inf")) or abs(number) > 1e300:
+    if number != number or number in (float("inf"), float("-inf")):
         raise ExpressionError("not a finite number", "use a finite value", expr)
+    return checked_value(number, expr)
+
+
+#: the largest magnitude of a value a machine file may give (a param, a coordinate, a known error value) in any of
+#: the language's units. 1e12 mm is a million km, 1e12 µrad a million radians: nothing physical comes near, and
+#: below it every product the kinematic chain and the compensation form stays far from float64 overflow (1.8e308),
+#: where 1e300 would come out as inf and then NaN in the written files.
+MAX_VALUE = 1e12
+
+
+def checked_value(number: float, node: Expr) -> float:
+    """``number`` if its magnitude is at most MAX_VALUE, else ExpressionError pointing at ``node``."""
+    if abs(number) > MAX_VALUE:
+        raise ExpressionError(f"value {number:.6g} is beyond what any machine quantity can be",
+                              f"values stay within ±{MAX_VALUE:g} in the file's units", node)
     return number

@@ -106,8 +106,17 @@ def _first_token(tree: Tree) -> Token | None:
     return tree if isinstance(tree, Token) else None
 
 
+#: the largest machine text accepted, in characters. Parsing costs about 200 bytes of memory per character
+#: (measured: 20,000 params in 0.73 MB peaked at 260 MB), so 2 MiB (~55,000 params) stays well under 1 GB.
+MAX_CHARS = 2 * 1024 * 1024
+
+
 def parse_ast(text: str, path: str = "<string>") -> MachineNode:
     """Parse machine text into its AST; syntax errors raise MachineFileError with file:line:col."""
+    if len(text) > MAX_CHARS:
+        raise MachineFileError([Diagnostic(
+            Location(path, 1, 1), f"the machine text is {len(text) / 2**20:.1f} MiB, over the limit of "
+            f"{MAX_CHARS // 2**20} MiB", "a machine file describes a machine; measured values go in a measurement file")])
     lines = source_lines(text)
     try:
         tree = parser().parse(text)

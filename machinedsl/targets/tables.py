@@ -193,7 +193,10 @@ def is_full_turn(machine: Machine, axis: str) -> bool:
 
 
 def fmt(value: float, decimals: int = 6) -> str:
-    """A fixed-point number without a negative zero."""
+    """A fixed-point number without a negative zero; a non-finite value is refused, never written."""
+    if not math.isfinite(value):
+        raise MachineDSLError(f"a table value is not a finite number ({value}): the model overflows inside the "
+                              "axis ranges; check the known values and their units")
     text = f"{value:.{decimals}f}"
     return text[1:] if text.startswith("-") and float(text) == 0 else text
 
