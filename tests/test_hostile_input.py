@@ -81,14 +81,15 @@ def test_plausible_large_and_small_values_still_pass():
 
 def test_compensate_points_refuses_a_non_finite_result_and_writes_nothing(tmp_path):
     machine = tmp_path / "m.machine"
-    machine.write_text(with_lines("errors X { EZX = poly(3) [1e-3, 1e-5, 1e-7] }"), encoding="utf-8")
+    # q^40 is tiny over the range (1e-6 um at X = 400) and overflows float64 at X = 1e8, a number the reader takes
+    machine.write_text(with_lines("errors X { EZX = poly(40, first=40) [1e-110] }"), encoding="utf-8")
     points = tmp_path / "pts.csv"
-    points.write_text("X,Y,Z\n10,0,-10\n1e200,0,-10\n", encoding="utf-8")
+    points.write_text("X,Y,Z\n10,0,-10\n1e8,0,-10\n", encoding="utf-8")
     out = tmp_path / "out.csv"
     rc, stdout, err = run(["compensate", machine, "--points", points, "-o", out])
     assert rc == 2 and stdout == ""
-    assert err.startswith(f"machinedsl compensate: {points}: data row 2 (")
-    assert "X = 1e+200" in err and "not a finite number" in err and err.count("\n") == 1
+    assert err.startswith(f"machinedsl compensate: {points}:3: the model's error is not a finite number at ")
+    assert "X = 1e+08" in err and "not a finite number" in err and err.count("\n") == 1
     assert not out.exists()
 
 
