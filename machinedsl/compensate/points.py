@@ -206,6 +206,21 @@ def _orientation_norm(dw: np.ndarray, target: np.ndarray, spin_free: bool) -> np
     return np.linalg.norm(dw, axis=-1)
 
 
+def refuse_non_finite(source, table, inputs: Mapping[str, np.ndarray], commands: Mapping[str, np.ndarray],
+                      machine: Machine) -> None:
+    """MachineDSLError at the first row (FILE:LINE) whose corrected command is not a finite number; nothing written."""
+    bad = np.zeros(table.n_rows, dtype=bool)
+    for column in commands.values():
+        bad |= ~np.isfinite(column)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        line = int(table.file_lines[k]) if len(table.file_lines) > k else k + 1
+        where = ", ".join(f"{a} = {inputs[a][k]:g}" for a in machine.axis_names)
+        raise MachineDSLError(f"{source}:{line}: the model's error is not a finite number at {where} "
+                              f"({int(bad.sum())} rows in all) — the position lies far outside what the model was "
+                              "made for; nothing was written")
+
+
 def compensate_points_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
                            mode: str = "position", model: str = "exact", force: bool = False,
                            single_step: bool = False) -> str:
@@ -214,8 +229,8 @@ def compensate_points_file(machine: Machine, source, output, values: Mapping[str
     The output keeps every input column and comment; axis columns hold the corrected commands. In
     orientation mode a column ``limited`` (1/0) marks the poses where the damped solution limited the
     correction."""
-    from machinedsl.compensate._csv import format_table, read_table
     from machinedsl.io import atomic_write, check_writable
+    from machinedsl.measure.table import format_table, read_table
 
     check_writable(output, force)
     table = read_table(source)
@@ -226,7 +241,9 @@ def compensate_points_file(machine: Machine, source, output, values: Mapping[str
     if table.n_rows == 0:
         raise MachineDSLError(f"{source}: no rows")
     inputs = {k: v for k, v in table.columns.items() if k in allowed}
-    result = correct(machine, inputs, values, mode=mode, model=model, single_step=single_step)
+    with np.errstate(over="ignore", invalid="ignore"):
+        result = correct(machine, inputs, values, mode=mode, model=model, single_step=single_step)
+    refuse_non_finite(source, table, inputs, result.commands, machine)
     columns = dict(table.columns)
     columns.update(result.commands)
     header = list(table.header)

@@ -114,8 +114,9 @@ def inverse_error_points_file(machine: Machine, source, output, values: Mapping[
     """``compensate --points IN --inverse-errors``: eq. 11's commands for the targets in CSV ``source``.
 
     The output keeps every input column and comment; the axis columns hold the commanded positions θ'."""
-    from machinedsl.compensate._csv import format_table, read_table
+    from machinedsl.compensate.points import refuse_non_finite
     from machinedsl.io import atomic_write, check_writable
+    from machinedsl.measure.table import format_table, read_table
 
     check_writable(output, force)
     table = read_table(source)
@@ -125,7 +126,10 @@ def inverse_error_points_file(machine: Machine, source, output, values: Mapping[
     if table.n_rows == 0:
         raise MachineDSLError(f"{source}: no rows")
     allowed = set(machine.axis_names) | {p.name for p in machine.params}
-    result = inverse_error_compensation(machine, {k: v for k, v in table.columns.items() if k in allowed}, values)
+    inputs = {k: v for k, v in table.columns.items() if k in allowed}
+    with np.errstate(over="ignore", invalid="ignore"):
+        result = inverse_error_compensation(machine, inputs, values)
+    refuse_non_finite(source, table, inputs, result.commanded, machine)
     columns = dict(table.columns)
     columns.update(result.commanded)
     comments = list(table.comments) + [
