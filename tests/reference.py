@@ -10,7 +10,8 @@ joints from the base: one to the tool, one to the workpiece. The rules are DESIG
 - the tool's pose relative to the workpiece is ``T_bw⁻¹ · T_bt``; the position error is measured minus nominal in
   the workpiece frame (µm), the orientation error ω (µrad) with ``R_actual = Rot(ω) · R_nominal``.
 
-Errors are given as plain Python functions: ``Errors(location={"X": Small(ec=35)}, motion={"X": f})`` where
+A named fixed placement (``fixed(at, name="tip")``) takes a constant location error ``Errors.location["tip"]`` right
+after its placement. Errors are given as plain Python functions: ``Errors(location={"X": Small(ec=35)}, motion={"X": f})`` where
 ``f(q, direction, t)`` returns a :class:`Small` (µm, µrad) at the axis position q (mm or deg), the approach direction
 (+1/-1) and the time t (s).
 """
@@ -115,6 +116,7 @@ class Joint:
     axis: str | None = None  # None: a fixed placement
     kind: str = "fixed"  # "linear" (q in mm) | "rotary" (q in deg) | "fixed"
     u: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    name: str | None = None  # a fixed placement's body, for its location errors (Errors.location[name])
 
 
 def linear(axis: str, u, at=(0, 0, 0), turns=()) -> Joint:
@@ -125,8 +127,9 @@ def rotary(axis: str, u, at=(0, 0, 0), turns=()) -> Joint:
     return Joint(placement(at, turns), axis, "rotary", tuple(u))
 
 
-def fixed(at=(0, 0, 0), turns=()) -> Joint:
-    return Joint(placement(at, turns))
+def fixed(at=(0, 0, 0), turns=(), name: str | None = None) -> Joint:
+    """A fixed placement; with a ``name``, its location error ``Errors.location[name]`` acts right after it (P · L)."""
+    return Joint(placement(at, turns), name=name)
 
 
 @dataclass(frozen=True)
@@ -148,6 +151,9 @@ def _chain(joints, q: Mapping[str, float], errors: Errors, direction: Mapping[st
     for joint in joints:
         total = total @ joint.placement
         if joint.axis is None:
+            placed = errors.location.get(joint.name) if joint.name is not None else None
+            if placed is not None:
+                total = total @ (np.linalg.inv(placed.matrix()) if inverse else placed.matrix())
             continue
         value = float(q[joint.axis])
         d = float(direction.get(joint.axis, 1.0))

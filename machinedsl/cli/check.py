@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from machinedsl.kinematics.chain import constant_in_workpiece
 from machinedsl.language import load_machine
 from machinedsl.language.iso import describe, split_iso_name
 from machinedsl.model import Joint, Machine
@@ -66,20 +67,35 @@ def tree_lines(machine: Machine) -> list[str]:
     return lines
 
 
+def offset_note(machine: Machine, term) -> str:
+    """What a translation of a linear axis, or along a rotary axis's own direction, is (DESIGN.md §2): on a machine
+    tool's table it is a constant offset of tool relative to workpiece; on a mid-chain robot joint the axes above
+    turn it, so it is a physical, observable offset of the placements the joint carries."""
+    if term.placement or not machine.is_placement_offset(term.name):
+        return ""
+    direction = tuple(1.0 if c == term.component else 0.0 for c in "XYZ")
+    if constant_in_workpiece(machine, term.axis, direction):
+        return ("  (a constant offset of tool relative to workpiece: seen only by a registered instrument, "
+                "aliased with every other such offset)")
+    return (f"  (moves what {term.axis} carries along its axis, turned by the axes above it: a physical offset, "
+            "observable; aliased with the location errors of the axes and placements it carries)")
+
+
 def term_lines(machine: Machine) -> list[str]:
     lines = []
+    sites = machine.axis_names + machine.placement_bodies
     for term in machine.terms:
-        iso = split_iso_name(term.name, machine.axis_names)
-        axis = machine.axis(term.axis)
+        iso = split_iso_name(term.name, sites)
+        kind = "fixed" if term.placement else machine.axis(term.axis).kind
         models = " + ".join(u.text or u.model for u in term.models)
         n = sum(u.basis.n_params for u in term.models)
         known = sum(u.basis.n_params for u in term.models if u.values is not None)
         side = machine.axis_side(term.axis)
         counts = f"{n} param{'s' if n != 1 else ''}" + (f" ({known} known)" if known else "")
-        flag = "" if side in ("tool", "workpiece") else f"  (no effect: axis on {side} chain)"
-        if not flag and machine.is_placement_offset(term.name):
-            flag = "  (an offset of the placement, aliased with the others: not a physical effect)"
-        lines.append(f"  {term.name:<7} {describe(term.name, iso, axis.kind):<36} {models:<40} {counts}{flag}")
+        where = "placement" if term.placement else "axis"
+        flag = "" if side in ("tool", "workpiece") else f"  (no effect: {where} on {side} chain)"
+        flag = flag or offset_note(machine, term)
+        lines.append(f"  {term.name:<7} {describe(term.name, iso, kind):<36} {models:<40} {counts}{flag}")
     return lines
 
 

@@ -172,6 +172,8 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
                         f"a cyclic error of period {_fmt(period)} {machine.units.length} on {axis}: lead-screw pitch "
                         "error or drunkenness (once per screw turn), or an encoder/scale interpolation error")
     for term in machine.terms:
+        if term.placement:  # a fixed placement's constant error has no shape to grow
+            continue
         highest: dict[str, tuple[int, str]] = {}  # family -> (highest order, the use's text)
         for use in term.models:
             m = re.fullmatch(r"(legendre|poly)\((\d+)(?:,\s*first=\d+)?\)", use.text.split("[")[0].strip())

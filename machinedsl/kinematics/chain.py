@@ -7,7 +7,8 @@ appear as R·Rᵀ in the expressions.
 
 Error insertion frames (DESIGN.md §2): location errors L of an axis sit after its P; motion
 errors E of a linear axis after P·Tr(q·u) (the carriage's current origin), of a rotary axis after
-P (the stationary frame, as ISO 230-7 measures them).
+P (the stationary frame, as ISO 230-7 measures them). Location errors of a fixed placement (the tool,
+the workpiece, a ``fixed`` body) sit after its P, at the body's own frame.
 """
 
 from __future__ import annotations
@@ -79,7 +80,11 @@ class Chains:
         return tuple(s for joint in self.machine.chain_to(body) for s in self._steps[joint.body])
 
     def insertion(self, axis: str, location: bool) -> Frame:
-        """The frame J at which the location (``location=True``) or motion errors of ``axis`` act."""
+        """The frame J at which the location (``location=True``) or motion errors of ``axis`` act.
+
+        ``axis`` may also name a fixed placement's body (EX0tip): its errors act right after its placement P."""
+        if axis not in self.machine.axis_names:
+            return self.body(axis)
         joint = self.machine.axis(axis)
         own = self.body(joint.body)
         move_last = joint.kind == "linear" and not location
@@ -110,3 +115,44 @@ class Chains:
     def nominal(self) -> sp.ImmutableMatrix:
         """T_wt: the tool's pose in the workpiece frame (lengths in the file's unit)."""
         return self.relative(self.workpiece, self.tool)
+
+
+def constant_in_workpiece(machine: Machine, site: str, direction: tuple[float, float, float]) -> bool:
+    """True when a translation along ``direction`` at the location-error frame of ``site`` (an axis or a placed
+    body) keeps one direction in the workpiece frame at every axis position: no rotary axis on the way from that
+    frame to the workpiece turns it (only rotations about the direction itself, which leave it alone).
+
+    Then the translation is a constant offset of the tool relative to the workpiece (a machine tool's table axis);
+    otherwise the axes above it turn it and it is seen by every instrument (a mid-chain robot joint).
+    """
+    chains = Chains(machine)
+    here = chains.insertion(site, True)
+    work = chains.workpiece
+    k = 0
+    while k < min(len(here), len(work)) and here[k].key == work[k].key:
+        k += 1
+    values = {sp.Symbol(p.name, real=True): sp.nsimplify(p.value, rational=True) for p in machine.params}
+    by_body = {j.body: j for j in machine.joints}
+    d = sp.Matrix(direction)
+
+    def still_constant(step: Step, d: sp.Matrix) -> bool:
+        joint = by_body[step.key[0]]
+        if step.key[1] != "move" or joint.kind != "rotary":
+            return True
+        u = sp.Matrix(joint.direction)
+        return abs(float(d.dot(u)) / float(d.norm())) > 1 - 1e-12
+
+    def rotate(step: Step, d: sp.Matrix, inverse: bool) -> sp.Matrix:
+        r = step.matrix[:3, :3].xreplace(values).xreplace({axis_symbol(a): 0 for a in machine.axis_names})
+        r = sp.Matrix(r).evalf(30)
+        return (r.T if inverse else r) * d
+
+    for step in reversed(here[k:]):  # up from the error's frame to the common ancestor
+        if not still_constant(step, d):
+            return False
+        d = rotate(step, d, inverse=False)
+    for step in work[k:]:  # down to the workpiece
+        d = rotate(step, d, inverse=True)
+        if not still_constant(step, d):
+            return False
+    return True

@@ -117,16 +117,27 @@ class Derivation:
 
 
 def insertion_order(machine: Machine) -> list[tuple[str, bool]]:
-    """Error insertions (axis, is_location) in the order of the serial chain from the workpiece to the tool.
+    """Error insertions (axis or placed body, is_location) in the order of the serial chain from the workpiece to the
+    tool.
 
     T_wt = T_bw⁻¹·T_bt: up the workpiece chain (deepest joint first; on each, the motion errors lie
     nearer the workpiece than the location errors), then down the tool chain (location, then motion).
     """
-    work = [j.axis for j in reversed(machine.chain_to(machine.workpiece)) if j.is_axis]
-    tool = [j.axis for j in machine.chain_to(machine.tool) if j.is_axis]
-    order = [(a, loc) for a in work if machine.axis_side(a) == "workpiece" for loc in (False, True)]
-    order += [(a, loc) for a in tool if machine.axis_side(a) == "tool" for loc in (True, False)]
-    return order
+    placed = {t.axis for t in machine.terms if t.placement}  # only those with errors: the stage numbers stay
+
+    def sites(chain, side: str, axis_order: tuple[bool, ...]) -> list[tuple[str, bool]]:
+        out = []
+        for j in chain:
+            if machine.side(j.body) != side:
+                continue
+            if j.is_axis:
+                out += [(j.axis, loc) for loc in axis_order]
+            elif j.body in placed:
+                out.append((j.body, True))  # a fixed placement's errors (EX0tip): location only
+        return out
+
+    order = sites(reversed(machine.chain_to(machine.workpiece)), "workpiece", (False, True))
+    return order + sites(machine.chain_to(machine.tool), "tool", (True, False))
 
 
 def second_order_stages(derivation: Derivation, prefix: str = "_g") -> tuple[dict[str, sp.Expr], tuple[sp.Expr, ...]]:

@@ -88,6 +88,9 @@ class ExactModel:
                         place[..., i, k] = fn(*args)
                 t = t @ place
             if not joint.is_axis:
+                placed = insertions.get((joint.body, True)) if joint.body not in self.machine.axis_names else None
+                if placed is not None:
+                    t = t @ placed
                 continue
             q = full[joint.axis]
             direction = np.array([float(c) for c in joint.direction])

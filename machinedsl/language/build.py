@@ -275,25 +275,32 @@ class _Builder:
     def terms(self, blocks: list[ast.ErrorsBlock], joints: list[Joint], numbers, units: Units) -> list[ErrorTerm]:
         axes = {j.axis: j for j in joints if j.is_axis}
         axis_names = tuple(axes)
+        # fixed placements (base, fixed, workpiece, tool) are sites of constant location errors: EX0tip
+        placed = {j.body: j for j in joints if not j.is_axis and j.body not in axes}
+        sites = axis_names + tuple(placed)
         models = available_models()
         assigned: dict[str, ast.TermStmt] = {}
         collected: dict[str, list] = {}
         info: dict[str, tuple] = {}
         for block in blocks:
-            if block.axis is not None and block.axis.text not in axes:
-                self.error(block.axis.pos, f"errors block for '{block.axis.text}', which is not an axis",
-                           _suggest(block.axis.text, axis_names))
+            if block.axis is not None and block.axis.text not in sites:
+                self.error(block.axis.pos, f"errors block for '{block.axis.text}', which is not an axis "
+                           "or a placed body", _suggest(block.axis.text, sites))
                 continue
             for stmt in block.terms:
-                iso = split_iso_name(stmt.name.text, axis_names)
+                iso = split_iso_name(stmt.name.text, sites)
                 if iso is None:
                     self.error(stmt.name.pos, f"'{stmt.name.text}' is not an ISO 230 error name",
                                "write E + direction (X Y Z A B C) + axis, e.g. EXX (positioning of X), "
-                               "EYX (straightness), EC0X (orientation of X: squareness)")
+                               "EYX (straightness), EC0X (orientation of X: squareness), EX0tip (placement of tip)")
                     continue
-                if iso.axis not in axes:
+                if iso.axis not in sites:
                     self.error(stmt.name.pos, f"{stmt.name.text}: '{iso.axis}' is not an axis of this machine",
-                               _suggest(iso.axis, axis_names))
+                               _suggest(iso.axis, sites))
+                    continue
+                if iso.axis in placed and not iso.is_location:
+                    self.error(stmt.name.pos, f"{stmt.name.text}: '{iso.axis}' is a fixed placement; it has no "
+                               "motion errors", f"write its location error E{iso.component}0{iso.axis}")
                     continue
                 if block.axis is not None and iso.axis != block.axis.text:
                     self.error(stmt.name.pos, f"{stmt.name.text} is a term of axis {iso.axis}, not {block.axis.text}",
@@ -306,7 +313,9 @@ class _Builder:
                                    "use `+=` to add a model to a term")
                         continue
                     assigned[stmt.name.text] = stmt
-                uses = [self.model(m, stmt, iso, axes, numbers, units, models) for m in stmt.models]
+                if iso.axis in placed and not self.constants_only(stmt):
+                    continue
+                uses = [self.model(m, stmt, iso, axes, numbers, units, models, placed) for m in stmt.models]
                 entry = collected.setdefault(stmt.name.text, [[], []])
                 entry[0 if stmt.op == "=" else 1].extend(u for u in uses if u is not None)
                 info.setdefault(stmt.name.text, (iso, stmt))
@@ -314,15 +323,42 @@ class _Builder:
         for name, (first, more) in collected.items():
             iso, stmt = info[name]
             out.append(ErrorTerm(name, iso.axis, iso.component, iso.is_location, tuple(first + more),
-                                 self.loc(stmt.name.pos)))
+                                 self.loc(stmt.name.pos), iso.axis in placed))
         return out
 
+    def constants_only(self, stmt: ast.TermStmt) -> bool:
+        """A fixed placement does not move: its location errors are constants (``const`` or a number)."""
+        for node in stmt.models:
+            if isinstance(node, ast.ConstNode) or (node.name.text == "const" and not node.args):
+                continue
+            self.error(node.pos, f"{stmt.name.text} is the location error of a fixed placement: a constant, "
+                       f"not '{self.text(node.pos)}'", f"write `{stmt.name.text} = const` or a known value")
+            return False
+        return True
+
     def model(self, node, stmt: ast.TermStmt, iso, axes, numbers, units: Units,
-              models: dict[str, TermModel]) -> ModelUse | None:
+              models: dict[str, TermModel], placed: dict[str, Joint]) -> ModelUse | None:
         translational = iso.component in "XYZ"
         term_unit = units.term_unit(translational)
-        own = axes[iso.axis]
         text = self.text(node.pos)
+        if iso.axis in placed:  # a constant (checked by constants_only); no position to be a function of
+            info = AxisInfo(iso.axis, placed[iso.axis].kind, None, units.length, term_unit)
+            value = None
+            if isinstance(node, ast.ConstNode):
+                value = self.value(node.expr, numbers)
+                if value is None:
+                    return None
+            elif node.values is not None:
+                given = [self.value(v, numbers) for v in node.values]
+                if any(v is None for v in given):
+                    return None
+                if len(given) != 1:
+                    self.error(node.pos, f"const has 1 parameter (v), got {len(given)} values", "give [v]")
+                    return None
+                value = given[0]
+            basis = models["const"].bind((), {}, info)
+            return ModelUse("const", basis, iso.axis, None if value is None else (value,), text, self.loc(node.pos))
+        own = axes[iso.axis]
         if isinstance(node, ast.ConstNode):
             value = self.value(node.expr, numbers)
             if value is None:

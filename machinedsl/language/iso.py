@@ -40,6 +40,10 @@ def split_iso_name(name: str, axes: tuple[str, ...]) -> IsoName | None:
 def describe(term: str, iso: IsoName, axis_kind: str) -> str:
     """A short physical reading of a term, e.g. 'positioning of X', 'squareness/orientation of X about z'."""
     comp, axis = iso.component, iso.axis
+    if axis_kind not in ("linear", "rotary"):  # a fixed placement (EX0tip)
+        if comp in "XYZ":
+            return f"placement of {axis} in {COMPONENT_WORDS[comp]}"
+        return f"placement of {axis} {COMPONENT_WORDS[comp]}"
     if iso.is_location:
         if comp in "XYZ":
             return f"position of {axis} in {COMPONENT_WORDS[comp]}"

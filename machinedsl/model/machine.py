@@ -77,7 +77,9 @@ class ErrorTerm:
     """An ISO 230-1/-7 error term: ``E`` + component + [``0``] + axis, the sum of its models.
 
     Translational components (X, Y, Z) are in the file's error unit (µm by default), rotational
-    ones (A, B, C) in its tilt unit (µrad by default).
+    ones (A, B, C) in its tilt unit (µrad by default). A location error of a fixed placement
+    (``EX0tip``: the tool, the workpiece, a ``fixed`` body or the base) has ``placement`` True and
+    the body's name in ``axis``; it is a constant inserted right after the body's placement P.
     """
 
     name: str
@@ -86,6 +88,7 @@ class ErrorTerm:
     is_location: bool
     models: tuple[ModelUse, ...]
     location: Location | None = None
+    placement: bool = False
 
     @property
     def index(self) -> int:
@@ -185,7 +188,14 @@ class Machine:
         return "common" if body == self.base else "none"
 
     def axis_side(self, axis: str) -> str:
-        return self.side(self.axis(axis).body)
+        """The side of an axis, or of a fixed placement's body (the site of a placement error such as EX0tip)."""
+        return self.side(self.axis(axis).body if axis in self.axis_names else axis)
+
+    @cached_property
+    def placement_bodies(self) -> tuple[str, ...]:
+        """Bodies placed without an axis (base, fixed, workpiece, tool) whose name is no axis's: the sites
+        a placement error (``EX0tip``) may name, in file order."""
+        return tuple(j.body for j in self.joints if not j.is_axis and j.body not in self.axis_names)
 
     def children(self, body: str) -> tuple[Joint, ...]:
         return tuple(j for j in self.joints if j.parent == body)
