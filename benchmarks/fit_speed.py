@@ -22,11 +22,12 @@ import numpy as np  # noqa: E402
 from machinedsl.identify.candidates import library  # noqa: E402
 from machinedsl.identify.diagnose import diagnose  # noqa: E402
 from machinedsl.identify.fit import fit  # noqa: E402
-from machinedsl.identify.fitted_file import with_values  # noqa: E402
 from machinedsl.kinematics.evaluate import FirstOrderModel  # noqa: E402
-from machinedsl.language import parse_machine  # noqa: E402
+from machinedsl.language import extend, parse_machine, with_values  # noqa: E402
+from machinedsl.language.edit import errors_block, term_statement  # noqa: E402
 from machinedsl.measure import parse_measurements  # noqa: E402
 from machinedsl.measure.simulate import PlanOptions, simulate_csv  # noqa: E402
+from machinedsl.terms.call import ModelCall  # noqa: E402
 
 MODEL = """machine bench "200 parameters" {
     base bed
@@ -49,13 +50,10 @@ def _power(unit: str) -> int:
     return int(tail.split("^")[1]) if "^" in tail else 1
 
 
-def _simulate(model, values: dict, rows: int, extra: str = "") -> object:
-    """Measurements of ``model`` with ``values`` (and the statements ``extra`` with their values), 1 µm noise."""
-    text = with_values(model, values)
-    if extra:
-        end = text.rstrip().rfind("}")
-        text = text[:end] + extra + "\n" + text[end:]
-    csv = simulate_csv(parse_machine(text, "truth.machine"), "random", 1.0, 1, PlanOptions(points=rows))
+def _simulate(model, values: dict, rows: int, extra: tuple = ()) -> object:
+    """Measurements of ``model`` with ``values`` (and the statements ``extra``, with theirs), 1 µm noise."""
+    truth = with_values(extend(model, extra), values)
+    csv = simulate_csv(truth, "random", 1.0, 1, PlanOptions(points=rows))
     return parse_measurements(csv, model, "bench.csv")
 
 
@@ -69,8 +67,10 @@ def main() -> None:
     rows = 33334
     meas = _simulate(model, values, rows)
     # the same machine with two effects the model lacks: lead-screw cycles of 20 mm on X and 32 mm on Y
-    hidden = _simulate(model, values, rows, "    errors { EXX += fourier(1, period=20) [1.5, 0.5] }\n"
-                       "    errors { EYY += fourier(1, period=32) [1.0, -0.8] }")
+    cycles = tuple(errors_block([term_statement(term, "+=", ModelCall("fourier", (1.0,), (("period", period),)),
+                                                values=v)])
+                   for term, period, v in (("EXX", 20.0, (1.5, 0.5)), ("EYY", 32.0, (1.0, -0.8))))
+    hidden = _simulate(model, values, rows, cycles)
     first_order = FirstOrderModel(model)
     first_order.design_matrix({a: np.zeros(2) for a in model.axis_names})  # compile
     first_order.error({a: np.zeros(2) for a in model.axis_names})

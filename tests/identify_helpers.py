@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from machinedsl.identify.fitted_file import with_values
-from machinedsl.language import parse_machine
+from machinedsl.language import extend, parse_machine, with_values
+from machinedsl.language.ast import ErrorsBlock
+from machinedsl.language.edit import errors_block, term_statement
 from machinedsl.measure import parse_measurements
 from machinedsl.measure.simulate import PlanOptions, simulate_csv
 from machinedsl.model import Machine
+from machinedsl.terms.call import ModelCall
 
 #: a three-axis machine (vmc3's geometry) whose terms the tracker grid can all separate
 M3 = """# small three-axis model for identification tests
@@ -51,10 +53,11 @@ def machine_from(text: str, name: str = "model.machine") -> Machine:
     return parse_machine(text, name)
 
 
-def add_snippet(text: str, snippet: str) -> str:
-    """Paste a diagnose snippet before the machine's closing brace, as a user would."""
-    end = text.rstrip().rfind("}")
-    return text[:end] + "    " + snippet + "\n" + text[end:]
+def statement(term: str, op: str, model: str | float, *args: float, **kwargs: float) -> ErrorsBlock:
+    """``errors { TERM OP model(args, kwargs) }`` as data (a number: a constant term ``EC0A2 = 0.005``)."""
+    call = model if isinstance(model, float) else ModelCall(model, tuple(map(float, args)),
+                                                             tuple((k, float(v)) for k, v in kwargs.items()))
+    return errors_block([term_statement(term, op, call)])
 
 
 def random_values(machine: Machine, seed: int = 1, size: float = 3.0) -> dict[str, float]:
@@ -71,9 +74,9 @@ def random_values(machine: Machine, seed: int = 1, size: float = 3.0) -> dict[st
     return out
 
 
-def truth_of(text: str, values: dict[str, float]) -> Machine:
-    model = machine_from(text, "truth.machine")
-    return machine_from(with_values(model, values), "truth.machine")
+def truth_of(text: str, values: dict[str, float], added: tuple[ErrorsBlock, ...] = ()) -> Machine:
+    """The machine of ``text`` with the statements ``added`` and known ``values`` (structural edits)."""
+    return with_values(extend(machine_from(text, "truth.machine"), added), values)
 
 
 def simulate(truth: Machine, model: Machine, plan: str, noise: float = 1.0, seed: int = 0, **options):

@@ -7,7 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from tests.identify_helpers import add_snippet, m3_text, machine_from, random_values, simulate, truth_of
+from machinedsl.identify.fitted_file import append_statement
+from tests.identify_helpers import m3_text, machine_from, random_values, simulate, statement, truth_of
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
@@ -18,7 +19,7 @@ def _backlash_data(tmp_path: Path) -> tuple[Path, Path]:
     text = m3_text()
     values = random_values(machine_from(text), seed=3)
     values["EXX_b"] = 6.0
-    truth = truth_of(add_snippet(text, "errors { EXX += backlash }"), values)
+    truth = truth_of(text, values, (statement("EXX", "+=", "backlash"),))
     _, csv = simulate(truth, machine_from(text), "iso230-2", noise=1.0, seed=1)
     model, data = tmp_path / "m3.machine", tmp_path / "iso.csv"
     model.write_text(text)
@@ -44,7 +45,7 @@ def test_diagnose_json_plots_and_the_loop_through_the_cli(tmp_path: Path):
         assert (tmp_path / "plots" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # paste the snippet before the closing brace, refit: the rms falls to the noise
     fixed = tmp_path / "m3_fixed.machine"
-    fixed.write_text(add_snippet(model.read_text(), first["snippet"]))
+    fixed.write_text(append_statement(model.read_text(), first["snippet"]))
     refit = json.loads(_cli("fit", str(fixed), str(data), "--json").stdout)
     assert refit["rms_after"] <= 1.25 * 1.0
     again = json.loads(_cli("diagnose", str(fixed), str(data), "--json").stdout)

@@ -12,8 +12,9 @@ import pytest
 
 from machinedsl.identify.diagnose import diagnose
 from machinedsl.identify.fit import fit
+from machinedsl.language import extend
 from tests.conftest import MACHINES
-from tests.identify_helpers import add_snippet, m3_text, machine_from, random_values, simulate, truth_of
+from tests.identify_helpers import m3_text, machine_from, random_values, simulate, statement, truth_of
 
 NOISE = 1.0
 
@@ -26,30 +27,29 @@ def _ca_head5_c_positioning_only() -> str:
 
 
 CASES = {
-    # name: (model text, hidden snippet, hidden values, plan, plan options, expected term, expected model prefix)
-    "xy squareness": (m3_text(), "errors { EC0X = const }", {"EC0X_v": 40.0}, "grid", {"points": 5},
+    # name: (model text, hidden statement, hidden values, plan, plan options, expected term, expected model prefix)
+    "xy squareness": (m3_text(), statement("EC0X", "=", "const"), {"EC0X_v": 40.0}, "grid", {"points": 5},
                       "EC0X", "const"),
-    "backlash": (m3_text(), "errors { EXX += backlash }", {"EXX_b": 6.0}, "iso230-2", {}, "EXX", "backlash"),
-    "thermal drift": (m3_text(), "errors { EXX += thermal(tau=1200) }", {"EXX_a": 0.02}, "runs",
+    "backlash": (m3_text(), statement("EXX", "+=", "backlash"), {"EXX_b": 6.0}, "iso230-2", {}, "EXX", "backlash"),
+    "thermal drift": (m3_text(), statement("EXX", "+=", "thermal", tau=1200), {"EXX_a": 0.02}, "runs",
                       {"duration": 3600}, "EXX", "thermal"),
-    "lead-screw cyclic": (m3_text(), "errors { EXX += fourier(1, period=20) }", {"EXX_s1": 2.0, "EXX_c1": 1.0},
+    "lead-screw cyclic": (m3_text(), statement("EXX", "+=", "fourier", 1, period=20), {"EXX_s1": 2.0, "EXX_c1": 1.0},
                           "iso230-2", {"axis": "X", "points": 41, "runs": 3}, "EXX", "fourier(1, period=20)"),
     # not one of the listed pitches: found as the strongest period of the residuals' periodogram
-    "lead-screw cyclic, unlisted period": (m3_text(), "errors { EXX += fourier(1, period=13.7) }",
+    "lead-screw cyclic, unlisted period": (m3_text(), statement("EXX", "+=", "fourier", 1, period=13.7),
                                            {"EXX_s1": 1.5, "EXX_c1": -1.0}, "iso230-2",
                                            {"axis": "X", "points": 161, "runs": 2}, "EXX", "fourier(1, period=13.7"),
-    "five-axis A zero offset": (_ca_head5_c_positioning_only(), "errors { EA0A = const }", {"EA0A_v": 30.0},
+    "five-axis A zero offset": (_ca_head5_c_positioning_only(), statement("EA0A", "=", "const"), {"EA0A_v": 30.0},
                                 "random", {"points": 300}, "EA0A", "const"),
-    "robot joint offset": ((MACHINES / "kr5.machine").read_text(), "errors { EC0A2 = 0.005 }", {}, "random",
+    "robot joint offset": ((MACHINES / "kr5.machine").read_text(), statement("EC0A2", "=", 0.005), {}, "random",
                            {"points": 200}, "EC0A2", "const"),
 }
 
 
-def _truth(model_text: str, snippet: str, hidden: dict) -> object:
-    truth_text = add_snippet(model_text, snippet)
+def _truth(model_text: str, hidden_statement, hidden: dict) -> object:
     values = random_values(machine_from(model_text), seed=3)
     values.update(hidden)
-    return truth_of(truth_text, values)
+    return truth_of(model_text, values, (hidden_statement,))
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -65,8 +65,8 @@ def test_hidden_effect_is_named_first_and_its_snippet_fits_to_the_noise(case):
     assert first["p_value"] < 1e-6 and first["delta_bic"] < -10 and first["cause"]
     assert first["rms_after"] < out["rms"]
     assert 0.8 * NOISE < out["noise"] < 1.25 * NOISE
-    # the user pastes the snippet before the closing brace and fits again
-    refit = fit(machine_from(add_snippet(model_text, first["snippet"])), meas)
+    # the named statement added to the model (what pasting its snippet does), fitted again
+    refit = fit(extend(model, [d.missing[0].candidate.statement]), meas)
     assert refit.rms_after <= 1.25 * NOISE
     assert refit.rms_after < 0.8 * d.rms
 
@@ -100,7 +100,7 @@ def test_control_on_line_data_is_consistent_with_noise():
 def test_cyclic_error_on_a_regular_grid_is_reported_aliased_not_absent():
     # period 200 mm, tracker grid every 200 mm along X: the cycle is sampled at the same phase everywhere
     model_text = m3_text()
-    truth = _truth(model_text, "errors { EXX += fourier(1, period=200) }", {"EXX_s1": 3.0, "EXX_c1": 1.0})
+    truth = _truth(model_text, statement("EXX", "+=", "fourier", 1, period=200), {"EXX_s1": 3.0, "EXX_c1": 1.0})
     model = machine_from(model_text)
     meas, _ = simulate(truth, model, "grid", noise=NOISE, seed=1, points=5)
     out = diagnose(model, meas).to_json()
@@ -126,23 +126,25 @@ def test_cycle_found_by_the_periodogram_of_thousands_of_tracker_points():
     # 4500 random poses: the periodogram works on binned means (FFT), not on every point
     model_text = m3_text()
     model = machine_from(model_text)
-    truth = _truth(model_text, "errors { EXX += fourier(1, period=45) }", {"EXX_s1": 1.2, "EXX_c1": 0.8})
+    truth = _truth(model_text, statement("EXX", "+=", "fourier", 1, period=45), {"EXX_s1": 1.2, "EXX_c1": 0.8})
     meas, _ = simulate(truth, model, "random", noise=NOISE, seed=4, points=4500)
-    out = diagnose(model, meas).to_json()
+    d = diagnose(model, meas)
+    out = d.to_json()
     first = out["missing"][0]
-    period = float(first["model"].split("period=")[1].rstrip(")"))
+    period = d.missing[0].candidate.call.keyword("period")
     assert first["term"] == "EXX" and abs(period - 45) < 0.5 and "periodogram" in first["cause"], out["missing"]
-    refit = fit(machine_from(add_snippet(model_text, first["snippet"])), meas)
+    refit = fit(extend(model, [d.missing[0].candidate.statement]), meas)
     assert refit.rms_after <= 1.25 * NOISE
 
 
 def test_higher_order_snippet_adds_the_next_order_alone():
     model_text = m3_text()  # EXX = legendre(3)
     model = machine_from(model_text)
-    truth = _truth(model_text, "errors { EXX += legendre(4, first=4) }", {"EXX_a4": 3.0})
+    truth = _truth(model_text, statement("EXX", "+=", "legendre", 4, first=4), {"EXX_a4": 3.0})
     meas, _ = simulate(truth, model, "iso230-2", noise=NOISE, seed=1, axis="X", points=41, runs=3)
-    first = diagnose(model, meas).to_json()["missing"][0]
+    d = diagnose(model, meas)
+    first = d.to_json()["missing"][0]
     assert first["snippet"] == "errors { EXX += legendre(4, first=4) }" and first["kind"] == "higher order"
-    refit = fit(machine_from(add_snippet(model_text, first["snippet"])), meas)
+    refit = fit(extend(model, [d.missing[0].candidate.statement]), meas)
     assert refit.rms_after <= 1.25 * NOISE
     assert not any("aliased" in w for w in refit.warnings)  # nothing it adds duplicates legendre(3)

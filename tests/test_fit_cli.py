@@ -8,8 +8,9 @@ import sys
 from pathlib import Path
 
 from machinedsl.identify.fit import fit
+from machinedsl.language import extend
 from tests.conftest import MACHINES
-from tests.identify_helpers import add_snippet, m3_text, machine_from, random_values, simulate, truth_of
+from tests.identify_helpers import m3_text, machine_from, random_values, simulate, statement, truth_of
 
 VMC3_TEXT = (MACHINES / "vmc3.machine").read_text()
 
@@ -19,7 +20,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_vmc3_ec0y_is_not_observable_and_squareness_aliases_are_named():
-    model = machine_from(add_snippet(VMC3_TEXT, "errors { EC0Y = const }"))
+    model = extend(machine_from(VMC3_TEXT), [statement("EC0Y", "=", "const")])
     truth = truth_of(VMC3_TEXT, random_values(machine_from(VMC3_TEXT), seed=2))
     meas, _ = simulate(truth, model, "grid", noise=0.5, points=4)
     result = fit(model, meas)

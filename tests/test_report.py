@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.image import imread
 
 from tests.conftest import require_tool
-from tests.identify_helpers import add_snippet, m3_text, machine_from, random_values, simulate, truth_of
+from tests.identify_helpers import m3_text, machine_from, random_values, simulate, statement, truth_of
 
 PROBE = """<script>
 window.addEventListener('load', function () {
@@ -38,7 +38,7 @@ def _report(tmp_path: Path) -> Path:
     text = m3_text()
     values = random_values(machine_from(text), seed=3)
     values["EXX_b"] = 6.0
-    truth = truth_of(add_snippet(text, "errors { EXX += backlash }"), values)
+    truth = truth_of(text, values, (statement("EXX", "+=", "backlash"),))
     _, csv = simulate(truth, machine_from(text), "iso230-2", noise=1.0, seed=1)
     (tmp_path / "m3.machine").write_text(text)
     (tmp_path / "iso.csv").write_text(csv)

@@ -17,13 +17,13 @@ from machinedsl.identify.fit import fit
 from machinedsl.identify.screening import CandidateColumns, ModelSpan, Screen, linear_basis
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.terms import AxisInfo, available_models, param_symbol
-from tests.identify_helpers import add_snippet, m3_text, machine_from, random_values, simulate, truth_of
+from tests.identify_helpers import m3_text, machine_from, random_values, simulate, statement, truth_of
 
 
 def _setup(plan: str = "grid", **options):
     text = m3_text()
     model = machine_from(text)
-    truth = truth_of(add_snippet(text, "errors { EXX += backlash }"), random_values(model, seed=3) | {"EXX_b": 4.0})
+    truth = truth_of(text, random_values(model, seed=3) | {"EXX_b": 4.0}, (statement("EXX", "+=", "backlash"),))
     meas, _ = simulate(truth, model, plan, noise=1.0, seed=1, **options)
     result = fit(model, meas, exact=False)
     problem = result.problem

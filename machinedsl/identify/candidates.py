@@ -14,19 +14,21 @@ Every candidate is one statement a user can paste before the machine's closing b
   ``legendre(3)``: the next order alone, so nothing added duplicates what is there).
 
 Plugins: a term-model plugin (entry-point group ``machinedsl.terms``) may define
-``candidates(axis: AxisInfo, machine) -> list[tuple[term, model_text, cause]]``; its proposals join the library.
+``candidates(axis: AxisInfo, machine) -> list[tuple[term, ModelCall, cause]]``; its proposals join the library.
 """
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 import numpy as np
 
+from machinedsl.language import ast
+from machinedsl.language.edit import call_text, errors_block, statement_text, term_statement
 from machinedsl.language.iso import describe
 from machinedsl.model import Joint, Machine
 from machinedsl.terms import AxisInfo, available_models
+from machinedsl.terms.call import ModelCall
 
 #: lead-screw pitches and other cycle lengths tried, mm (converted to the file's length unit)
 PITCHES_MM = (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10, 12, 12.5, 16, 20, 25, 32, 40, 50, 64, 80, 100, 125, 160, 200)
@@ -34,13 +36,13 @@ PITCHES_MM = (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10, 12, 12.5, 16, 20, 25, 32, 40, 5
 
 @dataclass(frozen=True)
 class Candidate:
-    """A proposed addition: ``term`` gets ``model`` (text as written in a file), new term or ``+=``."""
+    """A proposed addition: ``term`` gets the model ``call`` (as data), as a new term (``=``) or ``+=``."""
 
     term: str
     axis: str
     component: str
     is_location: bool
-    model: str
+    call: ModelCall
     kind: str
     cause: str
     new_term: bool
@@ -49,12 +51,26 @@ class Candidate:
     searched: int = 1
 
     @property
+    def op(self) -> str:
+        return "=" if self.new_term else "+="
+
+    @property
+    def model(self) -> str:
+        """The model as a file writes it, ``fourier(1, period=20)`` (printed from ``call``)."""
+        return call_text(self.call)
+
+    @property
+    def statement(self) -> ast.ErrorsBlock:
+        """The statement to add, as a syntax node (for ``machinedsl.language.extend``)."""
+        return errors_block([term_statement(self.term, self.op, self.call)])
+
+    @property
     def snippet(self) -> str:
-        return f"errors {{ {self.term} {'=' if self.new_term else '+='} {self.model} }}"
+        return statement_text(self.statement)
 
     @property
     def label(self) -> str:
-        return f"{self.term} {'=' if self.new_term else '+='} {self.model}"
+        return f"{self.term} {self.op} {self.model}"
 
 
 def _own(joint: Joint) -> int:
@@ -82,24 +98,13 @@ def _fmt(value: float) -> str:
     return f"{value:.6g}"
 
 
-def parse_model_text(text: str) -> tuple[str, tuple[float, ...], dict[str, float]]:
-    """``fourier(1, period=10)`` -> ("fourier", (1.0,), {"period": 10.0}) (numbers only, as candidates write them)."""
-    m = re.fullmatch(r"\s*([A-Za-z_]\w*)\s*(?:\((.*)\))?\s*", text)
-    if m is None:
-        raise ValueError(f"cannot read model text {text!r}")
-    name, inside = m.group(1), m.group(2)
-    args: list[float] = []
-    kwargs: dict[str, float] = {}
-    for part in (inside or "").split(","):
-        part = part.strip()
-        if not part:
-            continue
-        if "=" in part:
-            key, value = part.split("=", 1)
-            kwargs[key.strip()] = float(value)
-        else:
-            args.append(float(part))
-    return name, tuple(args), kwargs
+def _round(value: float) -> float:
+    """A number of a candidate's arguments: 6 significant digits, as it is shown."""
+    return float(_fmt(value))
+
+
+def _call(name: str, *args: float, **kwargs: float) -> ModelCall:
+    return ModelCall(name, tuple(float(a) for a in args), tuple((k, _round(v)) for k, v in kwargs.items()))
 
 
 def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] | None = None) -> list[Candidate]:
@@ -107,7 +112,7 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
     present = {t.name: t for t in machine.terms}
     out: list[Candidate] = []
 
-    def add(term: str, joint: Joint, component: str, location: bool, model: str, kind: str, cause: str) -> None:
+    def add(term: str, joint: Joint, component: str, location: bool, model: ModelCall, kind: str, cause: str) -> None:
         new = term not in present
         out.append(Candidate(term, joint.axis, component, location, model, kind, cause, new))
 
@@ -124,30 +129,31 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
                 if term in present:
                     continue
                 if comp in "XYZ":
-                    model = "legendre(3)" if comp == own_t and joint.range else ("legendre(2)" if joint.range else "poly(2)")
+                    model = _call("legendre", 3) if comp == own_t and joint.range else (
+                        _call("legendre", 2) if joint.range else _call("poly", 2))
                 else:
-                    model = "poly(1)"
+                    model = _call("poly", 1)
                 add(term, joint, comp, False, model, "motion error", _motion_cause(machine, term, axis, comp, own_t))
             for comp in "ABC":
                 term = f"E{comp}0{axis}"
                 if term not in present:
-                    add(term, joint, comp, True, "const", "squareness", _location_cause(term, axis, comp, "linear"))
+                    add(term, joint, comp, True, _call("const"), "squareness", _location_cause(term, axis, comp, "linear"))
         else:
             turn = _turn(machine)
             for comp in "XYZABC":
                 term = f"E{comp}{axis}"
                 if term not in present:
-                    add(term, joint, comp, False, f"fourier(1, period={_fmt(turn)})", "motion error",
+                    add(term, joint, comp, False, _call("fourier", 1, period=turn), "motion error",
                         _motion_cause(machine, term, axis, comp, own_r))
             # translations along the axis's own direction only shift a placement (one rule, in the model)
             for comp in [c for c in "XYZ" if not machine.is_placement_offset(f"E{c}0{axis}")] + list("ABC"):
                 term = f"E{comp}0{axis}"
                 if term not in present:
-                    add(term, joint, comp, True, "const", "location error", _location_cause(term, axis, comp, "rotary"))
+                    add(term, joint, comp, True, _call("const"), "location error", _location_cause(term, axis, comp, "rotary"))
         pos = f"E{own_t if joint.kind == 'linear' else own_r}{axis}"
         pos_comp = own_t if joint.kind == "linear" else own_r
         if not _has_model(present.get(pos), "backlash"):
-            add(pos, joint, pos_comp, False, "backlash", "backlash",
+            add(pos, joint, pos_comp, False, _call("backlash"), "backlash",
                 f"lost motion when {axis} reverses: play in the drive (ball-screw nut, bearings, gears) or an "
                 "uncompensated reversal error")
         if joint.kind != "linear":
@@ -155,28 +161,28 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
         if duration > 0:
             for tau in (duration / 3, duration):
                 if not _has_model(present.get(pos), "thermal"):
-                    add(pos, joint, pos_comp, False, f"thermal(tau={_fmt(tau)})", "thermal",
+                    add(pos, joint, pos_comp, False, _call("thermal", tau=tau), "thermal",
                         f"{axis} positioning error grows with position and with time: thermal expansion of the {axis} "
                         "drive (ball screw) as it warms up")
             if not _has_model(present.get(pos), "drift"):
-                add(pos, joint, pos_comp, False, "drift", "drift",
+                add(pos, joint, pos_comp, False, _call("drift"), "drift",
                     f"the reading along {axis} drifts in time: warm-up of the machine structure or of the set-up")
-                add(pos, joint, pos_comp, False, f"drift(tau={_fmt(duration / 3)})", "drift",
+                add(pos, joint, pos_comp, False, _call("drift", tau=duration / 3), "drift",
                     f"the reading along {axis} settles in time: warm-up of the machine structure or of the set-up")
         if span:
             scale = 1.0 / _length_mm(machine)
             tried = periods if periods is not None else tuple(p * scale for p in PITCHES_MM)
             for period in tried:
                 if period < span / 1.5:
-                    add(pos, joint, pos_comp, False, f"fourier(1, period={_fmt(period)})", "cyclic",
+                    add(pos, joint, pos_comp, False, _call("fourier", 1, period=period), "cyclic",
                         f"a cyclic error of period {_fmt(period)} {machine.units.length} on {axis}: lead-screw pitch "
                         "error or drunkenness (once per screw turn), or an encoder/scale interpolation error")
     for term in machine.terms:
         highest: dict[str, tuple[int, str]] = {}  # family -> (highest order, the use's text)
         for use in term.models:
-            m = re.fullmatch(r"(legendre|poly)\((\d+)(?:,\s*first=\d+)?\)", use.text.split("[")[0].strip())
-            if m and use.variable == term.axis and int(m.group(2)) > highest.get(m.group(1), (0, ""))[0]:
-                highest[m.group(1)] = (int(m.group(2)), use.text)
+            if (use.model in ("legendre", "poly") and use.variable == term.axis
+                    and int(use.args[0]) > highest.get(use.model, (0, ""))[0]):
+                highest[use.model] = (int(use.args[0]), use.text)
         joint = machine.axis(term.axis)
         if machine.axis_side(term.axis) not in ("tool", "workpiece"):
             continue
@@ -184,7 +190,7 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
             if family == "legendre" and joint.range is None:
                 continue
             n = order + 1
-            add(term.name, joint, term.component, False, f"{family}({n}, first={n})", "higher order",
+            add(term.name, joint, term.component, False, _call(family, n, first=n), "higher order",
                 f"{term.name} has more shape along {term.axis} than {text} can follow: "
                 "a higher-order term (worn or bent guideway, pitch error of a longer wavelength)")
     out += _plugin_candidates(machine, present)
@@ -207,9 +213,9 @@ def periodogram_candidates(problem, residual, present: list[Candidate]) -> list[
     out = []
     listed = {(c.term, c.axis): [] for c in present}
     for c in present:
-        m = re.fullmatch(r"fourier\(1, period=([0-9.eE+-]+)\)", c.model)
-        if m:
-            listed[(c.term, c.axis)].append(float(m.group(1)))
+        period = c.call.keyword("period")
+        if c.call.name == "fourier" and c.call.args == (1.0,) and period is not None:
+            listed[(c.term, c.axis)].append(period)
     for joint in machine.axes:
         if joint.kind != "linear" or not joint.range or machine.axis_side(joint.axis) not in ("tool", "workpiece"):
             continue
@@ -226,7 +232,7 @@ def periodogram_candidates(problem, residual, present: list[Candidate]) -> list[
         near = [p for p in listed.get((term, joint.axis), []) if abs(1 / p - 1 / period) < 0.5 / span]
         if near:
             continue
-        out.append(Candidate(term, joint.axis, comp, False, f"fourier(1, period={_fmt(float(f'{period:.4g}'))})",
+        out.append(Candidate(term, joint.axis, comp, False, _call("fourier", 1, period=float(f"{period:.4g}")),
                              "cyclic", f"a cyclic error of period {period:.4g} {machine.units.length} on {joint.axis}, "
                              "the strongest in the residuals' periodogram: lead-screw pitch error, or an encoder/"
                              "scale interpolation error", term not in {t.name for t in machine.terms}, searched))
@@ -294,8 +300,8 @@ def _plugin_candidates(machine: Machine, present: dict) -> list[Candidate]:
             continue
         for joint in machine.axes:
             info = axis_info(machine, joint, "X")
-            for term, text, cause in hook(info, machine) or ():
+            for term, call, cause in hook(info, machine) or ():
                 comp = term[1]
-                out.append(Candidate(term, joint.axis, comp, term[2:3] == "0" and term[3:] == joint.axis, text,
+                out.append(Candidate(term, joint.axis, comp, term[2:3] == "0" and term[3:] == joint.axis, call,
                                      f"plugin {model.name}", cause, term not in present))
     return out

@@ -43,8 +43,10 @@ import numpy as np
 from machinedsl.errors import MachineDSLError
 from machinedsl.io import read_text
 from machinedsl.kinematics.exact import ExactModel
-from machinedsl.language import parse_machine
+from machinedsl.language import extend
+from machinedsl.language.edit import errors_block, term_statement
 from machinedsl.model import Machine
+from machinedsl.terms.call import ModelCall
 
 Z = np.array([0.0, 0.0, 1.0])
 
@@ -217,16 +219,12 @@ def augmented_machine(machine: Machine, axis: str) -> tuple[Machine, dict[str, l
     symbol of the added constant per term (to set the error exactly).
     """
     components = "XYZABC"
-    lines = []
+    statements = []
     for c in components:
         name = f"E{c}0{axis}"
         op = "+=" if any(t.name == name for t in machine.terms) else "="
-        lines.append(f"    errors {{ {name} {op} const }}")
-    text = machine.source
-    end = text.rstrip().rfind("}")
-    if end < 0:
-        raise MachineDSLError("the machine file has no closing '}'")
-    new = parse_machine(text[:end] + "\n".join(lines) + "\n" + text[end:], machine.path)
+        statements.append(errors_block([term_statement(name, op, ModelCall("const"))]))
+    new = extend(machine, statements)
     own: dict[str, list[str]] = {}
     added: dict[str, str] = {}
     for c in components:

@@ -2,41 +2,39 @@
 
 The machine "measured" here is the bundled demo model with fixed values plus an X–Y squareness of
 35 µrad that the model lacks; a laser-tracker grid is simulated deterministically (fixed seed).
-Then: fit -> diagnose names the missing effect -> its snippet is added to a copy of the model ->
-refit -> the error falls to the noise -> code is generated for the installed targets.
+Then: fit -> diagnose names the missing effect -> its statement is added to the model (and its snippet to a
+copy of the file) -> refit -> the error falls to the noise -> code is generated for the installed targets.
+Every Machine here is made by structural edits (``extend``, ``with_values``); text is only written.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from pathlib import Path
 
 from machinedsl.identify.diagnose import diagnose
 from machinedsl.identify.fit import fit
-from machinedsl.identify.fitted_file import fitted_text, with_values
+from machinedsl.identify.fitted_file import append_statement, fitted_text
 from machinedsl.identify.plots import residual_views
 from machinedsl.identify.report import render_report
 from machinedsl.io import atomic_write, check_writable
-from machinedsl.language import parse_machine
+from machinedsl.language import extend, parse_machine, with_values
+from machinedsl.language.edit import errors_block, term_statement
 from machinedsl.measure import parse_measurements
 from machinedsl.measure.simulate import PlanOptions, simulate_csv
+from machinedsl.terms.call import ModelCall
 
 MODEL = Path(__file__).with_name("demo_data") / "vmc3_demo.machine"
 NOISE = 0.8  # µm
 SEED = 2026
-HIDDEN = "errors { EC0X = const }"
+HIDDEN = errors_block([term_statement("EC0X", "=", ModelCall("const"))])
 TRUTH_VALUES = {
     "EXX_a1": 6.0, "EXX_a2": -2.5, "EXX_a3": 1.2, "EYX_a1": -1.5, "EYX_a2": 2.0, "EZX_a1": 1.0, "EZX_a2": -1.8,
     "EAX_c1": 0.004, "EYY_a1": -4.0, "EYY_a2": 1.5, "EYY_a3": -0.8, "EZY_a1": 0.7, "EZY_a2": 1.1,
     "EZZ_a1": 3.0, "EZZ_a2": -1.2, "EZZ_a3": 0.5, "EB0Z_v": 8.0, "EA0Z_v": -6.0, "EC0X_v": 35.0,
 }
 GEN_TARGETS = ("python", "c", "linuxcnc", "fanuc")
-
-
-def add_snippet(text: str, snippet: str) -> str:
-    """Paste a statement before the machine's closing brace."""
-    end = text.rstrip().rfind("}")
-    return text[:end] + "    " + snippet + "\n" + text[end:]
 
 
 def run_demo(out: Path, force: bool = False, say: Callable[[str], None] = print) -> dict:
@@ -49,8 +47,7 @@ def run_demo(out: Path, force: bool = False, say: Callable[[str], None] = print)
         check_writable(path, force)
     model_text = MODEL.read_text(encoding="utf-8")
     model = parse_machine(model_text, str(names["model"]))
-    truth_text = add_snippet(model_text, HIDDEN)
-    truth = parse_machine(with_values(parse_machine(truth_text, "truth"), TRUTH_VALUES), "truth")
+    truth = with_values(extend(model, [HIDDEN]), TRUTH_VALUES)
     csv = simulate_csv(truth, "grid", NOISE, SEED, PlanOptions(points=6), truth_name="the demo machine")
     atomic_write(names["model"], model_text, force)
     atomic_write(names["data"], csv, force)
@@ -75,9 +72,8 @@ def run_demo(out: Path, force: bool = False, say: Callable[[str], None] = print)
         f"{top.rms_after:.2g} um")
     say(f"      add:   {c.snippet}")
     say(f"      cause: {c.cause}")
-    fixed_text = add_snippet(model_text, c.snippet)
-    atomic_write(names["fixed"], fixed_text, force)
-    fixed = parse_machine(fixed_text, str(names["fixed"]))
+    atomic_write(names["fixed"], append_statement(model_text, c.snippet), force)
+    fixed = extend(model, [c.statement])
     second = fit(fixed, parse_measurements(csv, fixed, str(names["data"])))
     d2 = diagnose(fixed, second.problem.meas, result=second)
     tail = "Nothing else is significant." if not d2.missing else f"Still missing: {d2.missing[0].candidate.label}."
@@ -86,11 +82,13 @@ def run_demo(out: Path, force: bool = False, say: Callable[[str], None] = print)
     say(f"[4/5] refit: rms {first.rms_after:.3g} -> {second.rms_after:.3g} um {near}. {tail}")
     say(f"      {value.parameter.symbol} = {value.value:.4g} ± {value.std:.2g} {value.parameter.unit} "
         f"(the demo machine has {TRUTH_VALUES.get(value.parameter.symbol, float('nan')):g})")
-    atomic_write(names["fitted"], fitted_text(second, fixed_text), force)
+    fitted_file = fitted_text(second, model_text)
+    atomic_write(names["fitted"], fitted_file, force)
     atomic_write(names["report"], render_report(d, title="demo: the starting model against the tracker grid"),
                  force)
-    gen = generate(parse_machine(names["fitted"].read_text(encoding="utf-8"), str(names["fitted"])), out / "gen",
-                   force)
+    # the machine of the file just written, with the file as its source (the generated code's banner names it)
+    fitted = dataclasses.replace(with_values(fixed, second.values()), source=fitted_file, path=str(names["fitted"]))
+    gen = generate(fitted, out / "gen", force)
     wrote = f"wrote {names['fitted']}, {names['report']}"
     if gen["written"]:
         wrote += f", {out / 'gen'}/{{{','.join(gen['written'])}}}/"

@@ -32,9 +32,11 @@ from machinedsl.identify.fit import FitResult, fit_problem
 from machinedsl.identify.problem import Problem
 from machinedsl.identify.screening import CandidateColumns, ModelSpan, Screen
 from machinedsl.kinematics.evaluate import FirstOrderModel
-from machinedsl.language import parse_machine
+from machinedsl.language import extend
+from machinedsl.language.edit import errors_block, term_statement
 from machinedsl.measure import Measurements
 from machinedsl.model import Machine
+from machinedsl.terms.call import ModelCall
 
 ALPHA = 0.01
 BIC_GATE = -10.0
@@ -110,10 +112,7 @@ def augmented(machine: Machine, cands: list[Candidate]) -> Machine:
     new = sorted({c.term for c in cands if c.new_term})
     if not new:
         return machine
-    text = machine.source
-    end = text.rstrip().rfind("}")
-    block = "\n".join(f"    errors {{ {t} = const }}" for t in new)
-    return parse_machine(text[:end] + block + "\n" + text[end:], machine.path)
+    return extend(machine, [errors_block([term_statement(t, "=", ModelCall("const"))]) for t in new])
 
 
 def repeat_noise(problem: Problem, residual: np.ndarray) -> tuple[float, int]:

@@ -8,17 +8,19 @@ line endings, a byte-order mark — is kept.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
+from machinedsl.errors import MachineDSLError
 from machinedsl.identify.fit import FitResult
+from machinedsl.language import edit
+from machinedsl.language.format import expr_text
 from machinedsl.model import Machine
 
 
 def _number(value: float) -> str:
-    value = float(value)
-    if value == 0:
-        return "0"
-    return repr(value)
+    """Full precision (``repr``), as ``machinedsl.language.with_values`` writes it; non-finite values refused."""
+    return expr_text(edit.number(value, full=True))
 
 
 def _std(value: float | None) -> str:
@@ -47,15 +49,36 @@ def fitted_text(result: FitResult, original: str | None = None) -> str:
         text = result.machine.term(term).models[index].text
         notes[(term, index)] = f"{term} {text}: {', '.join(parts)} {unit} (1 std)"
     head = f"fitted to {result.problem.meas.path}: rms {result.rms_after:.3g} um"
-    return with_values(result.machine, values, original, notes, head)
+    text = text_with_values(result.machine, values, original, notes, head)
+    for note, statement in _added(result.machine, values, notes):
+        text = append_statement(append_statement(text, f"# {head}; {note}"), statement)
+    return text
 
 
-def with_values(machine: Machine, values: dict[str, float], original: str | None = None,
+def _added(machine: Machine, values: dict[str, float], notes: dict[tuple[str, int], str]) -> list[tuple[str, str]]:
+    """(note, one-line statement with values) for each statement added by a structural edit (no place in the file)."""
+    out = []
+    for term in machine.terms:
+        for index, use in enumerate(term.models):
+            if use.location is not None or use.origin is None:
+                continue
+            b, t, k = use.origin
+            stmt = machine.syntax.statements[b].terms[t]
+            own = [p for p in machine.parameters if p.term == term.name and p.model_index == index]
+            node = stmt.models[k]
+            if use.values is None and own and all(p.symbol in values for p in own):
+                node = dataclasses.replace(node, values=tuple(edit.number(values[p.symbol], full=True) for p in own))
+            block = edit.errors_block([dataclasses.replace(stmt, models=(node,))])
+            out.append((notes.get((term.name, index), ""), edit.statement_text(block)))
+    return out
+
+
+def text_with_values(machine: Machine, values: dict[str, float], original: str | None = None,
                 notes: dict[tuple[str, int], str] | None = None, head: str = "") -> str:
     """``original`` (default: the machine's source) with ``[values]`` after every model whose parameters are
     all in ``values`` (by symbol) and not known yet; with ``notes``, a comment line above each changed line.
 
-    This is also how to make a truth for ``simulate``: ``with_values(machine, {"EC0X_v": 25.0, ...})``.
+    This writes a file; a Machine with values is ``machinedsl.language.with_values`` (no text parsed).
     """
     text = original if original is not None else machine.source
     bom = text.startswith("\ufeff")
@@ -71,7 +94,8 @@ def with_values(machine: Machine, values: dict[str, float], original: str | None
                 continue
             loc = use.location
             numbers = ", ".join(_number(values[p.symbol]) for p in own)
-            edits.setdefault(loc.line, []).append((loc.column, loc.end_column or loc.column, f"{use.text} [{numbers}]"))
+            end = loc.end_column or loc.column
+            edits.setdefault(loc.line, []).append((end, end, f" [{numbers}]"))
             if notes and (term.name, index) in notes:
                 comments.setdefault(loc.line, []).append(notes[(term.name, index)])
     out = []
@@ -88,6 +112,15 @@ def with_values(machine: Machine, values: dict[str, float], original: str | None
             line = body + ending
         out.append(line)
     return ("\ufeff" if bom else "") + "".join(out)
+
+
+def append_statement(text: str, statement: str) -> str:
+    """A file's text with one more statement line before the machine's closing ``}`` (text out: the machine
+    it describes is made by ``machinedsl.language.extend``, never by parsing this)."""
+    end = text.rstrip().rfind("}")
+    if end < 0:
+        raise MachineDSLError("the machine file has no closing '}'")
+    return text[:end] + "    " + statement + _newline(text.splitlines(keepends=True)) + text[end:]
 
 
 def _newline(lines: list[str]) -> str:

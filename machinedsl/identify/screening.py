@@ -29,7 +29,7 @@ from functools import cache
 import numpy as np
 import sympy as sp
 
-from machinedsl.identify.candidates import Candidate, axis_info, parse_model_text
+from machinedsl.identify.candidates import Candidate, axis_info
 from machinedsl.identify.problem import Problem
 from machinedsl.kinematics.evaluate import compile_groups
 from machinedsl.terms import DIRECTION, TIME, Q, available_models, param_symbol
@@ -83,9 +83,9 @@ def _candidate_expressions(problem: Problem, cand: Candidate) -> tuple[sp.Expr, 
     """A candidate's basis functions in the placeholders ``Q``, ``DIRECTION``, ``TIME`` of its axis, less those
     its term already fits (``EXX += legendre(4)`` on ``legendre(3)`` adds P4 only)."""
     machine = problem.machine
-    name, args, kwargs = parse_model_text(cand.model)
+    call = cand.call
     info = axis_info(machine, machine.axis(cand.axis), cand.component)
-    exprs = basis_expressions(name, args, tuple(sorted(kwargs.items())), info)
+    exprs = basis_expressions(call.name, call.args, tuple(sorted(call.kwargs)), info)
     present = set() if cand.new_term else _fitted_functions(machine.term(cand.term), cand.axis)
     return tuple(e for e in exprs if e not in present)
 

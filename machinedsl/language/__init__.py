@@ -7,6 +7,7 @@ from pathlib import Path
 from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.io import read_bytes
 from machinedsl.language.build import build
+from machinedsl.language.edit import extend, with_values
 from machinedsl.language.parse import parse_ast
 from machinedsl.model import Machine
 
@@ -39,4 +40,4 @@ def load_machine(path: str | Path) -> Machine:
     return parse_machine(read_source(path), str(path))
 
 
-__all__ = ["Machine", "load_machine", "parse_machine", "read_source"]
+__all__ = ["Machine", "extend", "load_machine", "parse_machine", "read_source", "with_values"]

@@ -15,6 +15,10 @@ class Pos:
     end_line: int | None = None  # the last line of a statement or block (None: same as ``line``)
 
 
+#: the position of a node made from data by a structural edit (``machinedsl.language.edit``): in no file
+NOWHERE = Pos(0, 0)
+
+
 def _pos(item) -> Pos:
     if isinstance(item, Token):
         return Pos(item.line, item.column, item.end_column if item.end_line == item.line else None)

@@ -15,6 +15,7 @@ import sympy as sp
 from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.language import ast
 from machinedsl.language.expressions import ExpressionError, to_float, to_sympy
+from machinedsl.language.format import model_text
 from machinedsl.language.iso import split_iso_name
 from machinedsl.model import ErrorTerm, Joint, Machine, ModelUse, Param, Units
 from machinedsl.model.units import DEFAULTS, FACTORS
@@ -41,6 +42,10 @@ class _Builder:
     # ---- reporting ------------------------------------------------------------------------------
     def loc(self, pos: ast.Pos) -> Location:
         return Location(self.path, pos.line, pos.column, pos.end_column)
+
+    def where(self, pos: ast.Pos) -> Location | None:
+        """Where a node is in the file; None for a node added by a structural edit (``ast.NOWHERE``)."""
+        return None if pos.line == 0 else self.loc(pos)
 
     def error(self, pos: ast.Pos, message: str, hint: str = "") -> None:
         line = self.lines[pos.line - 1] if 0 < pos.line <= len(self.lines) else None
@@ -71,11 +76,12 @@ class _Builder:
         numbers = {p.name: p.value for p in params}
         joints = self.joints(placements, symbols, numbers, units)
         self.tree(joints, placements)
-        terms = self.terms([s for s in stmts if isinstance(s, ast.ErrorsBlock)], joints, numbers, units)
+        terms = self.terms([(i, s) for i, s in enumerate(stmts) if isinstance(s, ast.ErrorsBlock)], joints, numbers,
+                           units)
         if self.diagnostics:
             raise MachineFileError(self.diagnostics)
         return Machine(node.name.text, node.title, units, tuple(params), tuple(joints), tuple(terms),
-                       source=source, path=self.path)
+                       source=source, path=self.path, syntax=node)
 
     def units(self, stmts: list[ast.UnitsStmt]) -> Units:
         chosen: dict[str, str] = {}
@@ -272,19 +278,21 @@ class _Builder:
                 return
 
     # ---- error terms --------------------------------------------------------------------------------
-    def terms(self, blocks: list[ast.ErrorsBlock], joints: list[Joint], numbers, units: Units) -> list[ErrorTerm]:
+    def terms(self, blocks: list[tuple[int, ast.ErrorsBlock]], joints: list[Joint], numbers,
+              units: Units) -> list[ErrorTerm]:
+        """The error terms of the ``errors`` blocks (with their statement indices), uses in ``=`` then ``+=`` order."""
         axes = {j.axis: j for j in joints if j.is_axis}
         axis_names = tuple(axes)
         models = available_models()
         assigned: dict[str, ast.TermStmt] = {}
         collected: dict[str, list] = {}
         info: dict[str, tuple] = {}
-        for block in blocks:
+        for b, block in blocks:
             if block.axis is not None and block.axis.text not in axes:
                 self.error(block.axis.pos, f"errors block for '{block.axis.text}', which is not an axis",
                            _suggest(block.axis.text, axis_names))
                 continue
-            for stmt in block.terms:
+            for t, stmt in enumerate(block.terms):
                 iso = split_iso_name(stmt.name.text, axis_names)
                 if iso is None:
                     self.error(stmt.name.pos, f"'{stmt.name.text}' is not an ISO 230 error name",
@@ -306,7 +314,8 @@ class _Builder:
                                    "use `+=` to add a model to a term")
                         continue
                     assigned[stmt.name.text] = stmt
-                uses = [self.model(m, stmt, iso, axes, numbers, units, models) for m in stmt.models]
+                uses = [self.model(m, stmt, iso, axes, numbers, units, models, (b, t, k))
+                        for k, m in enumerate(stmt.models)]
                 entry = collected.setdefault(stmt.name.text, [[], []])
                 entry[0 if stmt.op == "=" else 1].extend(u for u in uses if u is not None)
                 info.setdefault(stmt.name.text, (iso, stmt))
@@ -314,22 +323,22 @@ class _Builder:
         for name, (first, more) in collected.items():
             iso, stmt = info[name]
             out.append(ErrorTerm(name, iso.axis, iso.component, iso.is_location, tuple(first + more),
-                                 self.loc(stmt.name.pos)))
+                                 self.where(stmt.name.pos)))
         return out
 
     def model(self, node, stmt: ast.TermStmt, iso, axes, numbers, units: Units,
-              models: dict[str, TermModel]) -> ModelUse | None:
+              models: dict[str, TermModel], origin: tuple[int, int, int]) -> ModelUse | None:
         translational = iso.component in "XYZ"
         term_unit = units.term_unit(translational)
         own = axes[iso.axis]
-        text = self.text(node.pos)
+        text = model_text(node)
         if isinstance(node, ast.ConstNode):
             value = self.value(node.expr, numbers)
             if value is None:
                 return None
             info = AxisInfo(own.axis, own.kind, own.range, units.position_unit(own.kind), term_unit)
             basis = models["const"].bind((), {}, info) if "const" in models else None
-            return ModelUse("const", basis, own.axis, (value,), text, self.loc(node.pos))
+            return ModelUse("const", basis, own.axis, (value,), text, self.where(node.pos), origin=origin)
         name = node.name.text
         if name not in models:
             self.error(node.name.pos, f"unknown model '{name}'", _suggest(name, models))
@@ -382,7 +391,8 @@ class _Builder:
                            f"give [{', '.join('…' for _ in basis.param_names)}] with {basis.n_params} values")
                 return None
             values = tuple(numbers_)
-        return ModelUse(name, basis, variable.axis, values, text, self.loc(node.pos))
+        return ModelUse(name, basis, variable.axis, values, text, self.where(node.pos), tuple(args),
+                        tuple(kwargs.items()), origin)
 
     def text(self, pos: ast.Pos) -> str:
         if not (0 < pos.line <= len(self.lines)):

@@ -29,7 +29,7 @@ class Param:
 
     name: str
     value: float
-    location: Location | None = None
+    location: Location | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,7 @@ class Joint:
     axis: str | None = None
     direction: tuple[sp.Expr, sp.Expr, sp.Expr] | None = None
     range: tuple[float, float] | None = None
-    location: Location | None = None
+    location: Location | None = field(default=None, compare=False)
 
     @property
     def is_axis(self) -> bool:
@@ -62,6 +62,10 @@ class ModelUse:
 
     ``variable`` is the axis whose position the model is a function of (the term's own axis
     unless ``of=`` says otherwise). ``values`` are known parameter values, or None when fitted.
+    ``args``/``kwargs`` are the model's arguments as written (numbers; ``of=`` not among them), ``text``
+    the use printed canonically. ``origin`` indexes the syntax node it was built from
+    (statement, term, model) so structural edits can find it; it, like ``location``, is not part of
+    the meaning (equality ignores both).
     """
 
     model: str
@@ -69,7 +73,10 @@ class ModelUse:
     variable: str
     values: tuple[float, ...] | None = None
     text: str = ""
-    location: Location | None = None
+    location: Location | None = field(default=None, compare=False)
+    args: tuple[float, ...] = ()
+    kwargs: tuple[tuple[str, float], ...] = ()
+    origin: tuple[int, int, int] | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -85,7 +92,7 @@ class ErrorTerm:
     component: str
     is_location: bool
     models: tuple[ModelUse, ...]
-    location: Location | None = None
+    location: Location | None = field(default=None, compare=False)
 
     @property
     def index(self) -> int:
@@ -120,7 +127,12 @@ class Parameter:
 
 @dataclass(frozen=True)
 class Machine:
-    """A machine: its tree of joints (one per body), params and error terms, in file order."""
+    """A machine: its tree of joints (one per body), params and error terms, in file order.
+
+    ``syntax`` is the syntax tree it was built from (``machinedsl.language.ast.MachineNode``), kept so that
+    structural edits (``machinedsl.language.extend``, ``with_values``) rebuild from data, never from text.
+    Source, path, syntax and the locations inside are not part of the meaning: equality ignores them.
+    """
 
     name: str
     title: str
@@ -130,6 +142,7 @@ class Machine:
     terms: tuple[ErrorTerm, ...]
     source: str = field(default="", repr=False, compare=False)
     path: str = field(default="<string>", compare=False)
+    syntax: object = field(default=None, repr=False, compare=False)
 
     # ---- the tree -------------------------------------------------------------------------
     @cached_property

@@ -1,0 +1,22 @@
+"""A model call as data: ``fourier(1, period=20)`` is ``ModelCall("fourier", (1.0,), (("period", 20.0),))``.
+
+What diagnose proposes and what a model's next-order proposal returns. The text a user sees is printed
+from it (``machinedsl.language.edit.call_text``); nothing reads such text back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ModelCall:
+    """A model ``name`` with positional ``args`` and keyword arguments ``kwargs`` (numbers, in file units)."""
+
+    name: str
+    args: tuple[float, ...] = ()
+    kwargs: tuple[tuple[str, float], ...] = ()
+
+    def keyword(self, key: str) -> float | None:
+        """The value of keyword ``key``, or None."""
+        return dict(self.kwargs).get(key)
