@@ -247,3 +247,43 @@ def write_csv(path, columns: list[str], rows: list[Mapping[str, float]], comment
         lines.append(",".join("" if row.get(c) is None else repr(float(row[c])) for c in columns))
     with open(path, "w", encoding="utf-8") as f:
         f.write("\n".join(lines) + "\n")
+
+
+# --- helpers for identification tests ----------------------------------------------------------------------------
+
+def location_jacobian(machine: Machine, q: Mapping[str, float]) -> np.ndarray:
+    """(6, 6·J): first-order tool error (µm, µrad) per unit (µm, µrad) of each location error (ex, ey, ez, ea, eb,
+    ec of each axis of the tool chain, in chain order) for a machine whose workpiece frame is the base frame.
+
+    DESIGN.md §2 written out: a location error inserted at frame J (after P, before the motion) moves the tool by
+    R_J (δ + ε × r_J) and turns it by R_J ε, r_J the tool point in J.
+    """
+    if machine.workpiece:
+        raise ValueError("location_jacobian: only for a workpiece frame equal to the base frame")
+    frames, total = [], np.eye(4)
+    for joint in machine.tool:
+        total = total @ joint.placement
+        if joint.axis is not None:
+            frames.append(total.copy())
+            u = np.asarray(joint.u, dtype=float)
+            value = float(q[joint.axis])
+            total = total @ (trans(value * u) if joint.kind == "linear" else rot(u, np.radians(value)))
+    tip = total[:3, 3]
+    out = np.zeros((6, 6 * len(frames)))
+    for k, frame in enumerate(frames):
+        r_j = frame[:3, :3].T @ (tip - frame[:3, 3]) / UM  # tool point in J, µm
+        rot_j = frame[:3, :3]
+        for i in range(3):
+            e = np.zeros(3)
+            e[i] = 1.0
+            out[:3, 6 * k + i] = rot_j @ e
+            out[:3, 6 * k + 3 + i] = rot_j @ np.cross(e, r_j) * URAD
+            out[3:, 6 * k + 3 + i] = rot_j @ e
+    return out
+
+
+def gravity_sag(q: Mapping[str, float], size_um: float) -> np.ndarray:
+    """A gravity-like sag of a robot's arm (µm, 6-vector with zero rotation): the tool drops in z by ``size_um``
+    times the horizontal reach of the two arm links driven by A2 and A3 (cos A2 + 0.8 · sin(A2 + A3))."""
+    a2, a3 = np.radians(q["A2"]), np.radians(q["A3"])
+    return np.array([0.0, 0.0, -size_um * (np.cos(a2) + 0.8 * np.sin(a2 + a3)), 0.0, 0.0, 0.0])

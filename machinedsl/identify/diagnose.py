@@ -28,7 +28,7 @@ import numpy as np
 from scipy import stats
 
 from machinedsl.identify.candidates import Candidate, library, periodogram_candidates
-from machinedsl.identify.fit import FitResult, fit_problem
+from machinedsl.identify.fit import FitResult, finite, fit_problem
 from machinedsl.identify.problem import Problem
 from machinedsl.identify.screening import CandidateColumns, ModelSpan, Screen
 from machinedsl.kinematics.evaluate import FirstOrderModel
@@ -94,15 +94,18 @@ class Diagnosis:
 
     @property
     def verdict(self) -> str:
+        if not self.fit.enough_data:
+            return self.fit.not_enough_data()
         return "missing effect" if self.missing else "consistent with noise"
 
     def to_json(self) -> dict:
-        return {"machine": self.fit.machine.name, "data": self.fit.problem.meas.path, "rms": self.rms,
-                "noise": self.noise, "noise_source": self.noise_source, "verdict": self.verdict,
+        return finite({"machine": self.fit.machine.name, "data": self.fit.problem.meas.path, "rms": self.rms,
+                "noise": self.noise if self.fit.enough_data else None, "noise_source": self.noise_source,
+                "verdict": self.verdict,
                 "missing": [s.to_json() for s in self.missing],
                 "candidates": [s.to_json() for s in self.candidates],
                 "aliased": [a.to_json() for a in self.aliased], "where": list(self.where),
-                "warnings": list(self.warnings)}
+                "warnings": list(self.warnings)})
 
 
 def augmented(machine: Machine, cands: list[Candidate]) -> Machine:
@@ -180,6 +183,9 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
     """Rank the candidate effects (see the module docstring)."""
     problem = Problem(machine, meas) if result is None else result.problem
     result = result or fit_problem(problem)
+    if not result.enough_data:  # nothing to judge candidates against: say so, never "consistent with noise"
+        return Diagnosis(result, result.rms_after, float("nan"), result.not_enough_data(), (), (), (),
+                         (), tuple(result.warnings))
     duration = float(np.ptp(meas.inputs["t"])) if "t" in meas.inputs else 0.0
     cands = candidates if candidates is not None else library(machine, duration)
     cands = cands + periodogram_candidates(problem, result.residual, cands)

@@ -8,7 +8,8 @@ from machinedsl.identify.diagnose import Diagnosis
 def diagnosis_lines(d: Diagnosis, top: int = 8) -> list[str]:
     fit = d.fit
     out = [f"{fit.machine.name} against {fit.problem.meas.path}: {fit.n_values} values",
-           f"rms after fitting the model {d.rms:.4g} um; noise about {d.noise:.3g} um (from {d.noise_source})",
+           f"rms after fitting the model {d.rms:.4g} um; " + (f"noise about {d.noise:.3g} um (from {d.noise_source})"
+                                                              if fit.enough_data else "noise unknown"),
            f"verdict: {d.verdict}"]
     for line in d.where:
         out.append(f"  where it fails: {line}")

@@ -22,13 +22,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from machinedsl.identify import linear
+from machinedsl.identify import linear, shrinkage
 from machinedsl.identify.problem import Problem
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.measure import MEASURED, Measurements
 from machinedsl.model import Machine, Parameter
 
 EXACT_ITERATIONS = 6
+#: fit → noise per group → weights, repeated (variance components)
+NOISE_ITERATIONS = 3
 
 
 @dataclass(frozen=True)
@@ -85,12 +87,22 @@ class FitResult:
     warnings: tuple[str, ...] = ()
     kept: tuple[int, ...] = ()
 
+    @property
+    def enough_data(self) -> bool:
+        """Whether values are left over to judge the fit by (its noise, standard errors, a verdict)."""
+        return self.dof > 0
+
+    def not_enough_data(self) -> str:
+        """The one-line reason when there is not enough data to judge."""
+        return (f"not enough data to judge ({self.n_values} values for {self.identifiability['rank']} parameters and "
+                f"{self.problem.obs.n_nuisance} instrument offsets)")
+
     def values(self) -> dict[str, float]:
         """Fitted values by parameter symbol (held ones zero)."""
         return {r.parameter.symbol: r.value for r in self.parameters}
 
     def to_json(self) -> dict:
-        return {
+        return finite({
             "machine": self.machine.name,
             "data": self.problem.meas.path,
             "rms_before": self.rms_before,
@@ -103,7 +115,21 @@ class FitResult:
             "identifiability": self.identifiability,
             "goodness": [g.__dict__ | {"terms": list(g.terms)} for g in self.goodness],
             "warnings": list(self.warnings),
-        }
+            "enough_data": self.enough_data,
+        })
+
+
+def finite(obj):
+    """``obj`` (JSON-like) with every non-finite float replaced by None: no NaN is ever written."""
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
 
 
 def _rms(r: np.ndarray) -> float:
@@ -168,16 +194,27 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     a, raw_norms = problem.design(x)
     sel = linear.select(a, raw_norms, priority(problem), problem.gram(x) if linear.is_large(*a.shape) else None)
     first_residual = None
+    shrunk: shrinkage.Shrinkage | None = None
+    notes: list[str] = []
     if n_free:
         if problem.nonlinear.any():
             x = _nonlinear_fit(problem, sel, x)
         else:
             r0 = problem.residual(x, exact=False)
             dx = linear.solve(a, r0, sel)
-            x = x + dx
             first_residual = r0 - a @ dx  # linear model: the first-order residual without re-evaluating it
-    notes: list[str] = []
-    if exact and len(sel.kept):
+            prior = _prior(problem, a, sel, r0, first_residual)
+            if prior is None:
+                x = x + dx
+            else:
+                shrunk, weights, scale = prior
+                x = x + shrunk.x
+                first_residual = r0 - a[:, sel.kept] @ shrunk.x[sel.kept]
+                if exact:
+                    x, exact, shrunk, note = _exact_prior_refinement(problem, a, sel, x, first_residual, weights,
+                                                                     scale, shrunk)
+                    notes += [note] if note else []
+    if exact and len(sel.kept) and shrunk is None:
         x, exact, note = _exact_refinement(problem, a, sel, x, first_residual)
         notes += [note] if note else []
     residual = first_residual if (not exact and first_residual is not None) else problem.residual(x, exact=exact)
@@ -188,8 +225,8 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     sigma = float(np.sqrt(rss / dof)) if dof > 0 else float("nan")
     final = linear.select(a_final, raw_norms, [int(k) for k in sel.kept] +
                           [int(k) for k in sel.held]) if len(sel.kept) and problem.nonlinear.any() else sel
-    cov = linear.covariance(final, sigma**2 if dof > 0 else np.nan, n_free)
-    results, warnings = _parameter_results(params, x, cov, sel)
+    cov = linear.covariance(final, sigma**2 if dof > 0 else np.nan, n_free) if shrunk is None else shrunk.cov
+    results, warnings = _parameter_results(params, x, cov, sel, shrunk)
     warnings += notes
     weak, pairs = linear.weak_and_correlated(final, n_free)
     names = [p.symbol for p in params]
@@ -204,15 +241,26 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
         "correlated": [[names[i], names[k], rho] for i, k, rho in pairs],
         "combinations": [_combination(names, int(h), sel.aliases.get(int(h), [])) for h in sel.held],
     }
+    if shrunk is not None:
+        ident["prior_um"] = shrunk.tau
+        ident["determined"] = int(sum(d.determined for d in shrunk.directions))
+        ident["directions"] = [{"determined": d.determined, "filter": d.filter, "std_um": d.std_um,
+                                "dominant": [[names[int(sel.kept[k])], c] for k, c in d.dominant]}
+                               for d in shrunk.directions]
     if final.condition > 1e6 and np.isfinite(final.condition):
         warnings.append(f"ill-conditioned fit: condition number {final.condition:.3g} of the column-scaled design "
                         "matrix — some parameters are nearly aliased (see identifiability.weak)")
     for name in ident["weak"]:
         warnings.append(f"{name}: weakly determined by these data (variance inflation > {linear.WEAK_VIF:g})")
     warnings += extrapolation_warnings(problem, sel)
+    remainder = first_order_remainder(problem, x)
+    ident["first_order_remainder_um"] = remainder
+    if n_free and not problem.nonlinear.any() and dof > 0 and remainder > max(sigma, 1e-9):
+        warnings.append(f"the fitted values are too large for the first-order model: it differs from the exact chain "
+                        f"by up to {remainder:.3g} um over the axis ranges (more than the noise, {sigma:.3g} um)")
     if dof <= 0:
-        warnings.append(f"no degrees of freedom left ({n_obs} values, {obs.n_nuisance} offsets, {len(sel.kept)} "
-                        "parameters): standard errors unknown")
+        warnings.append(f"not enough data to judge ({n_obs} values for {len(sel.kept)} parameters and "
+                        f"{obs.n_nuisance} instrument offsets): noise and standard errors unknown")
     return FitResult(machine, problem, x, tuple(results), residual, _rms(problem.y_projected), _rms(residual),
                      problem.meas.n_values, dof, sigma, ident, tuple(_goodness(problem, residual, sel)),
                      tuple(problem.meas.warnings) + tuple(warnings), tuple(int(k) for k in sel.kept))
@@ -246,6 +294,17 @@ def _exact_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection, x:
     return x, True, ""
 
 
+def first_order_remainder(problem: Problem, x: np.ndarray) -> float:
+    """Largest |exact − first-order| error (µm, µrad) at the fitted values over the axis-range box: what a file
+    holding these values cannot represent to first order."""
+    if not len(x) or not np.any(x):
+        return 0.0
+    box = shrinkage.box_inputs(problem.machine, problem.inputs, 128)
+    values = problem.values(x)
+    diff = problem.exact.error(box, values) - problem.first_order.error(box, values)
+    return float(np.max(np.abs(diff))) if np.all(np.isfinite(diff)) else float("inf")
+
+
 def extrapolation_warnings(problem: Problem, sel: linear.Selection) -> list[str]:
     """Axes whose fitted position-dependent models were measured over less than the axis range: the fitted
     model extrapolates outside the measured span (compensation there is a guess)."""
@@ -276,9 +335,118 @@ def _combination(names: list[str], held: int, group: list[tuple[int, float]]) ->
     return f"{names[held]} acts like {parts.lstrip('+ ')}"
 
 
-def _parameter_results(params: list[Parameter], x: np.ndarray, cov: np.ndarray,
-                       sel: linear.Selection) -> tuple[list[ParameterResult], list[str]]:
+def _prior(problem: Problem, a: np.ndarray, sel: linear.Selection, r0: np.ndarray, r_ls: np.ndarray
+           ) -> tuple[shrinkage.Shrinkage, np.ndarray, np.ndarray] | None:
+    """The posterior-mean solve of a linear model (module ``shrinkage``), its weights and physical scales; None when
+    the data leave no degrees of freedom to estimate their noise from."""
+    kept, obs = sel.kept, problem.obs
+    if not len(kept):
+        return None
+    group = problem.noise_groups
+    n_groups = int(group.max()) + 1 if len(group) else 0
+    free_dof = obs.n - obs.n_nuisance - len(kept)
+    if free_dof < max(2, n_groups):
+        return None
+    box = shrinkage.box_inputs(problem.machine, problem.inputs)
+    scale = shrinkage.physical_scales(problem.first_order, problem.free, box, problem.values(problem.initial()))[kept]
+    position = problem.position_mask
+    y = problem.y_projected
+    ceiling = _rms(y[position]) if position.any() else _rms(y)
+    residual, effective, shrunk = r_ls, float(len(kept)), None
+    for _ in range(NOISE_ITERATIONS):
+        weights = 1.0 / _group_sigma(residual, group, n_groups, obs, effective, y)[group]
+        s, vt, g = _weighted_factor(a, kept, weights, r0, scale)
+        d = (vt @ g) / np.where(s > 0, s, 1.0)
+        tau = shrinkage.estimate_tau(s, d, ceiling)
+        dz, cov_k, f = shrinkage.solve(s, vt, g, np.zeros(len(kept)), tau, scale)
+        effective = float(f.sum())
+        residual = r0 - a[:, kept] @ dz
+        shrunk = _embed(dz, cov_k, f, s, vt, tau, kept, scale, a.shape[1])
+    return shrunk, weights, scale
+
+
+def _embed(dx_k, cov_k, f, s, vt, tau, kept, scale, p) -> shrinkage.Shrinkage:
+    x = np.zeros(p)
+    c = np.zeros(p)
+    c[kept] = scale
+    x[kept] = dx_k
+    cov = np.zeros((p, p))
+    cov[np.ix_(kept, kept)] = cov_k
+    return shrinkage.Shrinkage(x, cov, tau, shrinkage.directions(s, vt, f), float(f.sum()), c)
+
+
+def _group_sigma(residual: np.ndarray, group: np.ndarray, n_groups: int, obs, effective: float,
+                 y: np.ndarray) -> np.ndarray:
+    """σ per noise group from the residual (variance components): RSS_g / (n_g − its share of the offsets and of
+    the effective parameters); a group with too few values takes the pooled σ."""
+    n = obs.n
+    dof_all = max(n - obs.n_nuisance - effective, 1.0)
+    pooled = float(np.sqrt(residual @ residual / dof_all))
+    floor = 1e-12 * (_rms(y) + 1e-300)
+    out = np.empty(n_groups)
+    for k in range(n_groups):
+        m = group == k
+        n_k = int(m.sum())
+        dof_k = n_k - (obs.n_nuisance + effective) * n_k / n
+        out[k] = np.sqrt(residual[m] @ residual[m] / dof_k) if dof_k >= 5 else pooled
+    return np.maximum(out, max(floor, 1e-300))
+
+
+def _weighted_factor(a: np.ndarray, kept: np.ndarray, weights: np.ndarray, r: np.ndarray,
+                     scale: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """S, Vᵀ of B = W·A_kept·C⁻¹ and g = Bᵀ W r (tall problems through the Gram matrix, in blocks)."""
+    w2r = weights**2 * r
+    g = (w2r @ a)[kept] / scale
+    if linear.is_large(a.shape[0], len(kept)):
+        gram = np.zeros((len(kept), len(kept)))
+        for lo in range(0, a.shape[0], 8192):
+            block = a[lo:lo + 8192][:, kept] * weights[lo:lo + 8192, None]
+            gram += block.T @ block
+        gram /= np.outer(scale, scale)
+        _, s, vt = shrinkage.factor(None, gram)
+    else:
+        _, s, vt = shrinkage.factor(a[:, kept] * weights[:, None] / scale)
+    return s, vt, g
+
+
+def _exact_prior_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection, x: np.ndarray,
+                            first_residual: np.ndarray, weights: np.ndarray, scale: np.ndarray,
+                            shrunk: shrinkage.Shrinkage) -> tuple[np.ndarray, bool, shrinkage.Shrinkage, str]:
+    """Gauss–Newton on ‖W r_exact‖² + ‖C x‖²/τ² with the first-order Jacobian, each step kept only if it lowers it."""
+    kept, tau = sel.kept, shrunk.tau
+    prior = 1.0 / tau**2 if tau > 0 else 0.0
+
+    def objective(xv, r):
+        z = scale * xv[kept]
+        return float((weights * r) @ (weights * r) + prior * (z @ z))
+
+    r_first = first_residual
+    obj_first = objective(x, r_first)
+    r = problem.residual(x, exact=True)
+    obj = objective(x, r)
+    s, vt, _ = _weighted_factor(a, kept, weights, r, scale)
+    for _ in range(EXACT_ITERATIONS):
+        g = ((weights**2 * r) @ a)[kept] / scale
+        dz, cov_k, f = shrinkage.solve(s, vt, g, scale * x[kept], tau, scale)
+        trial = x.copy()
+        trial[kept] += dz
+        r_new = problem.residual(trial, exact=True)
+        obj_new = objective(trial, r_new)
+        if not np.isfinite(obj_new) or obj_new > obj:
+            break
+        x, r, obj = trial, r_new, obj_new
+        if np.all(np.abs(dz) <= 1e-12 * np.maximum(np.abs(x[kept]), 1e-300) + 1e-15):
+            break
+    if obj > 1.5 * obj_first + 1e-18:
+        return x, False, shrunk, ("the exact error chain differs from the first-order model by more than the "
+                                  "residual at these values: residuals and values are first order")
+    return x, True, shrunk, ""
+
+
+def _parameter_results(params: list[Parameter], x: np.ndarray, cov: np.ndarray, sel: linear.Selection,
+                       shrunk: shrinkage.Shrinkage | None = None) -> tuple[list[ParameterResult], list[str]]:
     out, warnings = [], []
+    undetermined = _undetermined(sel, shrunk)
     names = [p.symbol for p in params]
     held = {int(h) for h in sel.held}
     unobs = {int(u) for u in sel.unobservable}
@@ -293,8 +461,22 @@ def _parameter_results(params: list[Parameter], x: np.ndarray, cov: np.ndarray,
                             "them apart; held at 0")
         else:
             var = cov[k, k]
-            out.append(ParameterResult(p, float(x[k]), float(np.sqrt(var)) if np.isfinite(var) else None))
+            std = float(np.sqrt(var)) if np.isfinite(var) else None
+            status = "not determined" if k in undetermined else "fitted"
+            out.append(ParameterResult(p, float(x[k]), std, status))
+    if undetermined:
+        names = ", ".join(params[k].symbol for k in sorted(undetermined))
+        warnings.append(f"not determined by these data: {names} — held near 0 by the prior (an effect of about "
+                        f"{shrunk.tau:.3g} um over the axis ranges); measure poses that move them")
     return out, warnings
+
+
+def _undetermined(sel: linear.Selection, shrunk: shrinkage.Shrinkage | None) -> set[int]:
+    """Kept parameters that the data determine less than the prior does (posterior variance of their physical
+    effect above DETERMINED · τ²)."""
+    if shrunk is None or not len(sel.kept):
+        return set()
+    return {int(k) for k in sel.kept if shrunk.cov[k, k] * shrunk.scale_sq[k] > shrinkage.DETERMINED * shrunk.tau**2}
 
 
 def _goodness(problem: Problem, residual: np.ndarray, sel: linear.Selection) -> list[LineGoodness]:

@@ -38,6 +38,8 @@ def fitted_text(result: FitResult, original: str | None = None) -> str:
         for r in results:
             if r.status == "fitted":
                 parts.append(f"{r.parameter.name} ± {_std(r.std)}")
+            elif r.status == "not determined":
+                parts.append(f"{r.parameter.name} ± {_std(r.std)} (not determined by the data: near 0 by the prior)")
             elif r.status == "aliased":
                 parts.append(f"{r.parameter.name} held at 0 (aliased with {', '.join(r.aliases) or 'the offsets'})")
             else:

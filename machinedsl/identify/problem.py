@@ -40,6 +40,17 @@ class Problem:
         return observations(self.meas)
 
     @cached_property
+    def position_mask(self) -> np.ndarray:
+        """(n_obs,) True for observations in µm (positions and readings), False for angles (µrad)."""
+        return ~np.isin(self.obs.label.astype(str), ("ea", "eb", "ec"))
+
+    @cached_property
+    def noise_groups(self) -> np.ndarray:
+        """(n_obs,) noise group of each observation (its own σ, estimated from the residual): positions and
+        angles apart."""
+        return (~self.position_mask).astype(int) if self.position_mask.any() else np.zeros(self.obs.n, dtype=int)
+
+    @cached_property
     def inputs(self) -> dict[str, np.ndarray]:
         allowed = set(self.machine.inputs) | {"t"}
         return {k: v for k, v in self.meas.inputs.items() if k in allowed}

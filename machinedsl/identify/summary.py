@@ -18,7 +18,8 @@ def fit_table(result: FitResult) -> list[str]:
            f"instrument offsets, {result.identifiability['rank']} of {result.identifiability['n_params']} "
            "parameters fitted",
            f"rms before {result.rms_before:.4g} um -> after {result.rms_after:.4g} um "
-           f"(sigma {result.sigma:.3g} um, dof {result.dof})", ""]
+           + (f"(sigma {result.sigma:.3g} um, dof {result.dof})" if result.enough_data else
+              f"({result.not_enough_data()})"), ""]
     if result.parameters:
         out.append(f"  {'term':<8}{'model':<10}{'name':<6}{'value':>12}{'std':>11}  {'unit':<12}status")
         for r in result.parameters:
@@ -34,6 +35,8 @@ def fit_table(result: FitResult) -> list[str]:
         out.append(f"  aliased: {line} — held at 0")
     for name in ident["not_observable"]:
         out.append(f"  {name}: not observable with these data — held at 0")
+    if "directions" in ident:
+        out += directions_table(result)
     for a, b, rho in ident["correlated"]:
         out.append(f"  strongly correlated: {a}, {b} (rho {rho:+.3f})")
     if result.goodness:
@@ -45,4 +48,24 @@ def fit_table(result: FitResult) -> list[str]:
     for w in result.warnings:
         if "held at 0" not in w:  # those are listed under identifiability above
             out.append(f"warning: {w}")
+    return out
+
+
+def _combination_text(dominant: list) -> str:
+    return " ".join(f"{'+' if c >= 0 else '-'} {abs(c):.2f}·{name}" for name, c in dominant).lstrip("+ ")
+
+
+def directions_table(result: FitResult) -> list[str]:
+    """What the data determine: the directions (physical units, µm over the axis ranges) kept and dropped."""
+    ident = result.identifiability
+    dirs = ident["directions"]
+    dropped = [d for d in dirs if not d["determined"]]
+    out = [f"  determined by the data: {ident['determined']} of {len(dirs)} directions (prior: effects of about "
+           f"{ident['prior_um']:.3g} um over the axis ranges)"]
+    for d in dirs:
+        if d["determined"] and d["filter"] < 0.99:
+            out.append(f"    barely: {_combination_text(d['dominant'])} (std {d['std_um']:.3g} um, "
+                       f"kept {100 * d['filter']:.0f} %)")
+    for d in dropped:
+        out.append(f"    not determined: {_combination_text(d['dominant'])} (std {d['std_um']:.3g} um) — held near 0")
     return out
