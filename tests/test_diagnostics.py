@@ -200,3 +200,33 @@ def test_check_prints_the_diagnostics_with_a_caret_and_exits_1(tmp_path, capsys)
 def test_missing_file_is_bad_input_exit_2(tmp_path, capsys):
     assert main(["check", str(tmp_path / "nope.machine")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name, why", [
+    ("ex", "measured-deviation column"), ("ec", "measured-deviation column"), ("line", "line-id column"),
+    ("run", "run-id column"), ("station", "station-id column"), ("sigma", "uncertainty column"),
+    ("x", "measured tool point"), ("qw", "orientation"), ("ux", "directional reading"), ("e", "directional reading"),
+])
+def test_a_param_or_axis_named_like_a_measurement_column_is_refused_with_the_reason(name, why):
+    d = assert_one(replace("param L = 100", f"param L = 100\n    param {name} = 180"), f"{name} = 180",
+                   f"'{name}' cannot be a param name")
+    assert why in d.message
+    d = assert_one(replace("rotary C: spindle", f"rotary {name}: spindle"), f"{name}: spindle",
+                   f"'{name}' cannot be an axis name")
+    assert why in d.message
+
+
+def test_reserved_time_and_direction_names_say_why():
+    assert_one(replace("param L = 100", "param L = 100\n    param t = 1"), "t = 1", "cannot be a param name", "t,")
+    assert_one(replace("rotary C: spindle", "rotary dir_X: spindle"), "dir_X: spindle", "approach-direction column")
+    assert_one(replace("rotary C: spindle", "rotary t: spindle"), "t: spindle", "time column")
+
+
+def test_fit_refuses_a_machine_with_a_reserved_param_exit_2(tmp_path, capsys):
+    path = tmp_path / "m.machine"
+    path.write_text(replace("param L = 100", "param L = 100\n    param ex = 180"))
+    data = tmp_path / "d.csv"
+    data.write_text("X,Y,Z,C,ex\n1,2,-3,0,4\n")
+    assert main(["fit", str(path), str(data)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}:3:11: 'ex' cannot be a param name" in err.splitlines()[0]

@@ -213,3 +213,54 @@ def test_point_lists_use_the_same_reader(tmp_path):
     path.write_text("X,Y,Z\n1_5,2,3\n")
     with pytest.raises(MachineDSLError, match=r"p.csv:2:1: column X: not a number: '1_5'"):
         read_table(path)
+
+
+def _warnings(text, machine=VMC3):
+    return [w for w in parse_measurements(text, machine, "u.csv").warnings if w.startswith("u.csv: ")]
+
+
+@pytest.mark.parametrize("cells, words", [("0.00001,-0.00002", "rms 1.58e-05 um, implausibly small"),
+                                          ("2e5,-3e5", "implausibly large")])
+def test_implausible_error_rms_is_a_warning(cells, words):
+    a, b = cells.split(",")
+    found = _warnings(f"X,Y,Z,ex\n0,0,-1,{a}\n100,0,-1,{b}\n")
+    assert len(found) == 1 and words in found[0] and "error unit" in found[0]
+    assert _warnings("X,Y,Z,ex\n0,0,-1,0.5\n100,0,-1,-3\n") == []
+    tilt = _warnings("X,Y,Z,ea\n0,0,-1,1e-6\n100,0,-1,1e-6\n")
+    assert len(tilt) == 1 and "tilt deviations have rms 1e-06 urad" in tilt[0]
+
+
+def test_positions_spanning_under_one_percent_of_the_ranges_warn():
+    found = _warnings("X,Y,Z,ex\n0.1,0.05,-0.1,1\n-0.2,-0.1,-0.2,2\n0.3,0.2,-0.05,1\n")  # metres in a mm machine
+    assert len(found) == 1 and "under 1 % of their ranges (Y 0.3 of 500, X 0.5 of 800, Z 0.15 of 350 mm)" in found[0]
+    # one axis moving a little while another moves over its range is a normal test, not a unit problem
+    assert _warnings("X,Y,Z,ex\n0.1,-200,-1,1\n0.2,200,-1,2\n") == []
+
+
+def test_radians_on_a_machine_in_degrees_warn():
+    head = f"{ROBOT_HEAD},ex,ey,ez\n"
+    rad = head + "0.1,-1.2,0.5,0.3,0.2,-2.5,1,2,3\n-0.4,0.3,1.5,-0.3,1.1,2.5,2,3,4\n"
+    found = _warnings(rad, KR5)
+    assert len(found) == 1 and "A1, A2, A3, A4, A5, A6 lies within ±2π" in found[0] and "angle rad" in found[0]
+    # wrist joints within ±2° while A2, A3 move over their range (a normal robot test): no warning
+    deg = head + "1,-150,100,-1.5,2,0.5,1,2,3\n-1,20,-90,1.5,-2,-0.5,2,3,4\n"
+    assert _warnings(deg, KR5) == []
+    assert _warnings("# units: angle rad\n" + rad, KR5) == []  # said in radians: converted, nothing to warn
+
+
+def test_measured_points_much_smaller_than_the_motion_warn():
+    found = _warnings("X,Y,Z,x,y,z\n-300,0,-100,-0.3,0,0.1\n300,100,-200,0.3,0.1,0.2\n")
+    assert len(found) == 1 and "measured points span 0.6 mm while the axes move 600" in found[0]
+    assert _warnings("X,Y,Z,x,y,z\n-300,0,-100,-300,0,100\n300,100,-200,300,100,200\n") == []
+
+
+def test_fit_says_the_data_warnings_before_the_result(tmp_path):
+    data = tmp_path / "m.csv"
+    rows = [f"{x / 1000:.3f},{y / 1000:.3f},-0.1,{0.5 + 0.001 * x}" for x in (-300, 0, 300) for y in (-200, 0, 200)]
+    data.write_text("X,Y,Z,ex\n" + "\n".join(rows) + "\n")
+    proc = subprocess.run([sys.executable, "-m", "machinedsl", "fit", str(MACHINES / "vmc3.machine"), str(data)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0
+    first = proc.stderr.splitlines()[0]
+    assert first.startswith(f"warning: {data}: the linear axes move under 1 %") and "rms before" in proc.stdout
+    assert "linear axes move" not in proc.stdout  # said once, before the result

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from machinedsl.errors import MachineDSLError
@@ -48,6 +49,8 @@ def run(args) -> int:
         raise MachineDSLError(f"--plots {args.plots}: exists and is not a folder")
     machine = load_machine(args.file)
     meas = read_measurements(args.data, machine)
+    for warning in meas.warnings:  # the data's own problems, said before any result
+        print(f"warning: {warning}", file=sys.stderr)
     with Progress("diagnose: candidates") as progress:
         d = diagnose(machine, meas, progress=progress)
     written = []

@@ -44,6 +44,8 @@ def run(args) -> int:
         check_writable(args.output, args.force)
     machine = load_machine(args.file)
     meas = read_measurements(args.data, machine)
+    for warning in meas.warnings:  # the data's own problems, said before any result
+        print(f"warning: {warning}", file=sys.stderr)
     result = fit(machine, meas)
     if args.output:
         atomic_write(args.output, fitted_text(result, read_original(args.file)), args.force)

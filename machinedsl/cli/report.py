@@ -34,6 +34,8 @@ def run(args) -> int:
     check_writable(args.output, args.force)
     machine = load_machine(args.file)
     meas = read_measurements(args.data, machine)
+    for warning in meas.warnings:  # the data's own problems, said before any result
+        print(f"warning: {warning}", file=sys.stderr)
     with Progress("report: candidates") as progress:
         d = diagnose(machine, meas, progress=progress)
     atomic_write(args.output, render_report(d), args.force)

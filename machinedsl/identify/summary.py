@@ -43,6 +43,6 @@ def fit_table(result: FitResult) -> list[str]:
             out.append(f"  {g.line:<14}{g.axis:<6}{g.component:<6}{g.n:>5}{g.n_params:>4}{g.sse:>12.4g}"
                        f"{g.r2:>10.5f}{g.adjusted_r2:>10.5f}{g.rmse:>10.4g}")
     for w in result.warnings:
-        if "held at 0" not in w:  # those are listed under identifiability above
+        if "held at 0" not in w and w not in meas.warnings:  # listed under identifiability; said before the result
             out.append(f"warning: {w}")
     return out

@@ -16,6 +16,7 @@ from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.language import ast
 from machinedsl.language.expressions import ExpressionError, to_float, to_sympy
 from machinedsl.language.iso import split_iso_name
+from machinedsl.measure.columns import reserved_reason
 from machinedsl.model import ErrorTerm, Joint, Machine, ModelUse, Param, Units
 from machinedsl.model.units import DEFAULTS, FACTORS
 from machinedsl.terms import AxisInfo, ModelArgumentError, TermModel, available_models
@@ -107,6 +108,10 @@ class _Builder:
                 self.error(stmt.name.pos, f"'{name}' cannot be a param name",
                            "it names an axis or a reserved input (t, dir_*, pi); choose another name")
                 continue
+            if reserved_reason(name):
+                self.error(stmt.name.pos, f"'{name}' cannot be a param name: {reserved_reason(name)}",
+                           "a param's name is also its column in measurement files; choose another name")
+                continue
             value = self.value(stmt.expr, values)
             if value is None:
                 continue
@@ -139,6 +144,10 @@ class _Builder:
                 self.error(stmt.axis.pos, f"axis {stmt.axis.text} is used twice (first at line "
                            f"{axes[stmt.axis.text].pos.line})", "each axis moves one body; rename one of them")
             axes.setdefault(stmt.axis.text, stmt.axis)
+            if reserved_reason(stmt.axis.text):
+                self.error(stmt.axis.pos, f"'{stmt.axis.text}' cannot be an axis name: "
+                           f"{reserved_reason(stmt.axis.text)}",
+                           "an axis's name is also its column in measurement files; choose another name")
             wanted = "along" if kind == "linear" else "about"
             if stmt.motion.text != wanted:
                 self.error(stmt.motion.pos, f"a {kind} axis moves {wanted} a direction, not {stmt.motion.text}",

@@ -270,7 +270,8 @@ def parse_measurements(data: bytes | str, machine: Machine, name: str = "<data>"
         q = np.stack([numeric[c] for c in QUATERNION], axis=1)
         quaternions = q / np.linalg.norm(q, axis=1)[:, None]
     sigma = numeric["sigma"] * float(units.error_to_um) if "sigma" in numeric else None
-    warnings = tuple(_range_warnings(inputs, machine, cells.file_lines))
+    warnings = tuple(_range_warnings(inputs, machine, cells.file_lines)
+                     + unit_warnings(inputs, values, e, points, machine, name))
     return Measurements(name, inputs, values, u, e, cells.labels["line"], cells.labels["run"], cells.file_lines,
                         header.registered, units, table.columns, warnings, points, quaternions, sigma,
                         cells.labels["station"], header.instrument or machine.workpiece, header.instrument_line)
@@ -421,4 +422,48 @@ def _range_warnings(inputs: dict[str, np.ndarray], machine: Machine, file_lines:
             out.append(f"{len(bad)} row{'s' if len(bad) > 1 else ''} with {joint.axis} outside its range "
                        f"{lo:g} .. {hi:g} {unit} (rows {_format_rows([int(b) + 1 for b in bad])}; kept, "
                        "the model is extrapolated there)")
+    return out
+
+
+#: deviations whose rms lies outside these bounds (µm, or µrad for tilts) are in the wrong unit, most likely
+PLAUSIBLE_RMS = (1e-3, 1e5)
+#: the moving linear axes spanning under this fraction of their ranges: positions in the wrong length unit
+SMALL_SPAN = 0.01
+
+
+def unit_warnings(inputs: dict[str, np.ndarray], values: np.ndarray, e: np.ndarray, points: np.ndarray | None,
+                  machine: Machine, name: str) -> list[str]:
+    """Warnings (``FILE: ...``) for data in an implausible unit, said before any result: deviations whose rms is
+    below 1e-3 or above 1e5 um (urad); linear axes that all span under 1 % of their ranges; rotary axes that all
+    stay within ±2π on a machine whose angles are degrees; measured points spanning under 1 % of the linear axes'
+    motion. Each rule looks at every moving axis together: one axis moving a little is normal, all of them is not."""
+    out = []
+    for kind, unit, cells in (("position", "um", np.concatenate([values[:, :3].ravel(), e])),
+                              ("tilt", "urad", values[:, 3:].ravel())):
+        given = cells[np.isfinite(cells)]
+        if not len(given):
+            continue
+        rms = float(np.sqrt(np.mean(given**2)))
+        if not PLAUSIBLE_RMS[0] <= rms <= PLAUSIBLE_RMS[1]:
+            size = "small" if rms < PLAUSIBLE_RMS[0] else "large"
+            out.append(f"{name}: the measured {kind} deviations have rms {rms:.3g} {unit}, implausibly {size} — "
+                       f"is the error unit right? (a '# units:' line says it, e.g. '# units: error mm')")
+    spans = {j.axis: (float(np.ptp(inputs[j.axis])), j) for j in machine.axes if j.range is not None}
+    linear = {a: (s, j) for a, (s, j) in spans.items() if j.kind == "linear" and s > 0}
+    if linear and all(s < SMALL_SPAN * (j.range[1] - j.range[0]) for s, j in linear.values()):
+        parts = ", ".join(f"{a} {s:.3g} of {j.range[1] - j.range[0]:g}" for a, (s, j) in linear.items())
+        out.append(f"{name}: the linear axes move under 1 % of their ranges ({parts} {machine.units.length}) — are "
+                   f"the positions in {machine.units.length}? (a '# units: length ...' line says the file's unit)")
+    if machine.units.angle == "deg":
+        wide = {a: (s, j) for a, (s, j) in spans.items() if j.kind == "rotary" and s > 0
+                and max(abs(j.range[0]), abs(j.range[1])) > 2 * np.pi}
+        if wide and all(np.all(np.abs(inputs[a]) <= 2 * np.pi) for a in wide):
+            out.append(f"{name}: every rotary position of {', '.join(wide)} lies within ±2π, though the ranges are "
+                       "in degrees — are the angles in radians? (then say '# units: angle rad')")
+    if points is not None and linear:
+        extent = float(np.nanmax(np.ptp(points[np.isfinite(points[:, 0])], axis=0), initial=0.0))
+        motion = max(s for s, _ in linear.values())
+        if extent < SMALL_SPAN * motion:
+            out.append(f"{name}: the measured points span {extent:.3g} {machine.units.length} while the axes move "
+                       f"{motion:.3g} — is the length unit of x, y, z right?")
     return out
