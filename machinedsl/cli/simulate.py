@@ -4,29 +4,26 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 
 from machinedsl.io import atomic_write, check_writable
 from machinedsl.language import load_machine
-from machinedsl.measure.simulate import PLANS, PlanOptions, simulate_csv
+from machinedsl.measure.simulate import PLAN_REGISTRY, PlanOptions, simulate_csv
 
 ORDER = 40
 
-EPILOG = """plans:
-  grid       laser tracker on a 3-D grid over the linear axes (rotary axes at 0): ex, ey, ez.
-             --points per axis (5). One line: one zero offset per component.
-  iso230-2   ISO 230-2 bidirectional positioning lines along each linear axis (--axis one):
-             irregular targets (--points, 11), --runs runs (5) each way, one component per
-             line (the axis's own direction); columns dir_<AXIS>, run, line, t.
-  diagonals  ISO 230-6 body diagonals of the linear-axis box, both ways: readings e along
-             ux, uy, uz (--points per diagonal, 21). Each diagonal is a line.
-  circles    ballbar circles in each plane of two linear axes, CCW then CW (--points per
-             circle, 36; --radius, 40 % of the shorter stroke): radial readings e along u,
-             dir_ from the motion. Each circle is a line (centre and length offsets).
-  random     random poses of every axis over its range: ex, ey, ez (--points, 200).
-  runs       a small grid (--points per axis, 3) measured --runs times over --duration
-             seconds (3600): drift and thermal growth. Columns t and run.
+def _plans_help() -> str:
+    """The plans' help, one entry of the registry each (a new plan shows here by itself)."""
+    width = max(len(name) for name in PLAN_REGISTRY) + 2
+    out = ["plans:"]
+    for plan in PLAN_REGISTRY.values():
+        lines = textwrap.wrap(plan.help, 100 - width - 2)
+        out.append(f"  {plan.name:<{width}}{lines[0]}")
+        out += [" " * (width + 2) + line for line in lines[1:]]
+    return "\n".join(out)
 
-the truth:
+
+EPILOG = """the truth:
   The values come from the machine file: every model with known values, e.g.
       EXX = legendre(3) [4.1, -2.0, 0.5]      EC0X = 25      ECC = fourier(1, period=360) [3, 1]
   Models without values count as zero. To make a truth, copy your model and give its
@@ -44,9 +41,9 @@ def register(sub) -> None:
     p = sub.add_parser("simulate", help="virtual measurements from a machine with known values",
                        description="Simulate measurements of a machine whose error values are known (the truth "
                                    "is the file's values), with instrument offsets and Gaussian noise.",
-                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       epilog=_plans_help() + "\n\n" + EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", metavar="FILE.machine", help="the truth: a machine file with known values")
-    p.add_argument("--plan", required=True, choices=PLANS, help="what to measure (see below)")
+    p.add_argument("--plan", required=True, choices=tuple(PLAN_REGISTRY), help="what to measure (see below)")
     p.add_argument("-o", "--output", required=True, metavar="DATA.csv", help="the CSV to write")
     p.add_argument("--noise", type=float, default=1.0, help="σ of the Gaussian noise, um (default 1.0)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same file")

@@ -6,23 +6,15 @@ without values count as zero. Measurements are computed with the exact forward m
 line gets an unknown instrument offset (per measured component; for readings along u the
 instrument's reference position and the zero of its reading), then Gaussian noise.
 
-Plans (what a metrologist would measure):
-
-- ``grid``: a laser tracker on a 3-D grid over the linear axes (rotary axes at 0), ex ey ez.
-- ``iso230-2``: ISO 230-2 bidirectional positioning lines along each linear axis (or ``axis=``):
-  irregular targets (so periodic errors are not hidden), ``runs`` runs each way, one component
-  per line (the axis's own direction), ``dir_<AXIS>``, ``run``, ``line`` and ``t`` columns.
-- ``diagonals``: ISO 230-6 body diagonals of the linear-axis box, readings ``e`` along u, both ways.
-- ``circles``: ballbar circles in each plane of two linear axes, CCW then CW; radial readings ``e``
-  along u with ``dir_`` from the motion direction.
-- ``random``: random poses of all axes over their ranges, ex ey ez (robots, five-axis machines).
-- ``runs``: a small grid measured repeatedly over ``duration`` seconds (``t``, ``run``), to see
-  drift and thermal growth.
+Plans (what a metrologist would measure) are the entries of :data:`PLAN_REGISTRY`: a plan is one
+:class:`Plan` there (its name, its help text, the function that lays out its rows, whether its rows
+carry time) and nothing else; ``simulate --plan`` and its help are built from that registry.
 """
 
 from __future__ import annotations
 
 import io
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,9 +24,6 @@ from machinedsl.kinematics.exact import ExactModel
 from machinedsl.measure.csvfile import MEASURED
 from machinedsl.model import Machine
 
-PLANS = ("grid", "iso230-2", "diagonals", "circles", "random", "runs")
-#: plans whose rows carry a time column (the others are taken as one moment)
-TIMED = ("iso230-2", "runs")
 #: standard deviation of the simulated instrument offsets, µm
 OFFSET_SIZE = 10.0
 
@@ -258,13 +247,40 @@ def plan_runs(machine: Machine, opt: PlanOptions, rng: np.random.Generator) -> P
     return PlanRows(inputs, _components(n, ("ex", "ey", "ez")), None, np.full(n, "runs", dtype=object), run, ())
 
 
-PLAN_FUNCTIONS = {"grid": plan_grid, "iso230-2": plan_iso230_2, "diagonals": plan_diagonals,
-                  "circles": plan_circles, "random": plan_random, "runs": plan_runs}
+@dataclass(frozen=True)
+class Plan:
+    """One measurement plan: ``name`` (``--plan NAME``), ``help`` (what it measures, for ``simulate --help``),
+    ``rows`` (lays out the rows), ``timed`` (rows carry a time column ``t``; the others are one moment) and
+    ``over_duration`` (the rows are spread over ``--duration`` seconds rather than 2 s apart)."""
+
+    name: str
+    help: str
+    rows: Callable[[Machine, PlanOptions, np.random.Generator], PlanRows]
+    timed: bool = False
+    over_duration: bool = False
 
 
-def _times(n: int, opt: PlanOptions, plan: str) -> np.ndarray:
+PLAN_REGISTRY: dict[str, Plan] = {plan.name: plan for plan in (
+    Plan("grid", "laser tracker on a 3-D grid over the linear axes (rotary axes at 0): ex, ey, ez. --points per "
+                 "axis (5). One line: one zero offset per component.", plan_grid),
+    Plan("iso230-2", "ISO 230-2 bidirectional positioning lines along each linear axis (--axis one): irregular "
+                     "targets (--points, 11), --runs runs (5) each way, one component per line (the axis's own "
+                     "direction); columns dir_<AXIS>, run, line, t.", plan_iso230_2, timed=True),
+    Plan("diagonals", "ISO 230-6 body diagonals of the linear-axis box, both ways: readings e along ux, uy, uz "
+                      "(--points per diagonal, 21). Each diagonal is a line.", plan_diagonals),
+    Plan("circles", "ballbar circles in each plane of two linear axes, CCW then CW (--points per circle, 36; "
+                    "--radius, 40 % of the shorter stroke): radial readings e along u, dir_ from the motion. Each "
+                    "circle is a line (centre and length offsets).", plan_circles),
+    Plan("random", "random poses of every axis over its range: ex, ey, ez (--points, 200).", plan_random),
+    Plan("runs", "a small grid (--points per axis, 3) measured --runs times over --duration seconds (3600): drift "
+                 "and thermal growth. Columns t and run.", plan_runs, timed=True, over_duration=True),
+)}
+PLANS = tuple(PLAN_REGISTRY)
+
+
+def _times(n: int, opt: PlanOptions, plan: Plan) -> np.ndarray:
     """Seconds since the start: points measured one after the other over ``duration`` (or 2 s apart)."""
-    if plan == "runs" or n < 2:
+    if plan.over_duration or n < 2:
         return np.linspace(0.0, opt.duration, n) if n > 1 else np.zeros(n)
     return 2.0 * np.arange(n)
 
@@ -286,7 +302,7 @@ def _offsets(rows: PlanRows, rng: np.random.Generator) -> tuple[np.ndarray, np.n
 def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
                  options: PlanOptions | None = None, truth_name: str = "") -> str:
     """CSV text of simulated measurements (see module docstring); ``noise`` σ in µm (µrad)."""
-    if plan not in PLAN_FUNCTIONS:
+    if plan not in PLAN_REGISTRY:
         raise MachineDSLError(f"unknown plan {plan!r} — plans: {', '.join(PLANS)}")
     if noise < 0 or not np.isfinite(noise):
         raise MachineDSLError(f"--noise must be ≥ 0 (µm), not {noise:g}")
@@ -296,11 +312,12 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
     if opt.runs < 1:
         raise MachineDSLError("--runs must be at least 1")
     rng = np.random.default_rng(seed)
-    rows = PLAN_FUNCTIONS[plan](machine, opt, rng)
+    chosen = PLAN_REGISTRY[plan]
+    rows = chosen.rows(machine, opt, rng)
     n = len(rows.line)
-    t = _times(n, opt, plan)
+    t = _times(n, opt, chosen)
     inputs = dict(rows.inputs)
-    if plan in TIMED:
+    if chosen.timed:
         inputs["t"] = t
     errors = ExactModel(machine).error(inputs)
     comp_off, along_off = _offsets(rows, rng)
@@ -311,7 +328,7 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
     if opt.registered:
         out.write("# registered: yes\n")
     out.write(f"# simulated by machinedsl: plan {plan}, noise {noise:g} um, seed {seed}, truth {truth_name or machine.name}\n")
-    timed = plan in TIMED
+    timed = chosen.timed
     names = list(machine.axis_names) + [f"dir_{a}" for a in rows.directions] + (["t"] if timed else []) + ["run", "line"]
     if rows.u is None:
         measured = [c for k, c in enumerate(MEASURED) if rows.mask[:, k].any()]
