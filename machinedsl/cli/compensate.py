@@ -13,6 +13,8 @@ EPILOG = """examples:
   machinedsl compensate fitted.machine --points intended.csv -o commands.csv
   machinedsl compensate fitted.machine --points intended.csv -o commands.csv --orientation
   machinedsl compensate fitted.machine --gcode part.ngc -o part_comp.ngc --tol 0.5
+  machinedsl compensate fitted.machine --gcode part.ngc -o part_comp.ngc --start X=0,Y=0,Z=-300
+  machinedsl compensate fitted.machine --gcode part.ngc -o part_comp.ngc --g28 X=0,Y=0,Z=0
 
 The error values come from the machine file (known values, e.g. a file written by `machinedsl fit -o`)
 and --values FILE.json ({"EXX_a1": 2.5, ...}, term units). Every parameter needs a value."""
@@ -47,8 +49,34 @@ def register(sub) -> None:
                    help="model of the actual pose (default: exact)")
     p.add_argument("--values", metavar="FILE.json", help="error-parameter values by symbol (override the file's)")
     p.add_argument("--tol", type=float, default=0.5, help="G-code: path tolerance, um (default 0.5)")
+    p.add_argument("--start", metavar="X=..,Y=..", type=_axis_values("--start"), default={},
+                   help="G-code: axis positions where the program starts, mm and degrees (an axis is unknown "
+                        "until the program or this option gives it; a move that needs an unknown one is refused)")
+    p.add_argument("--g28", metavar="X=..,Y=..", type=_axis_values("--g28"), default={},
+                   help="G-code: the G28 reference position, mm and degrees (LinuxCNC parameters 5161..5169); "
+                        "without it an axis is unknown after G28")
     p.add_argument("--force", action="store_true", help="overwrite the output file")
     p.set_defaults(run=run)
+
+
+def _axis_values(option: str):
+    """An argparse type: ``X=10,Y=0,A=90`` -> {"X": 10.0, "Y": 0.0, "A": 90.0} (finite numbers)."""
+
+    def parse(text: str) -> dict[str, float]:
+        out = {}
+        for item in filter(None, (part.strip() for part in text.split(","))):
+            axis, sep, value = item.partition("=")
+            try:
+                number = float(value)
+            except ValueError:
+                number = float("nan")
+            if not sep or not axis.strip().isalpha() or number != number or abs(number) == float("inf"):
+                raise argparse.ArgumentTypeError(f"{item!r}: write AXIS=NUMBER, e.g. X=0,Y=0,Z=-300")
+            out[axis.strip().upper()] = number
+        return out
+
+    parse.__name__ = option
+    return parse
 
 
 def run(args) -> int:
@@ -77,6 +105,7 @@ def run(args) -> int:
 
         report = compensate_gcode_file(machine, args.gcode, args.output, values, tol_um=args.tol,
                                        model=args.model, force=args.force,
-                                       mode="orientation" if args.orientation else "position")
+                                       mode="orientation" if args.orientation else "position",
+                                       start=args.start, g28=args.g28)
     print(report)
     return 0

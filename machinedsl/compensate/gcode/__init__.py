@@ -36,24 +36,30 @@ __all__ = ["Rewriter", "compensate_gcode_file", "compensate_program"]
 
 
 def compensate_program(machine: Machine, text: str, values: Mapping[str, float] | None = None, tol_um: float = 0.5,
-                       model: str = "exact", path: str = "<program>", mode: str = "position") -> tuple[str, dict]:
-    """Rewrite a G-code program (text) for ``machine``; returns (text, summary)."""
+                       model: str = "exact", path: str = "<program>", mode: str = "position",
+                       start: Mapping[str, float] | None = None,
+                       g28: Mapping[str, float] | None = None) -> tuple[str, dict]:
+    """Rewrite a G-code program (text) for ``machine``; returns (text, summary).
+
+    ``start``: axis positions at the start of the program (mm, degrees), ``g28``: the G28 reference position."""
     if not tol_um > 0:
         raise MachineDSLError("the tolerance must be positive (um)")
     out: list[str] = []
-    summary = Rewriter(machine, values, tol_um, model, mode).rewrite(text.splitlines(), path, out.append)
+    rewriter = Rewriter(machine, values, tol_um, model, mode, start, g28)
+    summary = rewriter.rewrite(text.splitlines(), path, out.append)
     return "\n".join(out) + ("\n" if text.endswith("\n") or not text else ""), summary
 
 
 def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
-                          tol_um: float = 0.5, model: str = "exact", force: bool = False, mode: str = "position") -> str:
+                          tol_um: float = 0.5, model: str = "exact", force: bool = False, mode: str = "position",
+                          start: Mapping[str, float] | None = None, g28: Mapping[str, float] | None = None) -> str:
     """Rewrite the program in ``source`` into ``output``; returns a one-paragraph summary."""
 
     from machinedsl.io import atomic_write, check_writable, read_text
 
     check_writable(output, force)
     text = read_text(source, "G-code program")
-    new, summary = compensate_program(machine, text, values, tol_um, model, str(source), mode)
+    new, summary = compensate_program(machine, text, values, tol_um, model, str(source), mode, start, g28)
     atomic_write(output, new, force)
     return (f"{summary['moves']} moves -> {summary['segments']} straight moves within {tol_um:g} um "
             f"(largest correction {summary['largest_correction_um']:.2f} um)\nwrote {output}")

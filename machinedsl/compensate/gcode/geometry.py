@@ -109,7 +109,10 @@ def make_arc(words: ArcWords, i1: int, i2: int, start: np.ndarray, end: np.ndarr
 
 @dataclass
 class Move:
-    """One programmed move: its source line and tokens, rapid or not, start and end (file units), arc or None."""
+    """One programmed move: its source line and tokens, rapid or not, start and end (file units), arc or None.
+
+    ``from_known``: False for a rapid from a start the program has not given (then ``start`` is ``end``: only the
+    end is compensated, and every axis is written)."""
 
     line: int
     tokens: list[Token]
@@ -117,6 +120,7 @@ class Move:
     start: np.ndarray
     end: np.ndarray
     arc: Arc | None = None
+    from_known: bool = True
 
 
 class Paths:

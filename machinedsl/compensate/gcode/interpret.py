@@ -1,11 +1,18 @@
 """The modal interpreter: reads tokens line by line, keeps the one modal state, and returns each line's move.
 
 It follows what changes where the machine goes — units (G20/G21), distance mode (G90/G91, G90.1/G91.1), plane
-(G17/G18/G19), motion mode (G0..G3, G80) — and refuses with FILE:LINE:COL what it cannot follow.
+(G17/G18/G19), motion mode (G0..G3, G80), G28 — and refuses with FILE:LINE:COL what it cannot follow.
+
+Positions are unknown (nan) until the program gives them (or ``start`` or a G28 with a given reference position
+does). A move is refused when its compensation would need an unknown axis: the corrected command of its end
+needs every axis; a feed move or an arc needs its start; a rapid from an unknown start is compensated at its end
+only, and on a machine with backlash terms that needs the approach directions, so it is refused too.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,15 +20,27 @@ import numpy as np
 from machinedsl.compensate.gcode.geometry import PLANES, ArcWords, Move, make_arc
 from machinedsl.compensate.gcode.tokens import Token, gcode_error, is_flow_control, tokenize
 from machinedsl.compensate.gcode.units import GCODE_AXES, ProgramUnits
+from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
 
 REJECTED = {5.0: "G5 splines", 5.1: "G5.1 splines", 5.2: "G5.2 NURBS", 5.3: "G5.3 NURBS", 7.0: "G7 diameter mode",
-            10.0: "G10 data setting", 28.0: "G28 return home", 28.1: "G28.1", 30.0: "G30 return", 30.1: "G30.1",
+            10.0: "G10 data setting", 28.1: "G28.1", 30.0: "G30 return", 30.1: "G30.1",
             33.0: "G33 spindle sync", 33.1: "G33.1 tapping", 38.2: "G38.2 probing", 38.3: "G38.3 probing",
             38.4: "G38.4 probing", 38.5: "G38.5 probing", 52.0: "G52 local offset", 53.0: "G53 machine coordinates",
             73.0: "G73 canned cycle", 74.0: "G74 canned cycle", 76.0: "G76 threading", 92.0: "G92 offset",
             92.1: "G92.1", 92.2: "G92.2", 92.3: "G92.3", 93.0: "G93 inverse-time feed"}
 REJECTED.update({float(g): f"G{g} canned cycle" for g in range(81, 90)})
+#: refused by name: what they change is not given to the rewriter, so a compensated move would go elsewhere
+REFUSED = {**{code: f"G{code:g} work offset is not supported by compensate (offsets are not applied: write the "
+                    "program in machine coordinates)" for code in (54.0, 55.0, 56.0, 57.0, 58.0, 59.0, 59.1, 59.2, 59.3)},
+           **{code: f"G{code:g} tool length offset is not supported by compensate (tool lengths are not applied)"
+              for code in (43.0, 43.1, 43.2)},
+           **{code: f"G{code:g} cutter radius compensation is not supported by compensate (the controller would "
+                    "offset the compensated path): program the tool centre path" for code in (41.0, 41.1, 42.0, 42.1)}}
+REFUSED_M = {98: "M98 subprogram call is not supported by compensate (the subprogram's moves would not be "
+                 "compensated): expand the program first",
+             99: "M99 subprogram return is not supported by compensate (subprogram moves would not be "
+                 "compensated): expand the program first"}
 MOTION = (0.0, 1.0, 2.0, 3.0)
 _ARC_LETTERS = "IJKR"
 
@@ -48,12 +67,18 @@ class Line:
     move: Move | None
     inch: bool
     incremental: bool
+    homed: tuple[tuple[int, float], ...] = ()  # axes a G28 line sent to its reference position (file units, nan unknown)
 
 
 class Interpreter:
-    """Reads a program line by line for one machine (positions in the machine file's units)."""
+    """Reads a program line by line for one machine (positions in the machine file's units, nan where unknown).
 
-    def __init__(self, machine: Machine, path: str):
+    ``start``: axis positions at the start of the program, mm and degrees (the rest are unknown until the
+    program gives them); ``g28``: the G28 reference position (LinuxCNC parameters 5161..5169), mm and degrees —
+    after G28 an axis not given there is unknown."""
+
+    def __init__(self, machine: Machine, path: str, start: Mapping[str, float] | None = None,
+                 g28: Mapping[str, float] | None = None):
         self.machine = machine
         self.path = path
         self.units = ProgramUnits.of(machine)
@@ -61,7 +86,21 @@ class Interpreter:
         self.index = {a: k for k, a in enumerate(self.axes)}
         self.range = [j.range for j in machine.axes]
         self.modal = Modal()
-        self.position = np.zeros(len(self.axes))
+        self.position = self._positions(start, "--start")
+        self.g28 = self._positions(g28, "--g28")
+        self.backlash = [self.index[a] for a in machine.direction_axes]
+
+    def _positions(self, given: Mapping[str, float] | None, option: str) -> np.ndarray:
+        """Positions (file units, nan where not given) from axis values in mm and degrees."""
+        out = np.full(len(self.axes), np.nan)
+        for axis, value in (given or {}).items():
+            if axis not in self.index:
+                raise MachineDSLError(f"{option}: machine {self.machine.name} has no axis {axis} (its axes: "
+                                      f"{', '.join(self.axes)})")
+            if not math.isfinite(value):
+                raise MachineDSLError(f"{option}: {axis}={value} is not a finite number")
+            out[self.index[axis]] = self.units.to_file(self.index[axis], float(value), False)
+        return out
 
     def _error(self, number: int, column: int, message: str):
         return gcode_error(self.path, number, column, message)
@@ -75,7 +114,10 @@ class Interpreter:
         words = [t for t in tokens if t.kind == "word"]
         axis_words = [t for t in words if t.letter in GCODE_AXES]
         self._check_words(number, raw, tokens, words, axis_words)
-        self._modal_codes(number, [t for t in words if t.letter == "G"])
+        gs = [t for t in words if t.letter == "G"]
+        self._modal_codes(number, gs)
+        if any(round(g.value, 1) == 28.0 for g in gs):
+            return self._home(number, raw, tokens, axis_words)
         move = self._move(number, tokens, words, axis_words) if axis_words else None
         if not axis_words:
             arc_words = [t for t in words if t.letter in _ARC_LETTERS]
@@ -98,6 +140,11 @@ class Interpreter:
             if code in REJECTED:
                 raise self._error(number, g.column, f"{REJECTED[code]} is not supported by compensate (it moves or "
                                                     "offsets the machine in ways the rewriter cannot follow)")
+            if code in REFUSED:
+                raise self._error(number, g.column, REFUSED[code])
+        for t in words:
+            if t.letter == "M" and t.value in REFUSED_M:
+                raise self._error(number, t.column, REFUSED_M[int(t.value)])
         motions = [g for g in gs if round(g.value, 1) in MOTION]
         if len(motions) > 1:
             raise self._error(number, motions[1].column, "two motion G-codes on one line")
@@ -143,6 +190,7 @@ class Interpreter:
             k = self.index[t.letter]
             v = self.units.to_file(k, t.value, m.inch)
             end[k] = start[k] + v if m.incremental else v
+        self._check_known(number, start, end, axis_words)
         arc = None
         if m.motion in (2.0, 3.0):
             arc = self._arc(number, words, start, end, axis_words[0].column)
@@ -153,7 +201,47 @@ class Interpreter:
                                                            f"mode is G{m.motion:g}")
         self._check_range(number, end, axis_words)
         self.position = end
+        if np.isnan(start).any():  # a rapid from where the program has not said: only its end is compensated
+            return Move(number, tokens, True, end.copy(), end, None, False)
         return Move(number, tokens, m.motion == 0.0, start, end, arc)
+
+    def _names(self, mask) -> str:
+        """The axes where ``mask`` holds, in the order a G-code line writes them."""
+        return ", ".join(sorted((a for a, unknown in zip(self.axes, mask) if unknown), key=GCODE_AXES.index))
+
+    def _check_known(self, number: int, start: np.ndarray, end: np.ndarray, axis_words: list[Token]) -> None:
+        """Refuse a move whose compensation would need a position the program (or --start, G28) has not given."""
+        column = axis_words[0].column
+        written = {self.index[t.letter] for t in axis_words}
+        lost = [k for k in written if np.isnan(end[k])]
+        if lost:
+            names = self._names(np.isin(np.arange(len(self.axes)), lost))
+            raise self._error(number, column, f"G91 increment of {names} from a position the program has not given "
+                                              f"(give it absolutely first, or --start {names.split(', ')[0]}=...)")
+        unknown = np.isnan(end)
+        if unknown.any():
+            names = self._names(unknown)
+            raise self._error(number, column, f"position of {names} unknown here: the compensation of this move needs "
+                                              f"every axis (program {names} before, or give --start)")
+        if np.isnan(start).any():
+            names = self._names(np.isnan(start))
+            if self.modal.motion != 0.0:
+                raise self._error(number, column, f"this G{self.modal.motion:g} move starts where the program has not "
+                                                  f"said ({names} unknown): its path cannot be compensated (a G0 to "
+                                                  "a full position first, or --start)")
+            backlash = [k for k in self.backlash if np.isnan(start[k])]
+            if backlash:
+                names = self._names(np.isin(np.arange(len(self.axes)), backlash))
+                raise self._error(number, column, f"approach direction of {names} unknown (the start is not known and "
+                                                  f"machine {self.machine.name} models backlash): give --start")
+
+    def _home(self, number: int, raw: str, tokens: list[Token], axis_words: list[Token]) -> Line:
+        """G28: the named axes (all without axis words) go to the reference position, through the given point."""
+        homed = [self.index[t.letter] for t in axis_words] or list(range(len(self.axes)))
+        for k in homed:
+            self.position[k] = self.g28[k]
+        m = self.modal
+        return Line(number, raw, tokens, None, m.inch, m.incremental, tuple((k, float(self.g28[k])) for k in homed))
 
     def _check_range(self, number: int, end: np.ndarray, axis_words: list[Token]) -> None:
         for k, a in enumerate(self.axes):

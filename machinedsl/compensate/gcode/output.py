@@ -1,11 +1,15 @@
 """Writing the rewritten lines: axis words of corrected nodes, the move's own line with its other words kept.
 
 Positions are written rounded to 1e-6 mm / 1e-7 in / 1e-6 deg ("ticks"). The writer remembers the last written
-position per axis, so an axis is written only where it changes, and in G91 the increments are differences of
-the rounded absolute outputs (nothing accumulates). A unit change (G20/G21) re-expresses that position.
+position per axis (unknown until written, or given by --start or a G28 reference position), so an axis is
+written where it changes or is unknown — and always where the input line programs it, on the line that reaches
+the move's end. In G91 the increments are differences of the rounded absolute outputs (nothing accumulates).
+A unit change (G20/G21) re-expresses the written position.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -17,17 +21,30 @@ from machinedsl.compensate.gcode.units import GCODE_AXES, ProgramUnits
 class Writer:
     """The output side of one rewrite: the last written position and the units and distance mode in force."""
 
-    def __init__(self, units: ProgramUnits):
+    def __init__(self, units: ProgramUnits, start: np.ndarray):
         self.units = units
         n = len(units.axes)
-        self.emitted = [0] * n  # last written position per axis, in ticks of the current units
-        self.emitted_file = [0.0] * n  # the same in file units (to re-express it on a unit change)
+        # last written position per axis in ticks of the current units (None: unknown), and in file units
+        self.emitted: list[int | None] = [None] * n
+        self.emitted_file = [math.nan] * n
         self.inch = False
         self.incremental = False
         self.order = sorted(range(n), key=lambda k: GCODE_AXES.index(units.axes[k]))
         self.decimals = {inch: [units.decimals(k, inch) for k in range(n)] for inch in (False, True)}
         self._per_tick = {inch: np.array([units.per_program_unit(k, inch) for k in range(n)]) for inch in (False, True)}
         self._scale = {inch: np.array([float(10 ** d) for d in self.decimals[inch]]) for inch in (False, True)}
+        self._reset(enumerate(start.tolist()))
+
+    def _tick(self, k: int, value: float) -> int | None:
+        if math.isnan(value):
+            return None
+        return int(round(self.units.to_program(k, value, self.inch) * 10 ** self.decimals[self.inch][k]))
+
+    def _reset(self, positions) -> None:
+        """The machine is at these (axis index, file value) positions, nan where unknown (--start, G28)."""
+        for k, value in positions:
+            self.emitted_file[k] = value
+            self.emitted[k] = self._tick(k, value)
 
     def ticks(self, q: np.ndarray, inch: np.ndarray) -> np.ndarray:
         """Rounded program values (N, n_axes) of file-unit commands ``q``, per row in G20 where ``inch``."""
@@ -40,19 +57,23 @@ class Writer:
         """Take the line's units and distance mode (a unit change re-expresses the written position)."""
         if line.inch != self.inch:
             self.inch = line.inch
-            self.emitted = [int(round(self.units.to_program(k, v, self.inch) * 10 ** self.decimals[self.inch][k]))
-                            for k, v in enumerate(self.emitted_file)]
+            self.emitted = [self._tick(k, v) for k, v in enumerate(self.emitted_file)]
         self.incremental = line.incremental
+        self._reset(line.homed)
 
-    def axis_words(self, ticks: list[int], q: list[float]) -> list[str]:
-        """The words that take the machine from the written position to ``ticks`` (and remember it)."""
+    def axis_words(self, ticks: list[int], q: list[float], force: frozenset[int] = frozenset()) -> list[str]:
+        """The words that take the machine from the written position to ``ticks`` (and remember it); the axes
+        ``force`` are written even where they do not change."""
         words = []
         decimals = self.decimals[self.inch]
         for k in self.order:
             t = ticks[k]
-            if t == self.emitted[k]:
+            before = self.emitted[k]
+            if t == before and k not in force:
                 continue
-            value = t - self.emitted[k] if self.incremental else t
+            if before is None and self.incremental:
+                raise AssertionError("an increment from an unknown position")  # the interpreter refuses it first
+            value = t - before if self.incremental else t
             words.append(f"{self.units.axes[k]}{fixed(value, decimals[k])}")
             self.emitted[k] = t
             self.emitted_file[k] = q[k]

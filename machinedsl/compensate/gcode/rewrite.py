@@ -29,10 +29,13 @@ class Rewriter:
     """Rewrites one program for one machine at given error values (see the package docstring)."""
 
     def __init__(self, machine: Machine, values: Mapping[str, float] | None = None, tol_um: float = 0.5,
-                 model: str = "exact", mode: str = "position"):
+                 model: str = "exact", mode: str = "position", start: Mapping[str, float] | None = None,
+                 g28: Mapping[str, float] | None = None):
         self.machine = machine
         self.tol_um = tol_um
         self.model = NodeModel(machine, dict(values or {}), model, mode)
+        self.start = dict(start or {})
+        self.g28 = dict(g28 or {})
 
     def rewrite(self, lines: Iterable[str], path: str, emit: Callable[[str], None]) -> dict:
         """Rewrite ``lines`` (without newlines), passing each output line to ``emit``; returns a summary
@@ -59,12 +62,11 @@ class _Run:
         self.rewriter = rewriter
         self.path = path
         self.emit = emit
-        self.interpreter = Interpreter(rewriter.machine, path)
-        self.writer = Writer(self.interpreter.units)
+        self.interpreter = Interpreter(rewriter.machine, path, rewriter.start, rewriter.g28)
+        self.writer = Writer(self.interpreter.units, self.interpreter.position)
         n = len(self.interpreter.axes)
         self.directions = np.ones(n)
         self.previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self.started = False
         self.moves = 0
         self.segments = 0
         self.largest = 0.0
@@ -109,13 +111,18 @@ class _Run:
             code = "G0" if move.rapid else "G1"
             t = ticks[line.inch]
             first = True
-            for p in range(bounds[index], bounds[index + 1]):
-                for k, node in enumerate(nodes.per_piece[p].tolist()):
+            programmed = frozenset(self.interpreter.index[w.letter] for w in move.tokens
+                                   if w.kind == "word" and w.letter in GCODE_AXES)
+            last = bounds[index + 1] - 1
+            for p in range(bounds[index], last + 1):
+                piece_nodes = nodes.per_piece[p].tolist()
+                for k, node in enumerate(piece_nodes):
                     # a piece's first node repeats where the machine is: it moves only if the approach directions
-                    # changed (backlash take-up); before the program's first move the position is unknown
-                    if k == 0 and not self.started:
+                    # changed (backlash take-up), or to the corrected start; a rapid from an unknown start has none
+                    if k == 0 and not move.from_known:
                         continue
-                    words = self.writer.axis_words(t[node], q[node])
+                    end = p == last and k == len(piece_nodes) - 1
+                    words = self.writer.axis_words(t[node], q[node], programmed if end else frozenset())
                     if not words:
                         continue
                     if first:
@@ -124,7 +131,6 @@ class _Run:
                     else:
                         self.emit(f"{code} {' '.join(words)} (line {move.line})")
                     self.segments += 1
-                self.started = True
             if first:  # nothing to move (corrected target equals the current output): keep the line's other words
                 self.emit(first_line(move.tokens, code, [], move.line))
             index += 1

@@ -3,6 +3,9 @@
 Only what compensation needs: each line becomes tokens (words ``LETTER NUMBER``, comments ``(...)`` and
 ``; ...``, runs of blanks, and anything else verbatim), each with its 1-based column, so that errors say
 ``FILE:LINE:COL`` and untouched text is written back exactly as it came.
+
+Blanks inside a word are read as LinuxCNC's interpreter reads them: it removes every space and tab outside
+comments before parsing, so ``G 0 X 10`` is ``G0 X10``, ``G1 X 2 0`` is ``G1 X20`` and ``Y - 1 . 5`` is ``Y-1.5``.
 """
 
 from __future__ import annotations
@@ -12,7 +15,8 @@ from dataclasses import dataclass
 
 from machinedsl.errors import MachineDSLError
 
-_NUMBER = r"[+-]?(?:\d+\.?\d*|\.\d+)"
+# a number whose characters may be separated by blanks (it never ends in a blank)
+_NUMBER = r"[+-]?[ \t]*(?:\d(?:[ \t]*\d)*(?:[ \t]*\.(?:[ \t]*\d)*)?|\.(?:[ \t]*\d)+)"
 _TOKEN = re.compile(
     r"(?P<blank>[ \t\r]+)"
     r"|(?P<comment>\([^)]*\)?|;.*)"
@@ -20,6 +24,7 @@ _TOKEN = re.compile(
     r"|(?P<bad>[A-Za-z][^ \t(;]*)"
     r"|(?P<other>[^A-Za-z \t\r(;][^A-Za-z \t(;]*)"
 )
+_BLANKS = str.maketrans("", "", " \t")
 _OWORD_FLOW = re.compile(r"^\s*o\s*(?:<[^>]*>|\d+)\s*(sub|endsub|call|do|while|endwhile|if|elseif|else|endif|repeat|"
                          r"endrepeat|return|break|continue)\b", re.IGNORECASE)
 
@@ -51,7 +56,8 @@ def tokenize(text: str, path: str, line: int) -> list[Token]:
         if kind == "number":  # the inner group of a word
             kind = "word"
         if kind == "word":
-            tokens.append(Token("word", m.group(), start + 1, text[start].upper(), float(m.group("number"))))
+            number = m.group("number").translate(_BLANKS)
+            tokens.append(Token("word", m.group(), start + 1, text[start].upper(), float(number)))
         elif kind == "comment":
             body = m.group()
             if body[0] == "(":
