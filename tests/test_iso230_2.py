@@ -106,3 +106,14 @@ def test_reads_what_simulate_writes(tmp_path, capsys):
         assert main(["iso230-2", str(data), "--axis", axis, "--json"]) == 0, axis
         out = json.loads(capsys.readouterr().out)
         assert len(out["targets"]) == 6 and all(t["n_up"] == 5 == t["n_down"] for t in out["targets"])
+
+
+@pytest.mark.parametrize("plan", ["grid", "diagonals", "circles", "random", "runs"])
+def test_other_simulated_files_are_read_and_refused_with_the_reason(tmp_path, capsys, plan):
+    data = tmp_path / f"{plan}.csv"
+    assert main(["simulate", str(MACHINES / "vmc3.machine"), "--plan", plan, "--points", "3", "-o", str(data)]) == 0
+    capsys.readouterr()
+    assert main(["iso230-2", str(data), "--axis", "X"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"machinedsl iso230-2: {data}")
+    assert "not a number" not in err and ("no column 'ex'" in err or "both directions" in err), err

@@ -90,7 +90,8 @@ def test_cli_bad_csv_is_one_line_and_exit_2(tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
-_CELLS = st.one_of(st.sampled_from(["", "nan", "inf", "-inf", "1e999", "1e308", "x", "1,5", "\"", "+1", "-1", "0"]),
+_CELLS = st.one_of(st.sampled_from(["", "nan", "inf", "-inf", "1e999", "1e308", "x", "1,5", "\"", "+1", "-1", "0",
+                                    "1_5", "٣", "１２", "\"2\"", "1;2", "\t"]),
                    st.floats(allow_nan=True, allow_infinity=True).map(repr), st.text(max_size=4))
 
 
@@ -99,9 +100,9 @@ _CELLS = st.one_of(st.sampled_from(["", "nan", "inf", "-inf", "1e999", "1e308", 
                                         "run", "L", "bogus", ""]), min_size=0, max_size=9),
        rows=st.lists(st.lists(_CELLS, max_size=10), max_size=5),
        prefix=st.sampled_from([b"", b"\xef\xbb\xbf", b"# units: length m\n", b"\xff", b"# registered: yes\n"]),
-       crlf=st.booleans())
-def test_fuzzed_csv_is_read_or_refused_with_one_line(header, rows, prefix, crlf):
-    text = "\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n"
+       crlf=st.booleans(), sep=st.sampled_from([",", ";", "\t"]))
+def test_fuzzed_csv_is_read_or_refused_with_one_line(header, rows, prefix, crlf, sep):
+    text = "\n".join([sep.join(header)] + [sep.join(r) for r in rows]) + "\n"
     if crlf:
         text = text.replace("\n", "\r\n")
     data = prefix + text.encode("utf-8", "surrogatepass") if "\ud800" not in text else prefix

@@ -62,8 +62,8 @@ def run(args) -> int:
         if len(bad):
             raise MachineDSLError(f"{args.data}:{table.file_lines[rows][bad[0]]}: column {dcol} must hold +1 or -1")
     else:
-        directions = infer_directions(positions, runs)
-    result = statistics(positions, table.columns[component][rows], directions)
+        directions = _named(args.data, infer_directions, positions, runs)
+    result = _named(args.data, statistics, positions, table.columns[component][rows], directions)
     if args.plot:
         plot(result, args.plot, args.axis)
     if args.json:
@@ -96,3 +96,11 @@ def _rows(table, axis: str, component: str, name: str) -> np.ndarray:
         raise MachineDSLError(f"{name}:{table.file_lines[empty[0]]}: column {axis}: empty cell — every row needs "
                               "its target position")
     return rows
+
+
+def _named(name: str, function, *args):
+    """``function(*args)``; a refusal of the data names the file it is about."""
+    try:
+        return function(*args)
+    except MachineDSLError as err:
+        raise MachineDSLError(f"{name}: {err}") from None
