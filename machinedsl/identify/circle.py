@@ -41,9 +41,11 @@ import numpy as np
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.kinematics.exact import ExactModel
-from machinedsl.language import parse_machine
+from machinedsl.language import extend
+from machinedsl.language.edit import errors_block, term_statement
 from machinedsl.measure.table import read_table
-from machinedsl.model import Machine
+from machinedsl.model import Machine, Side
+from machinedsl.terms.call import ModelCall
 
 Z = np.array([0.0, 0.0, 1.0])
 
@@ -216,16 +218,12 @@ def augmented_machine(machine: Machine, axis: str) -> tuple[Machine, dict[str, l
     symbol of the added constant per term (to set the error exactly).
     """
     components = "XYZABC"
-    lines = []
+    statements = []
     for c in components:
         name = f"E{c}0{axis}"
         op = "+=" if any(t.name == name for t in machine.terms) else "="
-        lines.append(f"    errors {{ {name} {op} const }}")
-    text = machine.source
-    end = text.rstrip().rfind("}")
-    if end < 0:
-        raise MachineDSLError("the machine file has no closing '}'")
-    new = parse_machine(text[:end] + "\n".join(lines) + "\n" + text[end:], machine.path)
+        statements.append(errors_block([term_statement(name, op, ModelCall("const"))]))
+    new = extend(machine, statements)
     own: dict[str, list[str]] = {}
     added: dict[str, str] = {}
     for c in components:
@@ -308,7 +306,7 @@ def identify_axis(machine: Machine, axis: str, inputs: dict[str, np.ndarray], po
     if axis not in machine.axis_names:
         raise MachineDSLError(f"{axis} is not an axis of {machine.name} (axes: {', '.join(machine.axis_names)})")
     _principal(machine, axis)
-    if machine.axis_side(axis) != "tool":
+    if machine.axis_side(axis) is not Side.TOOL:
         raise MachineDSLError(f"identify-axis needs a joint of the tool chain (the reflector rides on the tool); "
                               f"{axis} is on the {machine.axis_side(axis)} side")
     for name in machine.axis_names:
