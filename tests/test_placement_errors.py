@@ -183,3 +183,25 @@ def test_second_order_with_placement_errors_follows_the_exact_chain():
     miss2 = np.abs(got2 - expected).max()
     assert miss1 > 1.0  # rad-level 4e-3 errors over 0.5 m: the first order misses by µm
     assert miss2 < miss1 / 50
+
+
+def test_generated_python_and_c_carry_placement_errors(tmp_path):
+    """gen: the python and C targets of a machine with fitted placement errors agree with each other and with the
+    independent reference (to the third order the generated second-order form leaves)."""
+    from conftest import require_tool
+    from test_gen_common import STRICT, CModel, compile_shared, python_module, render, write
+
+    require_tool("gcc")
+    errors = "errors { EX0tip = const; EB0tip = const; EY0robot = const; EC0robot = const; EB0A2 = 40 }"
+    machine = parse_machine(ARM.format(errors=errors), "arm.machine")
+    values = {"EX0tip_v": 35.0, "EB0tip_v": -45.0, "EY0robot_v": 20.0, "EC0robot_v": 30.0}
+    rows = _rows(arm_reference(), 200, 6)
+    inputs = {a: np.array([r[a] for r in rows]) for a in machine.axis_names}
+    expected = ref.errors_at(arm_reference(), rows, ref.Errors(location={
+        "tip": ref.Small(ex=35.0, eb=-45.0), "robot": ref.Small(ey=20.0, ec=30.0), "A2": ref.Small(eb=40.0)}))
+    py = python_module(machine, values=values).error(**inputs)
+    folder = write(render(machine, "c", values=values), tmp_path / "c")
+    c = CModel(compile_shared(folder / "arm_error.c", STRICT, tmp_path / "libarm.so"), machine).error(inputs)
+    assert np.abs(c - py).max() < 1e-9
+    assert np.abs(py - expected).max() < 1e-4  # µm / µrad
+    assert np.abs(expected).max() > 10.0
