@@ -1,5 +1,5 @@
 """URDF in and out, checked against an independent implementation: Pinocchio's forward kinematics of real URDFs shipped
-by example-robot-data (a UR5; a Panda, down to its prismatic finger joint)."""
+by example-robot-data (a UR5; a Panda, down to its prismatic finger joint; a PR2's prismatic torso and 7-joint arm)."""
 
 from __future__ import annotations
 
@@ -27,6 +27,7 @@ def robots_dir() -> Path:
 UR5 = ("ur_description/urdf/ur5_robot.urdf", "tool0")
 PANDA_FINGER = ("panda_description/urdf/panda.urdf", "panda_leftfinger")  # 7 revolute + 1 prismatic
 PANDA = ("panda_description/urdf/panda.urdf", "panda_hand")
+PR2_ARM = ("pr2_description/urdf/pr2.urdf", "r_wrist_roll_link")  # a prismatic torso + a 7-joint arm, continuous joints
 
 
 def _import(tmp_path, urdf, tool, point=(0.0, 0.0, 0.0), errors="none"):
@@ -70,7 +71,7 @@ def _pinocchio_poses(model, qs, link: str) -> np.ndarray:
     return out
 
 
-@pytest.mark.parametrize("robot", [UR5, PANDA_FINGER], ids=["ur5", "panda-finger"])
+@pytest.mark.parametrize("robot", [UR5, PANDA_FINGER, PR2_ARM], ids=["ur5", "panda-finger", "pr2-torso-arm"])
 def test_imported_nominal_chain_agrees_with_pinocchio(tmp_path, robot):
     urdf, tool = robots_dir() / robot[0], robot[1]
     point = (12.5, -30.0, 68.0)
@@ -80,6 +81,14 @@ def test_imported_nominal_chain_agrees_with_pinocchio(tmp_path, robot):
     theirs = _pinocchio_poses(model, qs, tool) @ np.append(point, 1.0)
     assert np.abs(ours[:, :3, 3] - theirs[:, :3]).max() < 1e-9  # mm
     assert np.abs(ours[:, :3, :3] - _pinocchio_poses(model, qs, tool)[:, :3, :3]).max() < 1e-12
+
+
+def test_pr2_torso_is_a_linear_axis_and_its_continuous_joints_have_no_range(tmp_path):
+    machine = _import(tmp_path, robots_dir() / PR2_ARM[0], PR2_ARM[1])
+    torso = machine.axis("torso_lift_joint")
+    assert torso.kind == "linear" and torso.range is not None and torso.range[1] > 300  # mm
+    assert machine.axis("r_forearm_roll_joint").range is None  # continuous
+    assert len(machine.axis_names) == 8
 
 
 def test_import_keeps_limits_units_and_refuses_nothing_it_should_keep(tmp_path):

@@ -68,8 +68,12 @@ def read_text(path: str) -> str:
         raise UrdfError(f"{path}: cannot read: {getattr(err, 'strerror', None) or err}") from None
 
 
-def _lines(path: str, text: str) -> dict[tuple[str, str], int]:
-    """{(tag, name): line} of every link and joint, and the file checked to be XML with a <robot> root."""
+#: the elements of a URDF that the kinematic chain is made of; the rest (transmission, gazebo, ...) is left to others
+KINEMATIC = ("link", "joint", "material")
+
+
+def _root(path: str, text: str):
+    """The file as lxml's tree, checked to be XML with a <robot> root."""
     from lxml import etree
 
     try:
@@ -79,17 +83,25 @@ def _lines(path: str, text: str) -> dict[tuple[str, str], int]:
         raise UrdfError(f"{path}:{line}:{col}: not XML: {err.msg}") from None
     if root.tag != "robot":
         raise UrdfError(f"{path}:{root.sourceline}: the root element is <{root.tag}>, not <robot>: not a URDF")
-    return {(el.tag, el.get("name")): el.sourceline for el in root if el.tag in ("link", "joint")}
+    return root
+
+
+def _lines(path: str, text: str) -> dict[tuple[str, str], int]:
+    """{(tag, name): line} of every link and joint."""
+    return {(el.tag, el.get("name")): el.sourceline for el in _root(path, text) if el.tag in ("link", "joint")}
 
 
 def parse_robot(path: str):
     """urdf-parser-py's model of the file (after checking it is XML with a <robot> root)."""
-    text = read_text(path)
-    _lines(path, text)
+    from lxml import etree
+
+    root = _root(path, read_text(path))
+    for element in [el for el in root if not isinstance(el.tag, str) or el.tag not in KINEMATIC]:
+        root.remove(element)  # transmissions of old formats would stop the reader; the chain does not need them
     urdf = _require_parser()
-    with contextlib.redirect_stderr(io.StringIO()):  # its notes on tags it does not model (gazebo, transmission)
+    with contextlib.redirect_stderr(io.StringIO()):  # its notes on tags it does not model
         try:
-            return urdf.URDF.from_xml_string(text)
+            return urdf.URDF.from_xml_string(etree.tostring(root))
         except Exception as err:  # its own checks: a joint without parent, a non-number
             first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
             raise UrdfError(f"{path}: not a valid URDF: {first}") from None
