@@ -16,11 +16,15 @@ def register(sub) -> None:
                        description="Fit the model, diagnose what it misses, and write one HTML page with the fit "
                                    "table, identifiability, where the model fails, the ranked candidates, "
                                    "before/after rms and every plot embedded (no outside files).",
-                       epilog="example:\n  machinedsl report machines/vmc3.machine tracker.csv -o report.html",
+                       epilog="examples:\n  machinedsl report machines/vmc3.machine tracker.csv -o report.html\n"
+                              "  machinedsl report m2.machine tracker.csv --history m0.machine m1.machine -o report.html",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", metavar="FILE.machine")
     p.add_argument("data", metavar="DATA.csv")
     p.add_argument("-o", "--output", required=True, metavar="REPORT.html")
+    p.add_argument("--history", nargs="+", metavar="M.machine", default=[],
+                   help="the loop's earlier models, oldest first: each is fitted to the same data and the report tells "
+                        "what every step added and how the rms fell")
     p.add_argument("--force", action="store_true", help="overwrite an existing report")
     p.set_defaults(run=run)
 
@@ -28,7 +32,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from machinedsl.identify.diagnose import diagnose
     from machinedsl.identify.progress import Progress
-    from machinedsl.identify.report import render_report
+    from machinedsl.identify.report import history_steps, render_report
     from machinedsl.measure import read_measurements
 
     check_writable(args.output, args.force)
@@ -36,6 +40,8 @@ def run(args) -> int:
     meas = read_measurements(args.data, machine)
     with Progress("report: candidates") as progress:
         d = diagnose(machine, meas, progress=progress)
-    atomic_write(args.output, render_report(d), args.force)
+    earlier = [load_machine(path) for path in args.history]
+    steps = history_steps(earlier, lambda m: read_measurements(args.data, m), d.fit) if earlier else []
+    atomic_write(args.output, render_report(d, history=steps), args.force)
     print(f"wrote {args.output}: {d.verdict}; rms {d.rms:.3g} um, noise {d.noise:.3g} um", file=sys.stderr)
     return 0

@@ -84,6 +84,8 @@ class FitResult:
     goodness: tuple[LineGoodness, ...] = ()
     warnings: tuple[str, ...] = ()
     kept: tuple[int, ...] = ()
+    #: covariance of the free parameters (``problem.free`` order), in their own units squared
+    covariance: np.ndarray | None = field(default=None, repr=False)
 
     def values(self) -> dict[str, float]:
         """Fitted values by parameter symbol (held ones zero)."""
@@ -215,7 +217,7 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
                         "parameters): standard errors unknown")
     return FitResult(machine, problem, x, tuple(results), residual, _rms(problem.y_projected), _rms(residual),
                      problem.meas.n_values, dof, sigma, ident, tuple(_goodness(problem, residual, sel)),
-                     tuple(problem.meas.warnings) + tuple(warnings), tuple(int(k) for k in sel.kept))
+                     tuple(problem.meas.warnings) + tuple(warnings), tuple(int(k) for k in sel.kept), cov)
 
 
 def _exact_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection, x: np.ndarray,

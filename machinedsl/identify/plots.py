@@ -23,9 +23,13 @@ COLOURS = {"ex": "tab:blue", "ey": "tab:orange", "ez": "tab:green", "ea": "tab:r
            "ec": "tab:brown", "e": "tab:gray"}
 
 
+#: every image is at least this wide (px): legible in a report read at 1200 px
+MIN_WIDTH_PX = 1000
+
+
 def _png(fig) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90)
+    fig.savefig(buf, format="png", dpi=max(90.0, MIN_WIDTH_PX / fig.get_figwidth()))
     plt.close(fig)
     return buf.getvalue()
 
@@ -33,7 +37,7 @@ def _png(fig) -> bytes:
 def _grid(n: int):
     cols = min(n, 3)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(max(10.0, 4.2 * cols), 3.2 * rows), squeeze=False)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     return fig, axes.ravel()

@@ -9,6 +9,7 @@ import math
 import jinja2
 
 from machinedsl import __version__
+from machinedsl.identify import figures
 from machinedsl.identify.diagnose import Diagnosis
 from machinedsl.identify.plots import before_after_chart, candidates_chart, residual_views
 from machinedsl.resources import resource_dir
@@ -22,6 +23,8 @@ CAPTIONS = {
     "candidates.png": "Candidate effects ranked by how much they lower the BIC (red: significant).",
     "before_after.png": "Residuals against the nominal machine (offsets removed) and after fitting the model.",
 }
+#: the data-plot kind of each residual view (tests and readers find figures by it)
+KINDS = {"periodogram.png": "periodogram", "candidates.png": "candidates", "before_after.png": "before-after"}
 
 
 def _number(value, digits: int = 4) -> str:
@@ -30,19 +33,82 @@ def _number(value, digits: int = 4) -> str:
     return f"{value:.{digits}g}"
 
 
-def render_report(diagnosis: Diagnosis, title: str = "") -> str:
-    """The HTML text of the report for a diagnosis (which carries its fit)."""
+def _figure(kind: str, name: str, caption: str, data: bytes | None) -> dict | None:
+    if data is None:
+        return None
+    return {"kind": kind, "name": name, "caption": caption, "data": base64.b64encode(data).decode("ascii")}
+
+
+def machine_figures(fit) -> tuple[list[dict], dict]:
+    """The figures of the machine itself (term curves, volumetric map, ballbar polar plot, ISO 230-2 chart) and the
+    numbers they show ({"circles": [...], "iso230_2": {axis: {...}}, "locations": [...]})."""
+    circles = figures.circle_deviations(fit)
+    lines = figures.iso230_2_lines(fit)
+    numbers = {
+        "circles": [{"line": c.line, "run": c.run, "G": c.G, "centre_um": c.centre, "radius_offset_um": c.radius_offset}
+                    for c in circles],
+        "iso230_2": {axis: result.as_dict() for axis, result in lines},
+        "locations": figures.location_rows(fit),
+    }
+    shown = [
+        _figure("term-curves", "term_curves.png", "Each fitted motion error over its axis range, with its ±2σ band "
+                "from the covariance of the fit; ticks at the bottom: the measured positions.", figures.term_curves(fit)),
+        _figure("volumetric-map", "volumetric_map.png", "Predicted position error of the tool relative to the workpiece "
+                "over slices of the work volume: before compensation (left) and what remains after it, the 2σ "
+                f"uncertainty of the model's prediction (right), on one colour scale; the fit leaves "
+                f"{fit.rms_after:.3g} µm rms unexplained.", figures.volumetric_map(fit)),
+        _figure("polar", "polar.png", "Ballbar circles (ISO 230-4): radial deviation, magnified around the nominal "
+                "circle, measured (solid) and predicted by the model (dashed) in both directions; G is the circular "
+                "deviation (max − min after removing the least-squares centre); steps at the quadrant changes are "
+                "reversal spikes.", figures.polar_plot(circles)),
+        _figure("iso230-2", "iso230_2.png", "ISO 230-2 positioning of each axis: mean deviation ± 2s per target in "
+                "both approach directions, with A, B, E, M and R.", figures.iso230_2_chart(lines, fit.machine.units.length)),
+    ]
+    return [f for f in shown if f is not None], numbers
+
+
+def _model_labels(machine) -> list[str]:
+    return [f"{term.name} {use.model}" + (f" of {use.variable}" if use.variable != term.axis else "")
+            for term in machine.terms for use in term.models]
+
+
+def history_steps(machines: list, meas_of, final_fit) -> list[figures.HistoryStep]:
+    """The loop's steps: each earlier model fitted to the same data (``meas_of(machine)`` reads them for it), then
+    the final fit; what each added to the one before it (term and model), rms before and after (µm)."""
+    from machinedsl.identify.fit import fit
+
+    steps: list[figures.HistoryStep] = []
+    before: list[str] = []
+    results = [fit(m, meas_of(m)) for m in machines] + [final_fit]
+    for k, result in enumerate(results):
+        labels = _model_labels(result.machine)
+        added = tuple(label for label in labels if label not in before) if k else ()
+        name = result.machine.path or result.machine.name
+        steps.append(figures.HistoryStep(str(name).rsplit("/", 1)[-1], added, result.rms_before, result.rms_after,
+                                         final_fit.sigma))
+        before = labels
+    return steps
+
+
+def render_report(diagnosis: Diagnosis, title: str = "", history: list | None = None) -> str:
+    """The HTML text of the report for a diagnosis (which carries its fit); ``history``: the loop's earlier
+    steps (figures.HistoryStep, oldest first) to tell its story."""
     fit = diagnosis.fit
+    shown, numbers = machine_figures(fit)
     images = residual_views(fit.problem, fit.residual)
     images["candidates.png"] = candidates_chart(diagnosis)
     images["before_after.png"] = before_after_chart(fit.problem.y_projected, fit.residual,
                                                     ("nominal machine", "fitted model"))
-    plots = [{"name": name, "caption": CAPTIONS.get(name, name),
-              "data": base64.b64encode(data).decode("ascii")} for name, data in images.items()]
+    steps = list(history or [])
+    if steps:
+        shown.append(_figure("history", "history.png", "The loop: the rms each model leaves on these data, and what "
+                             "each step added.", figures.history_chart(steps)))
+    shown += [_figure(KINDS.get(name, "residuals"), name, CAPTIONS.get(name, name), data) for name, data in images.items()]
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(resource_dir("templates") / "report")),
                              autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
     env.filters["num"] = _number
     return env.get_template("report.html.j2").render(
         title=title or f"{fit.machine.name}: fit and diagnosis",
         version=__version__, fit=fit, diagnosis=diagnosis, d=diagnosis.to_json(), f=fit.to_json(),
-        plots=plots, others=[s for s in diagnosis.candidates if not s.significant][:25])
+        plots=shown, numbers=numbers, history=steps,
+        others=[s for s in diagnosis.candidates if not s.significant][:25])

@@ -1,0 +1,347 @@
+"""The figures a metrologist reads (matplotlib, Agg; PNG bytes, at least 1000 px wide at 100 dpi).
+
+- ``term_curves``: each fitted motion error over its axis range (EXX(X) in µm, EBX(X) in µrad) with a ±2σ band from
+  the parameters' covariance and the measured positions marked;
+- ``volumetric_map``: the predicted position error of the tool relative to the workpiece over slices of the
+  linear-axis box (rotary axes at 0), before compensation, beside the 2σ uncertainty of what compensation leaves;
+- ``circle_deviations`` / ``polar_plot``: ballbar circles (ISO 230-4) as radial deviation against angle, measured and
+  predicted by the model, both directions, with the circular deviation G and the centre offset;
+- ``iso230_2_lines`` / ``iso230_2_chart``: ISO 230-2 lines as the standard chart (mean ± 2s per target, both
+  directions, with A, B, E, M, R);
+- ``history_chart``: the loop's rms per model, with the noise line.
+
+Computation lives here; the report only lays the results out.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from machinedsl.compensate.iso230_2 import Iso2302Result, statistics  # noqa: E402
+
+WIDTH_IN = 10.0  # figure width in inches at DPI: 1000 px
+DPI = 100
+COMPONENT_OF_AXIS = {"X": "ex", "Y": "ey", "Z": "ez"}
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _fitted_covariance(fit) -> tuple[list[int], np.ndarray]:
+    """(indices in machine.parameters of the free parameters, their covariance in the parameters' own units)."""
+    free = fit.problem.free
+    cov = getattr(fit, "covariance", None)
+    if cov is None or np.shape(cov) != (len(free), len(free)):
+        cov = np.diag([(r.std or 0.0) ** 2 for r in fit.parameters])
+    return free, np.nan_to_num(np.asarray(cov, dtype=float))
+
+
+# --- error curves ------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TermCurve:
+    """One fitted term over its axis: positions q (axis unit), value and σ (term unit), measured positions."""
+
+    term: str
+    axis: str
+    q: np.ndarray
+    value: np.ndarray
+    sigma: np.ndarray
+    measured: np.ndarray
+    q_unit: str
+    unit: str
+
+
+def term_curves_data(fit, n: int = 201) -> list[TermCurve]:
+    """The curves of every motion error (not location) with at least one fitted parameter."""
+    machine, model = fit.machine, fit.problem.first_order
+    free, cov = _fitted_covariance(fit)
+    params = machine.parameters
+    values = fit.values()
+    out = []
+    for k, term in enumerate(machine.terms):
+        if term.is_location:
+            continue
+        mine = [j for j, i in enumerate(free) if params[i].term == term.name]
+        if not mine:
+            continue
+        axis = term.models[0].variable
+        joint = machine.axis(axis)
+        meas_q = fit.problem.meas.inputs[axis]
+        lo, hi = joint.range if joint.range is not None else (float(np.min(meas_q)), float(np.max(meas_q)))
+        q = np.linspace(lo, hi, n)
+        inputs = {**{a: np.zeros(n) for a in machine.axis_names}, axis: q}  # a term depends on its own axis only
+        value = model.term_values(inputs, values)[..., k]
+        basis = model.basis(inputs, values)[..., [free[j] for j in mine]]  # ∂value/∂p, (n, m)
+        c = cov[np.ix_(mine, mine)]
+        sigma = np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", basis, c, basis), 0.0))
+        out.append(TermCurve(term.name, axis, q, np.asarray(value, dtype=float), sigma, np.unique(meas_q),
+                             machine.units.position_unit(joint.kind), machine.units.term_unit(term.translational)))
+    return out
+
+
+def term_curves(fit) -> bytes | None:
+    curves = term_curves_data(fit)
+    if not curves:
+        return None
+    cols = 3 if len(curves) > 4 else min(len(curves), 2)
+    rows = -(-len(curves) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(WIDTH_IN * max(1, cols / 2.5), 3.0 * rows), squeeze=False)
+    for ax in axes.ravel()[len(curves):]:
+        ax.set_visible(False)
+    for ax, c in zip(axes.ravel(), curves):
+        ax.fill_between(c.q, c.value - 2 * c.sigma, c.value + 2 * c.sigma, color="tab:blue", alpha=0.2, label="±2σ")
+        ax.plot(c.q, c.value, color="tab:blue", lw=1.5, label=f"{c.term}({c.axis})")
+        ymin = ax.get_ylim()[0]
+        ax.plot(c.measured, np.full(len(c.measured), ymin), "|", color="k", ms=8, label="measured at")
+        ax.axhline(0, color="0.6", lw=0.6)
+        ax.set_xlabel(f"{c.axis} ({c.q_unit})")
+        ax.set_ylabel(f"{c.term} ({c.unit})")
+        ax.set_title(f"{c.term}({c.axis})", fontsize=10)
+        ax.grid(alpha=0.3)
+    axes.ravel()[0].legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def location_rows(fit) -> list[dict]:
+    """Location errors as rows {term, value, std, unit, status} (value ± σ in the term's unit)."""
+    out = []
+    for r in fit.parameters:
+        term = fit.machine.term(r.parameter.term)
+        if term.is_location:
+            out.append({"term": term.name, "name": r.parameter.symbol, "value": r.value, "std": r.std,
+                        "unit": r.parameter.unit, "status": r.status})
+    return out
+
+
+# --- volumetric map ----------------------------------------------------------------------------------------------
+
+def _slices(machine) -> list[tuple[str, str, dict[str, float]]]:
+    """Planes of two linear axes through the middle of the others' ranges: [(a, b, fixed positions)]."""
+    linear = [j for j in machine.axes if j.kind == "linear" and j.range is not None]
+    mid = {j.axis: 0.5 * (j.range[0] + j.range[1]) for j in linear}
+    out = []
+    for i in range(len(linear)):
+        for k in range(i + 1, len(linear)):
+            a, b = linear[i].axis, linear[k].axis
+            out.append((a, b, {x: v for x, v in mid.items() if x not in (a, b)}))
+    return out[:3]
+
+
+def volumetric_map(fit, n: int = 31) -> bytes | None:
+    """Predicted |position error| (µm) before compensation and the 2σ uncertainty after, one colour scale."""
+    machine, model = fit.machine, fit.problem.first_order
+    planes = _slices(machine)
+    if not planes:
+        return None
+    free, cov = _fitted_covariance(fit)
+    values = fit.values()
+    params = [free_i for free_i in free]
+    fields = []
+    for a, b, fixed in planes:
+        qa = np.linspace(*machine.axis(a).range, n)
+        qb = np.linspace(*machine.axis(b).range, n)
+        ga, gb = np.meshgrid(qa, qb)
+        inputs = {a: ga, b: gb, **{x: np.full_like(ga, v) for x, v in fixed.items()}}
+        before = np.linalg.norm(model.error(inputs, values)[..., :3], axis=-1)
+        design = model.design_matrix(inputs, values)[..., :3, params]  # (n, n, 3, F)
+        var = np.einsum("...ci,ij,...cj->...", design, cov, design)
+        after = 2 * np.sqrt(np.maximum(var, 0.0))
+        fields.append((a, b, fixed, qa, qb, before, after))
+    top = max(max(float(np.max(f[5])), float(np.max(f[6]))) for f in fields) or 1.0
+    fig, axes = plt.subplots(len(fields), 2, figsize=(WIDTH_IN, 4.0 * len(fields)), squeeze=False,
+                             layout="constrained")
+    unit = machine.units.length
+    for row, (a, b, fixed, qa, qb, before, after) in zip(axes, fields):
+        where = ", ".join(f"{x} = {v:g}" for x, v in fixed.items()) or "all linear axes shown"
+        for ax, data, title in ((row[0], before, "predicted error, before compensation"),
+                                (row[1], after, "after: 2σ uncertainty of the compensated position")):
+            image = ax.pcolormesh(qa, qb, data, vmin=0, vmax=top, cmap="viridis", shading="auto")
+            ax.set_xlabel(f"{a} ({unit})")
+            ax.set_ylabel(f"{b} ({unit})")
+            ax.set_title(f"{title}\n({where}; rotary axes at 0)", fontsize=9)
+            ax.set_aspect("auto")
+        fig.colorbar(image, ax=list(row), label="|position error| (µm)")
+    return _png(fig)
+
+
+# --- ballbar circles (ISO 230-4) ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class CircleDeviation:
+    """One circle in one direction: angles (rad), radial deviations (µm) after removing the least-squares centre
+    and radius offsets, measured and predicted by the model; G = max − min of the measured deviation (ISO 230-4
+    circular deviation); the centre offset (µm, in the plane's two axes) and the radius offset (µm)."""
+
+    line: str
+    run: str
+    theta: np.ndarray
+    measured: np.ndarray
+    predicted: np.ndarray
+    G: float
+    centre: tuple[float, float]
+    radius_offset: float
+    plane: tuple[int, int]
+
+
+def _plane(u: np.ndarray) -> tuple[int, int]:
+    spread = np.ptp(u, axis=0)
+    i, k = np.argsort(spread)[::-1][:2]
+    return (int(min(i, k)), int(max(i, k)))
+
+
+def centred_radial(u2: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Least-squares e ≈ c·u + r0 over a circle; (deviation e − c·u − r0, c, r0)."""
+    a = np.column_stack([u2, np.ones(len(e))])
+    coef, *_ = np.linalg.lstsq(a, e, rcond=None)
+    return e - a @ coef, coef[:2], float(coef[2])
+
+
+def circle_deviations(fit) -> list[CircleDeviation]:
+    """Every circle of ``ux uy uz e`` rows (ballbar data), split by its ``run`` (direction), with the model's
+    prediction (measured minus the fit's residual)."""
+    meas, obs = fit.problem.meas, fit.problem.obs
+    is_e = obs.label == "e"
+    if not np.any(is_e):
+        return []
+    rows = obs.row[is_e]
+    predicted_all = meas.e[rows] - fit.residual[is_e]
+    out = []
+    for line in dict.fromkeys(meas.line[rows]):
+        on_line = meas.line[rows] == line
+        plane = _plane(meas.u[rows[on_line]])
+        for run in dict.fromkeys(meas.run[rows[on_line]]):
+            sel = on_line & (meas.run[rows] == run)
+            u2 = meas.u[rows[sel]][:, plane]
+            e = meas.e[rows[sel]]
+            if len(e) < 4:
+                continue
+            measured, centre, r0 = centred_radial(u2, e)
+            predicted, *_ = centred_radial(u2, predicted_all[sel])
+            theta = np.arctan2(u2[:, 1], u2[:, 0])
+            order = np.argsort(theta)
+            out.append(CircleDeviation(str(line), str(run), theta[order], measured[order], predicted[order],
+                                       float(np.ptp(measured)), (float(centre[0]), float(centre[1])), r0, plane))
+    return out
+
+
+def polar_plot(circles: list[CircleDeviation]) -> bytes | None:
+    if not circles:
+        return None
+    lines = list(dict.fromkeys(c.line for c in circles))
+    fig, axes = plt.subplots(1, len(lines), figsize=(WIDTH_IN * max(1, len(lines) / 2), 6.5),
+                             subplot_kw={"projection": "polar"}, squeeze=False, layout="constrained")
+    names = "xyz"
+    for ax, line in zip(axes.ravel(), lines):
+        mine = [c for c in circles if c.line == line]
+        span = max(max(np.max(np.abs(c.measured)), np.max(np.abs(c.predicted))) for c in mine) or 1.0
+        base = 3 * span  # the zero line sits at 3 × the largest deviation: deviations magnified around it
+        theta = np.linspace(0, 2 * np.pi, 361)
+        ax.plot(theta, np.full_like(theta, base), color="0.6", lw=0.8)
+        for c, colour in zip(mine, ("tab:red", "tab:blue", "tab:green", "tab:purple")):
+            closed = np.append(c.theta, c.theta[0])
+            ax.plot(closed, base + np.append(c.measured, c.measured[0]), color=colour, lw=1.2,
+                    label=f"{c.run}: measured, G = {c.G:.2f} µm")
+            ax.plot(closed, base + np.append(c.predicted, c.predicted[0]), "--", color=colour, lw=1.0,
+                    label=f"{c.run}: model")
+        c0 = mine[0]
+        a, b = names[c0.plane[0]], names[c0.plane[1]]
+        ax.set_rticks([base - span, base, base + span])
+        ax.set_yticklabels([f"{-span:.1f} µm", "0", f"+{span:.1f} µm"], fontsize=7)
+        ax.set_ylim(0, base + 1.3 * span)
+        centres = "; ".join(f"{c.run}: ({c.centre[0]:.2f}, {c.centre[1]:.2f}) µm" for c in mine)
+        ax.set_title(f"{line} (angle from +{a} towards +{b})\ncentre offset ({a}, {b}) {centres}", fontsize=9)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=2)
+    return _png(fig)
+
+
+# --- ISO 230-2 lines ---------------------------------------------------------------------------------------------
+
+def iso230_2_lines(fit) -> list[tuple[str, Iso2302Result]]:
+    """ISO 230-2 statistics of every line named after a linear axis whose own component is measured, in both
+    directions with repeated runs (as ``simulate --plan iso230-2`` writes and ``iso230-2`` reads)."""
+    meas, machine = fit.problem.meas, fit.machine
+    out = []
+    for axis in machine.axis_names:
+        component = COMPONENT_OF_AXIS.get(axis.upper())
+        if component is None or machine.axis(axis).kind != "linear" or f"dir_{axis}" not in meas.inputs:
+            continue
+        values = meas.values[:, "ex ey ez".split().index(component)]
+        rows = np.flatnonzero((meas.line == axis) & np.isfinite(values))
+        if len(rows) < 8:
+            continue
+        try:
+            result = statistics(meas.inputs[axis][rows], values[rows], meas.inputs[f"dir_{axis}"][rows])
+        except Exception:  # noqa: BLE001 - not a bidirectional ISO 230-2 test: no chart for this line
+            continue
+        out.append((axis, result))
+    return out
+
+
+def iso230_2_chart(lines: list[tuple[str, Iso2302Result]], position_unit: str = "mm") -> bytes | None:
+    if not lines:
+        return None
+    fig, axes = plt.subplots(len(lines), 1, figsize=(WIDTH_IN, 4.0 * len(lines)), squeeze=False)
+    for ax, (axis, result) in zip(axes.ravel(), lines):
+        p = np.array([t.position for t in result.targets])
+        for attr, s, label, colour in (("mean_up", "s_up", "x̄↑", "tab:red"), ("mean_down", "s_down", "x̄↓", "tab:blue")):
+            m = np.array([getattr(t, attr) for t in result.targets])
+            sd = np.array([getattr(t, s) for t in result.targets])
+            ax.plot(p, m, "o-", color=colour, ms=3, label=label)
+            ax.fill_between(p, m - 2 * sd, m + 2 * sd, color=colour, alpha=0.15, label=f"{label} ± 2s")
+        ax.axhline(0, color="0.6", lw=0.8)
+        ax.set_xlabel(f"target position {axis} ({position_unit})")
+        ax.set_ylabel("positional deviation (µm)")
+        ax.set_title(f"ISO 230-2, axis {axis}: A = {result.A:.3f}, B = {result.B:.3f}, E = {result.E:.3f}, "
+                     f"M = {result.M:.3f}, R = {result.R:.3f} µm", fontsize=10)
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _png(fig)
+
+
+# --- the loop's story --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class HistoryStep:
+    """One model of the loop: its name, what it added to the one before, rms before (nominal) and after (µm)."""
+
+    name: str
+    added: tuple[str, ...]
+    rms_before: float
+    rms_after: float
+    noise: float
+
+
+def history_chart(steps: list[HistoryStep]) -> bytes | None:
+    if not steps:
+        return None
+    fig, ax = plt.subplots(figsize=(WIDTH_IN, 4.2))
+    x = np.arange(len(steps))
+    ax.plot(x, [s.rms_after for s in steps], "o-", color="tab:blue", label="rms after the fit")
+    ax.axhline(steps[-1].noise, color="tab:green", ls="--", label=f"noise {steps[-1].noise:.3g} µm")
+    ax.axhline(steps[0].rms_before, color="0.5", ls=":", label=f"nominal machine {steps[0].rms_before:.3g} µm")
+    for i, s in enumerate(steps):
+        ax.annotate(f"{s.rms_after:.3g}", (i, s.rms_after), textcoords="offset points", xytext=(0, 6),
+                    ha="center", fontsize=8)
+    ax.set_xticks(x)
+    ax.set_xticklabels([s.name + ("\n+ " + ", ".join(s.added) if s.added else "") for s in steps], fontsize=8)
+    ax.set_ylabel("rms (µm)")
+    ax.set_yscale("log")
+    ax.set_title("The loop: each model's rms against the same data", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    return _png(fig)
