@@ -253,3 +253,18 @@ def test_report_figures_in_headless_chromium_at_1200_px(tmp_path, case, model, m
     if keep:  # to look at them: MACHINEDSL_KEEP_SCREENSHOTS=DIR pytest tests/test_report_figures.py
         Path(keep).mkdir(parents=True, exist_ok=True)
         (Path(keep) / shot.name).write_bytes(shot.read_bytes())
+
+
+def test_cannot_judge_rows_say_why_in_plain_words(tmp_path):
+    from machinedsl.identify.diagnose import diagnose
+
+    data = tmp_path / "iso.csv"
+    iso_csv(data)  # X lines only, at Y = 0 and Z = -100, measuring ex
+    machine = parse_machine(model_text(ISO_MODEL), "m.machine")
+    reasons = {a.candidate.label: a.reason for a in diagnose(machine, read_measurements(data, machine)).aliased}
+    assert reasons["EYY = legendre(3)"] == "Y never moved in these data (always at 0 mm): they cannot see it"
+    assert reasons["EZZ = backlash"] == "Z never moved in these data (always at -100 mm): they cannot see it"
+    assert reasons["EAX = poly(1)"] == "it turns about x, which moves none of the measured components (ex) at these points"
+    assert reasons["EZX = legendre(2)"] == "it moves the tool along z, which no measured component (ex) sees at these points"
+    assert reasons["EB0X = const"].startswith("acts like EXX and the instrument offsets")
+    assert not [r for r in reasons.values() if "zero at every measured point" in r]

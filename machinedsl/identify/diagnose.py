@@ -199,8 +199,8 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
     dof = result.dof
     noise_rep, rep_dof = repeat_noise(problem, r)
     screen = Screen.open(source, model, r, progress)
-    aliased = [AliasedCandidate(source.candidates[j], _alias_reason(screen, j)) for j in range(len(source.candidates))
-               if not screen.adds(j)]
+    aliased = [AliasedCandidate(source.candidates[j], _alias_reason(screen, j, problem, source.candidates[j]))
+               for j in range(len(source.candidates)) if not screen.adds(j)]
     m_tests = max(sum(source.candidates[j].searched for j in screen.active), 1)
     missing: list[Scored] = []
     final: dict[str, Scored] = {}
@@ -240,11 +240,40 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
                      tuple(_where(problem, result.residual)), tuple(result.warnings) + tuple(source.skipped))
 
 
-def _alias_reason(screen: Screen, j: int) -> str:
+def _alias_reason(screen: Screen, j: int, problem, candidate) -> str:
+    """Why these data cannot judge a candidate, in the user's terms: which axis never moved, which approach
+    direction or time is missing, or which part of the model it acts like."""
     raw = screen.scale[j]
+    inputs, rows, axis = problem.meas.inputs, problem.obs.row, candidate.axis
+    if not candidate.is_location and axis in inputs and np.ptp(inputs[axis][rows]) == 0:  # a motion error needs motion
+        unit = problem.machine.units.position_unit(problem.machine.axis(axis).kind)
+        return f"{axis} never moved in these data (always at {inputs[axis][rows][0]:g} {unit}): they cannot see it"
     if len(raw) and not np.any(raw > 1e-12 * (1 + raw.max())):
+        return _unseen_reason(problem, candidate)
+    same_axis = [t.name for t in problem.machine.terms if t.axis == candidate.axis and t.name != candidate.term]
+    like = f"{', '.join(same_axis[:4])} and the instrument offsets" if same_axis else "the instrument offsets"
+    return f"acts like {like} on these data: they cannot tell it from what the model already has"
+
+
+def _unseen_reason(problem, candidate) -> str:
+    """A candidate that is zero at every measured point: the plain cause."""
+    inputs, rows, axis = problem.meas.inputs, problem.obs.row, candidate.axis
+    direction = f"dir_{axis}"
+    if "backlash" in candidate.model and (direction not in inputs or np.ptp(inputs[direction][rows]) == 0):
+        return f"every point of {axis} was approached from one direction: a reversal error cannot show"
+    if any(word in candidate.model for word in ("drift", "thermal")) and ("t" not in inputs or np.ptp(inputs["t"][rows]) == 0):
+        return "the data hold no time (no t column, or t never changed): growth with time cannot show"
+    if any(word in candidate.model for word in ("fourier", "sines")):
+        return (f"the measured positions of {axis} all sit at the same phase of this cycle (their spacing is a "
+                "multiple of its period): these data cannot see it")
+    labels = set(str(label) for label in problem.obs.label)
+    measured = ", ".join(sorted(labels))
+    c = {"A": "x", "B": "y", "C": "z"}.get(candidate.component, candidate.component.lower())
+    if candidate.component in "XYZ" and f"e{c}" in labels:
         return "zero at every measured point: these data cannot see it"
-    return "acts like the model's parameters and the instrument offsets on these data"
+    if candidate.component in "XYZ":
+        return f"it moves the tool along {c}, which no measured component ({measured}) sees at these points"
+    return f"it turns about {c}, which moves none of the measured components ({measured}) at these points"
 
 
 def _score(cand: Candidate, explained: float, k: int, rss: float, dof: int, n: int, m_tests: int,
