@@ -97,14 +97,29 @@ def read_bytes(path: str | Path, what: str = "file") -> bytes:
         raise MachineDSLError(f"{path}: cannot read ({err.strerror or err})") from None
 
 
-def decode_text(data: bytes, path: str | Path, what: str = "file") -> str:
-    """UTF-8 text (a BOM dropped); other bytes are a MachineDSLError naming the line and column of the first bad one."""
+class NotTextError(MachineDSLError):
+    """Bytes that are not text: ``path``, 1-based ``line`` and ``column`` of the first bad byte, ``problem`` and
+    ``hint`` (the message is ``PATH:LINE:COL: problem — hint``)."""
+
+    def __init__(self, path: str | Path, line: int, column: int, problem: str, hint: str):
+        self.path, self.line, self.column, self.problem, self.hint = str(path), line, column, problem, hint
+        super().__init__(f"{path}:{line}:{column}: {problem} — {hint}")
+
+
+def decode_text(data: bytes, path: str | Path, what: str = "file", nul: bool = True) -> str:
+    """UTF-8 text (a BOM dropped); a byte that is not UTF-8 (and, with ``nul=False``, a NUL byte) is a
+    :class:`NotTextError` naming its line and column. Line ends are left as they are."""
     try:
-        return data.decode("utf-8-sig")
+        text = data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
         line = data[: err.start].count(b"\n") + 1
         column = err.start - (data.rfind(b"\n", 0, err.start) + 1) + 1
-        raise MachineDSLError(f"{path}:{line}:{column}: the {what} is not UTF-8 text — save it as UTF-8") from None
+        raise NotTextError(path, line, column, f"the {what} is not UTF-8 text", "save it as UTF-8") from None
+    if not nul and "\x00" in text:
+        before = text[: text.index("\x00")]
+        line, column = before.count("\n") + 1, len(before) - (before.rfind("\n") + 1) + 1
+        raise NotTextError(path, line, column, f"the {what} holds a NUL byte", f"a {what} is text")
+    return text
 
 
 def read_text(path: str | Path, what: str = "file") -> str:

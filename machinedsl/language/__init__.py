@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from machinedsl.errors import Diagnostic, Location, MachineFileError
-from machinedsl.io import read_bytes
+from machinedsl.io import NotTextError, decode_text, read_bytes
 from machinedsl.language.build import build
 from machinedsl.language.edit import extend, with_values
 from machinedsl.language.parse import parse_ast
@@ -20,18 +20,10 @@ def parse_machine(text: str, path: str = "<string>") -> Machine:
 def read_source(path: str | Path) -> str:
     """A machine file's text; unreadable or non-UTF-8 files raise a one-line MachineDSLError."""
     path = Path(path)
-    data = read_bytes(path, "machine file")
     try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        line = data[: err.start].count(b"\n") + 1
-        column = err.start - (data.rfind(b"\n", 0, err.start) + 1) + 1
-        raise MachineFileError([Diagnostic(Location(str(path), line, column), "the file is not UTF-8 text",
-                                           "save it as UTF-8")]) from None
-    if "\x00" in text:
-        line = text[: text.index("\x00")].count("\n") + 1
-        raise MachineFileError([Diagnostic(Location(str(path), line, 1), "the file holds a NUL byte",
-                                           "a machine file is text")])
+        text = decode_text(read_bytes(path, "machine file"), path, "machine file", nul=False)
+    except NotTextError as err:
+        raise MachineFileError([Diagnostic(Location(err.path, err.line, err.column), err.problem, err.hint)]) from None
     return text.replace("\r\n", "\n").replace("\r", "\n")
 
 

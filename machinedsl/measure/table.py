@@ -69,11 +69,9 @@ class RawTable:
 
 def decode(data: bytes | str, name: str, what: str = "CSV file") -> str:
     """The text of a CSV: UTF-8 decoded once (:func:`machinedsl.io.decode_text`), no NUL, line ends as ``\\n``."""
-    text = decode_text(data, name, what) if isinstance(data, bytes) else data.lstrip("\ufeff")
+    text = decode_text(data, name, what, nul=False) if isinstance(data, bytes) else data.lstrip("\ufeff")
     if "\x00" in text:
-        before = text[: text.index("\x00")]
-        line, column = before.count("\n") + 1, len(before) - (before.rfind("\n") + 1) + 1
-        raise MachineDSLError(f"{name}:{line}:{column}: the {what} holds a NUL byte — a CSV file is text")
+        decode_text(text.encode("utf-8"), name, what, nul=False)
     return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
