@@ -2,7 +2,11 @@
 for every shipped machine, rendered with default options (and once more with made-up values for the
 parameters still to be fitted, since most targets refuse unfitted machines), against tests/golden/hashes.json.
 
-After a deliberate change of generated code, regenerate the file and review its diff:
+The files of one machine (``TEXT_MACHINE``, vmc3) are kept as text under tests/golden/text/<target>/<variant>/,
+so that a change of generated code shows as a diff in review; every other machine, and files over TEXT_LIMIT
+characters (the rt-buffer and fanuc-grid tables, megabytes of numbers), are kept as a hash.
+
+After a deliberate change of generated code, regenerate both and review the diff (``git diff tests/golden``):
 
     MACHINEDSL_UPDATE_GOLDEN=1 python -m pytest -q tests/test_golden_hashes.py
 
@@ -12,6 +16,7 @@ golden too. The scaffold itself is tested with small dummy targets defined here.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
 import os
@@ -29,6 +34,9 @@ from machinedsl.model import Machine
 from machinedsl.targets import Options, Target, available_targets, banner_lines
 
 GOLDEN = Path(__file__).resolve().parent / "golden" / "hashes.json"
+TEXT = Path(__file__).resolve().parent / "golden" / "text"
+TEXT_MACHINE = "vmc3"
+TEXT_LIMIT = 200_000
 UPDATE = os.environ.get("MACHINEDSL_UPDATE_GOLDEN", "") == "1"
 
 
@@ -50,7 +58,18 @@ VARIANTS = {"default": lambda machine: {},
 
 def output_hashes(targets: dict[str, Target], machines: dict[str, Machine]) -> dict[str, str]:
     """``{"target/machine/variant/file": sha256 hex}`` of every rendered file (``refused: ...`` for a refusal)."""
-    hashes: dict[str, str] = {}
+    return hashed(rendered(targets, machines))
+
+
+def hashed(outputs: dict[str, str | bytes]) -> dict[str, str]:
+    """sha256 of every file's bytes (UTF-8 for text); a refusal (a key without a file name) stays as it is."""
+    return {k: v if k.count("/") == 2 else hashlib.sha256(v.encode("utf-8") if isinstance(v, str) else v).hexdigest()
+            for k, v in outputs.items()}
+
+
+def rendered(targets: dict[str, Target], machines: dict[str, Machine]) -> dict[str, str | bytes]:
+    """``{"target/machine/variant/file": text or bytes}`` of every rendered file (``refused: ...`` for a refusal)."""
+    hashes: dict[str, str | bytes] = {}
     for tname in sorted(targets):
         for mname in sorted(machines):
             for variant, options in VARIANTS.items():
@@ -67,9 +86,39 @@ def output_hashes(targets: dict[str, Target], machines: dict[str, Machine]) -> d
                     continue
                 for fname in sorted(files):
                     data = files[fname]
-                    data = data.encode("utf-8") if isinstance(data, str) else data
-                    hashes[f"{key}/{fname}"] = hashlib.sha256(data).hexdigest()
+                    hashes[f"{key}/{fname}"] = data
     return hashes
+
+
+def split_text(outputs: dict[str, str | bytes], machine: str) -> tuple[dict[str, str], dict[str, str | bytes]]:
+    """The files of ``machine`` as ``{"target/variant/file": text}``, and everything else (refusals stay there)."""
+    text, rest = {}, {}
+    for key, data in outputs.items():
+        target, mname, *tail = key.split("/")
+        if mname == machine and isinstance(data, str) and len(tail) == 2 and len(data) <= TEXT_LIMIT:
+            text[f"{target}/{tail[0]}/{tail[1]}"] = data
+        else:
+            rest[key] = data
+    return text, rest
+
+
+def text_differences(computed: dict[str, str], folder: Path, update: bool) -> list[str]:
+    """A unified diff per changed file against ``folder`` (one line for a new or gone file); ``update`` rewrites."""
+    on_disk = {p.relative_to(folder).as_posix(): p for p in folder.rglob("*") if p.is_file()} if folder.exists() else {}
+    if update:
+        for key in set(on_disk) - set(computed):
+            on_disk[key].unlink()
+        for key, text in computed.items():
+            atomic_write(folder / key, text, force=True)
+        return []
+    lines = [f"new output (not in {folder.name}/): {k}" for k in sorted(set(computed) - set(on_disk))]
+    lines += [f"output gone: {k}" for k in sorted(set(on_disk) - set(computed))]
+    for key in sorted(set(computed) & set(on_disk)):
+        old = on_disk[key].read_text(encoding="utf-8")
+        if old != computed[key]:
+            lines += list(difflib.unified_diff(old.splitlines(), computed[key].splitlines(), f"golden/{key}",
+                                               f"now/{key}", lineterm="", n=1))
+    return lines
 
 
 def golden_differences(computed: dict[str, str], path: Path, update: bool) -> list[str]:
@@ -85,7 +134,9 @@ def golden_differences(computed: dict[str, str], path: Path, update: bool) -> li
 
 
 def test_every_target_output_matches_the_golden_hashes():
-    differences = golden_differences(output_hashes(available_targets(), shipped_machines()), GOLDEN, UPDATE)
+    text, rest = split_text(rendered(available_targets(), shipped_machines()), TEXT_MACHINE)
+    hashes = hashed(rest)
+    differences = text_differences(text, TEXT, UPDATE) + golden_differences(hashes, GOLDEN, UPDATE)
     assert not differences, ("generated code changed; if that was meant, run MACHINEDSL_UPDATE_GOLDEN=1 "
                              "python -m pytest tests/test_golden_hashes.py and review the diff:\n"
                              + "\n".join(differences))
@@ -203,3 +254,15 @@ def test_output_is_the_same_under_different_hash_seeds():
     assert [k for k in differing if not k.startswith("set_order/")] == []
     # the check can see nondeterminism: the set-ordered dummy differs for at least one machine
     assert any(k.startswith("set_order/") for k in differing)
+
+
+def test_text_golden_shows_a_change_as_a_diff(tmp_path):
+    machines = {"vmc3": load_machine(MACHINES / "vmc3.machine")}
+    text, rest = split_text(rendered({"dummy": DummyTarget()}, machines), "vmc3")
+    assert set(text) == {"dummy/default/vmc3.txt"} and set(rest) == {"dummy/vmc3/default/vmc3.bin"}
+    assert text_differences(text, tmp_path, update=True) == []
+    assert (tmp_path / "dummy" / "default" / "vmc3.txt").read_text() == text["dummy/default/vmc3.txt"]
+    changed = {"dummy/default/vmc3.txt": text["dummy/default/vmc3.txt"].replace("EXX", "EXX changed")}
+    diff = text_differences(changed, tmp_path, update=False)
+    assert "-EXX" in diff and "+EXX changed" in diff and diff[0] == "--- golden/dummy/default/vmc3.txt"
+    assert text_differences({}, tmp_path, update=False) == ["output gone: dummy/default/vmc3.txt"]

@@ -11,6 +11,9 @@ from machinedsl.targets.identifiers import check_identifiers
 from machinedsl.targets.lowering import IRFunction, Lowered, lower
 from machinedsl.targets.options import CodeOptions
 
+#: what the generated files call the expansion of error() (``--order``); the compensated command is always
+#: first order plus one fixed-point iteration (lowering.py)
+ERROR_ORDER = {1: "first-order", 2: "second-order"}
 COMPONENTS = (("ex", "um"), ("ey", "um"), ("ez", "um"), ("ea", "urad"), ("eb", "urad"), ("ec", "urad"))
 
 
@@ -99,4 +102,5 @@ class CodeTarget(Target):
             "held_axes": list(low.plan.held),
             "components": COMPONENTS,
             "compensation_note": compensation_note(low),
+            "error_order": ERROR_ORDER[options.order],
         }
