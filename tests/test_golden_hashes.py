@@ -133,8 +133,23 @@ def golden_differences(computed: dict[str, str], path: Path, update: bool) -> li
     return lines
 
 
+def undeclared_files(targets: dict[str, Target], machines: dict[str, Machine], outputs: dict[str, str | bytes]) -> list[str]:
+    """Rendered files that the target's ``files`` patterns do not name (``Target.file_names``)."""
+    out = []
+    for key in outputs:
+        if key.count("/") == 3:
+            tname, mname, variant, fname = key.split("/")
+            target, machine = targets[tname], machines[mname]
+            if fname not in target.file_names(machine, target.Options(**VARIANTS[variant](machine))):
+                out.append(key)
+    return out
+
+
 def test_every_target_output_matches_the_golden_hashes():
-    text, rest = split_text(rendered(available_targets(), shipped_machines()), TEXT_MACHINE)
+    targets, machines = available_targets(), shipped_machines()
+    outputs = rendered(targets, machines)
+    assert undeclared_files(targets, machines, outputs) == []  # every target declares the files it renders
+    text, rest = split_text(outputs, TEXT_MACHINE)
     hashes = hashed(rest)
     differences = text_differences(text, TEXT, UPDATE) + golden_differences(hashes, GOLDEN, UPDATE)
     assert not differences, ("generated code changed; if that was meant, run MACHINEDSL_UPDATE_GOLDEN=1 "
@@ -266,3 +281,13 @@ def test_text_golden_shows_a_change_as_a_diff(tmp_path):
     diff = text_differences(changed, tmp_path, update=False)
     assert "-EXX" in diff and "+EXX changed" in diff and diff[0] == "--- golden/dummy/default/vmc3.txt"
     assert text_differences({}, tmp_path, update=False) == ["output gone: dummy/default/vmc3.txt"]
+
+
+def test_a_file_a_target_does_not_declare_is_found():
+    machines = {"vmc3": load_machine(MACHINES / "vmc3.machine")}
+
+    class Declared(DummyTarget):
+        files = ("{name}.txt",)
+
+    outputs = rendered({"dummy": Declared()}, machines)
+    assert undeclared_files({"dummy": Declared()}, machines, outputs) == ["dummy/vmc3/default/vmc3.bin"]

@@ -60,6 +60,108 @@ class PitchOptions(TableOptions):
                 raise MachineDSLError(f"{flag} {value:g}: a detection unit must be positive")
 
 
+def pitch_function(errors: AxisErrors, axis: str, lo: float, hi: float, turn: bool, detect: float):
+    """The compensation along ``axis`` (deg or mm; mean of both directions, 0 at position 0) as a function of
+    the position, and a note: on a full-turn axis that does not close, a linear trend is removed so that one
+    turn adds up to zero, and positions wrap into one turn."""
+    def comp(q):
+        e = (errors.along_axis(axis, q, 1.0) + errors.along_axis(axis, q, -1.0)) / 2
+        e0 = (errors.along_axis(axis, np.zeros(1), 1.0) + errors.along_axis(axis, np.zeros(1), -1.0)) / 2
+        return -np.asarray(errors.to_output(axis, e - e0))
+
+    if not turn:
+        return comp, ""
+    note = ""
+    closed = comp
+    jump = float(comp(np.array([hi]))[0] - comp(np.array([lo]))[0])
+    if abs(jump) > detect:
+        note = (f"; the model does not close over a turn ({fmt(jump, 7)} {errors.position_unit(axis)}): a linear trend "
+                "was removed so that one turn adds up to zero")
+
+        def closed(q):
+            return comp(q) - jump * (np.asarray(q) - lo) / (hi - lo)
+
+    def wrapped(q):
+        return closed(lo + np.mod(np.asarray(q, dtype=float) - lo, hi - lo))
+
+    return wrapped, note
+
+
+def pitch_points(comp, lo: float, hi: float, ref: float, n: int, turn: bool, det_file: float, target: float,
+                 axis: str) -> tuple[np.ndarray, float, float]:
+    """Compensation points at a whole number of detection units apart, anchored at ``ref``, with the fewest
+    points from ``n`` up whose interpolation error is at most ``target``: (positions, step, error)."""
+    period = hi - lo
+    while True:
+        if turn:
+            ticks_turn = round(period / det_file)
+            n_turn = next(k for k in range(max(n - 1, 2), ticks_turn + 1) if ticks_turn % k == 0)
+            step = period / n_turn
+            k_lo = math.ceil((lo - ref) / step - 1e-9)
+            pos = ref + step * np.arange(k_lo, k_lo + n_turn)
+            ends = np.concatenate([pos, [pos[0] + period]])
+        else:
+            step = max(math.floor((hi - lo) / (n - 1) / det_file + 1e-9), 1) * det_file
+            k_lo = math.floor((lo - ref) / step + 1e-9)
+            k_hi = math.ceil((hi - ref) / step - 1e-9)
+            pos = ends = ref + step * np.arange(k_lo, k_hi + 1)
+        fine = np.linspace(ends[0], ends[-1], 16 * (len(ends) - 1) + 1)
+        err = float(np.max(np.abs(np.interp(fine, ends, comp(ends)) - comp(fine))))
+        if err <= target:
+            return pos, step, err
+        n = (n_turn + 2) if turn else n + 1
+        if n > MAX_PITCH_POINTS * 4:
+            raise MachineDSLError(f"fanuc-pitch {axis}: no interval meets the tolerance")
+
+
+def pitch_increments(c: np.ndarray, detect: float, turn: bool, axis: str) -> tuple[np.ndarray, np.ndarray, int]:
+    """Cumulative values, increments (at most ±127) and the smallest magnification that allows them."""
+    mag = 1
+    while True:
+        cum = np.round(c / (detect * mag)).astype(int)
+        inc = np.diff(np.concatenate([[cum[-1]] if turn else [cum[0]], cum]))
+        if np.max(np.abs(inc), initial=0) <= 127 or mag >= 100:
+            break
+        mag += 1
+    if np.max(np.abs(inc), initial=0) > 127:
+        raise MachineDSLError(f"fanuc-pitch {axis}: increments beyond 127 even at magnification 100")
+    return cum, inc, mag
+
+
+def pitch_axis(errors: AxisErrors, machine: Machine, axis: str, number: int, first: int,
+               options: PitchOptions) -> dict:
+    """One axis's table: compensation points numbered from ``first``, their values and parameters."""
+    lo, hi = axis_range(machine, axis)
+    turn = is_full_turn(machine, axis)
+    unit = errors.position_unit(axis)
+    detect = options.unit_deg if machine.axis(axis).kind == "rotary" else options.unit_um * 1e-3  # deg or mm
+    comp, note = pitch_function(errors, axis, lo, hi, turn, detect)
+    tol = float(errors.to_output(axis, errors.tol_in_axis_units(axis, options.tol)))
+    if tol - detect / 2 <= 0:
+        raise MachineDSLError(f"fanuc-pitch {axis}: the value unit {detect:g} {unit} is too coarse for "
+                              f"--tol {options.tol:g} (rounding alone exceeds it)")
+    spacing = choose_spacing(comp, lo, hi, tol - detect / 2, what=f"fanuc-pitch {axis}")
+    ref = min(max(0.0, lo), hi)  # the reference position: 0, or the range end nearest to it
+    det_file = detect / float(errors.to_output(axis, 1.0))  # one detection unit in file units
+    pos, step, err = pitch_points(comp, lo, hi, ref, spacing.n, turn, det_file, 0.9 * tol - detect / 2, axis)
+    cum, inc, mag = pitch_increments(comp(pos), detect, turn, axis)
+    reference = first + int(np.argmin(np.abs(pos - ref)))
+    last = first + len(pos) - 1
+    if not turn:
+        inc[0] = 0  # the first point's value covers the section before the table: unused
+    rows = [(first + i, fmt(float(errors.to_output(axis, p)), 6), int(cum[i] - cum[reference - first]), int(v))
+            for i, (p, v) in enumerate(zip(pos, inc))]
+    reversal = (errors.along_axis(axis, np.zeros(1), 1.0) - errors.along_axis(axis, np.zeros(1), -1.0))[0]
+    backlash = int(round(abs(float(errors.to_output(axis, reversal))) / detect))
+    return {"axis": axis, "number": number, "count": len(pos), "first": first, "last": last,
+            "reference": reference, "ref_pos": fmt(float(errors.to_output(axis, ref)), 6), "unit": unit,
+            "step": fmt(float(errors.to_output(axis, step)), 6), "mag": mag,
+            "interval_ticks": int(round(float(errors.to_output(axis, step)) / detect)),
+            "value_unit": f"{detect * mag:g} {unit}", "note": note,
+            "error": f"{err:.3g} {unit} + rounding {detect * mag / 2:g} {unit}",
+            "backlash": backlash if backlash else None, "rows": rows, "data": [(first + i, int(v)) for i, v in enumerate(inc)]}
+
+
 class FanucPitch(TableTarget):
     name = "fanuc-pitch"
     summary = "Fanuc pitch error compensation (incremental values, reference point, parameter tape)"
@@ -69,99 +171,12 @@ class FanucPitch(TableTarget):
 
     def render(self, machine: Machine, options: PitchOptions) -> dict[str, str]:
         errors = AxisErrors(machine, require_values(machine, options))
-        unit_um = options.unit_um
-        unit_deg = options.unit_deg
-        axes, data = [], []
-        next_number = 0
+        axes: list[dict] = []
         for number, axis in enumerate(machine.axis_names, start=1):
-            lo, hi = axis_range(machine, axis)
-            rotary = machine.axis(axis).kind == "rotary"
-            turn = is_full_turn(machine, axis)
-            unit = errors.position_unit(axis)
-            detect = unit_deg if rotary else unit_um * 1e-3  # deg or mm per detection unit
-
-            def comp(q, axis=axis):
-                """Compensation (axis units, deg or mm), mean of both directions, 0 at the reference."""
-                e = (errors.along_axis(axis, q, 1.0) + errors.along_axis(axis, q, -1.0)) / 2
-                e0 = (errors.along_axis(axis, np.zeros(1), 1.0) + errors.along_axis(axis, np.zeros(1), -1.0)) / 2
-                return -np.asarray(errors.to_output(axis, e - e0))
-
-            note = ""
-            if turn:
-                jump = float(comp(np.array([hi]))[0] - comp(np.array([lo]))[0])
-                if abs(jump) > detect:
-                    note = (f"; the model does not close over a turn ({fmt(jump, 7)} {unit}): a linear trend was "
-                            "removed so that one turn adds up to zero")
-                    raw = comp
-
-                    def comp(q, raw=raw, jump=jump, lo=lo, hi=hi):  # noqa: F811
-                        return raw(q) - jump * (np.asarray(q) - lo) / (hi - lo)
-
-            tol = float(errors.to_output(axis, errors.tol_in_axis_units(axis, options.tol)))
-            period = hi - lo
-            if turn:
-                base = comp
-
-                def comp(q, base=base, lo=lo, period=period):  # noqa: F811 - wrapped into one turn
-                    return base(lo + np.mod(np.asarray(q, dtype=float) - lo, period))
-
-            if tol - detect / 2 <= 0:
-                raise MachineDSLError(f"fanuc-pitch {axis}: the value unit {detect:g} {unit} is too coarse for "
-                                      f"--tol {options.tol:g} (rounding alone exceeds it)")
-            spacing = choose_spacing(comp, lo, hi, tol - detect / 2, what=f"fanuc-pitch {axis}")
-            ref = min(max(0.0, lo), hi)  # the reference position: 0, or the range end nearest to it
-            det_file = detect / float(errors.to_output(axis, 1.0))  # one detection unit in file units
-            n = spacing.n
-            while True:
-                if turn:
-                    ticks_turn = round(period / det_file)
-                    n_turn = next(k for k in range(max(n - 1, 2), ticks_turn + 1) if ticks_turn % k == 0)
-                    step = period / n_turn
-                    k_lo = math.ceil((lo - ref) / step - 1e-9)
-                    pos = ref + step * np.arange(k_lo, k_lo + n_turn)
-                    ends = np.concatenate([pos, [pos[0] + period]])
-                else:
-                    step = max(math.floor((hi - lo) / (n - 1) / det_file + 1e-9), 1) * det_file
-                    k_lo = math.floor((lo - ref) / step + 1e-9)
-                    k_hi = math.ceil((hi - ref) / step - 1e-9)
-                    pos = ends = ref + step * np.arange(k_lo, k_hi + 1)
-                fine = np.linspace(ends[0], ends[-1], 16 * (len(ends) - 1) + 1)
-                err = float(np.max(np.abs(np.interp(fine, ends, comp(ends)) - comp(fine))))
-                if err <= 0.9 * tol - detect / 2:
-                    break
-                n = (n_turn + 2) if turn else n + 1
-                if n > MAX_PITCH_POINTS * 4:
-                    raise MachineDSLError(f"fanuc-pitch {axis}: no interval meets the tolerance")
-            c = comp(pos)
-            mag = 1
-            while True:
-                cum = np.round(c / (detect * mag)).astype(int)
-                inc = np.diff(np.concatenate([[cum[-1]] if turn else [cum[0]], cum]))
-                if np.max(np.abs(inc), initial=0) <= 127 or mag >= 100:
-                    break
-                mag += 1
-            if np.max(np.abs(inc), initial=0) > 127:
-                raise MachineDSLError(f"fanuc-pitch {axis}: increments beyond 127 even at magnification 100")
-            reference = next_number + int(np.argmin(np.abs(pos - ref)))
-            first = next_number
-            last = next_number + len(pos) - 1
-            next_number = last + 1
-            if not turn:
-                inc[0] = 0  # the first point's value covers the section before the table: unused
-            rows = [(first + i, fmt(float(errors.to_output(axis, p)), 6), int(cum[i] - cum[reference - first]), int(v))
-                    for i, (p, v) in enumerate(zip(pos, inc))]
-            reversal = (errors.along_axis(axis, np.zeros(1), 1.0) - errors.along_axis(axis, np.zeros(1), -1.0))[0]
-            backlash = int(round(abs(float(errors.to_output(axis, reversal))) / detect))
-            axes.append({"axis": axis, "number": number, "count": len(pos), "first": first, "last": last,
-                         "reference": reference, "ref_pos": fmt(float(errors.to_output(axis, ref)), 6), "unit": unit,
-                         "step": fmt(float(errors.to_output(axis, step)), 6), "mag": mag,
-                         "interval_ticks": int(round(float(errors.to_output(axis, step)) / detect)),
-                         "value_unit": f"{detect * mag:g} {unit}", "note": note,
-                         "error": f"{err:.3g} {unit} + rounding {detect * mag / 2:g} {unit}",
-                         "backlash": backlash if backlash else None, "rows": rows})
-            data += [(first + i, int(v)) for i, v in enumerate(inc)]
-        if next_number > MAX_PITCH_POINTS:
-            self.warn(f"fanuc-pitch: {next_number} points in all, more than the {MAX_PITCH_POINTS} Fanuc provides")
+            axes.append(pitch_axis(errors, machine, axis, number, axes[-1]["last"] + 1 if axes else 0, options))
+        count = axes[-1]["last"] + 1 if axes else 0
+        if count > MAX_PITCH_POINTS:
+            self.warn(f"fanuc-pitch: {count} points in all, more than the {MAX_PITCH_POINTS} Fanuc provides")
         header = self.header(machine, options) + [
             "Fanuc pitch error compensation: incremental values (change of the compensation from the previous point)",
             "compensation = -(error along the axis, other axes at 0, mean of both directions), 0 at the reference "
@@ -170,6 +185,7 @@ class FanucPitch(TableTarget):
             "interval chosen for interpolated pitch error compensation (parameter 3605#0 = 1)",
         ]
         env = self.environment()
+        data = [d for a in axes for d in a["data"]]
         return {"fanuc_pitch.txt": env.get_template("table.j2").render(header=header, axes=axes),
                 "fanuc_pitch.prm": env.get_template("tape.j2").render(axes=axes, data=data)}
 
