@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 from machinedsl.errors import MachineDSLError
@@ -26,8 +27,11 @@ def check_writable(path: str | Path, force: bool = False) -> Path:
     return path
 
 
-def atomic_write(path: str | Path, data: str | bytes, force: bool = False) -> Path:
+def atomic_write(path: str | Path, data: str | bytes | Iterable[str], force: bool = False) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and an atomic rename.
+
+    ``data`` may also be an iterable of text chunks, written as they come (a long output in bounded memory); an
+    exception while producing them leaves no file behind.
 
     Without ``force`` the final step is an exclusive create (a hard link of the finished temporary file), so two
     runs racing for the same new name cannot both succeed. A symbolic link is followed and its target replaced
@@ -48,7 +52,10 @@ def atomic_write(path: str | Path, data: str | bytes, force: bool = False) -> Pa
         raise MachineDSLError(f"{path}: cannot write in {target.parent} ({err.strerror or err})") from None
     try:
         with os.fdopen(fd, mode, **({} if isinstance(data, bytes) else {"encoding": "utf-8", "newline": "\n"})) as f:
-            f.write(data)
+            if isinstance(data, (str, bytes)):
+                f.write(data)
+            else:
+                f.writelines(data)
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, mode_bits)  # mkstemp makes 0600; give the file the mode a plain open() would

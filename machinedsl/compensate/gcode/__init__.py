@@ -26,6 +26,7 @@ move) → ``geometry`` (``Arc``, paths, pieces) → ``subdivide`` (corrected nod
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 
 from machinedsl.compensate.gcode.rewrite import Rewriter
@@ -33,6 +34,8 @@ from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
 
 __all__ = ["Rewriter", "compensate_gcode_file", "compensate_program"]
+
+_EOL = re.compile("\r\n|[\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029]")
 
 
 def compensate_program(machine: Machine, text: str, values: Mapping[str, float] | None = None, tol_um: float = 0.5,
@@ -44,10 +47,31 @@ def compensate_program(machine: Machine, text: str, values: Mapping[str, float] 
     ``start``: axis positions at the start of the program (mm, degrees), ``g28``: the G28 reference position."""
     if not tol_um > 0:
         raise MachineDSLError("the tolerance must be positive (um)")
-    out: list[str] = []
-    rewriter = Rewriter(machine, values, tol_um, model, mode, start, g28)
-    summary = rewriter.rewrite(text.splitlines(), path, out.append)
-    return "\n".join(out) + ("\n" if text.endswith("\n") or not text else ""), summary
+    summary: dict = {}
+    chunks = _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28), text, path, summary)
+    return "".join(chunks), summary
+
+
+def _chunks(rewriter: Rewriter, text: str, path: str, summary: dict):
+    """The rewritten program as text chunks, one per block (lines joined by newlines; a final newline where the
+    input has one, or is empty)."""
+    first = True
+    for block in rewriter.rewrite(_lines(text), path, summary):
+        if block:
+            yield ("" if first else "\n") + "\n".join(block)
+            first = False
+    if text.endswith("\n") or not text:
+        yield "\n"
+
+
+def _lines(text: str):
+    """The lines of ``text`` as ``str.splitlines`` gives them, one at a time."""
+    start = 0
+    for m in _EOL.finditer(text):
+        yield text[start:m.start()]
+        start = m.end()
+    if start < len(text):
+        yield text[start:]
 
 
 def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
@@ -57,9 +81,12 @@ def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str,
 
     from machinedsl.io import atomic_write, check_writable, read_text
 
+    if not tol_um > 0:
+        raise MachineDSLError("the tolerance must be positive (um)")
     check_writable(output, force)
     text = read_text(source, "G-code program")
-    new, summary = compensate_program(machine, text, values, tol_um, model, str(source), mode, start, g28)
-    atomic_write(output, new, force)
+    summary: dict = {}
+    atomic_write(output, _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28), text, str(source),
+                                 summary), force)
     return (f"{summary['moves']} moves -> {summary['segments']} straight moves within {tol_um:g} um "
             f"(largest correction {summary['largest_correction_um']:.2f} um)\nwrote {output}")

@@ -7,7 +7,7 @@ program of any length is rewritten in bounded memory.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 
 import numpy as np
 
@@ -37,10 +37,10 @@ class Rewriter:
         self.start = dict(start or {})
         self.g28 = dict(g28 or {})
 
-    def rewrite(self, lines: Iterable[str], path: str, emit: Callable[[str], None]) -> dict:
-        """Rewrite ``lines`` (without newlines), passing each output line to ``emit``; returns a summary
-        (moves, segments, largest correction in µm)."""
-        run = _Run(self, path, emit)
+    def rewrite(self, lines: Iterable[str], path: str, summary: dict | None = None) -> Iterator[list[str]]:
+        """Rewrite ``lines`` (without newlines): yields the output lines block by block; when done, ``summary``
+        holds moves, segments and the largest correction in µm."""
+        run = _Run(self, path)
         block: list[Line] = []
         n_moves = 0
         for number, raw in enumerate(lines, start=1):
@@ -48,20 +48,20 @@ class Rewriter:
             block.append(line)
             n_moves += line.move is not None
             if n_moves >= BLOCK_MOVES or len(block) >= BLOCK_LINES:
-                run.flush(block)
+                yield run.flush(block)
                 block, n_moves = [], 0
-        run.flush(block)
-        return {"moves": run.moves, "segments": run.segments,
-                "largest_correction_um": run.largest / run.interpreter.units.length_per_mm * 1000.0}
+        yield run.flush(block)
+        if summary is not None:
+            summary.update(moves=run.moves, segments=run.segments,
+                           largest_correction_um=run.largest / run.interpreter.units.length_per_mm * 1000.0)
 
 
 class _Run:
     """The state of one rewrite that lasts from block to block."""
 
-    def __init__(self, rewriter: Rewriter, path: str, emit: Callable[[str], None]):
+    def __init__(self, rewriter: Rewriter, path: str):
         self.rewriter = rewriter
         self.path = path
-        self.emit = emit
         self.interpreter = Interpreter(rewriter.machine, path, rewriter.start, rewriter.g28)
         self.writer = Writer(self.interpreter.units, self.interpreter.position)
         n = len(self.interpreter.axes)
@@ -71,14 +71,13 @@ class _Run:
         self.segments = 0
         self.largest = 0.0
 
-    def flush(self, block: list[Line]) -> None:
-        """Compensate and write the lines of one block."""
+    def flush(self, block: list[Line]) -> list[str]:
+        """The output lines of one block."""
         moves = [line.move for line in block if line.move is not None]
         if not moves:
             for line in block:
                 self.writer.follow(line)
-                self.emit(line.text)
-            return
+            return [line.text for line in block]
         units = self.interpreter.units
         paths = Paths(moves, len(units.axes))
         pcs = pieces(paths, len(moves), self.directions)
@@ -93,9 +92,11 @@ class _Run:
         self.previous = (paths.at(np.array([len(moves) - 1]), np.array([1.0]))[0], pcs.directions[-1], nodes.q[end])
         self.largest = max(self.largest, nodes.largest)
         self.moves += len(moves)
-        self._write(block, pcs.move, nodes)
+        return self._write(block, pcs.move, nodes)
 
-    def _write(self, block: list[Line], piece_move: np.ndarray, nodes: Nodes) -> None:
+    def _write(self, block: list[Line], piece_move: np.ndarray, nodes: Nodes) -> list[str]:
+        out: list[str] = []
+        emit = out.append
         inches = {line.inch for line in block if line.move is not None}
         ticks = {inch: self.writer.ticks(nodes.q, np.full(len(nodes.q), inch)).tolist() for inch in inches}
         q = nodes.q.tolist()
@@ -106,7 +107,7 @@ class _Run:
             self.writer.follow(line)
             move = line.move
             if move is None:
-                self.emit(line.text)
+                emit(line.text)
                 continue
             code = "G0" if move.rapid else "G1"
             t = ticks[line.inch]
@@ -126,11 +127,12 @@ class _Run:
                     if not words:
                         continue
                     if first:
-                        self.emit(first_line(move.tokens, code, words, move.line))
+                        emit(first_line(move.tokens, code, words, move.line))
                         first = False
                     else:
-                        self.emit(f"{code} {' '.join(words)} (line {move.line})")
+                        emit(f"{code} {' '.join(words)} (line {move.line})")
                     self.segments += 1
             if first:  # nothing to move (corrected target equals the current output): keep the line's other words
-                self.emit(first_line(move.tokens, code, [], move.line))
+                emit(first_line(move.tokens, code, [], move.line))
             index += 1
+        return out
