@@ -61,7 +61,7 @@ class ArcWords:
     incremental: bool
 
 
-def make_arc(words: ArcWords, i1: int, i2: int, start: np.ndarray, end: np.ndarray,
+def make_arc(words: ArcWords, i1: int, i2: int, start: list[float], end: list[float],
              fail: Callable[[str, str], Exception], length_per_mm: float) -> Arc:
     """The arc from ``start`` to ``end`` (file units) in the plane of axes ``i1``, ``i2``.
 
@@ -117,8 +117,8 @@ class Move:
     line: int
     tokens: list[Token]
     rapid: bool
-    start: np.ndarray
-    end: np.ndarray
+    start: list[float]
+    end: list[float]
     arc: Arc | None = None
     from_known: bool = True
 

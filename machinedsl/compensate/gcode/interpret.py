@@ -86,7 +86,7 @@ class Interpreter:
         self.index = {a: k for k, a in enumerate(self.axes)}
         self.range = [j.range for j in machine.axes]
         self.modal = Modal()
-        self.position = self._positions(start, "--start")
+        self.position = self._positions(start, "--start").tolist()
         self.g28 = self._positions(g28, "--g28")
         self.backlash = [self.index[a] for a in machine.direction_axes]
 
@@ -184,13 +184,13 @@ class Interpreter:
         m = self.modal
         if m.motion is None:
             raise self._error(number, axis_words[0].column, "axis words without a motion mode (G0, G1, G2, G3)")
-        start = self.position.copy()
-        end = start.copy()
+        start = self.position
+        end = list(start)
         for t in axis_words:
             k = self.index[t.letter]
             v = self.units.to_file(k, t.value, m.inch)
             end[k] = start[k] + v if m.incremental else v
-        self._check_known(number, start, end, axis_words)
+        start_known = self._check_known(number, start, end, axis_words)
         arc = None
         if m.motion in (2.0, 3.0):
             arc = self._arc(number, words, start, end, axis_words[0].column)
@@ -201,16 +201,20 @@ class Interpreter:
                                                            f"mode is G{m.motion:g}")
         self._check_range(number, end, axis_words)
         self.position = end
-        if np.isnan(start).any():  # a rapid from where the program has not said: only its end is compensated
-            return Move(number, tokens, True, end.copy(), end, None, False)
+        if not start_known:  # a rapid from where the program has not said: only its end is compensated
+            return Move(number, tokens, True, end, end, None, False)
         return Move(number, tokens, m.motion == 0.0, start, end, arc)
 
     def _names(self, mask) -> str:
         """The axes where ``mask`` holds, in the order a G-code line writes them."""
         return ", ".join(sorted((a for a, unknown in zip(self.axes, mask) if unknown), key=GCODE_AXES.index))
 
-    def _check_known(self, number: int, start: np.ndarray, end: np.ndarray, axis_words: list[Token]) -> None:
-        """Refuse a move whose compensation would need a position the program (or --start, G28) has not given."""
+    def _check_known(self, number: int, start: list[float], end: list[float], axis_words: list[Token]) -> bool:
+        """Refuse a move whose compensation would need a position the program (or --start, G28) has not given;
+        whether its start is known."""
+        if not any(v != v for v in start):  # nan: unknown
+            return True
+        start, end = np.array(start), np.array(end)
         column = axis_words[0].column
         written = {self.index[t.letter] for t in axis_words}
         lost = [k for k in written if np.isnan(end[k])]
@@ -234,16 +238,18 @@ class Interpreter:
                 names = self._names(np.isin(np.arange(len(self.axes)), backlash))
                 raise self._error(number, column, f"approach direction of {names} unknown (the start is not known and "
                                                   f"machine {self.machine.name} models backlash): give --start")
+        return False
 
     def _home(self, number: int, raw: str, tokens: list[Token], axis_words: list[Token]) -> Line:
         """G28: the named axes (all without axis words) go to the reference position, through the given point."""
         homed = [self.index[t.letter] for t in axis_words] or list(range(len(self.axes)))
+        self.position = list(self.position)  # the last move's end stays as it was
         for k in homed:
-            self.position[k] = self.g28[k]
+            self.position[k] = float(self.g28[k])
         m = self.modal
         return Line(number, raw, tokens, None, m.inch, m.incremental, tuple((k, float(self.g28[k])) for k in homed))
 
-    def _check_range(self, number: int, end: np.ndarray, axis_words: list[Token]) -> None:
+    def _check_range(self, number: int, end: list[float], axis_words: list[Token]) -> None:
         for k, a in enumerate(self.axes):
             lo_hi = self.range[k]
             if lo_hi is not None and not (lo_hi[0] - 1e-9 <= end[k] <= lo_hi[1] + 1e-9):
@@ -253,7 +259,7 @@ class Interpreter:
                                                f"is outside the axis range {lo_hi[0]:g} .. {lo_hi[1]:g} "
                                                f"({self.machine.units.position_unit(kind)})")
 
-    def _arc(self, number: int, words: list[Token], start: np.ndarray, end: np.ndarray, column: int):
+    def _arc(self, number: int, words: list[Token], start: list[float], end: list[float], column: int):
         m = self.modal
         a1, a2, _, o1, o2 = PLANES[m.plane]
         for a in (a1, a2):

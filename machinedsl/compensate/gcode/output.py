@@ -21,7 +21,7 @@ from machinedsl.compensate.gcode.units import GCODE_AXES, ProgramUnits
 class Writer:
     """The output side of one rewrite: the last written position and the units and distance mode in force."""
 
-    def __init__(self, units: ProgramUnits, start: np.ndarray):
+    def __init__(self, units: ProgramUnits, start: list[float]):
         self.units = units
         n = len(units.axes)
         # last written position per axis in ticks of the current units (None: unknown), and in file units
@@ -33,7 +33,7 @@ class Writer:
         self.decimals = {inch: [units.decimals(k, inch) for k in range(n)] for inch in (False, True)}
         self._per_tick = {inch: np.array([units.per_program_unit(k, inch) for k in range(n)]) for inch in (False, True)}
         self._scale = {inch: np.array([float(10 ** d) for d in self.decimals[inch]]) for inch in (False, True)}
-        self._reset(enumerate(start.tolist()))
+        self._reset(enumerate(start))
 
     def _tick(self, k: int, value: float) -> int | None:
         if math.isnan(value):

@@ -1,7 +1,7 @@
 """A small RS274/NGC line reader for G-code rewriting: words, comments and their columns, in one pass per line.
 
 Only what compensation needs: each line becomes tokens (words ``LETTER NUMBER``, comments ``(...)`` and
-``; ...``, runs of blanks, and anything else verbatim), each with its 1-based column, so that errors say
+``; ...``, and anything else verbatim; blanks between tokens are dropped), each with its 1-based column, so that errors say
 ``FILE:LINE:COL`` and untouched text is written back exactly as it came.
 
 Blanks inside a word are read as LinuxCNC's interpreter reads them: it removes every space and tab outside
@@ -55,6 +55,8 @@ def tokenize(text: str, path: str, line: int) -> list[Token]:
         start = m.start()
         if kind == "number":  # the inner group of a word
             kind = "word"
+        if kind == "blank":
+            continue
         if kind == "word":
             number = m.group("number").translate(_BLANKS)
             tokens.append(Token("word", m.group(), start + 1, text[start].upper(), float(number)))
