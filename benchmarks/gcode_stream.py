@@ -1,0 +1,77 @@
+"""Streaming G-code rewrite: time and peak RSS for a long program of short moves (prints numbers).
+
+Run: python benchmarks/gcode_stream.py [LINES]   (default 1,000,000)
+
+Each measurement runs in a fresh Python process (peak RSS is that process's ru_maxrss). The baseline is the code
+before the streaming rewrite (commit f59a087, read from git into a temporary folder), on a smaller program in
+the same run, so the ratio is against today's machine load.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BASELINE = "f59a087"
+SMALL = 20_000
+
+CHILD = """
+import resource, sys, time
+sys.path.insert(0, {path!r})
+from machinedsl.compensate.values import random_values
+from machinedsl.language import load_machine
+from {module} import {function} as rewrite
+machine = load_machine({machine!r})
+values = random_values(machine, seed=1)
+t = time.perf_counter()
+report = rewrite(machine, {program!r}, {output!r}, values, tol_um=0.5, force=True)
+dt = time.perf_counter() - t
+print(dt, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, report.splitlines()[0])
+"""
+
+
+def program(path: Path, lines: int) -> None:
+    """A raster of short G1 moves (0.1 mm steps) over 20 x 100 mm on vmc3."""
+    with path.open("w") as f:
+        f.write("G21 G90 G17\nG0 X0 Y0 Z-50\nG1 F1000\n")
+        for i in range(lines):
+            f.write(f"X{(i % 200) * 0.1:.3f} Y{(i // 200) * 0.05 % 100:.3f}\n")
+
+
+def baseline_package(folder: Path) -> Path:
+    """The previous G-code rewriter as a module ``old_gcode`` beside the installed package."""
+    files = {"old_gcode.py": "machinedsl/compensate/gcode.py", "old_gcode_parse.py": "machinedsl/compensate/gcode_parse.py"}
+    for name, path in files.items():
+        text = subprocess.run(["git", "-C", str(ROOT), "show", f"{BASELINE}:{path}"], capture_output=True, text=True,
+                              check=True).stdout
+        (folder / name).write_text(text.replace("machinedsl.compensate.gcode_parse", "old_gcode_parse"))
+    return folder
+
+
+def measure(folder: Path, module: str, function: str, source: Path) -> tuple[float, float, str]:
+    code = CHILD.format(path=str(folder), module=module, function=function, machine=str(ROOT / "machines/vmc3.machine"),
+                        program=str(source), output=str(source.with_suffix(".out.ngc")))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split(maxsplit=2)
+    return float(out[0]), float(out[1]), out[2].strip()
+
+
+def main() -> None:
+    lines = int(sys.argv[1]) if len(sys.argv) > 1 else 1_000_000
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = baseline_package(Path(tmp))
+        small, big = Path(tmp) / "small.ngc", Path(tmp) / "big.ngc"
+        program(small, SMALL)
+        program(big, lines)
+        t_old, rss_old, _ = measure(folder, "old_gcode", "compensate_gcode_file", small)
+        t_new, rss_new, _ = measure(folder, "machinedsl.compensate.gcode", "compensate_gcode_file", small)
+        print(f"{SMALL:>9,} lines: before {t_old:6.1f} s {rss_old:6.0f} MB   now {t_new:6.1f} s {rss_new:6.0f} MB   "
+              f"speed-up x{t_old / t_new:.2f}")
+        t_big, rss_big, report = measure(folder, "machinedsl.compensate.gcode", "compensate_gcode_file", big)
+        print(f"{lines:>9,} lines: now {t_big:6.1f} s, peak RSS {rss_big:6.0f} MB ({report})")
+
+
+if __name__ == "__main__":
+    main()
