@@ -15,7 +15,9 @@ import sympy as sp
 from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.language import ast
 from machinedsl.language.expressions import MAX_VALUE, ExpressionError, checked_value, to_float, to_sympy
+from machinedsl.language.format import model_text
 from machinedsl.language.iso import split_iso_name
+from machinedsl.measure.columns import reserved_reason
 from machinedsl.model import ErrorTerm, Joint, Machine, ModelUse, Param, Units
 from machinedsl.model.units import DEFAULTS, FACTORS
 from machinedsl.terms import AxisInfo, ModelArgumentError, TermModel, available_models
@@ -41,6 +43,10 @@ class _Builder:
     # ---- reporting ------------------------------------------------------------------------------
     def loc(self, pos: ast.Pos) -> Location:
         return Location(self.path, pos.line, pos.column, pos.end_column)
+
+    def where(self, pos: ast.Pos) -> Location | None:
+        """Where a node is in the file; None for a node added by a structural edit (``ast.NOWHERE``)."""
+        return None if pos.line == 0 else self.loc(pos)
 
     def error(self, pos: ast.Pos, message: str, hint: str = "") -> None:
         line = self.lines[pos.line - 1] if 0 < pos.line <= len(self.lines) else None
@@ -74,11 +80,12 @@ class _Builder:
         numbers = {p.name: p.value for p in params}
         joints = self.joints(placements, symbols, numbers, units)
         self.tree(joints, placements)
-        terms = self.terms([s for s in stmts if isinstance(s, ast.ErrorsBlock)], joints, numbers, units)
+        terms = self.terms([(i, s) for i, s in enumerate(stmts) if isinstance(s, ast.ErrorsBlock)], joints, numbers,
+                           units)
         if self.diagnostics:
             raise MachineFileError(self.diagnostics)
         return Machine(node.name.text, node.title, units, tuple(params), tuple(joints), tuple(terms),
-                       source=source, path=self.path)
+                       source=source, path=self.path, syntax=node)
 
     def units(self, stmts: list[ast.UnitsStmt]) -> Units:
         chosen: dict[str, str] = {}
@@ -109,6 +116,10 @@ class _Builder:
             if name in axis_names or name in RESERVED or name.startswith("dir_"):
                 self.error(stmt.name.pos, f"'{name}' cannot be a param name",
                            "it names an axis or a reserved input (t, dir_*, pi); choose another name")
+                continue
+            if reserved_reason(name):
+                self.error(stmt.name.pos, f"'{name}' cannot be a param name: {reserved_reason(name)}",
+                           "a param's name is also its column in measurement files; choose another name")
                 continue
             value = self.value(stmt.expr, values)
             if value is None:
@@ -142,6 +153,10 @@ class _Builder:
                 self.error(stmt.axis.pos, f"axis {stmt.axis.text} is used twice (first at line "
                            f"{axes[stmt.axis.text].pos.line})", "each axis moves one body; rename one of them")
             axes.setdefault(stmt.axis.text, stmt.axis)
+            if reserved_reason(stmt.axis.text):
+                self.error(stmt.axis.pos, f"'{stmt.axis.text}' cannot be an axis name: "
+                           f"{reserved_reason(stmt.axis.text)}",
+                           "an axis's name is also its column in measurement files; choose another name")
             wanted = "along" if kind == "linear" else "about"
             if stmt.motion.text != wanted:
                 self.error(stmt.motion.pos, f"a {kind} axis moves {wanted} a direction, not {stmt.motion.text}",
@@ -275,28 +290,37 @@ class _Builder:
                 return
 
     # ---- error terms --------------------------------------------------------------------------------
-    def terms(self, blocks: list[ast.ErrorsBlock], joints: list[Joint], numbers, units: Units) -> list[ErrorTerm]:
+    def terms(self, blocks: list[tuple[int, ast.ErrorsBlock]], joints: list[Joint], numbers,
+              units: Units) -> list[ErrorTerm]:
+        """The error terms of the ``errors`` blocks (with their statement indices), uses in ``=`` then ``+=`` order."""
         axes = {j.axis: j for j in joints if j.is_axis}
         axis_names = tuple(axes)
+        # fixed placements (base, fixed, workpiece, tool) are sites of constant location errors: EX0tip
+        placed = {j.body: j for j in joints if not j.is_axis and j.body not in axes}
+        sites = axis_names + tuple(placed)
         models = available_models()
         assigned: dict[str, ast.TermStmt] = {}
         collected: dict[str, list] = {}
         info: dict[str, tuple] = {}
-        for block in blocks:
-            if block.axis is not None and block.axis.text not in axes:
-                self.error(block.axis.pos, f"errors block for '{block.axis.text}', which is not an axis",
-                           _suggest(block.axis.text, axis_names))
+        for b, block in blocks:
+            if block.axis is not None and block.axis.text not in sites:
+                self.error(block.axis.pos, f"errors block for '{block.axis.text}', which is not an axis "
+                           "or a placed body", _suggest(block.axis.text, sites))
                 continue
-            for stmt in block.terms:
-                iso = split_iso_name(stmt.name.text, axis_names)
+            for t, stmt in enumerate(block.terms):
+                iso = split_iso_name(stmt.name.text, sites)
                 if iso is None:
                     self.error(stmt.name.pos, f"'{stmt.name.text}' is not an ISO 230 error name",
                                "write E + direction (X Y Z A B C) + axis, e.g. EXX (positioning of X), "
-                               "EYX (straightness), EC0X (orientation of X: squareness)")
+                               "EYX (straightness), EC0X (orientation of X: squareness), EX0tip (placement of tip)")
                     continue
-                if iso.axis not in axes:
+                if iso.axis not in sites:
                     self.error(stmt.name.pos, f"{stmt.name.text}: '{iso.axis}' is not an axis of this machine",
-                               _suggest(iso.axis, axis_names))
+                               _suggest(iso.axis, sites))
+                    continue
+                if iso.axis in placed and not iso.is_location:
+                    self.error(stmt.name.pos, f"{stmt.name.text}: '{iso.axis}' is a fixed placement; it has no "
+                               "motion errors", f"write its location error E{iso.component}0{iso.axis}")
                     continue
                 if block.axis is not None and iso.axis != block.axis.text:
                     self.error(stmt.name.pos, f"{stmt.name.text} is a term of axis {iso.axis}, not {block.axis.text}",
@@ -309,7 +333,10 @@ class _Builder:
                                    "use `+=` to add a model to a term")
                         continue
                     assigned[stmt.name.text] = stmt
-                uses = [self.model(m, stmt, iso, axes, numbers, units, models) for m in stmt.models]
+                if iso.axis in placed and not self.constants_only(stmt):
+                    continue
+                uses = [self.model(m, stmt, iso, axes, numbers, units, models, (b, t, k), placed)
+                        for k, m in enumerate(stmt.models)]
                 entry = collected.setdefault(stmt.name.text, [[], []])
                 entry[0 if stmt.op == "=" else 1].extend(u for u in uses if u is not None)
                 info.setdefault(stmt.name.text, (iso, stmt))
@@ -317,22 +344,51 @@ class _Builder:
         for name, (first, more) in collected.items():
             iso, stmt = info[name]
             out.append(ErrorTerm(name, iso.axis, iso.component, iso.is_location, tuple(first + more),
-                                 self.loc(stmt.name.pos)))
+                                 self.where(stmt.name.pos), iso.axis in placed))
         return out
 
+    def constants_only(self, stmt: ast.TermStmt) -> bool:
+        """A fixed placement does not move: its location errors are constants (``const`` or a number)."""
+        for node in stmt.models:
+            if isinstance(node, ast.ConstNode) or (node.name.text == "const" and not node.args):
+                continue
+            self.error(node.pos, f"{stmt.name.text} is the location error of a fixed placement: a constant, "
+                       f"not '{model_text(node)}'", f"write `{stmt.name.text} = const` or a known value")
+            return False
+        return True
+
     def model(self, node, stmt: ast.TermStmt, iso, axes, numbers, units: Units,
-              models: dict[str, TermModel]) -> ModelUse | None:
+              models: dict[str, TermModel], origin: tuple[int, int, int],
+              placed: dict[str, Joint]) -> ModelUse | None:
         translational = iso.component in "XYZ"
         term_unit = units.term_unit(translational)
+        text = model_text(node)
+        if iso.axis in placed:  # a constant (checked by constants_only); no position to be a function of
+            info = AxisInfo(iso.axis, placed[iso.axis].kind, None, units.length, term_unit)
+            value = None
+            if isinstance(node, ast.ConstNode):
+                value = self.value(node.expr, numbers)
+                if value is None:
+                    return None
+            elif node.values is not None:
+                given = [self.value(v, numbers) for v in node.values]
+                if any(v is None for v in given):
+                    return None
+                if len(given) != 1:
+                    self.error(node.pos, f"const has 1 parameter (v), got {len(given)} values", "give [v]")
+                    return None
+                value = given[0]
+            basis = models["const"].bind((), {}, info)
+            return ModelUse("const", basis, iso.axis, None if value is None else (value,), text, self.where(node.pos),
+                            origin=origin)
         own = axes[iso.axis]
-        text = self.text(node.pos)
         if isinstance(node, ast.ConstNode):
             value = self.value(node.expr, numbers)
             if value is None:
                 return None
             info = AxisInfo(own.axis, own.kind, own.range, units.position_unit(own.kind), term_unit)
             basis = models["const"].bind((), {}, info) if "const" in models else None
-            return ModelUse("const", basis, own.axis, (value,), text, self.loc(node.pos))
+            return ModelUse("const", basis, own.axis, (value,), text, self.where(node.pos), origin=origin)
         name = node.name.text
         if name not in models:
             self.error(node.name.pos, f"unknown model '{name}'", _suggest(name, models))
@@ -391,7 +447,8 @@ class _Builder:
                            f"{variable.axis} = {reach[1]:g}", f"known values keep a term within ±{MAX_VALUE:g} "
                            "over its axis range; check the values and their units")
                 return None
-        return ModelUse(name, basis, variable.axis, values, text, self.loc(node.pos))
+        return ModelUse(name, basis, variable.axis, values, text, self.where(node.pos), tuple(args),
+                        tuple(kwargs.items()), origin)
 
     def text(self, pos: ast.Pos) -> str:
         if not (0 < pos.line <= len(self.lines)):

@@ -61,7 +61,7 @@ class ArcWords:
     incremental: bool
 
 
-def make_arc(words: ArcWords, i1: int, i2: int, start: np.ndarray, end: np.ndarray,
+def make_arc(words: ArcWords, i1: int, i2: int, start: list[float], end: list[float],
              fail: Callable[[str, str], Exception], length_per_mm: float) -> Arc:
     """The arc from ``start`` to ``end`` (file units) in the plane of axes ``i1``, ``i2``.
 
@@ -109,14 +109,18 @@ def make_arc(words: ArcWords, i1: int, i2: int, start: np.ndarray, end: np.ndarr
 
 @dataclass
 class Move:
-    """One programmed move: its source line and tokens, rapid or not, start and end (file units), arc or None."""
+    """One programmed move: its source line and tokens, rapid or not, start and end (file units), arc or None.
+
+    ``from_known``: False for a rapid from a start the program has not given (then ``start`` is ``end``: only the
+    end is compensated, and every axis is written)."""
 
     line: int
     tokens: list[Token]
     rapid: bool
-    start: np.ndarray
-    end: np.ndarray
+    start: list[float]
+    end: list[float]
     arc: Arc | None = None
+    from_known: bool = True
 
 
 class Paths:

@@ -7,7 +7,7 @@ program of any length is rewritten in bounded memory.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 
 import numpy as np
 
@@ -29,15 +29,18 @@ class Rewriter:
     """Rewrites one program for one machine at given error values (see the package docstring)."""
 
     def __init__(self, machine: Machine, values: Mapping[str, float] | None = None, tol_um: float = 0.5,
-                 model: str = "exact", mode: str = "position"):
+                 model: str = "exact", mode: str = "position", start: Mapping[str, float] | None = None,
+                 g28: Mapping[str, float] | None = None):
         self.machine = machine
         self.tol_um = tol_um
         self.model = NodeModel(machine, dict(values or {}), model, mode)
+        self.start = dict(start or {})
+        self.g28 = dict(g28 or {})
 
-    def rewrite(self, lines: Iterable[str], path: str, emit: Callable[[str], None]) -> dict:
-        """Rewrite ``lines`` (without newlines), passing each output line to ``emit``; returns a summary
-        (moves, segments, largest correction in µm)."""
-        run = _Run(self, path, emit)
+    def rewrite(self, lines: Iterable[str], path: str, summary: dict | None = None) -> Iterator[list[str]]:
+        """Rewrite ``lines`` (without newlines): yields the output lines block by block; when done, ``summary``
+        holds moves, segments and the largest correction in µm."""
+        run = _Run(self, path)
         block: list[Line] = []
         n_moves = 0
         for number, raw in enumerate(lines, start=1):
@@ -45,38 +48,36 @@ class Rewriter:
             block.append(line)
             n_moves += line.move is not None
             if n_moves >= BLOCK_MOVES or len(block) >= BLOCK_LINES:
-                run.flush(block)
+                yield run.flush(block)
                 block, n_moves = [], 0
-        run.flush(block)
-        return {"moves": run.moves, "segments": run.segments,
-                "largest_correction_um": run.largest / run.interpreter.units.length_per_mm * 1000.0}
+        yield run.flush(block)
+        if summary is not None:
+            summary.update(moves=run.moves, segments=run.segments,
+                           largest_correction_um=run.largest / run.interpreter.units.length_per_mm * 1000.0)
 
 
 class _Run:
     """The state of one rewrite that lasts from block to block."""
 
-    def __init__(self, rewriter: Rewriter, path: str, emit: Callable[[str], None]):
+    def __init__(self, rewriter: Rewriter, path: str):
         self.rewriter = rewriter
         self.path = path
-        self.emit = emit
-        self.interpreter = Interpreter(rewriter.machine, path)
-        self.writer = Writer(self.interpreter.units)
+        self.interpreter = Interpreter(rewriter.machine, path, rewriter.start, rewriter.g28)
+        self.writer = Writer(self.interpreter.units, self.interpreter.position)
         n = len(self.interpreter.axes)
         self.directions = np.ones(n)
         self.previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self.started = False
         self.moves = 0
         self.segments = 0
         self.largest = 0.0
 
-    def flush(self, block: list[Line]) -> None:
-        """Compensate and write the lines of one block."""
+    def flush(self, block: list[Line]) -> list[str]:
+        """The output lines of one block."""
         moves = [line.move for line in block if line.move is not None]
         if not moves:
             for line in block:
                 self.writer.follow(line)
-                self.emit(line.text)
-            return
+            return [line.text for line in block]
         units = self.interpreter.units
         paths = Paths(moves, len(units.axes))
         pcs = pieces(paths, len(moves), self.directions)
@@ -91,9 +92,11 @@ class _Run:
         self.previous = (paths.at(np.array([len(moves) - 1]), np.array([1.0]))[0], pcs.directions[-1], nodes.q[end])
         self.largest = max(self.largest, nodes.largest)
         self.moves += len(moves)
-        self._write(block, pcs.move, nodes)
+        return self._write(block, pcs.move, nodes)
 
-    def _write(self, block: list[Line], piece_move: np.ndarray, nodes: Nodes) -> None:
+    def _write(self, block: list[Line], piece_move: np.ndarray, nodes: Nodes) -> list[str]:
+        out: list[str] = []
+        emit = out.append
         inches = {line.inch for line in block if line.move is not None}
         ticks = {inch: self.writer.ticks(nodes.q, np.full(len(nodes.q), inch)).tolist() for inch in inches}
         q = nodes.q.tolist()
@@ -104,27 +107,32 @@ class _Run:
             self.writer.follow(line)
             move = line.move
             if move is None:
-                self.emit(line.text)
+                emit(line.text)
                 continue
             code = "G0" if move.rapid else "G1"
             t = ticks[line.inch]
             first = True
-            for p in range(bounds[index], bounds[index + 1]):
-                for k, node in enumerate(nodes.per_piece[p].tolist()):
+            programmed = frozenset(self.interpreter.index[w.letter] for w in move.tokens
+                                   if w.kind == "word" and w.letter in GCODE_AXES)
+            last = bounds[index + 1] - 1
+            for p in range(bounds[index], last + 1):
+                piece_nodes = nodes.per_piece[p].tolist()
+                for k, node in enumerate(piece_nodes):
                     # a piece's first node repeats where the machine is: it moves only if the approach directions
-                    # changed (backlash take-up); before the program's first move the position is unknown
-                    if k == 0 and not self.started:
+                    # changed (backlash take-up), or to the corrected start; a rapid from an unknown start has none
+                    if k == 0 and not move.from_known:
                         continue
-                    words = self.writer.axis_words(t[node], q[node])
+                    end = p == last and k == len(piece_nodes) - 1
+                    words = self.writer.axis_words(t[node], q[node], programmed if end else frozenset())
                     if not words:
                         continue
                     if first:
-                        self.emit(first_line(move.tokens, code, words, move.line))
+                        emit(first_line(move.tokens, code, words, move.line))
                         first = False
                     else:
-                        self.emit(f"{code} {' '.join(words)} (line {move.line})")
+                        emit(f"{code} {' '.join(words)} (line {move.line})")
                     self.segments += 1
-                self.started = True
             if first:  # nothing to move (corrected target equals the current output): keep the line's other words
-                self.emit(first_line(move.tokens, code, [], move.line))
+                emit(first_line(move.tokens, code, [], move.line))
             index += 1
+        return out
