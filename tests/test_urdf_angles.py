@@ -1,5 +1,6 @@
 """Angles as URDF files write them (π/2 as 1.57079632679): the derivation is as small as with round angles, and
-the poses are those of the literal angles (checked against the independent reference, tests/reference.py).
+the exact chain's poses are those of the literal angles (checked against the independent reference,
+tests/reference.py), within 1e-8 mm of the derived nominal.
 
 kr5 is restated in rad, once with URDF-style angles and once with exact ``pi`` multiples."""
 
@@ -48,7 +49,11 @@ def test_urdf_angles_give_the_poses_of_the_angles_as_written():
     package = ExactModel(machine).poses({a: np.array([r[a] for r in rows]) for a in machine.axis_names}, errors=False)
     for k, row in enumerate(rows):
         expected = ref.pose(literal, {a: np.degrees(v) for a, v in row.items()})
-        assert np.abs(package[k] - expected).max() < 1e-8  # mm (the arm reaches ~1 m)
+        assert np.abs(package[k] - expected).max() < 1e-9  # mm (the arm reaches ~1 m)
+    # the derived (first-order) nominal takes the turns as exact multiples of 90°: 5e-12 rad apart
+    nominal = sp.lambdify([sp.Symbol(a, real=True) for a in machine.axis_names], derive(machine).nominal[:3, 3], "numpy")
+    derived = np.array([np.ravel(nominal(*[r[a] for a in machine.axis_names])) for r in rows])
+    assert 0 < np.abs(derived - package[:, :3, 3]).max() < 1e-8
 
 
 def test_an_angle_off_a_round_one_is_kept_as_written():

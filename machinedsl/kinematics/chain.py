@@ -63,11 +63,13 @@ def turn_angle(angle: sp.Expr) -> sp.Expr:
     return k * sp.pi / 12 if abs(x - k * _STEP) <= SNAP_RAD else angle
 
 
-def placement_matrix(joint: Joint, units_angle_to_rad: sp.Expr) -> sp.ImmutableMatrix:
-    """``Trans(at) · Rot(turn...)`` with the turn angles converted to rad (``turn_angle``)."""
+def placement_matrix(joint: Joint, units_angle_to_rad: sp.Expr, as_written: bool = False) -> sp.ImmutableMatrix:
+    """``Trans(at) · Rot(turn...)`` with the turn angles converted to rad: as the derivation takes them
+    (``turn_angle``), or exactly as written (``as_written``, for the numeric exact model)."""
     m = translation(joint.at)
     for axis, angle in joint.turn:
-        m = m * rotation(_AXES[axis], turn_angle(angle * units_angle_to_rad))
+        rad = angle * units_angle_to_rad
+        m = m * rotation(_AXES[axis], rad if as_written else turn_angle(rad))
     return sp.ImmutableMatrix(m)
 
 

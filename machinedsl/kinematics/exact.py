@@ -13,6 +13,7 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
+from machinedsl.kinematics.chain import placement_matrix
 from machinedsl.kinematics.context import Context, context_of
 from machinedsl.kinematics.inputs import normalize_inputs
 from machinedsl.kinematics.transforms import (
@@ -23,7 +24,7 @@ from machinedsl.kinematics.transforms import (
     np_translation,
     np_xyz_matrix,
 )
-from machinedsl.model import Machine, Side
+from machinedsl.model import JointKind, Machine, Side
 
 
 def _lambdify(expr: sp.Expr, symbols: list[sp.Symbol]):
@@ -45,14 +46,15 @@ class ExactModel:
     def __init__(self, source: Machine | Context):
         self.context = context_of(source)
         self.machine = machine = self.context.machine
-        chains = self.context.chains
         params = list(self.context.param_symbols)
         self._param_names = [p.name for p in machine.params]
-        # the constant placement of each joint, as functions of the params
+        # the constant placement of each joint, as functions of the params; its turns exactly as written (the
+        # symbolic derivation takes near-round angles as round ones, ``chain.turn_angle``: 1e-9 rad at most)
         self._placement = {}
+        f = machine.units.angle_to_rad
         for joint in machine.joints:
-            place = chains.placement(joint.body)
-            if place is not None:
+            place = placement_matrix(joint, f, as_written=True) if joint.kind is not JointKind.BASE else None
+            if place is not None and place != sp.eye(4):
                 self._placement[joint.body] = [[_lambdify(e, params) for e in row] for row in place.tolist()]
         args = list(self.context.argument_symbols) + list(self.context.parameter_symbols.values())
         self._term_fn = {name: _lambdify(expr, args) for name, expr in self.context.term_values.items()}

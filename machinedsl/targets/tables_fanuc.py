@@ -134,7 +134,7 @@ def pitch_axis(errors: AxisErrors, machine: Machine, axis: str, number: int, fir
     lo, hi = axis_range(machine, axis)
     turn = is_full_turn(machine, axis)
     unit = errors.position_unit(axis)
-    detect = options.unit_deg if machine.axis(axis).kind == "rotary" else options.unit_um * 1e-3  # deg or mm
+    detect = options.unit_deg if machine.axis(axis).is_rotary else options.unit_um * 1e-3  # deg or mm
     comp, note = pitch_function(errors, axis, lo, hi, turn, detect)
     tol = float(errors.to_output(axis, errors.tol_in_axis_units(axis, options.tol)))
     if tol - detect / 2 <= 0:
