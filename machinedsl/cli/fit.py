@@ -18,7 +18,8 @@ reported; the result is refined against the exact error chain. Standard errors a
 examples:
   machinedsl fit machines/vmc3.machine tracker.csv
   machinedsl fit machines/vmc3.machine tracker.csv --json
-  machinedsl fit machines/vmc3.machine tracker.csv -o vmc3.fitted.machine"""
+  machinedsl fit machines/vmc3.machine tracker.csv -o vmc3.fitted.machine
+  machinedsl fit machines/vmc3.machine train.csv --test heldout.csv"""
 
 
 def register(sub) -> None:
@@ -30,6 +31,9 @@ def register(sub) -> None:
     p.add_argument("data", metavar="DATA.csv")
     p.add_argument("-o", "--output", metavar="FITTED.machine", help="write the machine with the fitted values")
     p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN.md §5)")
+    p.add_argument("--test", metavar="TEST.csv", nargs="+", default=[],
+                   help="held-out measurements: the fitted machine is evaluated on them (offsets fitted, nothing "
+                        "of the machine) and printed beside the training data")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")
     p.set_defaults(run=run)
 
@@ -47,12 +51,27 @@ def run(args) -> int:
     for warning in meas.warnings:  # the data's own problems, said before any result
         print(f"warning: {warning}", file=sys.stderr)
     result = fit(machine, meas)
+    text = fitted_text(result, read_original(args.file))
     if args.output:
-        atomic_write(args.output, fitted_text(result, read_original(args.file)), args.force)
+        atomic_write(args.output, text, args.force)
+    held_out = None
+    if args.test:
+        from machinedsl.identify.evaluate import evaluate, side_by_side
+        from machinedsl.language import parse_machine
+        from machinedsl.measure import read_measurement_files
+
+        fitted = parse_machine(text, args.output or args.file)
+        held_out = evaluate(fitted, [meas] + read_measurement_files(args.test, fitted))
     if args.json:
-        print(json.dumps(result.to_json(), indent=2, allow_nan=False, default=_nan_safe))
+        out = result.to_json()
+        if held_out is not None:
+            files = held_out.to_json()["files"]
+            out["train"], out["test"] = files[0], files[1:]
+        print(json.dumps(out, indent=2, allow_nan=False, default=_nan_safe))
     else:
         print("\n".join(fit_table(result)))
+        if held_out is not None:
+            print("\n" + "\n".join(side_by_side(held_out)))
         if args.output:
             print(f"\nwrote {args.output}")
     if not args.json:

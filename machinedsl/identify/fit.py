@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from machinedsl.identify import linear, shrinkage
+from machinedsl.identify import linear, shrinkage, uncertainty
 from machinedsl.identify.problem import Problem
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.measure import MEASURED, Measurements
@@ -86,6 +86,7 @@ class FitResult:
     goodness: tuple[LineGoodness, ...] = ()
     warnings: tuple[str, ...] = ()
     kept: tuple[int, ...] = ()
+    prediction: uncertainty.PredictionUncertainty | None = None
 
     @property
     def enough_data(self) -> bool:
@@ -116,6 +117,7 @@ class FitResult:
             "goodness": [g.__dict__ | {"terms": list(g.terms)} for g in self.goodness],
             "warnings": list(self.warnings),
             "enough_data": self.enough_data,
+            "prediction_uncertainty": self.prediction.to_json() if self.prediction is not None else None,
         })
 
 
@@ -261,9 +263,19 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     if dof <= 0:
         warnings.append(f"not enough data to judge ({n_obs} values for {len(sel.kept)} parameters and "
                         f"{obs.n_nuisance} instrument offsets): noise and standard errors unknown")
+    prediction = _prediction(problem, cov, x) if dof > 0 and np.all(np.isfinite(cov)) else None
     return FitResult(machine, problem, x, tuple(results), residual, _rms(problem.y_projected), _rms(residual),
                      problem.meas.n_values, dof, sigma, ident, tuple(_goodness(problem, residual, sel)),
-                     tuple(problem.meas.warnings) + tuple(warnings), tuple(int(k) for k in sel.kept))
+                     tuple(problem.meas.warnings) + tuple(warnings), tuple(int(k) for k in sel.kept), prediction)
+
+
+def _prediction(problem: Problem, cov: np.ndarray, x: np.ndarray) -> uncertainty.PredictionUncertainty:
+    """Standard uncertainty of the predicted position error at the measured poses and over the axis-range box."""
+    values = problem.values(x)
+    measured = uncertainty.position_uncertainty(problem.first_order, problem.free, cov, problem.inputs, values)
+    box = uncertainty.position_uncertainty(problem.first_order, problem.free, cov,
+                                           shrinkage.box_inputs(problem.machine, problem.inputs), values)
+    return uncertainty.summary(measured, box)
 
 
 def _exact_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection, x: np.ndarray,

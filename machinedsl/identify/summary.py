@@ -28,6 +28,11 @@ def fit_table(result: FitResult) -> list[str]:
             out.append(f"  {p.term:<8}{p.model:<10}{p.name:<6}{_g(r.value, 12)}{_g(r.std)}  {p.unit:<12}{status}")
     else:
         out.append("  nothing to fit: every model has known values")
+    if result.prediction is not None:
+        u = result.prediction
+        out += ["", f"prediction uncertainty (1 sigma of the predicted position error): rms {u.measured_rms:.3g}, "
+                    f"max {u.measured_max:.3g} um at the measured poses; rms {u.box_rms:.3g}, max {u.box_max:.3g} um "
+                    "over the axis-range box"]
     ident = result.identifiability
     cond = "inf" if ident["condition"] is None else f"{ident['condition']:.4g}"
     out += ["", f"identifiability: rank {ident['rank']} / {ident['n_params']}, condition {cond} (column-scaled)"]

@@ -1,0 +1,42 @@
+"""``machinedsl evaluate FITTED DATA...``: a fitted machine against held-out measurements (nothing of it fitted)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from machinedsl.language import load_machine
+
+ORDER = 43
+
+EPILOG = """Only the nuisances are fitted (each file's instrument offsets); the machine's values are used as
+they are (models without values count as zero). Prints, per file, the rms against the machine and against
+the nominal machine, and the mean / std / max of the position-error norm (um).
+
+examples:
+  machinedsl evaluate vmc3.fitted.machine heldout.csv
+  machinedsl evaluate vmc3.fitted.machine heldout_a.csv heldout_b.csv --json"""
+
+
+def register(sub) -> None:
+    p = sub.add_parser("evaluate", help="a fitted machine against held-out measurements",
+                       description="Evaluate a machine's known values against measurement files: only the "
+                                   "instrument offsets are fitted; rms per file and the position-error norm.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", metavar="FITTED.machine")
+    p.add_argument("data", metavar="DATA.csv", nargs="+")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from machinedsl.identify.evaluate import evaluate
+    from machinedsl.measure import read_measurement_files
+
+    machine = load_machine(args.file)
+    result = evaluate(machine, read_measurement_files(args.data, machine))
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2, allow_nan=False))
+    else:
+        print("\n".join(result.lines()))
+    return 0

@@ -1,0 +1,119 @@
+"""Held-out evaluation: a machine's known values against measurements, fitting nothing of the machine.
+
+Only the nuisances are fitted (each file's instrument offsets, DESIGN.md §4), by the same projection as ``fit``.
+Reported per file: the rms of the residual (µm; µrad for angles) against the machine and against the nominal
+machine, and the mean / std / max of the norm of the position residual at the rows measuring ex, ey, ez (µm).
+Models without values count as zero, as for ``simulate`` (and are named in a warning).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from machinedsl.identify.fit import finite
+from machinedsl.identify.problem import Problem
+from machinedsl.measure import Measurements
+from machinedsl.model import Machine
+
+
+@dataclass(frozen=True)
+class FileEvaluation:
+    """One file's held-out numbers (µm)."""
+
+    path: str
+    n_values: int
+    rms: float
+    rms_nominal: float
+    n_points: int
+    norm_mean: float
+    norm_std: float
+    norm_max: float
+
+    def to_json(self) -> dict:
+        return finite({"data": self.path, "n_values": self.n_values, "rms": self.rms, "rms_nominal": self.rms_nominal,
+                       "position_error": {"n_points": self.n_points, "mean": self.norm_mean, "std": self.norm_std,
+                                          "max": self.norm_max}})
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """``evaluate``'s result; ``to_json`` is the command's ``--json``."""
+
+    machine: Machine
+    files: tuple[FileEvaluation, ...]
+    warnings: tuple[str, ...] = ()
+
+    def to_json(self) -> dict:
+        return {"machine": self.machine.name, "files": [f.to_json() for f in self.files],
+                "warnings": list(self.warnings)}
+
+    def lines(self) -> list[str]:
+        out = [f"{self.machine.name}: held-out evaluation (instrument offsets fitted, nothing of the machine)"]
+        for f in self.files:
+            out.append(f"  {f.path}: {f.n_values} values, rms {f.rms:.4g} um (nominal machine {f.rms_nominal:.4g} um)")
+            if f.n_points:
+                out.append(f"    position error |e| over {f.n_points} points: mean {f.norm_mean:.4g}, std "
+                           f"{f.norm_std:.4g}, max {f.norm_max:.4g} um")
+        out += [f"warning: {w}" for w in self.warnings]
+        return out
+
+
+def evaluate_file(machine: Machine, meas: Measurements) -> FileEvaluation:
+    """One file against ``machine``'s known values (free parameters at 0)."""
+    problem = Problem(machine, meas)
+    x = np.zeros(len(problem.free))
+    residual = problem.residual(x, exact=True)
+    obs = problem.obs
+    rms = float(np.sqrt(np.mean(residual**2))) if obs.n else 0.0
+    rms_nominal = float(np.sqrt(np.mean(problem.y_projected**2))) if obs.n else 0.0
+    norms = position_norms(obs.row, obs.label, residual, meas.n_rows)
+    return FileEvaluation(meas.path, meas.n_values, rms, rms_nominal, len(norms),
+                          float(np.mean(norms)) if len(norms) else float("nan"),
+                          float(np.std(norms)) if len(norms) else float("nan"),
+                          float(np.max(norms)) if len(norms) else float("nan"))
+
+
+def position_norms(row: np.ndarray, label: np.ndarray, residual: np.ndarray, n_rows: int) -> np.ndarray:
+    """|(rx, ry, rz)| (µm) at every row whose ex, ey and ez are all measured."""
+    comp = np.zeros((n_rows, 3))
+    count = np.zeros(n_rows, dtype=int)
+    for k, name in enumerate(("ex", "ey", "ez")):
+        m = label == name
+        comp[row[m], k] = residual[m]
+        count[row[m]] += 1
+    full = count == 3
+    return np.sqrt(np.sum(comp[full] ** 2, axis=1))
+
+
+def evaluate(machine: Machine, files: list[Measurements]) -> Evaluation:
+    """Every file against ``machine`` (see the module docstring)."""
+    free = [p.symbol for p in machine.parameters if p.value is None]
+    warnings = [f"models without values count as zero: {', '.join(free)}"] if free else []
+    for meas in files:
+        warnings += list(meas.warnings)
+    return Evaluation(machine, tuple(evaluate_file(machine, m) for m in files), tuple(warnings))
+
+
+def side_by_side(e: Evaluation) -> list[str]:
+    """Training file first, then the held-out ones, as columns (``fit --test``)."""
+    files = e.files
+    names = ["train"] + [f"test {k}" if len(files) > 2 else "test" for k in range(1, len(files))]
+    width = 14
+
+    def row(label, cells):
+        return f"  {label:<28}" + "".join(f"{c:>{width}}" for c in cells)
+
+    def g(v):
+        return "-" if not np.isfinite(v) else f"{v:.4g}"
+
+    out = [row("", names), row("values", [str(f.n_values) for f in files]),
+           row("rms (um)", [g(f.rms) for f in files]), row("rms of the nominal machine", [g(f.rms_nominal) for f in files]),
+           row("|position error| mean (um)", [g(f.norm_mean) for f in files]),
+           row("|position error| std (um)", [g(f.norm_std) for f in files]),
+           row("|position error| max (um)", [g(f.norm_max) for f in files])]
+    for k, f in enumerate(files[1:], start=1):
+        if len(files) > 2:
+            out.append(f"  test {k}: {f.path}")
+    return out
