@@ -87,6 +87,8 @@ class FitResult:
     warnings: tuple[str, ...] = ()
     kept: tuple[int, ...] = ()
     prediction: uncertainty.PredictionUncertainty | None = None
+    #: covariance of the free parameters (``problem.free`` order), in their own units squared
+    covariance: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def enough_data(self) -> bool:
@@ -266,7 +268,8 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     prediction = _prediction(problem, cov, x) if dof > 0 and np.all(np.isfinite(cov)) else None
     return FitResult(machine, problem, x, tuple(results), residual, _rms(problem.y_projected), _rms(residual),
                      problem.meas.n_values, dof, sigma, ident, tuple(_goodness(problem, residual, sel)),
-                     tuple(problem.meas.warnings) + tuple(warnings), tuple(int(k) for k in sel.kept), prediction)
+                     tuple(problem.meas.warnings) + tuple(warnings), tuple(int(k) for k in sel.kept), prediction,
+                     cov)
 
 
 def _prediction(problem: Problem, cov: np.ndarray, x: np.ndarray) -> uncertainty.PredictionUncertainty:
