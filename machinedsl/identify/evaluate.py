@@ -1,6 +1,7 @@
 """Held-out evaluation: a machine's known values against measurements, fitting nothing of the machine.
 
-Only the nuisances are fitted (each file's instrument offsets, DESIGN.md §4), by the same projection as ``fit``.
+Only the nuisances are fitted (each file's instrument offsets, DESIGN.md §4, or the placement of each station of a
+points file), as ``fit`` fits them.
 Reported per file: the rms of the residual (µm; µrad for angles) against the machine and against the nominal
 machine, and the mean / std / max of the norm of the position residual at the rows measuring ex, ey, ez (µm).
 Models without values count as zero, as for ``simulate`` (and are named in a warning).
@@ -12,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from machinedsl.identify.fit import finite
+from machinedsl.identify.fit import finite, settled_placements
 from machinedsl.identify.problem import Problem
 from machinedsl.measure import Measurements
 from machinedsl.model import Machine
@@ -64,6 +65,8 @@ def evaluate_file(machine: Machine, meas: Measurements) -> FileEvaluation:
     """One file against ``machine``'s known values (free parameters at 0)."""
     problem = Problem(machine, meas)
     x = np.zeros(len(problem.free))
+    if meas.has_points and not meas.registered:
+        problem = settled_placements(problem, x)
     residual = problem.residual(x, exact=True)
     obs = problem.obs
     rms = float(np.sqrt(np.mean(residual**2))) if obs.n else 0.0

@@ -26,9 +26,13 @@ from machinedsl.identify import linear, shrinkage, uncertainty
 from machinedsl.identify.problem import Problem
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.measure import MEASURED, Measurements
+from machinedsl.measure.instrument import rotation_vector
+from machinedsl.measure.observations import NuisanceGroup
 from machinedsl.model import Machine, Parameter
 
 EXACT_ITERATIONS = 6
+#: refits with moved instrument placements (points files)
+PLACEMENT_ITERATIONS = 4
 #: fit → noise per group → weights, repeated (variance components)
 NOISE_ITERATIONS = 3
 
@@ -120,6 +124,7 @@ class FitResult:
             "warnings": list(self.warnings),
             "enough_data": self.enough_data,
             "prediction_uncertainty": self.prediction.to_json() if self.prediction is not None else None,
+            "placements": placement_report(self),
         })
 
 
@@ -230,7 +235,8 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     final = linear.select(a_final, raw_norms, [int(k) for k in sel.kept] +
                           [int(k) for k in sel.held]) if len(sel.kept) and problem.nonlinear.any() else sel
     cov = linear.covariance(final, sigma**2 if dof > 0 else np.nan, n_free) if shrunk is None else shrunk.cov
-    results, warnings = _parameter_results(params, x, cov, sel, shrunk)
+    placement = "instrument placement" if any(g.station >= 0 for g in obs.groups) else ""
+    results, warnings = _parameter_results(params, x, cov, sel, shrunk, placement)
     warnings += notes
     weak, pairs = linear.weak_and_correlated(final, n_free)
     names = [p.symbol for p in params]
@@ -459,14 +465,19 @@ def _exact_prior_refinement(problem: Problem, a: np.ndarray, sel: linear.Selecti
 
 
 def _parameter_results(params: list[Parameter], x: np.ndarray, cov: np.ndarray, sel: linear.Selection,
-                       shrunk: shrinkage.Shrinkage | None = None) -> tuple[list[ParameterResult], list[str]]:
+                       shrunk: shrinkage.Shrinkage | None = None,
+                       placement: str = "") -> tuple[list[ParameterResult], list[str]]:
     out, warnings = [], []
     undetermined = _undetermined(sel, shrunk)
     names = [p.symbol for p in params]
     held = {int(h) for h in sel.held}
     unobs = {int(u) for u in sel.unobservable}
     for k, p in enumerate(params):
-        if k in unobs:
+        if k in unobs and placement:
+            out.append(ParameterResult(p, 0.0, None, "aliased", (placement,)))
+            warnings.append(f"{p.symbol}: aliased with the {placement} — it acts like a move of the instrument; "
+                            "held at 0")
+        elif k in unobs:
             out.append(ParameterResult(p, 0.0, None, "not observable"))
             warnings.append(f"{p.symbol}: not observable with these data (held at 0)")
         elif k in held:
@@ -538,5 +549,94 @@ def _moves(problem: Problem, term: str, rows: np.ndarray, k6: int) -> bool:
 
 def fit(machine: Machine, meas: Measurements, exact: bool = True,
         first_order: FirstOrderModel | None = None) -> FitResult:
-    """Fit ``machine``'s free parameters to ``meas`` (see the module docstring)."""
-    return fit_problem(Problem(machine, meas, first_order), exact=exact)
+    """Fit ``machine``'s free parameters to ``meas`` (see the module docstring).
+
+    A points file in an instrument frame: the placements start from the closed-form rigid fit on the nominal
+    points; after each fit they move by the nuisance values the fit left (δθ, δt per station), and the machine is
+    fitted again, until the placements change by less than 1e-9 (rad, length unit)."""
+    problem = Problem(machine, meas, first_order)
+    result = fit_problem(problem, exact=exact)
+    if meas.has_points and not meas.registered:
+        for _ in range(PLACEMENT_ITERATIONS):
+            moved, change = _moved_placements(result.problem, result.x)
+            problem = problem.moved(moved)
+            result = fit_problem(problem, exact=exact)
+            if change < 1e-9:
+                break
+    return result
+
+
+def _placement_steps(problem: Problem, x: np.ndarray) -> list[tuple[NuisanceGroup, np.ndarray]]:
+    """(group, [δt µm ×3, δθ µrad ×3]) for each station's placement group, from the unprojected residual."""
+    groups = [g for g in problem.obs.groups if g.station >= 0]
+    if not groups:
+        return []
+    r = problem.y - problem.predict(x, exact=True)
+    return [(g, np.linalg.lstsq(g.raw, r[g.index], rcond=None)[0]) for g in groups]
+
+
+def settled_placements(problem: Problem, x: np.ndarray) -> Problem:
+    """``problem`` with its instrument placements moved until the machine at ``x`` leaves none of their error
+    (``evaluate``: the nuisances of a points file fitted exactly, the machine not at all)."""
+    for _ in range(PLACEMENT_ITERATIONS):
+        moved, change = _moved_placements(problem, x)
+        if not moved:
+            break
+        problem = problem.moved(moved)
+        if change < 1e-9:
+            break
+    return problem
+
+
+def _moved_placements(problem: Problem, x: np.ndarray):
+    to_um = float(problem.machine.units.length_to_um)
+    steps = _placement_steps(problem, x)
+    if not steps:
+        return None, 0.0
+    placements = list(problem.placements)
+    change = 0.0
+    for g, step in steps:
+        # the deviations hold the placement's own error (+δθ × p + δt): move it back by that
+        dt, dtheta = -step[:3] / to_um, -step[3:] * 1e-6
+        placements[g.station] = placements[g.station].moved(dtheta, dt)
+        change = max(change, float(np.max(np.abs(dtheta))), float(np.max(np.abs(dt))))
+    return placements, change
+
+
+def placement_report(result: FitResult) -> list[dict]:
+    """Each station's fitted placement with standard errors: the rotation vector (deg) and translation (length
+    unit) of workpiece-frame point = R·instrument point + t, std in µrad and µm.
+
+    cov = (NᵀWN)⁻¹ + G Σ Gᵀ per station: its own noise, plus how the machine parameters' uncertainty Σ moves it
+    (G = (NᵀWN)⁻¹ NᵀW A, A the station's rows of the unprojected Jacobian)."""
+    problem = result.problem
+    steps = _placement_steps(problem, result.x)
+    if not steps:
+        return []
+    to_um = float(problem.machine.units.length_to_um)
+    jac = problem.jacobian(result.x)
+    resid = result.residual
+    group = problem.noise_groups
+    sigma = np.ones(int(group.max()) + 1 if len(group) else 1)
+    for k in range(len(sigma)):
+        m = group == k
+        sigma[k] = np.sqrt(np.mean(resid[m] ** 2)) if m.any() else 1.0
+    weights = 1.0 / np.maximum(sigma[group], 1e-300) ** 2
+    out = []
+    for g, step in steps:
+        n_w = g.raw * weights[g.index, None]
+        info_inv = np.linalg.pinv(g.raw.T @ n_w)
+        gain = info_inv @ (n_w.T @ jac[g.index])
+        known = result.covariance is not None and np.all(np.isfinite(result.covariance))
+        cov = info_inv + (gain @ result.covariance @ gain.T if known else 0.0)
+        placement = problem.placements[g.station].moved(-step[3:] * 1e-6, -step[:3] / to_um)
+        # t' = Rot(δθ)·t + δt: the translation's uncertainty includes the rotation's about the workpiece origin
+        tx = placement.translation * to_um * 1e-6  # µm per µrad
+        skew = np.array([[0, -tx[2], tx[1]], [tx[2], 0, -tx[0]], [-tx[1], tx[0], 0]])
+        to_t = np.block([[np.eye(3), -skew], [np.zeros((3, 3)), np.eye(3)]])
+        std = np.sqrt(np.clip(np.diag(to_t @ cov @ to_t.T), 0.0, None))
+        out.append({"data": problem.meas.path, "station": problem.resolved.stations[g.station],
+                    "rotation_deg": list(np.degrees(rotation_vector(placement.rotation))),
+                    "translation": list(placement.translation),
+                    "std_rotation_urad": list(std[3:]), "std_translation_um": list(std[:3])})
+    return out

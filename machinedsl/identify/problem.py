@@ -11,10 +11,13 @@ from functools import cached_property
 
 import numpy as np
 
+from machinedsl.errors import MachineDSLError
 from machinedsl.identify.linear import column_norms
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.kinematics.exact import ExactModel
 from machinedsl.measure import Measurements, Observations, observations
+from machinedsl.measure.instrument import Placement, deviations, initial_placements
+from machinedsl.measure.observations import Resolved
 from machinedsl.model import Machine, Parameter
 
 #: observations per block when assembling the Jacobian (keeps temporaries in cache)
@@ -28,6 +31,8 @@ class Problem:
     machine: Machine
     meas: Measurements
     first_order: FirstOrderModel | None = None
+    placements: list[Placement] | None = None  # per station of a points file (None: the closed-form start)
+    exact_model: ExactModel | None = None
 
     def __post_init__(self) -> None:
         if self.first_order is None:
@@ -37,7 +42,30 @@ class Problem:
 
     @cached_property
     def obs(self) -> Observations:
-        return observations(self.meas)
+        return observations(self.meas, self.resolved)
+
+    @cached_property
+    def resolved(self) -> Resolved | None:
+        """A points file's deviations: measured minus nominal at the current placements (module
+        ``measure.instrument``); None for a file of deviations."""
+        meas = self.meas
+        if not meas.has_points:
+            return None
+        _check_instrument(self.machine, meas)
+        stations = meas.stations
+        index = np.array([stations.index(s) for s in meas.station.tolist()], dtype=int)
+        nominal = self.exact.poses(self.inputs, errors=False)
+        placements = self.placements
+        if placements is None:
+            if meas.registered:
+                placements = [Placement(np.eye(3), np.zeros(3)) for _ in stations]
+            else:
+                placements = initial_placements(meas.points, index, len(stations), nominal[:, :3, 3])
+        self.placements = placements
+        to_um = float(self.machine.units.length_to_um)
+        values, _ = deviations(meas.points, meas.quaternions, index, placements, nominal, to_um)
+        # the placement's columns at the nominal points: the same linearisation point as the model's design
+        return Resolved(values, nominal[:, :3, 3], index, stations, to_um)
 
     @cached_property
     def position_mask(self) -> np.ndarray:
@@ -66,7 +94,11 @@ class Problem:
 
     @cached_property
     def exact(self) -> ExactModel:
-        return ExactModel(self.machine)
+        return self.exact_model if self.exact_model is not None else ExactModel(self.machine)
+
+    def moved(self, placements: list[Placement]) -> Problem:
+        """The same problem with other instrument placements (the models are shared, not rebuilt)."""
+        return Problem(self.machine, self.meas, self.first_order, placements, self.exact)
 
     @cached_property
     def y(self) -> np.ndarray:
@@ -186,3 +218,21 @@ class Problem:
 
     def residual(self, x: np.ndarray, exact: bool = True) -> np.ndarray:
         return self.obs.project(self.y - self.predict(x, exact))
+
+
+def _check_instrument(machine: Machine, meas: Measurements) -> None:
+    """The instrument's body must be the workpiece or fixed to it (its placement then absorbs the fixed joints)."""
+    body = meas.instrument or machine.workpiece
+    if body == machine.workpiece:
+        return
+    a = {j.body for j in machine.chain_to(body)}
+    b = {j.body for j in machine.chain_to(machine.workpiece)}
+    moving = [j.axis for j in machine.chain_to(body) + machine.chain_to(machine.workpiece)
+              if j.body in a ^ b and j.is_axis]
+    where = f"{meas.path}:{meas.instrument_line}"
+    if moving:
+        raise MachineDSLError(f"{where}: the instrument on {body} moves relative to the workpiece (axes "
+                              f"{', '.join(dict.fromkeys(moving))}) — measure from the workpiece body or one fixed to it")
+    if meas.registered:
+        raise MachineDSLError(f"{where}: a registered instrument must give its readings in the workpiece frame — "
+                              f"write '# instrument: on {machine.workpiece}' or leave the placement to be fitted")

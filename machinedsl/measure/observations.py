@@ -25,6 +25,8 @@ class NuisanceGroup:
     index: np.ndarray
     basis: np.ndarray  # (len(index), k)
     columns: tuple[str, ...]
+    raw: np.ndarray | None = None  # (len(index), k) the unknowns' own columns, when not offsets or u-readings
+    station: int = -1  # the instrument station of a placement group
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,8 @@ class Observations:
 
 
 def _raw_columns(g: NuisanceGroup, obs: Observations) -> np.ndarray:
+    if g.raw is not None:
+        return g.raw
     if g.columns == ("offset",):
         return np.ones((len(g.index), 1))
     u = obs.weight[g.index, :3]
@@ -118,22 +122,52 @@ def _by_line(lines: np.ndarray) -> list[tuple[str, np.ndarray]]:
     return [groups[j] for j in np.argsort(first)]
 
 
-def observations(meas: Measurements) -> Observations:
-    """Flatten ``meas`` into observations with their nuisance groups."""
-    if meas.has_points:  # measured minus nominal needs the kinematics and the instrument's placement
-        raise MachineDSLError(f"{meas.path}: measured points (x, y, z) cannot be fitted yet — give the deviations "
-                              "ex, ey, ez")
+#: the placement unknowns of a station: translation (µm) and rotation (µrad) of the instrument frame
+PLACEMENT_COLUMNS = ("dx", "dy", "dz", "rx", "ry", "rz")
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """A points file's deviations at the current placements (``measure.instrument.deviations``)."""
+
+    values: np.ndarray  # (n_rows, 6) µm / µrad
+    body_points: np.ndarray  # (n_rows, 3) where the placement's columns are taken: the nominal points, length unit
+    station_index: np.ndarray  # (n_rows,) int
+    stations: tuple[str, ...]
+    length_to_um: float
+
+
+def _placement_groups(resolved: Resolved, row: np.ndarray, weight: np.ndarray, path: str) -> list[NuisanceGroup]:
+    """One group of six unknowns per station: d(obs)/dδt = w_pos, d(obs)/dδθ = p × w_pos + w_rot."""
+    out = []
+    for k, station in enumerate(resolved.stations):
+        index = np.flatnonzero(resolved.station_index[row] == k)
+        w = weight[index]
+        p = resolved.body_points[row[index]]
+        raw = np.column_stack([w[:, :3], np.cross(p, w[:, :3]) * resolved.length_to_um * 1e-6 + w[:, 3:]])
+        name = f"instrument placement{f' (station {station})' if station else ''} of {path}"
+        out.append(NuisanceGroup(name, index, _orthonormal(raw), PLACEMENT_COLUMNS, raw, k))
+    return out
+
+
+def observations(meas: Measurements, resolved: Resolved | None = None) -> Observations:
+    """Flatten ``meas`` into observations with their nuisance groups (a points file: with its ``resolved``
+    deviations, one placement group per station unless registered)."""
+    if meas.has_points and resolved is None:  # measured minus nominal needs the kinematics and the placement
+        raise MachineDSLError(f"{meas.path}: measured points (x, y, z) need the machine's nominal poses: fit them "
+                              "through machinedsl.identify (Problem)")
+    measured = resolved.values if resolved is not None else meas.values
     rows, weights, values, labels, keys = [], [], [], [], []
     n = meas.n_rows
     for k, col in enumerate(MEASURED):
-        given = np.flatnonzero(np.isfinite(meas.values[:, k]))
+        given = np.flatnonzero(np.isfinite(measured[:, k]))
         if not len(given):
             continue
         w = np.zeros((len(given), 6))
         w[:, k] = 1.0
         rows.append(given)
         weights.append(w)
-        values.append(meas.values[given, k])
+        values.append(measured[given, k])
         labels.append(np.full(len(given), col, dtype=object))
         keys.append(col)
     given = np.flatnonzero(np.isfinite(meas.e))
@@ -150,6 +184,10 @@ def observations(meas: Measurements) -> Observations:
     value = np.concatenate(values) if values else np.zeros(0)
     label = np.concatenate(labels) if labels else np.zeros(0, dtype=object)
     groups: list[NuisanceGroup] = []
+    if resolved is not None:
+        if not meas.registered and n:
+            groups = _placement_groups(resolved, row, weight, meas.path)
+        return Observations(row, weight, value, label, tuple(groups))
     if not meas.registered and n:
         start = 0
         for col, block in zip(keys, rows):
