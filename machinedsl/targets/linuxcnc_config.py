@@ -1,0 +1,123 @@
+"""Target ``linuxcnc-config``: a complete LinuxCNC 2.9 configuration that runs the machine as a simulator with the
+volumetric compensation live (the ``linuxcnc-hal`` component on the servo thread, through external offsets).
+
+Written: ``<name>.ini`` (trivkins, one joint per axis in XYZABCUVW order, the machine's axis names and ranges as
+soft limits, external offsets on every compensated axis), ``<name>_sim.hal`` (motion controller, joints looped
+back, estop and tool-change loopbacks), ``<name>_comp.hal`` and ``<name>_comp.comp`` (the ``linuxcnc-hal``
+target's files), ``<name>.tbl`` (tool table) and ``README.md`` (how to run it, and how to drop the component
+into an existing configuration instead).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from machinedsl.errors import MachineDSLError
+from machinedsl.model import Machine
+from machinedsl.targets.base import GenOptions
+from machinedsl.targets.code import CodeTarget
+from machinedsl.targets.hal import HalTarget
+from machinedsl.targets.printers import float_literal
+
+#: LinuxCNC's axis letters, in the order trivkins numbers joints here
+AXIS_LETTERS = "XYZABCUVW"
+LINEAR_UNITS = {"mm": "mm", "in": "inch"}
+ANGULAR_UNITS = {"deg": "degree", "rad": "radian"}
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """The simulator's motion settings (per axis: velocity in units/s, acceleration in units/s²)."""
+
+    servo_period_ns: int = 1_000_000
+    linear_velocity: float = 50.0  # mm/s (or in/s) per linear axis
+    linear_acceleration: float = 500.0
+    angular_velocity: float = 90.0  # deg/s (or rad/s) per rotary axis
+    angular_acceleration: float = 900.0
+    offset_av_ratio: float = 0.1  # share of velocity and acceleration reserved for the external offsets
+    limit_margin: float = 1.0  # soft limits beyond the machine's range (axis units): room for the offsets there
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One LinuxCNC axis and its joint, as the INI states it."""
+
+    letter: str
+    joint: int
+    kind: str  # LINEAR / ANGULAR
+    low: str  # soft limits of the axis and its joint: the range widened by SimSettings.limit_margin
+    high: str
+    home: str
+    velocity: str
+    acceleration: str
+    compensated: bool
+
+
+def config_axes(machine: Machine, compensated: list[str], sim: SimSettings) -> list[Axis]:
+    """The machine's axes as LinuxCNC axes, joints numbered in XYZABCUVW order; refuses what LinuxCNC cannot name."""
+    bad = [a for a in machine.axis_names if a not in AXIS_LETTERS]
+    if bad:
+        raise MachineDSLError(f"{machine.name}: cannot generate linuxcnc-config: axes {', '.join(bad)} are not "
+                              f"LinuxCNC axis letters ({', '.join(AXIS_LETTERS)}) — rename them in the machine file")
+    unbounded = [a for a in machine.axis_names if machine.axis(a).range is None]
+    if unbounded:
+        raise MachineDSLError(f"{machine.name}: cannot generate linuxcnc-config: axes {', '.join(unbounded)} have "
+                              f"no range; LinuxCNC needs their limits — write `range LO .. HI` on them")
+    out = []
+    for k, letter in enumerate(sorted(machine.axis_names, key=AXIS_LETTERS.index)):
+        joint = machine.axis(letter)
+        linear = joint.kind == "linear"
+        low, high = (float(v) for v in joint.range)
+        margin = sim.limit_margin if joint.kind == "linear" else 0.0
+        out.append(Axis(
+            letter=letter, joint=k, kind="LINEAR" if linear else "ANGULAR",
+            low=float_literal(low - margin), high=float_literal(high + margin),
+            home=float_literal(min(max(0.0, low), high)),
+            velocity=float_literal(sim.linear_velocity if linear else sim.angular_velocity),
+            acceleration=float_literal(sim.linear_acceleration if linear else sim.angular_acceleration),
+            compensated=letter in compensated))
+    return out
+
+
+def units(machine: Machine) -> tuple[str, str]:
+    """LinuxCNC's names of the file's length and angle units (refused when LinuxCNC has none)."""
+    u = machine.units
+    if u.length not in LINEAR_UNITS or u.angle not in ANGULAR_UNITS:
+        raise MachineDSLError(f"{machine.name}: cannot generate linuxcnc-config: LinuxCNC works in "
+                              f"{' or '.join(LINEAR_UNITS)} and {' or '.join(ANGULAR_UNITS)}, the file in "
+                              f"{u.length} / {u.angle} — write `units length mm, angle deg`")
+    return LINEAR_UNITS[u.length], ANGULAR_UNITS[u.angle]
+
+
+class LinuxCNCConfig(CodeTarget):
+    name = "linuxcnc-config"
+    summary = ("complete LinuxCNC simulator configuration (INI, HAL, tool table) with the compensation component "
+               "live through external offsets; README on dropping it into an existing configuration")
+    template_folder = "linuxcnc-config"
+    identifier_language = "c"
+    sim = SimSettings()
+
+    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+        hal = HalTarget()
+        ctx = hal.hal_context(machine, options)
+        linear_units, angular_units = units(machine)
+        axes = config_axes(machine, ctx["linear"], self.sim)
+        ctx.update(
+            banner_md=self.banner(machine, "<!-- ", " -->"),
+            banner_tbl=self.banner(machine, ";"),
+            config_axes=axes,
+            coordinates="".join(a.letter for a in axes),
+            linear_units=linear_units,
+            angular_units=angular_units,
+            sim=self.sim,
+            offset_av_ratio=float_literal(self.sim.offset_av_ratio),
+            max_linear_velocity=float_literal(self.sim.linear_velocity),
+            limit_margin=float_literal(self.sim.limit_margin),
+        )
+        files = hal.component_files(ctx)  # the eoffset INI settings are in the INI itself
+        env = self.environment()
+        files[f"{machine.name}.ini"] = env.get_template("machine.ini.j2").render(ctx)
+        files[f"{machine.name}_sim.hal"] = env.get_template("sim.hal.j2").render(ctx)
+        files[f"{machine.name}.tbl"] = env.get_template("tool.tbl.j2").render(ctx)
+        files["README.md"] = env.get_template("README.md.j2").render(ctx)
+        return files
