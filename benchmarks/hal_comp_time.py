@@ -26,7 +26,7 @@ from rtapi_user import give_to_user, realtime_lock, user, user_folder  # noqa: E
 
 from machinedsl.language import parse_machine  # noqa: E402
 from machinedsl.resources import machine_path  # noqa: E402
-from machinedsl.targets import GenOptions, available_targets  # noqa: E402
+from machinedsl.targets import available_targets  # noqa: E402
 
 READS = 200
 TSC = r"""
@@ -57,7 +57,8 @@ def measure(name: str) -> tuple[list[float], float, list[float], float]:
     text = machine_path(name).read_text().replace(f"machine {name} ", f"machine bench_{name} ", 1)
     m = parse_machine(text, f"bench_{name}.machine")
     values = {p.symbol: 0.01 * (1 + k % 7) * (-1) ** k for k, p in enumerate(m.parameters)}
-    files = available_targets()["linuxcnc-hal"].render(m, GenOptions(values=values))
+    target = available_targets()["linuxcnc-hal"]
+    files = target.render(m, target.Options(values=values))
     inst = f"bench-{name.replace('_', '-')}-comp.0"
     lines = ["loadrt threads name1=servo period1=1000000", f"loadrt {m.name}_comp", "loadrt sum2 count=1",
              f"addf {inst} servo", "addf sum2.0 servo"]

@@ -29,7 +29,7 @@ class Param:
 
     name: str
     value: float
-    location: Location | None = None
+    location: Location | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,7 @@ class Joint:
     axis: str | None = None
     direction: tuple[sp.Expr, sp.Expr, sp.Expr] | None = None
     range: tuple[float, float] | None = None
-    location: Location | None = None
+    location: Location | None = field(default=None, compare=False)
 
     @property
     def is_axis(self) -> bool:
@@ -62,6 +62,10 @@ class ModelUse:
 
     ``variable`` is the axis whose position the model is a function of (the term's own axis
     unless ``of=`` says otherwise). ``values`` are known parameter values, or None when fitted.
+    ``args``/``kwargs`` are the model's arguments as written (numbers; ``of=`` not among them), ``text``
+    the use printed canonically. ``origin`` indexes the syntax node it was built from
+    (statement, term, model) so structural edits can find it; it, like ``location``, is not part of
+    the meaning (equality ignores both).
     """
 
     model: str
@@ -69,7 +73,10 @@ class ModelUse:
     variable: str
     values: tuple[float, ...] | None = None
     text: str = ""
-    location: Location | None = None
+    location: Location | None = field(default=None, compare=False)
+    args: tuple[float, ...] = ()
+    kwargs: tuple[tuple[str, float], ...] = ()
+    origin: tuple[int, int, int] | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -77,7 +84,9 @@ class ErrorTerm:
     """An ISO 230-1/-7 error term: ``E`` + component + [``0``] + axis, the sum of its models.
 
     Translational components (X, Y, Z) are in the file's error unit (µm by default), rotational
-    ones (A, B, C) in its tilt unit (µrad by default).
+    ones (A, B, C) in its tilt unit (µrad by default). A location error of a fixed placement
+    (``EX0tip``: the tool, the workpiece, a ``fixed`` body or the base) has ``placement`` True and
+    the body's name in ``axis``; it is a constant inserted right after the body's placement P.
     """
 
     name: str
@@ -85,7 +94,8 @@ class ErrorTerm:
     component: str
     is_location: bool
     models: tuple[ModelUse, ...]
-    location: Location | None = None
+    location: Location | None = field(default=None, compare=False)
+    placement: bool = False
 
     @property
     def index(self) -> int:
@@ -120,7 +130,12 @@ class Parameter:
 
 @dataclass(frozen=True)
 class Machine:
-    """A machine: its tree of joints (one per body), params and error terms, in file order."""
+    """A machine: its tree of joints (one per body), params and error terms, in file order.
+
+    ``syntax`` is the syntax tree it was built from (``machinedsl.language.ast.MachineNode``), kept so that
+    structural edits (``machinedsl.language.extend``, ``with_values``) rebuild from data, never from text.
+    Source, path, syntax and the locations inside are not part of the meaning: equality ignores them.
+    """
 
     name: str
     title: str
@@ -130,6 +145,7 @@ class Machine:
     terms: tuple[ErrorTerm, ...]
     source: str = field(default="", repr=False, compare=False)
     path: str = field(default="<string>", compare=False)
+    syntax: object = field(default=None, repr=False, compare=False)
 
     # ---- the tree -------------------------------------------------------------------------
     @cached_property
@@ -185,7 +201,14 @@ class Machine:
         return "common" if body == self.base else "none"
 
     def axis_side(self, axis: str) -> str:
-        return self.side(self.axis(axis).body)
+        """The side of an axis, or of a fixed placement's body (the site of a placement error such as EX0tip)."""
+        return self.side(self.axis(axis).body if axis in self.axis_names else axis)
+
+    @cached_property
+    def placement_bodies(self) -> tuple[str, ...]:
+        """Bodies placed without an axis (base, fixed, workpiece, tool) whose name is no axis's: the sites
+        a placement error (``EX0tip``) may name, in file order."""
+        return tuple(j.body for j in self.joints if not j.is_axis and j.body not in self.axis_names)
 
     def children(self, body: str) -> tuple[Joint, ...]:
         return tuple(j for j in self.joints if j.parent == body)

@@ -12,11 +12,11 @@ external offsets) and ``<name>_eoffset.ini`` (the INI settings), with the sign c
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass
 
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
 from machinedsl.targets.c import CTarget
+from machinedsl.targets.options import COptions, Options, check_order, order_option
 from machinedsl.targets.printers import float_literal
 
 #: |velocity| (file length unit per s) above which the direction of travel of a direction-dependent axis flips
@@ -33,14 +33,27 @@ def hal_name(name: str) -> str:
     return pin_name(name).replace("_", "-")
 
 
+@dataclass(frozen=True)
+class HalOptions(Options):
+    """The component always takes its parameters as HAL parameters (runtime) and computes in double."""
+
+    order: int = order_option()
+
+    def check(self) -> None:
+        super().check()
+        check_order(self.order)
+
+
 class HalTarget(CTarget):
     name = "linuxcnc-hal"
     summary = "LinuxCNC HAL component <name>_comp (.comp for halcompile) + HAL/INI wiring to external offsets"
     template_folder = "linuxcnc-hal"
+    Options = HalOptions
+    files = ("{name}_comp.comp", "{name}_comp.hal", "{name}_eoffset.ini")
 
-    def hal_context(self, machine: Machine, options: GenOptions) -> dict:
+    def hal_context(self, machine: Machine, options: HalOptions) -> dict:
         """What the component and its wiring are rendered from (shared with ``linuxcnc-config``)."""
-        options = replace(options, runtime_params=True, float32=False)
+        options = COptions(values=options.values, order=options.order, runtime_params=True, float32=False)
         ctx = self.c_context(machine, options, prefix="v_")
         comp = f"{machine.name}_comp"
         hal_comp = comp.replace("_", "-")
@@ -77,7 +90,7 @@ class HalTarget(CTarget):
         return {f"{ctx['name']}_comp.comp": env.get_template("comp.comp.j2").render(ctx),
                 f"{ctx['name']}_comp.hal": env.get_template("comp.hal.j2").render(ctx)}
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: HalOptions) -> dict[str, str]:
         ctx = self.hal_context(machine, options)
         files = self.component_files(ctx)
         files[f"{machine.name}_eoffset.ini"] = self.environment().get_template("eoffset.ini.j2").render(ctx)

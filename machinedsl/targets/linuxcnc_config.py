@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
-from machinedsl.targets.base import GenOptions
 from machinedsl.targets.code import CodeTarget
-from machinedsl.targets.hal import HalTarget
+from machinedsl.targets.hal import HalOptions, HalTarget
+from machinedsl.targets.options import option
 from machinedsl.targets.printers import float_literal
 
 #: LinuxCNC's axis letters, in the order trivkins numbers joints here
@@ -26,16 +26,30 @@ ANGULAR_UNITS = {"deg": "degree", "rad": "radian"}
 
 
 @dataclass(frozen=True)
-class SimSettings:
-    """The simulator's motion settings (per axis: velocity in units/s, acceleration in units/s²)."""
+class ConfigOptions(HalOptions):
+    """The component's options, and the simulator's motion settings (per axis, in the file's units)."""
 
-    servo_period_ns: int = 1_000_000
-    linear_velocity: float = 50.0  # mm/s (or in/s) per linear axis
-    linear_acceleration: float = 500.0
-    angular_velocity: float = 90.0  # deg/s (or rad/s) per rotary axis
-    angular_acceleration: float = 900.0
-    offset_av_ratio: float = 0.1  # share of velocity and acceleration reserved for the external offsets
-    limit_margin: float = 1.0  # soft limits beyond the machine's range (axis units): room for the offsets there
+    servo_period: int = option(1_000_000, "servo thread period, ns")
+    linear_velocity: float = option(50.0, "maximum velocity of each linear axis, length unit/s")
+    linear_acceleration: float = option(500.0, "maximum acceleration of each linear axis, length unit/s^2")
+    angular_velocity: float = option(90.0, "maximum velocity of each rotary axis, angle unit/s")
+    angular_acceleration: float = option(900.0, "maximum acceleration of each rotary axis, angle unit/s^2")
+    offset_av_ratio: float = option(0.1, "share of velocity and acceleration reserved for the external offsets")
+    limit_margin: float = option(1.0, "soft limits of linear axes beyond the machine's range (room for the "
+                                      "offsets at the ends), length unit")
+
+    def check(self) -> None:
+        super().check()
+        positive = {"--servo-period": self.servo_period, "--linear-velocity": self.linear_velocity,
+                    "--linear-acceleration": self.linear_acceleration, "--angular-velocity": self.angular_velocity,
+                    "--angular-acceleration": self.angular_acceleration}
+        for flag, value in positive.items():
+            if not value > 0 or value != value or value == float("inf"):
+                raise MachineDSLError(f"{flag} {value}: must be a positive finite number")
+        if not 0 < self.offset_av_ratio < 1:
+            raise MachineDSLError(f"--offset-av-ratio {self.offset_av_ratio}: must be between 0 and 1 (exclusive)")
+        if not 0 <= self.limit_margin < float("inf"):
+            raise MachineDSLError(f"--limit-margin {self.limit_margin}: must be a finite number >= 0")
 
 
 @dataclass(frozen=True)
@@ -45,7 +59,7 @@ class Axis:
     letter: str
     joint: int
     kind: str  # LINEAR / ANGULAR
-    low: str  # soft limits of the axis and its joint: the range widened by SimSettings.limit_margin
+    low: str  # soft limits of the axis and its joint: the range widened by ConfigOptions.limit_margin
     high: str
     home: str
     velocity: str
@@ -53,7 +67,7 @@ class Axis:
     compensated: bool
 
 
-def config_axes(machine: Machine, compensated: list[str], sim: SimSettings) -> list[Axis]:
+def config_axes(machine: Machine, compensated: list[str], sim: ConfigOptions) -> list[Axis]:
     """The machine's axes as LinuxCNC axes, joints numbered in XYZABCUVW order; refuses what LinuxCNC cannot name."""
     bad = [a for a in machine.axis_names if a not in AXIS_LETTERS]
     if bad:
@@ -95,13 +109,14 @@ class LinuxCNCConfig(CodeTarget):
                "live through external offsets; README on dropping it into an existing configuration")
     template_folder = "linuxcnc-config"
     identifier_language = "c"
-    sim = SimSettings()
+    Options = ConfigOptions
+    files = ("{name}.ini", "{name}_sim.hal", "{name}_comp.hal", "{name}_comp.comp", "{name}.tbl", "README.md")
 
-    def render(self, machine: Machine, options: GenOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: ConfigOptions) -> dict[str, str]:
         hal = HalTarget()
         ctx = hal.hal_context(machine, options)
         linear_units, angular_units = units(machine)
-        axes = config_axes(machine, ctx["linear"], self.sim)
+        axes = config_axes(machine, ctx["linear"], options)
         ctx.update(
             banner_md=self.banner(machine, "<!-- ", " -->"),
             banner_tbl=self.banner(machine, ";"),
@@ -109,10 +124,10 @@ class LinuxCNCConfig(CodeTarget):
             coordinates="".join(a.letter for a in axes),
             linear_units=linear_units,
             angular_units=angular_units,
-            sim=self.sim,
-            offset_av_ratio=float_literal(self.sim.offset_av_ratio),
-            max_linear_velocity=float_literal(self.sim.linear_velocity),
-            limit_margin=float_literal(self.sim.limit_margin),
+            servo_period=options.servo_period,
+            offset_av_ratio=float_literal(options.offset_av_ratio),
+            max_linear_velocity=float_literal(options.linear_velocity),
+            limit_margin=float_literal(options.limit_margin),
         )
         files = hal.component_files(ctx)  # the eoffset INI settings are in the INI itself
         env = self.environment()
