@@ -66,7 +66,6 @@ class HalTarget(CTarget):
             hal_comp=hal_comp,
             banner_c=self.banner(machine, "// "),
             banner_hal=self.banner(machine, "# "),
-            order_note="second-order" if options.order >= 2 else "first-order",
             input_pins=[(pin_name(n), n, None if n in axes else float_literal(defaults.get(n, 0.0)))
                         for n in ctx["inputs"]],
             defaulted_pins=[(hal_name(n), n, float_literal(defaults[n])) for n in ctx["inputs"]
