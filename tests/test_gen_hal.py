@@ -103,7 +103,7 @@ def _component_in_halrun(tmp_path, name):
     residual[:, 6:] *= 1000  # commands: mm -> um
     print(f"{name}: max |HAL - python| = {np.abs(residual).max():.2e} um/urad; servo thread time "
           f"{numbers[-4]:.0f} ns, tmax {numbers[-3]:.0f} ns; {inst} time {numbers[-2]:.0f}, tmax {numbers[-1]:.0f} "
-          f"(CPU cycles or ns, as rtapi reports them)")
+          f"(CPU clocks: rtapi_get_clocks is the TSC; benchmarks/hal_comp_time.py converts to ns)")
     assert np.abs(residual).max() < 1e-6
     # the run-time parameter change did change the outputs, as the python target predicts
     before = np.array(expected_rows[:3])
