@@ -240,10 +240,15 @@ def kr5() -> Machine:
 
 # --- measurement files -------------------------------------------------------------------------------------------
 
-def write_csv(path, columns: list[str], rows: list[Mapping[str, float]], comments: list[str] = ()) -> None:
-    """A measurement file: ``# comment`` lines, a header, one row per mapping (missing cells empty)."""
+def csv_text(columns: list[str], rows: list[Mapping[str, float]], comments: list[str] = ()) -> str:
+    """A measurement file's text: ``# comment`` lines, a header, one row per mapping (missing cells empty)."""
     lines = [f"# {c}" for c in comments] + [",".join(columns)]
     for row in rows:
         lines.append(",".join("" if row.get(c) is None else repr(float(row[c])) for c in columns))
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(path, columns: list[str], rows: list[Mapping[str, float]], comments: list[str] = ()) -> None:
+    """``csv_text`` written to ``path``."""
     with open(path, "w", encoding="utf-8") as f:
-        f.write("\n".join(lines) + "\n")
+        f.write(csv_text(columns, rows, comments))

@@ -1,4 +1,5 @@
-"""An outside term-model plugin, installed from a tiny package of its own, works end to end."""
+"""An outside term-model plugin, installed from a tiny package of its own, works end to end: listed, parsed,
+fitted, proposed by diagnose and generated in C and Python, with nothing in machinedsl naming it."""
 
 from __future__ import annotations
 
@@ -7,11 +8,21 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pytest
+
+from machinedsl.identify.diagnose import diagnose
+from machinedsl.identify.fit import fit
+from machinedsl.language import extend, parse_machine, with_values
+from machinedsl.measure import parse_measurements
+from machinedsl.terms import available_models
+from tests import reference as ref
+from tests.conftest import require_tool
+from tests.test_gen_common import STRICT, CModel, compile_shared, python_module, render, write
 
 PLUGIN = '''
 import sympy as sp
-from machinedsl.terms import Q, Basis, TermModel, param_symbol
+from machinedsl.terms import Q, Basis, ModelCall, Proposal, TermModel, param_symbol
 
 
 class Ramp(TermModel):
@@ -27,6 +38,14 @@ class Ramp(TermModel):
         self.expect(args, kwargs, 0, required=("width",))
         width = sp.Rational(repr(float(kwargs["width"])))
         return Basis(self.name, ("a",), (axis.term_unit,), param_symbol(0) * sp.tanh(Q / width))
+
+    def candidates(self, context):
+        """A saturating positioning error over a twentieth of the stroke (e.g. a preloaded nut's hysteresis)."""
+        if context.joint.kind != "linear" or not context.span or context.has(context.positioning, self.name):
+            return []
+        width = context.number(context.span / 20)
+        return [Proposal(context.positioning, ModelCall(self.name, (), (("width", width),)), "saturation",
+                         f"the positioning of {context.joint.axis} saturates within {width:g} of its reference")]
 '''
 
 PYPROJECT = '''
@@ -99,3 +118,61 @@ def test_without_the_plugin_the_model_is_unknown(tmp_path):
     path.write_text(MACHINE)
     out = subprocess.run([sys.executable, "-m", "machinedsl", "check", str(path)], capture_output=True, text=True)
     assert out.returncode == 1 and "unknown model 'ramp'" in out.stderr
+
+
+MODEL = """machine ramped {
+    base bed
+    linear X: table on bed along -x range -100 .. 100
+    workpiece part on table
+    tool tip on bed at (0, 0, 50)
+    errors X { EXX = poly(1) }
+}
+"""
+
+
+@pytest.fixture
+def ramp_installed(plugin_env):
+    """The temporary distribution on this process's path, so its entry point is found here too."""
+    _, root = plugin_env
+    site = str(root / "site")
+    sys.path.insert(0, site)
+    available_models.cache_clear()
+    yield
+    sys.path.remove(site)
+    sys.modules.pop("mdsl_ramp", None)
+    available_models.cache_clear()
+
+
+def _reference_csv(slope: float, amplitude: float, width: float, noise: float, seed: int) -> str:
+    """ex along X measured on the reference machine whose positioning error is slope·q + amplitude·tanh(q/width)."""
+    machine = ref.Machine(tool=(ref.fixed(at=(0, 0, 50)),), workpiece=(ref.linear("X", (-1, 0, 0)),),
+                          ranges={"X": (-100, 100)})
+    errors = ref.Errors(motion={"X": lambda q, d, t: ref.Small(ex=slope * q + amplitude * np.tanh(q / width))})
+    rows = [{"X": float(q)} for q in np.tile(np.linspace(-99, 99, 45), 3)]
+    ex = ref.errors_at(machine, rows, errors)[:, 0] + np.random.default_rng(seed).normal(0, noise, len(rows))
+    return ref.csv_text(["X", "ex"], [r | {"ex": e} for r, e in zip(rows, ex)], ["units: length mm, error um"])
+
+
+def test_outside_plugin_is_proposed_fitted_and_generated(ramp_installed, tmp_path):
+    require_tool("gcc")
+    model = parse_machine(MODEL, "ramped.machine")
+    meas = parse_measurements(_reference_csv(0.02, 3.5, 10.0, 1.0, 5), model, "ramp.csv")
+    d = diagnose(model, meas)
+    top = d.missing[0].candidate
+    assert (top.term, top.model, top.kind) == ("EXX", "ramp(width=10)", "saturation"), d.to_json()["missing"]
+    fixed = extend(model, [top.statement])
+    result = fit(fixed, meas)
+    got = {r.parameter.symbol: r for r in result.parameters}
+    a = got["EXX_a"]
+    assert abs(a.value - 3.5) < 4 * a.std and result.rms_after <= 1.25
+    fitted = with_values(fixed, result.values())
+    py = python_module(fitted)
+    c = CModel(compile_shared(write(render(fitted, "c"), tmp_path / "c") / "ramped_error.c", STRICT,
+                              tmp_path / "libramped.so"), fitted)
+    q = np.linspace(-100, 100, 21)
+    e_py = py.error(X=q)
+    assert np.abs(c.error({"X": q}) - e_py).max() < 1e-9
+    slope = got["EXX_c1"].value
+    hand = slope * q + a.value * np.tanh(q / 10)  # the fitted positioning error, written out here
+    np.testing.assert_allclose(np.abs(e_py[:, 0]), np.abs(hand), atol=1e-9)
+    assert np.allclose(e_py[:, 0], hand, atol=1e-9) or np.allclose(e_py[:, 0], -hand, atol=1e-9)

@@ -25,10 +25,10 @@ import numpy as np
 
 from machinedsl.language import ast
 from machinedsl.language.edit import call_text, errors_block, statement_text, term_statement
-from machinedsl.language.iso import describe
+from machinedsl.language.iso import describe, split_iso_name
 from machinedsl.model import Joint, Machine
 from machinedsl.terms import AxisInfo, available_models
-from machinedsl.terms.call import ModelCall
+from machinedsl.terms.call import ModelCall, Proposal
 
 #: lead-screw pitches and other cycle lengths tried, mm (converted to the file's length unit)
 PITCHES_MM = (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10, 12, 12.5, 16, 20, 25, 32, 40, 50, 64, 80, 100, 125, 160, 200)
@@ -90,10 +90,6 @@ def _length_mm(machine: Machine) -> float:
     return float(FACTORS["length"][machine.units.length])
 
 
-def _turn(machine: Machine) -> float:
-    return 360.0 if machine.units.angle == "deg" else 6.283185307179586
-
-
 def _fmt(value: float) -> str:
     return f"{value:.6g}"
 
@@ -103,97 +99,98 @@ def _round(value: float) -> float:
     return float(_fmt(value))
 
 
-def _call(name: str, *args: float, **kwargs: float) -> ModelCall:
-    return ModelCall(name, tuple(float(a) for a in args), tuple((k, _round(v)) for k, v in kwargs.items()))
+#: the order in which one axis's proposals are listed, by kind (a plugin's own kinds follow)
+LISTING = ("motion error", "squareness", "location error", "backlash", "thermal", "drift", "cyclic")
+
+
+@dataclass(frozen=True)
+class AxisContext:
+    """What a term model's ``candidates`` hook sees of one axis: the machine, the joint, the time span of the data
+    (s; 0 = no time column), and the cycle lengths to try (file length unit)."""
+
+    machine: Machine
+    joint: Joint
+    duration: float
+    periods: tuple[float, ...]
+
+    @property
+    def own(self) -> str:
+        """The component the axis moves in: X/Y/Z for a linear axis, A/B/C for a rotary one."""
+        return ("XYZ" if self.joint.kind == "linear" else "ABC")[_own(self.joint)]
+
+    @property
+    def positioning(self) -> str:
+        """The axis's positioning term, ``EXX`` or ``ECC``."""
+        return f"E{self.own}{self.joint.axis}"
+
+    @property
+    def span(self) -> float | None:
+        """The axis's stroke (file units), or None without a range."""
+        return (self.joint.range[1] - self.joint.range[0]) if self.joint.range else None
+
+    @property
+    def turn(self) -> float:
+        """One turn in the file's angle unit."""
+        return 360.0 if self.machine.units.angle == "deg" else 6.283185307179586
+
+    def missing(self, term: str) -> bool:
+        """Whether the machine lacks ``term`` altogether."""
+        return not any(t.name == term for t in self.machine.terms)
+
+    def has(self, term: str, model: str) -> bool:
+        """Whether ``term`` uses ``model`` already."""
+        return any(t.name == term and any(u.model == model for u in t.models) for t in self.machine.terms)
+
+    def info(self, component: str) -> AxisInfo:
+        return axis_info(self.machine, self.joint, component)
+
+    @staticmethod
+    def number(value: float) -> float:
+        """A candidate's argument as it is shown (6 significant digits)."""
+        return _round(value)
+
+    def motion_cause(self, component: str) -> str:
+        return _motion_cause(self.machine, f"E{component}{self.joint.axis}", self.joint.axis, component, self.own)
+
+    def location_cause(self, component: str) -> str:
+        return _location_cause(f"E{component}0{self.joint.axis}", self.joint.axis, component, self.joint.kind)
+
+
+def _candidate(machine: Machine, proposal: Proposal, kind: str | None = None) -> Candidate:
+    iso = split_iso_name(proposal.term, machine.axis_names)
+    new = not any(t.name == proposal.term for t in machine.terms)
+    return Candidate(proposal.term, iso.axis, iso.component, iso.is_location, proposal.call, kind or proposal.kind,
+                     proposal.cause, new)
 
 
 def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] | None = None) -> list[Candidate]:
-    """Every candidate for ``machine`` (``duration``: time span of the data, s; 0 = no time candidates)."""
-    present = {t.name: t for t in machine.terms}
+    """Every candidate for ``machine`` (``duration``: time span of the data, s; 0 = no time candidates): what each
+    installed term model proposes for each axis (``TermModel.candidates``), then a higher order of each term's
+    models (``TermModel.next_order``)."""
+    models = available_models()
+    tried = periods if periods is not None else tuple(p / _length_mm(machine) for p in PITCHES_MM)
     out: list[Candidate] = []
-
-    def add(term: str, joint: Joint, component: str, location: bool, model: ModelCall, kind: str, cause: str) -> None:
-        new = term not in present
-        out.append(Candidate(term, joint.axis, component, location, model, kind, cause, new))
-
     for joint in machine.axes:
         if machine.axis_side(joint.axis) not in ("tool", "workpiece"):
             continue
-        axis = joint.axis
-        d = _own(joint)
-        own_t, own_r = "XYZ"[d], "ABC"[d]
-        span = (joint.range[1] - joint.range[0]) if joint.range else None
-        if joint.kind == "linear":
-            for comp in "XYZABC":
-                term = f"E{comp}{axis}"
-                if term in present:
-                    continue
-                if comp in "XYZ":
-                    model = _call("legendre", 3) if comp == own_t and joint.range else (
-                        _call("legendre", 2) if joint.range else _call("poly", 2))
-                else:
-                    model = _call("poly", 1)
-                add(term, joint, comp, False, model, "motion error", _motion_cause(machine, term, axis, comp, own_t))
-            for comp in "ABC":
-                term = f"E{comp}0{axis}"
-                if term not in present:
-                    add(term, joint, comp, True, _call("const"), "squareness", _location_cause(term, axis, comp, "linear"))
-        else:
-            turn = _turn(machine)
-            for comp in "XYZABC":
-                term = f"E{comp}{axis}"
-                if term not in present:
-                    add(term, joint, comp, False, _call("fourier", 1, period=turn), "motion error",
-                        _motion_cause(machine, term, axis, comp, own_r))
-            # translations along the axis's own direction only shift a placement (one rule, in the model)
-            for comp in [c for c in "XYZ" if not machine.is_placement_offset(f"E{c}0{axis}")] + list("ABC"):
-                term = f"E{comp}0{axis}"
-                if term not in present:
-                    add(term, joint, comp, True, _call("const"), "location error", _location_cause(term, axis, comp, "rotary"))
-        pos = f"E{own_t if joint.kind == 'linear' else own_r}{axis}"
-        pos_comp = own_t if joint.kind == "linear" else own_r
-        if not _has_model(present.get(pos), "backlash"):
-            add(pos, joint, pos_comp, False, _call("backlash"), "backlash",
-                f"lost motion when {axis} reverses: play in the drive (ball-screw nut, bearings, gears) or an "
-                "uncompensated reversal error")
-        if joint.kind != "linear":
-            continue
-        if duration > 0:
-            for tau in (duration / 3, duration):
-                if not _has_model(present.get(pos), "thermal"):
-                    add(pos, joint, pos_comp, False, _call("thermal", tau=tau), "thermal",
-                        f"{axis} positioning error grows with position and with time: thermal expansion of the {axis} "
-                        "drive (ball screw) as it warms up")
-            if not _has_model(present.get(pos), "drift"):
-                add(pos, joint, pos_comp, False, _call("drift"), "drift",
-                    f"the reading along {axis} drifts in time: warm-up of the machine structure or of the set-up")
-                add(pos, joint, pos_comp, False, _call("drift", tau=duration / 3), "drift",
-                    f"the reading along {axis} settles in time: warm-up of the machine structure or of the set-up")
-        if span:
-            scale = 1.0 / _length_mm(machine)
-            tried = periods if periods is not None else tuple(p * scale for p in PITCHES_MM)
-            for period in tried:
-                if period < span / 1.5:
-                    add(pos, joint, pos_comp, False, _call("fourier", 1, period=period), "cyclic",
-                        f"a cyclic error of period {_fmt(period)} {machine.units.length} on {axis}: lead-screw pitch "
-                        "error or drunkenness (once per screw turn), or an encoder/scale interpolation error")
+        context = AxisContext(machine, joint, duration, tried)
+        found = [p for model in models.values() for p in model.candidates(context)]
+        found.sort(key=lambda p: LISTING.index(p.kind) if p.kind in LISTING else len(LISTING))
+        out += [_candidate(machine, p) for p in found]
     for term in machine.terms:
-        highest: dict[str, tuple[int, str]] = {}  # family -> (highest order, the use's text)
-        for use in term.models:
-            if (use.model in ("legendre", "poly") and use.variable == term.axis
-                    and int(use.args[0]) > highest.get(use.model, (0, ""))[0]):
-                highest[use.model] = (int(use.args[0]), use.text)
-        joint = machine.axis(term.axis)
         if machine.axis_side(term.axis) not in ("tool", "workpiece"):
             continue
-        for family, (order, text) in highest.items():
-            if family == "legendre" and joint.range is None:
-                continue
-            n = order + 1
-            add(term.name, joint, term.component, False, _call(family, n, first=n), "higher order",
-                f"{term.name} has more shape along {term.axis} than {text} can follow: "
-                "a higher-order term (worn or bent guideway, pitch error of a longer wavelength)")
-    out += _plugin_candidates(machine, present)
+        info = axis_info(machine, machine.axis(term.axis), term.component)
+        uses = [u for u in term.models if u.variable == term.axis]
+        for name in dict.fromkeys(u.model for u in uses):
+            own = [u for u in uses if u.model == name]
+            proposed = models[name].next_order([ModelCall(u.model, u.args, u.kwargs) for u in own], info)
+            if proposed is not None:
+                index, call = proposed
+                out.append(_candidate(machine, Proposal(
+                    term.name, call, "higher order",
+                    f"{term.name} has more shape along {term.axis} than {own[index].text} can follow: "
+                    "a higher-order term (worn or bent guideway, pitch error of a longer wavelength)")))
     seen: set[str] = set()
     unique = []
     for c in out:
@@ -210,11 +207,15 @@ def periodogram_candidates(problem, residual, present: list[Candidate]) -> list[
     ``problem``: the fit's :class:`~machinedsl.identify.problem.Problem`; ``residual``: µm per observation.
     """
     machine, meas, obs = problem.machine, problem.meas, problem.obs
+    models = available_models()
+    cyclic = next((m for m in models.values() if m.cycle(1.0) is not None), None)  # the model of one cycle
+    if cyclic is None:
+        return []
     out = []
     listed = {(c.term, c.axis): [] for c in present}
     for c in present:
-        period = c.call.keyword("period")
-        if c.call.name == "fourier" and c.call.args == (1.0,) and period is not None:
+        period = models[c.call.name].period_of(c.call) if c.call.name in models else None
+        if period is not None:
             listed[(c.term, c.axis)].append(period)
     for joint in machine.axes:
         if joint.kind != "linear" or not joint.range or machine.axis_side(joint.axis) not in ("tool", "workpiece"):
@@ -232,7 +233,7 @@ def periodogram_candidates(problem, residual, present: list[Candidate]) -> list[
         near = [p for p in listed.get((term, joint.axis), []) if abs(1 / p - 1 / period) < 0.5 / span]
         if near:
             continue
-        out.append(Candidate(term, joint.axis, comp, False, _call("fourier", 1, period=float(f"{period:.4g}")),
+        out.append(Candidate(term, joint.axis, comp, False, cyclic.cycle(float(f"{period:.4g}")),
                              "cyclic", f"a cyclic error of period {period:.4g} {machine.units.length} on {joint.axis}, "
                              "the strongest in the residuals' periodogram: lead-screw pitch error, or an encoder/"
                              "scale interpolation error", term not in {t.name for t in machine.terms}, searched))
@@ -262,10 +263,6 @@ def _strongest_period(q, r, p_min: float, p_max: float, span: float) -> tuple[fl
     return float(1 / f[inside][int(np.argmax(spectrum[inside]))]), searched
 
 
-def _has_model(term, name: str) -> bool:
-    return term is not None and any(u.model == name for u in term.models)
-
-
 def _motion_cause(machine: Machine, term: str, axis: str, comp: str, own: str) -> str:
     from machinedsl.language.iso import split_iso_name
 
@@ -290,18 +287,3 @@ def _location_cause(term: str, axis: str, comp: str, kind: str) -> str:
         return f"the {axis} axis line is offset in {comp.lower()} from where the model puts it (ISO 230-7 location error)"
     return (f"the {axis} axis is turned about {about} from its nominal line, or its zero is off "
             "(ISO 230-7 location error; for a joint about its own direction: the mastering/encoder zero)")
-
-
-def _plugin_candidates(machine: Machine, present: dict) -> list[Candidate]:
-    out = []
-    for model in available_models().values():
-        hook = getattr(model, "candidates", None)
-        if not callable(hook):
-            continue
-        for joint in machine.axes:
-            info = axis_info(machine, joint, "X")
-            for term, call, cause in hook(info, machine) or ():
-                comp = term[1]
-                out.append(Candidate(term, joint.axis, comp, term[2:3] == "0" and term[3:] == joint.axis, call,
-                                     f"plugin {model.name}", cause, term not in present))
-    return out

@@ -155,8 +155,14 @@ def _nonlinear_fit(problem: Problem, sel: linear.Selection, x0: np.ndarray) -> n
 
 
 def _is_frequency(problem: Problem, kept: np.ndarray) -> np.ndarray:
-    params = problem.free_parameters
-    return np.array([params[k].name.startswith("b") and problem.nonlinear[k] for k in kept], dtype=bool)
+    """Which kept parameters their model declares frequencies (``Basis.frequencies``)."""
+    params, machine = problem.free_parameters, problem.machine
+
+    def frequency(p) -> bool:
+        basis = machine.term(p.term).models[p.model_index].basis
+        return basis.param_names.index(p.name) in basis.frequencies
+
+    return np.array([frequency(params[k]) for k in kept], dtype=bool)
 
 
 def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
@@ -251,9 +257,8 @@ def extrapolation_warnings(problem: Problem, sel: linear.Selection) -> list[str]
     model extrapolates outside the measured span (compensation there is a guess)."""
     machine, meas = problem.machine, problem.meas
     params = problem.free_parameters
-    fitted_axes = {machine.term(params[int(k)].term).models[params[int(k)].model_index].variable
-                   for k in sel.kept if machine.term(params[int(k)].term).models[params[int(k)].model_index].model
-                   not in ("const", "backlash", "drift")}
+    uses = [machine.term(params[int(k)].term).models[params[int(k)].model_index] for k in sel.kept]
+    fitted_axes = {use.variable for use in uses if use.basis.position_dependent}
     out = []
     for joint in machine.axes:
         if joint.axis not in fitted_axes or joint.range is None or joint.axis not in meas.inputs:

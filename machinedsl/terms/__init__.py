@@ -5,7 +5,9 @@ from __future__ import annotations
 from functools import cache
 from importlib.metadata import entry_points
 
+from machinedsl.errors import MachineDSLError
 from machinedsl.terms.base import DIRECTION, TIME, AxisInfo, Basis, ModelArgumentError, Q, TermModel, param_symbol
+from machinedsl.terms.call import ModelCall, Proposal
 
 GROUP = "machinedsl.terms"
 
@@ -14,21 +16,19 @@ GROUP = "machinedsl.terms"
 def available_models() -> dict[str, TermModel]:
     """Installed term models by name: the built-ins and any outside plugin, all via entry points.
 
-    A checkout that was never installed has no entry points; then the built-ins are used directly.
+    The built-ins are registered by machinedsl's own distribution (editable or wheel install alike); a
+    checkout that was never installed has none and is refused with a message saying so.
     """
     found: dict[str, TermModel] = {}
     for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
         cls = ep.load()
         model = cls() if isinstance(cls, type) else cls
         found[model.name or ep.name] = model
-    if "const" not in found:
-        from machinedsl.terms import builtin
-
-        for cls in (builtin.Const, builtin.Poly, builtin.Legendre, builtin.Fourier, builtin.Sines,
-                    builtin.Spline, builtin.Backlash, builtin.Drift, builtin.Thermal):
-            found.setdefault(cls.name, cls())
+    if not found:
+        raise MachineDSLError(f"no term models are installed (entry-point group {GROUP}): install machinedsl, "
+                              "e.g. `pip install -e .` in a checkout")
     return found
 
 
-__all__ = ["DIRECTION", "GROUP", "Q", "TIME", "AxisInfo", "Basis", "ModelArgumentError", "TermModel",
-           "available_models", "param_symbol"]
+__all__ = ["DIRECTION", "GROUP", "Q", "TIME", "AxisInfo", "Basis", "ModelArgumentError", "ModelCall", "Proposal",
+           "TermModel", "available_models", "param_symbol"]

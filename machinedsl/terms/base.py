@@ -1,16 +1,31 @@
-"""What an error-term model plugin is: a factory that binds arguments to a ``Basis``.
+"""What an error-term model plugin is: a factory that binds arguments to a ``Basis``, and all it knows.
 
 A plugin (entry-point group ``machinedsl.terms``) is a class with a ``name``, a ``signature``,
 a one-line ``summary``, the ``meaning`` of its known values, and ``bind(args, kwargs, axis)``.
 ``bind`` returns a :class:`Basis`: plain data holding the model's sympy expression written in the
-placeholder symbols below, so two parses of the same text give equal machines.
+placeholder symbols below, so two parses of the same text give equal machines. The basis says what the
+bound model is: linear in its parameters or not (and then their start values and which of them are
+frequencies), position-dependent or not (``Basis.position_dependent``), which functions its value needs
+(``Basis.functions``: what a code target must be able to print).
+
+Optional hooks make a model take part in ``diagnose`` like the built-ins do (nothing in the core names
+a model): ``candidates(context)`` lists what the model would add to one axis of a machine,
+``next_order(calls, axis)`` proposes a higher order of a term that uses the model already, and
+``cycle(period)`` / ``period_of(call)`` make it the model of a cycle found in the residuals' periodogram.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import sympy as sp
+
+from machinedsl.terms.call import ModelCall, Proposal
+
+if TYPE_CHECKING:
+    from machinedsl.identify.candidates import AxisContext
 
 #: placeholder for the axis position (file units: length or angle)
 Q = sp.Symbol("q", real=True)
@@ -50,7 +65,8 @@ class Basis:
     """A bound model: its value as a sympy expression in ``Q``, ``DIRECTION``, ``TIME`` and ``p0..pn``.
 
     ``linear`` says the value is linear in the parameters (so identification is linear least
-    squares); ``initial`` gives start values for the nonlinear ones.
+    squares); ``initial`` gives start values for the nonlinear ones, and ``frequencies`` the indices of
+    those that are frequencies (the fit tries their start at several multiples).
     """
 
     model: str
@@ -62,10 +78,21 @@ class Basis:
     uses_time: bool = False
     initial: tuple[float, ...] | None = None
     description: str = ""
+    frequencies: tuple[int, ...] = ()
 
     @property
     def n_params(self) -> int:
         return len(self.param_names)
+
+    @property
+    def position_dependent(self) -> bool:
+        """Whether the value changes with the axis position (fitted, it extrapolates outside the measured span)."""
+        return self.expression.has(Q)
+
+    @property
+    def functions(self) -> frozenset[str]:
+        """The sympy functions the value uses (``sin``, ``exp``, ``Piecewise`` ...): what a code target must print."""
+        return frozenset(type(f).__name__ for f in self.expression.atoms(sp.Function))
 
     def value(self, q: sp.Expr, direction: sp.Expr, time: sp.Expr, params: tuple[sp.Expr, ...]) -> sp.Expr:
         """The model's value with the placeholders replaced (xreplace: no re-simplification)."""
@@ -86,6 +113,25 @@ class TermModel:
 
     def bind(self, args: tuple[float, ...], kwargs: dict[str, float], axis: AxisInfo) -> Basis:
         raise NotImplementedError  # pragma: no cover - abstract
+
+    def candidates(self, context: AxisContext) -> list[Proposal]:
+        """What diagnose may propose with this model for one axis (``context``: the machine, the axis, the terms
+        present, the time span of the data; see ``machinedsl.identify.candidates.AxisContext``). None by default."""
+        return []
+
+    def cycle(self, period: float) -> ModelCall | None:
+        """The call of this model that is one cycle of ``period`` (file units), which diagnose proposes at the
+        strongest period of the residuals' periodogram; None if the model is no such cycle."""
+        return None
+
+    def period_of(self, call: ModelCall) -> float | None:
+        """The period of ``call`` if it is one cycle (as ``cycle`` makes it), else None."""
+        return None
+
+    def next_order(self, calls: Sequence[ModelCall], axis: AxisInfo) -> tuple[int, ModelCall] | None:
+        """A higher order for a term that uses this model as ``calls`` (on the term's own axis): the index of the
+        call it goes beyond and the addition (``legendre(3)`` -> ``legendre(4, first=4)``), or None."""
+        return None
 
     # helpers for subclasses ------------------------------------------------------------------
     def expect(self, args: tuple[float, ...], kwargs: dict[str, float], n_args: int,

@@ -3,10 +3,14 @@
 Every fitted position-dependent model vanishes at q = 0 (the axis reference), so constants live
 only in location errors and identification stays well-posed; ``sines`` (seed 000's fitted form)
 is the exception, as the paper's functions do not vanish.
+
+Each model also says what ``diagnose`` may propose with it (``candidates``: the ISO 230 terms an axis
+lacks, backlash, thermal growth, drift, cyclic errors) and how its order grows (``next_order``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import cache
 
 import numpy as np
@@ -23,6 +27,7 @@ from machinedsl.terms.base import (
     TermModel,
     param_symbol,
 )
+from machinedsl.terms.call import ModelCall, Proposal
 
 
 def _exact(value: float) -> sp.Expr:
@@ -46,6 +51,31 @@ class Const(TermModel):
     def bind(self, args, kwargs, axis: AxisInfo) -> Basis:
         self.expect(args, kwargs, 0)
         return Basis(self.name, ("v",), (axis.term_unit,), param_symbol(0), description="v")
+
+    def candidates(self, context) -> list[Proposal]:
+        """The location errors an axis lacks that mean something: a linear axis's orientations (squareness);
+        a rotary axis's two positions across it, two tilts and zero (never a mere placement offset)."""
+        axis = context.joint.axis
+        if context.joint.kind == "linear":
+            return [Proposal(f"E{c}0{axis}", ModelCall(self.name), "squareness", context.location_cause(c))
+                    for c in "ABC" if context.missing(f"E{c}0{axis}")]
+        comps = [c for c in "XYZ" if not context.machine.is_placement_offset(f"E{c}0{axis}")] + list("ABC")
+        return [Proposal(f"E{c}0{axis}", ModelCall(self.name), "location error", context.location_cause(c))
+                for c in comps if context.missing(f"E{c}0{axis}")]
+
+
+def _next_order(model: TermModel, calls: Sequence[ModelCall]) -> tuple[int, ModelCall]:
+    """Beyond the highest ``model(n)`` of a term: ``model(n + 1, first=n + 1)``, the next order alone."""
+    orders = [int(c.args[0]) for c in calls]
+    n = max(orders) + 1
+    return orders.index(n - 1), ModelCall(model.name, (float(n),), (("first", float(n)),))
+
+
+def _motion(context, comps: str, call) -> list[Proposal]:
+    """``call(comp)`` for each motion term of the components ``comps`` the axis lacks."""
+    axis = context.joint.axis
+    return [Proposal(f"E{c}{axis}", call(c), "motion error", context.motion_cause(c))
+            for c in comps if context.missing(f"E{c}{axis}")]
 
 
 def _orders(model: TermModel, args, kwargs) -> range:
@@ -73,6 +103,17 @@ class Poly(TermModel):
         units = tuple(_per(axis.term_unit, axis.position_unit, k) for k in orders)
         return Basis(self.name, names, units, expr, description=f"sum_k c_k {axis.name}^k")
 
+    def candidates(self, context) -> list[Proposal]:
+        """A linear axis's missing tilts as poly(1); its straightness and positioning as poly(2) when it has no
+        range (else Legendre polynomials propose them)."""
+        if context.joint.kind != "linear":
+            return []
+        return _motion(context, "ABC" if context.joint.range else "XYZABC",
+                       lambda c: ModelCall(self.name, (1.0 if c in "ABC" else 2.0,)))
+
+    def next_order(self, calls, axis):
+        return _next_order(self, calls)
+
 
 @cache
 def _legendre_from_zero(k: int, lo: sp.Rational, hi: sp.Rational) -> sp.Expr:
@@ -96,6 +137,15 @@ class Legendre(TermModel):
         expr = sp.Add(*[param_symbol(i) * _legendre_from_zero(k, lo, hi) for i, k in enumerate(orders)])
         names = tuple(f"a{k}" for k in orders)
         return Basis(self.name, names, (axis.term_unit,) * len(names), expr, description="sum_k a_k P_k(s)")
+
+    def candidates(self, context) -> list[Proposal]:
+        """A ranged linear axis's missing positioning (legendre(3)) and straightness (legendre(2)) errors."""
+        if context.joint.kind != "linear" or not context.joint.range:
+            return []
+        return _motion(context, "XYZ", lambda c: ModelCall(self.name, (3.0 if c == context.own else 2.0,)))
+
+    def next_order(self, calls, axis):
+        return _next_order(self, calls)
 
 
 class Fourier(TermModel):
@@ -123,6 +173,27 @@ class Fourier(TermModel):
         return Basis(self.name, tuple(names), (axis.term_unit,) * (2 * n), sp.Add(*terms),
                      description=f"harmonics of {period:g} {axis.position_unit}")
 
+    def cycle(self, period: float) -> ModelCall:
+        return ModelCall(self.name, (1.0,), (("period", float(period)),))
+
+    def period_of(self, call: ModelCall) -> float | None:
+        return call.keyword("period") if call.name == self.name and call.args == (1.0,) else None
+
+    def candidates(self, context) -> list[Proposal]:
+        """A rotary axis's missing motion errors, once per turn; on a linear axis's positioning, cycles of the
+        lead-screw pitches and other lengths shorter than the stroke / 1.5."""
+        joint = context.joint
+        if joint.kind != "linear":
+            once = self.cycle(context.number(context.turn))
+            return _motion(context, "XYZABC", lambda c: once)
+        if not context.span:
+            return []
+        unit = context.machine.units.length
+        return [Proposal(context.positioning, self.cycle(context.number(period)), "cyclic",
+                         f"a cyclic error of period {period:.6g} {unit} on {joint.axis}: lead-screw pitch error or "
+                         "drunkenness (once per screw turn), or an encoder/scale interpolation error")
+                for period in context.periods if period < context.span / 1.5]
+
 
 class Sines(TermModel):
     name = "sines"
@@ -142,7 +213,8 @@ class Sines(TermModel):
             units += [axis.term_unit, f"rad/{axis.position_unit}", "rad"]
             initial += [1.0, float(np.pi * k / span), 0.0]
         return Basis(self.name, tuple(names), tuple(units), sp.Add(*terms), linear=False,
-                     initial=tuple(initial), description="sum_k a_k sin(b_k q + phi_k)")
+                     initial=tuple(initial), description="sum_k a_k sin(b_k q + phi_k)",
+                     frequencies=tuple(3 * k - 2 for k in range(1, n + 1)))
 
 
 class Spline(TermModel):
@@ -233,6 +305,14 @@ class Backlash(TermModel):
         return Basis(self.name, ("b",), (axis.term_unit,), param_symbol(0) * DIRECTION / 2,
                      uses_direction=True, description=f"b/2 * dir_{axis.name}")
 
+    def candidates(self, context) -> list[Proposal]:
+        if context.has(context.positioning, self.name):
+            return []
+        axis = context.joint.axis
+        return [Proposal(context.positioning, ModelCall(self.name), "backlash",
+                         f"lost motion when {axis} reverses: play in the drive (ball-screw nut, bearings, gears) or an "
+                         "uncompensated reversal error")]
+
 
 class Drift(TermModel):
     name = "drift"
@@ -250,6 +330,19 @@ class Drift(TermModel):
         return Basis(self.name, ("a",), (f"{axis.term_unit}/s",), param_symbol(0) * TIME, uses_time=True,
                      description="a t")
 
+    def candidates(self, context) -> list[Proposal]:
+        """On a linear axis's positioning, when the data span time: a linear drift, and one settling in a third
+        of the span."""
+        if context.joint.kind != "linear" or context.duration <= 0 or context.has(context.positioning, self.name):
+            return []
+        axis = context.joint.axis
+        tau = (("tau", context.number(context.duration / 3)),)
+        return [Proposal(context.positioning, ModelCall(self.name), "drift",
+                         f"the reading along {axis} drifts in time: warm-up of the machine structure or of the set-up"),
+                Proposal(context.positioning, ModelCall(self.name, (), tau), "drift",
+                         f"the reading along {axis} settles in time: warm-up of the machine structure or of the "
+                         "set-up")]
+
 
 class Thermal(TermModel):
     name = "thermal"
@@ -264,6 +357,16 @@ class Thermal(TermModel):
         return Basis(self.name, ("a",), (_per(axis.term_unit, axis.position_unit, 1),),
                      param_symbol(0) * Q * (1 - sp.exp(-TIME / tau)), uses_time=True,
                      description=f"a {axis.name} (1 - exp(-t/{kwargs['tau']:g} s))")
+
+    def candidates(self, context) -> list[Proposal]:
+        """On a linear axis's positioning, when the data span time: settling in a third of the span, and in all of it."""
+        if context.joint.kind != "linear" or context.duration <= 0 or context.has(context.positioning, self.name):
+            return []
+        axis = context.joint.axis
+        return [Proposal(context.positioning, ModelCall(self.name, (), (("tau", context.number(tau)),)), "thermal",
+                         f"{axis} positioning error grows with position and with time: thermal expansion of the {axis} "
+                         "drive (ball screw) as it warms up")
+                for tau in (context.duration / 3, context.duration)]
 
 
 def _positive(value: float, model: TermModel) -> sp.Expr:

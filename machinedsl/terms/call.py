@@ -1,7 +1,8 @@
 """A model call as data: ``fourier(1, period=20)`` is ``ModelCall("fourier", (1.0,), (("period", 20.0),))``.
 
-What diagnose proposes and what a model's next-order proposal returns. The text a user sees is printed
-from it (``machinedsl.language.edit.call_text``); nothing reads such text back.
+What diagnose proposes (a :class:`Proposal`, from a model's ``candidates``) and what a model's next-order
+proposal returns. The text a user sees is printed from it (``machinedsl.language.edit.call_text``); nothing
+reads such text back.
 """
 
 from __future__ import annotations
@@ -20,3 +21,15 @@ class ModelCall:
     def keyword(self, key: str) -> float | None:
         """The value of keyword ``key``, or None."""
         return dict(self.kwargs).get(key)
+
+
+@dataclass(frozen=True)
+class Proposal:
+    """An addition a term model proposes to diagnose: ``term`` gets ``call``; ``kind`` groups it (motion error,
+    squareness, location error, backlash, thermal, drift, cyclic, or a plugin's own word), ``cause`` says in a
+    sentence what physical effect it would be."""
+
+    term: str
+    call: ModelCall
+    kind: str
+    cause: str
