@@ -178,6 +178,8 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
         found.sort(key=lambda p: LISTING.index(p.kind) if p.kind in LISTING else len(LISTING))
         out += [_candidate(machine, p) for p in found]
     for term in machine.terms:
+        if term.placement:  # a fixed placement's constant error has no shape to grow
+            continue
         if machine.axis_side(term.axis) not in ("tool", "workpiece"):
             continue
         info = axis_info(machine, machine.axis(term.axis), term.component)
