@@ -145,6 +145,9 @@ def test_exported_urdf_reproduces_the_fitted_machine_in_pinocchio(tmp_path):
             continue
         assert dict(x.attrib) == dict(y.attrib) and (x.text or "").strip() == (y.text or "").strip()
     assert "panda_joint1" in result.changed and "panda_finger_joint1" not in result.changed
+    original, written = urdf.read_text(), out.read_text()
+    assert written.splitlines()[0] == original.splitlines()[0]  # the declaration (and anything before <robot>) kept
+    assert written.count("<!--") == original.count("<!--")
 
 
 TWO_TREES = """<?xml version="1.0"?>

@@ -126,18 +126,22 @@ def file_names(urdf_path: str) -> UrdfChain:
     """The file's link and joint names (all that ``names_of`` needs), as an empty chain."""
     from machinedsl.robots.urdf import parse_robot
 
-    robot = parse_robot(urdf_path)
+    robot, _ = parse_robot(urdf_path)
     return UrdfChain(robot.name, urdf_path, "", "", (), tuple(link.name for link in robot.links),
                      tuple(j.name for j in robot.joints))
 
 
 def _rewrite(urdf_path: str, origins: dict[str, tuple[tuple[float, ...], tuple[float, ...]]]) -> str:
-    """The URDF with only the named joints' ``<origin>`` rewritten (lxml keeps comments, order and layout)."""
+    """The URDF with only the named joints' ``<origin>`` rewritten: the text before the <robot> element (declaration,
+    comments) verbatim, the element through lxml (which keeps comments, order and layout inside it)."""
     from lxml import etree
 
     from machinedsl.robots.urdf import read_text
 
-    root = etree.fromstring(read_text(urdf_path).encode("utf-8"))
+    text = read_text(urdf_path)
+    root = etree.fromstring(text.encode("utf-8"))
+    lines = text.split("\n")
+    before = "\n".join(lines[:root.sourceline - 1] + [lines[root.sourceline - 1].split("<robot", 1)[0]])
     for joint in root.iter("joint"):
         if joint.get("name") not in origins:
             continue
@@ -147,4 +151,4 @@ def _rewrite(urdf_path: str, origins: dict[str, tuple[tuple[float, ...], tuple[f
             origin = etree.SubElement(joint, "origin")
         origin.set("xyz", " ".join(repr(v) for v in xyz))
         origin.set("rpy", " ".join(repr(v) for v in rpy))
-    return etree.tostring(root, encoding="unicode") + "\n"
+    return before + etree.tostring(root, encoding="unicode") + "\n"

@@ -86,22 +86,18 @@ def _root(path: str, text: str):
     return root
 
 
-def _lines(path: str, text: str) -> dict[tuple[str, str], int]:
-    """{(tag, name): line} of every link and joint."""
-    return {(el.tag, el.get("name")): el.sourceline for el in _root(path, text) if el.tag in ("link", "joint")}
-
-
 def parse_robot(path: str):
-    """urdf-parser-py's model of the file (after checking it is XML with a <robot> root)."""
+    """urdf-parser-py's model of the file, and {(tag, name): line} of its links and joints (for located refusals)."""
     from lxml import etree
 
     root = _root(path, read_text(path))
+    lines = {(el.tag, el.get("name")): el.sourceline for el in root if el.tag in ("link", "joint")}
     for element in [el for el in root if not isinstance(el.tag, str) or el.tag not in KINEMATIC]:
         root.remove(element)  # transmissions of old formats would stop the reader; the chain does not need them
     urdf = _require_parser()
     with contextlib.redirect_stderr(io.StringIO()):  # its notes on tags it does not model
         try:
-            return urdf.URDF.from_xml_string(etree.tostring(root))
+            return urdf.URDF.from_xml_string(etree.tostring(root)), lines
         except Exception as err:  # its own checks: a joint without parent, a non-number
             first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
             raise UrdfError(f"{path}: not a valid URDF: {first}") from None
@@ -113,8 +109,7 @@ def _floats(values, default) -> tuple[float, float, float]:
 
 def read_chain(path: str, tool: str, base: str | None = None) -> UrdfChain:
     """The chain from ``base`` (default: the tree's root link) to ``tool``, or UrdfError naming FILE:LINE."""
-    lines = _lines(path, read_text(path))
-    robot = parse_robot(path)
+    robot, lines = parse_robot(path)
     links = [link.name for link in robot.links]
     by_child = {}
     for joint in robot.joints:
