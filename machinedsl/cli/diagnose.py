@@ -33,7 +33,8 @@ def register(sub) -> None:
     p.add_argument("file", metavar="FILE.machine")
     p.add_argument("data", metavar="DATA.csv")
     p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN.md §5)")
-    p.add_argument("--plots", metavar="DIR", help="write residual plots (PNG) into DIR")
+    p.add_argument("--plots", metavar="DIR", help="write the figures (PNG) into DIR: term curves, volumetric map, "
+                   "ballbar polar plot, ISO 230-2 chart, residual views")
     p.add_argument("--force", action="store_true", help="overwrite existing plot files")
     p.set_defaults(run=run)
 
@@ -41,7 +42,6 @@ def register(sub) -> None:
 def run(args) -> int:
     from machinedsl.identify.diagnose import diagnose
     from machinedsl.identify.diagnose_text import diagnosis_lines
-    from machinedsl.identify.plots import candidates_chart, residual_views
     from machinedsl.identify.progress import Progress
     from machinedsl.measure import read_measurements
 
@@ -55,10 +55,10 @@ def run(args) -> int:
         d = diagnose(machine, meas, progress=progress)
     written = []
     if args.plots:
-        images = residual_views(d.fit.problem, d.fit.residual)
-        images["candidates.png"] = candidates_chart(d)
-        for name, data in images.items():
-            written.append(str(atomic_write(Path(args.plots) / name, data, args.force)))
+        from machinedsl.identify.report import diagnosis_figures  # matplotlib: only when plots are asked for
+
+        for figure in diagnosis_figures(d)[0]:
+            written.append(str(atomic_write(Path(args.plots) / figure.name, figure.png, args.force)))
     if args.json:
         out = d.to_json()
         if written:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import base64
 import math
+from dataclasses import dataclass
 
 import jinja2
 
@@ -33,38 +34,54 @@ def _number(value, digits: int = 4) -> str:
     return f"{value:.{digits}g}"
 
 
-def _figure(kind: str, name: str, caption: str, data: bytes | None) -> dict | None:
-    if data is None:
-        return None
-    return {"kind": kind, "name": name, "caption": caption, "data": base64.b64encode(data).decode("ascii")}
+@dataclass(frozen=True)
+class Figure:
+    """One figure of a diagnosis: its data-plot kind, file name, caption and PNG bytes."""
+
+    kind: str
+    name: str
+    caption: str
+    png: bytes
 
 
-def machine_figures(fit) -> tuple[list[dict], dict]:
-    """The figures of the machine itself (term curves, volumetric map, ballbar polar plot, ISO 230-2 chart) and the
-    numbers they show ({"circles": [...], "iso230_2": {axis: {...}}, "locations": [...]})."""
-    circles = figures.circle_deviations(fit)
-    lines = figures.iso230_2_lines(fit)
-    numbers = {
+def _numbers(fit, circles, lines) -> dict:
+    return {
         "circles": [{"line": c.line, "run": c.run, "G": c.G, "centre_um": c.centre, "radius_offset_um": c.radius_offset}
                     for c in circles],
         "iso230_2": {axis: result.as_dict() for axis, result in lines},
         "locations": figures.location_rows(fit),
     }
-    shown = [
-        _figure("term-curves", "term_curves.png", "Each fitted motion error over its axis range, with its ±2σ band "
-                "from the covariance of the fit; ticks at the bottom: the measured positions.", figures.term_curves(fit)),
-        _figure("volumetric-map", "volumetric_map.png", "Predicted position error of the tool relative to the workpiece "
-                "over slices of the work volume: before compensation (left) and what remains after it, the 2σ "
-                f"uncertainty of the model's prediction (right), on one colour scale; the fit leaves "
-                f"{fit.rms_after:.3g} µm rms unexplained.", figures.volumetric_map(fit)),
-        _figure("polar", "polar.png", "Ballbar circles (ISO 230-4): radial deviation, magnified around the nominal "
-                "circle, measured (solid) and predicted by the model (dashed) in both directions; G is the circular "
-                "deviation (max − min after removing the least-squares centre); steps at the quadrant changes are "
-                "reversal spikes.", figures.polar_plot(circles)),
-        _figure("iso230-2", "iso230_2.png", "ISO 230-2 positioning of each axis: mean deviation ± 2s per target in "
-                "both approach directions, with A, B, E, M and R.", figures.iso230_2_chart(lines, fit.machine.units.length)),
+
+
+def diagnosis_figures(diagnosis: Diagnosis, history: list | None = None) -> tuple[list[Figure], dict]:
+    """Every figure of a diagnosis, the machine's first (term curves, volumetric map, ballbar polar plot, ISO 230-2
+    chart, the loop's history), then the residual views; and the numbers they show ({"circles": [...],
+    "iso230_2": {axis: {...}}, "locations": [...]}). The report embeds them; ``diagnose --plots`` writes them."""
+    fit = diagnosis.fit
+    circles = figures.circle_deviations(fit)
+    lines = figures.iso230_2_lines(fit)
+    candidates = [
+        ("term-curves", "term_curves.png", "Each fitted motion error over its axis range, with its ±2σ band from the "
+         "covariance of the fit; ticks at the bottom: the measured positions.", figures.term_curves(fit)),
+        ("volumetric-map", "volumetric_map.png", "Predicted position error of the tool relative to the workpiece over "
+         "slices of the work volume: before compensation (left) and what remains after it, the 2σ uncertainty of the "
+         f"model's prediction (right), on one colour scale; the fit leaves {fit.rms_after:.3g} µm rms unexplained.",
+         figures.volumetric_map(fit)),
+        ("polar", "polar.png", "Ballbar circles (ISO 230-4): radial deviation, magnified around the nominal circle, "
+         "measured (solid) and predicted by the model (dashed) in both directions; G is the circular deviation "
+         "(max − min after removing the least-squares centre); steps at the quadrant changes are reversal spikes.",
+         figures.polar_plot(circles)),
+        ("iso230-2", "iso230_2.png", "ISO 230-2 positioning of each axis: mean deviation ± 2s per target in both "
+         "approach directions, with A, B, E, M and R.", figures.iso230_2_chart(lines, fit.machine.units.length)),
+        ("history", "history.png", "The loop: the rms each model leaves on these data, and what each step added.",
+         figures.history_chart(list(history or []))),
     ]
-    return [f for f in shown if f is not None], numbers
+    images = residual_views(fit.problem, fit.residual)
+    images["candidates.png"] = candidates_chart(diagnosis)
+    images["before_after.png"] = before_after_chart(fit.problem.y_projected, fit.residual,
+                                                    ("nominal machine", "fitted model"))
+    candidates += [(KINDS.get(name, "residuals"), name, CAPTIONS.get(name, name), data) for name, data in images.items()]
+    return [Figure(*c) for c in candidates if c[3] is not None], _numbers(fit, circles, lines)
 
 
 def _model_labels(machine) -> list[str]:
@@ -94,21 +111,14 @@ def render_report(diagnosis: Diagnosis, title: str = "", history: list | None = 
     """The HTML text of the report for a diagnosis (which carries its fit); ``history``: the loop's earlier
     steps (figures.HistoryStep, oldest first) to tell its story."""
     fit = diagnosis.fit
-    shown, numbers = machine_figures(fit)
-    images = residual_views(fit.problem, fit.residual)
-    images["candidates.png"] = candidates_chart(diagnosis)
-    images["before_after.png"] = before_after_chart(fit.problem.y_projected, fit.residual,
-                                                    ("nominal machine", "fitted model"))
-    steps = list(history or [])
-    if steps:
-        shown.append(_figure("history", "history.png", "The loop: the rms each model leaves on these data, and what "
-                             "each step added.", figures.history_chart(steps)))
-    shown += [_figure(KINDS.get(name, "residuals"), name, CAPTIONS.get(name, name), data) for name, data in images.items()]
+    shown, numbers = diagnosis_figures(diagnosis, history)
+    plots = [{"kind": f.kind, "name": f.name, "caption": f.caption, "data": base64.b64encode(f.png).decode("ascii")}
+             for f in shown]
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(resource_dir("templates") / "report")),
                              autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
     env.filters["num"] = _number
     return env.get_template("report.html.j2").render(
         title=title or f"{fit.machine.name}: fit and diagnosis",
         version=__version__, fit=fit, diagnosis=diagnosis, d=diagnosis.to_json(), f=fit.to_json(),
-        plots=shown, numbers=numbers, history=steps,
+        plots=plots, numbers=numbers, history=list(history or []),
         others=[s for s in diagnosis.candidates if not s.significant][:25])
