@@ -506,7 +506,6 @@ def _goodness(problem: Problem, residual: np.ndarray, sel: linear.Selection) -> 
         axis = moving[0]
         k6 = MEASURED.index(component)
         terms = tuple(t.name for t in machine.terms if t.axis == axis and any(u.values is None for u in t.models))
-        n_params = sum(1 for k, p in enumerate(params) if k in kept and p.term in terms)
         # only terms that move this component on this line count as the line's model
         terms = tuple(t for t in terms if _moves(problem, t, rows, k6))
         n_params = sum(1 for k, p in enumerate(params) if k in kept and p.term in terms)

@@ -52,86 +52,121 @@ def _by_label(ax, x, r, labels) -> None:
 
 
 def residual_views(problem: Problem, residual: np.ndarray, title: str = "") -> dict[str, bytes]:
-    meas, obs, machine = problem.meas, problem.obs, problem.machine
-    rows = obs.row
-    out: dict[str, bytes] = {}
+    """The residual views (µm) of a fit as PNG bytes by file name; a view the data cannot show is left out."""
+    meas, machine = problem.meas, problem.machine
+    rows = problem.obs.row
     moving = [a for a in machine.axis_names if np.ptp(meas.inputs[a][rows]) > 0] or list(machine.axis_names[:1])
+    views = {
+        "residuals_vs_axes.png": _vs_axes(problem, residual, moving, title),
+        "residuals_by_direction.png": _by_direction(problem, residual, moving),
+        "residuals_vs_time.png": _vs_time(problem, residual),
+        "residuals_vs_params.png": _vs_params(problem, residual),
+        "periodogram.png": _periodogram(problem, residual, moving),
+    }
+    return {name: png for name, png in views.items() if png is not None}
+
+
+def _vs_axes(problem: Problem, residual: np.ndarray, moving: list[str], title: str) -> bytes:
+    meas, obs, machine = problem.meas, problem.obs, problem.machine
     fig, axes = _grid(len(moving))
     for ax, axis in zip(axes, moving):
         unit = machine.units.position_unit(machine.axis(axis).kind)
         m = problem.moving(axis)
-        _by_label(ax, meas.inputs[axis][rows][m], residual[m], obs.label[m])
+        _by_label(ax, meas.inputs[axis][obs.row][m], residual[m], obs.label[m])
         ax.set_xlabel(f"{axis} ({unit})")
         ax.set_ylabel("residual (um)")
     axes[0].legend(fontsize=7, loc="best")
     fig.suptitle(title or f"{machine.name}: residuals against each axis")
     fig.tight_layout()
-    out["residuals_vs_axes.png"] = _png(fig)
+    return _png(fig)
+
+
+def _by_direction(problem: Problem, residual: np.ndarray, moving: list[str]) -> bytes | None:
+    """Residuals of + and - approaches (and their means at each target), per axis measured both ways."""
+    meas, rows = problem.meas, problem.obs.row
     directional = [a for a in moving if f"dir_{a}" in meas.inputs and np.ptp(meas.inputs[f"dir_{a}"][rows]) > 0]
-    if directional:
-        fig, axes = _grid(len(directional))
-        for ax, axis in zip(axes, directional):
-            q, d = meas.inputs[axis][rows], meas.inputs[f"dir_{axis}"][rows]
-            m = problem.moving(axis)
-            for sign, colour, name in ((1, "tab:blue", "+ approach"), (-1, "tab:red", "- approach")):
-                sel = (d == sign) & m
-                ax.plot(q[sel], residual[sel], ".", ms=4, color=colour, label=name)
-                if sel.any():
-                    xs = np.unique(np.round(q[sel], 6))
-                    if len(xs) < 60:
-                        means = [residual[sel][np.round(q[sel], 6) == x].mean() for x in xs]
-                        ax.plot(xs, means, "-", color=colour, lw=1)
-            ax.axhline(0, color="k", lw=0.6)
-            ax.grid(alpha=0.3)
-            ax.set_xlabel(axis)
-            ax.set_ylabel("residual (um)")
-            ax.legend(fontsize=7)
-        fig.suptitle("residuals by approach direction")
-        fig.tight_layout()
-        out["residuals_by_direction.png"] = _png(fig)
-    if "t" in meas.inputs and np.ptp(meas.inputs["t"][rows]) > 0:
-        fig, ax = plt.subplots(figsize=(7, 3.2))
-        _by_label(ax, meas.inputs["t"][rows], residual, obs.label)
-        ax.set_xlabel("t (s)")
+    if not directional:
+        return None
+    fig, axes = _grid(len(directional))
+    for ax, axis in zip(axes, directional):
+        q, d = meas.inputs[axis][rows], meas.inputs[f"dir_{axis}"][rows]
+        m = problem.moving(axis)
+        for sign, colour, name in ((1, "tab:blue", "+ approach"), (-1, "tab:red", "- approach")):
+            sel = (d == sign) & m
+            ax.plot(q[sel], residual[sel], ".", ms=4, color=colour, label=name)
+            if sel.any():
+                xs = np.unique(np.round(q[sel], 6))
+                if len(xs) < 60:
+                    means = [residual[sel][np.round(q[sel], 6) == x].mean() for x in xs]
+                    ax.plot(xs, means, "-", color=colour, lw=1)
+        ax.axhline(0, color="k", lw=0.6)
+        ax.grid(alpha=0.3)
+        ax.set_xlabel(axis)
         ax.set_ylabel("residual (um)")
         ax.legend(fontsize=7)
-        ax.set_title("residuals against time")
-        fig.tight_layout()
-        out["residuals_vs_time.png"] = _png(fig)
-    params = [p.name for p in machine.params if p.name in meas.inputs and np.ptp(meas.inputs[p.name][rows]) > 0]
-    if params:
-        fig, axes = _grid(len(params))
-        for ax, name in zip(axes, params):
-            _by_label(ax, meas.inputs[name][rows], residual, obs.label)
-            ax.set_xlabel(name)
-            ax.set_ylabel("residual (um)")
-        fig.suptitle("residuals against params")
-        fig.tight_layout()
-        out["residuals_vs_params.png"] = _png(fig)
+    fig.suptitle("residuals by approach direction")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def _vs_time(problem: Problem, residual: np.ndarray) -> bytes | None:
+    meas, obs = problem.meas, problem.obs
+    if "t" not in meas.inputs or not np.ptp(meas.inputs["t"][obs.row]) > 0:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    _by_label(ax, meas.inputs["t"][obs.row], residual, obs.label)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("residual (um)")
+    ax.legend(fontsize=7)
+    ax.set_title("residuals against time")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def _vs_params(problem: Problem, residual: np.ndarray) -> bytes | None:
+    """Residuals against each param that the data vary (a column of the measurement file)."""
+    meas, obs, machine = problem.meas, problem.obs, problem.machine
+    params = [p.name for p in machine.params if p.name in meas.inputs and np.ptp(meas.inputs[p.name][obs.row]) > 0]
+    if not params:
+        return None
+    fig, axes = _grid(len(params))
+    for ax, name in zip(axes, params):
+        _by_label(ax, meas.inputs[name][obs.row], residual, obs.label)
+        ax.set_xlabel(name)
+        ax.set_ylabel("residual (um)")
+    fig.suptitle("residuals against params")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def _periodogram(problem: Problem, residual: np.ndarray, moving: list[str]) -> bytes | None:
+    """Lomb-Scargle power of each measured component's residuals against the period along each linear axis."""
+    meas, obs, machine = problem.meas, problem.obs, problem.machine
+    rows = obs.row
     linear_axes = [a for a in moving if machine.axis(a).kind == "linear"
                    and len(np.unique(np.round(meas.inputs[a][rows], 6))) >= 8]
-    if linear_axes:
-        fig, axes = _grid(len(linear_axes))
-        for ax, axis in zip(axes, linear_axes):
-            q = meas.inputs[axis][rows]
-            span = np.ptp(q)
-            periods = np.geomspace(max(span / 400, 0.5 * np.min(np.diff(np.unique(q)))), span, 400)
-            m = problem.moving(axis)
-            for label in dict.fromkeys(obs.label[m]):
-                sel = (obs.label == label) & m
-                if sel.sum() < 8:
-                    continue
-                r = residual[sel] - residual[sel].mean()
-                power = lombscargle(q[sel], r, 2 * np.pi / periods, normalize=True)
-                ax.semilogx(periods, power, color=COLOURS.get(label, "k"), lw=1, label=label)
-            ax.set_xlabel(f"period along {axis} ({machine.units.length})")
-            ax.set_ylabel("normalised power")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=7)
-        fig.suptitle("periodogram of the residuals (Lomb-Scargle)")
-        fig.tight_layout()
-        out["periodogram.png"] = _png(fig)
-    return out
+    if not linear_axes:
+        return None
+    fig, axes = _grid(len(linear_axes))
+    for ax, axis in zip(axes, linear_axes):
+        q = meas.inputs[axis][rows]
+        span = np.ptp(q)
+        periods = np.geomspace(max(span / 400, 0.5 * np.min(np.diff(np.unique(q)))), span, 400)
+        m = problem.moving(axis)
+        for label in dict.fromkeys(obs.label[m]):
+            sel = (obs.label == label) & m
+            if sel.sum() < 8:
+                continue
+            r = residual[sel] - residual[sel].mean()
+            power = lombscargle(q[sel], r, 2 * np.pi / periods, normalize=True)
+            ax.semilogx(periods, power, color=COLOURS.get(label, "k"), lw=1, label=label)
+        ax.set_xlabel(f"period along {axis} ({machine.units.length})")
+        ax.set_ylabel("normalised power")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("periodogram of the residuals (Lomb-Scargle)")
+    fig.tight_layout()
+    return _png(fig)
 
 
 def candidates_chart(diagnosis, top: int = 12) -> bytes:

@@ -61,15 +61,6 @@ class Observations:
                 out[g.index] = part - g.basis @ (g.basis.T @ part)
         return out
 
-    def nuisance_fit(self, r: np.ndarray) -> list[tuple[str, tuple[str, ...], np.ndarray]]:
-        """Least-squares values of the nuisance columns in each group (for reports)."""
-        out = []
-        for g in self.groups:
-            raw = _raw_columns(g, self)
-            coef, *_ = np.linalg.lstsq(raw, r[g.index], rcond=None)
-            out.append((g.name, g.columns, coef))
-        return out
-
     def predict(self, errors6: np.ndarray) -> np.ndarray:
         """The observed quantity for each observation from per-row 6-vector errors (n_rows, 6)."""
         return np.einsum("ij,ij->i", self.weight, errors6[self.row])
