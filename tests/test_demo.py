@@ -26,7 +26,13 @@ def test_demo_runs_the_loop_and_narrates_it(tmp_path: Path):
         assert (out / name).stat().st_size > 0
     fitted = (out / "vmc3_demo.fitted.machine").read_text()
     assert "EC0X = const [" in fitted and "# X–Z squareness" in fitted
-    assert "code generation skipped" in text or (out / "gen").is_dir()
+    # the package is installed with its targets: every one the demo names is generated, none skipped
+    assert "code generation skipped" not in text
+    generated = {p.parent.name for p in (out / "gen").glob("*/*") if p.stat().st_size > 0}
+    assert generated == {"python", "c", "linuxcnc", "fanuc"}
+    source = (out / "gen" / "python" / "vmc3_demo_error.py").read_text()
+    compile(source, "vmc3_demo_error.py", "exec")
+    assert "vmc3_demo.fitted.machine" in source  # generated from the fitted file the demo wrote
     # again into the same folder: refused without --force, identical data with it
     again = subprocess.run([sys.executable, "-m", "machinedsl", "demo", "-o", str(out)], capture_output=True, text=True)
     assert again.returncode == 2 and "--force" in again.stderr

@@ -168,7 +168,10 @@ def test_more_semantic_errors():
 def test_all_problems_are_reported_at_once():
     text = replace("legendre(3)", "legendr(3)")
     text = replace("table on saddle", "table on sadle", text)
-    assert len(diagnostics(text)) >= 2
+    found = [(d.location.line, d.location.column, d.message) for d in diagnostics(text)]
+    # both problems, each at its token, in file order (the body's line comes before the errors block)
+    assert found == [(*where(text, "sadle"), "unknown body 'sadle'"),
+                     (*where(text, "legendr("), "unknown model 'legendr'")]
 
 
 @pytest.mark.parametrize("text,needle,words", [

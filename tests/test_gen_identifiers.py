@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import inspect
+import re
+import types
+
 import pytest
 
 from machinedsl import MachineDSLError, parse_machine
@@ -28,6 +32,13 @@ def test_reserved_names_are_refused_with_the_spelling_that_would_work(target, pa
 
 def test_ordinary_names_pass():
     machine = parse_machine(TEXT.format(param="L"), "m.machine")
-    for target in ("c", "python"):
-        files = available_targets()[target].render(machine, available_targets()[target].Options())
-        assert files
+    files = {target: available_targets()[target].render(machine, available_targets()[target].Options())
+             for target in ("c", "python")}
+    assert set(files["c"]) == {"m_error.c", "m_error.h"} and set(files["python"]) == {"m_error.py"}
+    # the param keeps its name: an argument with its default in Python, a named input slot in C
+    module = types.ModuleType("m_error")
+    exec(compile(files["python"]["m_error.py"], "m_error.py", "exec"), module.__dict__)
+    assert inspect.signature(module.error).parameters["L"].default == 10.0
+    error = module.error(X=50.0)  # EXX = 0.01 X: 0.5 um in x, whatever the sign convention
+    assert abs(abs(float(error[0])) - 0.5) < 1e-12 and abs(error[1:]).max() == 0
+    assert re.search(r"\bL\b", files["c"]["m_error.c"])
