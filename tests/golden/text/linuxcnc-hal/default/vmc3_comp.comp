@@ -4,11 +4,14 @@ component vmc3_comp "machinedsl volumetric error model of vmc3: errors and compe
 description """Three-axis vertical machining centre. Inputs: axis positions in mm / deg (Y, X, Z, L).
 Outputs ex ey ez (um), ea eb ec (urad): second-order error of the tool relative to the workpiece, workpiece frame.
 cmd-<axis>: the commands that put the tool where the nominal machine would (moves Y, X, Z to correct the position error).
-Parameters: the error-model parameters, read at every call (change a calibration with setp).""";
+l defaults to 120.0 (L, the file's value) until a signal drives it.
+Parameters: the error-model parameters. A calibration changes atomically: setp the parameters (staged, not yet
+used), then setp load 1; the next call copies all of them at once, clears load and counts commits.
+Until the first commit the file's values are used.""";
 pin in float y "input Y";
 pin in float x "input X";
 pin in float z "input Z";
-pin in float l "input L";
+pin in float l = 120.0 "input L";
 pin out float ex "ex, um";
 pin out float ey "ey, um";
 pin out float ez "ez, um";
@@ -18,45 +21,49 @@ pin out float ec "ec, urad";
 pin out float cmd_y "compensated command of Y";
 pin out float cmd_x "compensated command of X";
 pin out float cmd_z "compensated command of Z";
-param rw float exx_a1 = 0.0 "EXX_a1";
-param rw float exx_a2 = 0.0 "EXX_a2";
-param rw float exx_a3 = 0.0 "EXX_a3";
-param rw float eyx_a1 = 0.0 "EYX_a1";
-param rw float eyx_a2 = 0.0 "EYX_a2";
-param rw float eyx_a3 = 0.0 "EYX_a3";
-param rw float ezx_a1 = 0.0 "EZX_a1";
-param rw float ezx_a2 = 0.0 "EZX_a2";
-param rw float ezx_a3 = 0.0 "EZX_a3";
-param rw float eax_c1 = 0.0 "EAX_c1";
-param rw float ebx_c1 = 0.0 "EBX_c1";
-param rw float ecx_c1 = 0.0 "ECX_c1";
-param rw float eyy_a1 = 0.0 "EYY_a1";
-param rw float eyy_a2 = 0.0 "EYY_a2";
-param rw float eyy_a3 = 0.0 "EYY_a3";
-param rw float exy_a1 = 0.0 "EXY_a1";
-param rw float exy_a2 = 0.0 "EXY_a2";
-param rw float exy_a3 = 0.0 "EXY_a3";
-param rw float ezy_a1 = 0.0 "EZY_a1";
-param rw float ezy_a2 = 0.0 "EZY_a2";
-param rw float ezy_a3 = 0.0 "EZY_a3";
-param rw float eay_c1 = 0.0 "EAY_c1";
-param rw float eby_c1 = 0.0 "EBY_c1";
-param rw float ecy_c1 = 0.0 "ECY_c1";
-param rw float ezz_a1 = 0.0 "EZZ_a1";
-param rw float ezz_a2 = 0.0 "EZZ_a2";
-param rw float ezz_a3 = 0.0 "EZZ_a3";
-param rw float exz_a1 = 0.0 "EXZ_a1";
-param rw float exz_a2 = 0.0 "EXZ_a2";
-param rw float exz_a3 = 0.0 "EXZ_a3";
-param rw float eyz_a1 = 0.0 "EYZ_a1";
-param rw float eyz_a2 = 0.0 "EYZ_a2";
-param rw float eyz_a3 = 0.0 "EYZ_a3";
-param rw float eaz_c1 = 0.0 "EAZ_c1";
-param rw float ebz_c1 = 0.0 "EBZ_c1";
-param rw float ecz_c1 = 0.0 "ECZ_c1";
-param rw float ec0x_v = 0.0 "EC0X_v";
-param rw float eb0z_v = 0.0 "EB0Z_v";
-param rw float ea0z_v = 0.0 "EA0Z_v";
+param rw float exx_a1 = 0.0 "EXX_a1 (staged: used after the next commit)";
+param rw float exx_a2 = 0.0 "EXX_a2 (staged: used after the next commit)";
+param rw float exx_a3 = 0.0 "EXX_a3 (staged: used after the next commit)";
+param rw float eyx_a1 = 0.0 "EYX_a1 (staged: used after the next commit)";
+param rw float eyx_a2 = 0.0 "EYX_a2 (staged: used after the next commit)";
+param rw float eyx_a3 = 0.0 "EYX_a3 (staged: used after the next commit)";
+param rw float ezx_a1 = 0.0 "EZX_a1 (staged: used after the next commit)";
+param rw float ezx_a2 = 0.0 "EZX_a2 (staged: used after the next commit)";
+param rw float ezx_a3 = 0.0 "EZX_a3 (staged: used after the next commit)";
+param rw float eax_c1 = 0.0 "EAX_c1 (staged: used after the next commit)";
+param rw float ebx_c1 = 0.0 "EBX_c1 (staged: used after the next commit)";
+param rw float ecx_c1 = 0.0 "ECX_c1 (staged: used after the next commit)";
+param rw float eyy_a1 = 0.0 "EYY_a1 (staged: used after the next commit)";
+param rw float eyy_a2 = 0.0 "EYY_a2 (staged: used after the next commit)";
+param rw float eyy_a3 = 0.0 "EYY_a3 (staged: used after the next commit)";
+param rw float exy_a1 = 0.0 "EXY_a1 (staged: used after the next commit)";
+param rw float exy_a2 = 0.0 "EXY_a2 (staged: used after the next commit)";
+param rw float exy_a3 = 0.0 "EXY_a3 (staged: used after the next commit)";
+param rw float ezy_a1 = 0.0 "EZY_a1 (staged: used after the next commit)";
+param rw float ezy_a2 = 0.0 "EZY_a2 (staged: used after the next commit)";
+param rw float ezy_a3 = 0.0 "EZY_a3 (staged: used after the next commit)";
+param rw float eay_c1 = 0.0 "EAY_c1 (staged: used after the next commit)";
+param rw float eby_c1 = 0.0 "EBY_c1 (staged: used after the next commit)";
+param rw float ecy_c1 = 0.0 "ECY_c1 (staged: used after the next commit)";
+param rw float ezz_a1 = 0.0 "EZZ_a1 (staged: used after the next commit)";
+param rw float ezz_a2 = 0.0 "EZZ_a2 (staged: used after the next commit)";
+param rw float ezz_a3 = 0.0 "EZZ_a3 (staged: used after the next commit)";
+param rw float exz_a1 = 0.0 "EXZ_a1 (staged: used after the next commit)";
+param rw float exz_a2 = 0.0 "EXZ_a2 (staged: used after the next commit)";
+param rw float exz_a3 = 0.0 "EXZ_a3 (staged: used after the next commit)";
+param rw float eyz_a1 = 0.0 "EYZ_a1 (staged: used after the next commit)";
+param rw float eyz_a2 = 0.0 "EYZ_a2 (staged: used after the next commit)";
+param rw float eyz_a3 = 0.0 "EYZ_a3 (staged: used after the next commit)";
+param rw float eaz_c1 = 0.0 "EAZ_c1 (staged: used after the next commit)";
+param rw float ebz_c1 = 0.0 "EBZ_c1 (staged: used after the next commit)";
+param rw float ecz_c1 = 0.0 "ECZ_c1 (staged: used after the next commit)";
+param rw float ec0x_v = 0.0 "EC0X_v (staged: used after the next commit)";
+param rw float eb0z_v = 0.0 "EB0Z_v (staged: used after the next commit)";
+param rw float ea0z_v = 0.0 "EA0Z_v (staged: used after the next commit)";
+param rw bit load = 0 "commit: set to 1 after the parameters; the component copies them all on its next call and clears it";
+param r u32 commits = 0 "number of calibrations committed since load";
+variable double active_[39];
+variable int ready_ = 0;
 function _ fp "compute the errors and the compensated commands";
 license "GPL";
 author "generated by machinedsl";
@@ -64,6 +71,48 @@ author "generated by machinedsl";
 #include <rtapi_math.h>
 
 typedef double vmc3_real;
+
+static const vmc3_real vmc3_file_params[39] = {
+    0.0,  /* EXX_a1 */
+    0.0,  /* EXX_a2 */
+    0.0,  /* EXX_a3 */
+    0.0,  /* EYX_a1 */
+    0.0,  /* EYX_a2 */
+    0.0,  /* EYX_a3 */
+    0.0,  /* EZX_a1 */
+    0.0,  /* EZX_a2 */
+    0.0,  /* EZX_a3 */
+    0.0,  /* EAX_c1 */
+    0.0,  /* EBX_c1 */
+    0.0,  /* ECX_c1 */
+    0.0,  /* EYY_a1 */
+    0.0,  /* EYY_a2 */
+    0.0,  /* EYY_a3 */
+    0.0,  /* EXY_a1 */
+    0.0,  /* EXY_a2 */
+    0.0,  /* EXY_a3 */
+    0.0,  /* EZY_a1 */
+    0.0,  /* EZY_a2 */
+    0.0,  /* EZY_a3 */
+    0.0,  /* EAY_c1 */
+    0.0,  /* EBY_c1 */
+    0.0,  /* ECY_c1 */
+    0.0,  /* EZZ_a1 */
+    0.0,  /* EZZ_a2 */
+    0.0,  /* EZZ_a3 */
+    0.0,  /* EXZ_a1 */
+    0.0,  /* EXZ_a2 */
+    0.0,  /* EXZ_a3 */
+    0.0,  /* EYZ_a1 */
+    0.0,  /* EYZ_a2 */
+    0.0,  /* EYZ_a3 */
+    0.0,  /* EAZ_c1 */
+    0.0,  /* EBZ_c1 */
+    0.0,  /* ECZ_c1 */
+    0.0,  /* EC0X_v */
+    0.0,  /* EB0Z_v */
+    0.0  /* EA0Z_v */
+};
 
 static void vmc3_error(const vmc3_real in[], const vmc3_real params[], vmc3_real out[6])
 {
@@ -351,54 +400,62 @@ static void vmc3_compensate(const vmc3_real in[], const vmc3_real params[], vmc3
 
 FUNCTION(_) {
     vmc3_real in_[4];
-    vmc3_real params_[39];
     vmc3_real out_[6];
     vmc3_real cmd_[3];
+    int k_;
+    if (!ready_) {
+        for (k_ = 0; k_ < 39; k_++) active_[k_] = vmc3_file_params[k_];
+        ready_ = 1;
+    }
+    if (load) {
+        active_[0] = exx_a1;
+        active_[1] = exx_a2;
+        active_[2] = exx_a3;
+        active_[3] = eyx_a1;
+        active_[4] = eyx_a2;
+        active_[5] = eyx_a3;
+        active_[6] = ezx_a1;
+        active_[7] = ezx_a2;
+        active_[8] = ezx_a3;
+        active_[9] = eax_c1;
+        active_[10] = ebx_c1;
+        active_[11] = ecx_c1;
+        active_[12] = eyy_a1;
+        active_[13] = eyy_a2;
+        active_[14] = eyy_a3;
+        active_[15] = exy_a1;
+        active_[16] = exy_a2;
+        active_[17] = exy_a3;
+        active_[18] = ezy_a1;
+        active_[19] = ezy_a2;
+        active_[20] = ezy_a3;
+        active_[21] = eay_c1;
+        active_[22] = eby_c1;
+        active_[23] = ecy_c1;
+        active_[24] = ezz_a1;
+        active_[25] = ezz_a2;
+        active_[26] = ezz_a3;
+        active_[27] = exz_a1;
+        active_[28] = exz_a2;
+        active_[29] = exz_a3;
+        active_[30] = eyz_a1;
+        active_[31] = eyz_a2;
+        active_[32] = eyz_a3;
+        active_[33] = eaz_c1;
+        active_[34] = ebz_c1;
+        active_[35] = ecz_c1;
+        active_[36] = ec0x_v;
+        active_[37] = eb0z_v;
+        active_[38] = ea0z_v;
+        load = 0;
+        commits = commits + 1;
+    }
     in_[0] = y;
     in_[1] = x;
     in_[2] = z;
     in_[3] = l;
-    params_[0] = exx_a1;
-    params_[1] = exx_a2;
-    params_[2] = exx_a3;
-    params_[3] = eyx_a1;
-    params_[4] = eyx_a2;
-    params_[5] = eyx_a3;
-    params_[6] = ezx_a1;
-    params_[7] = ezx_a2;
-    params_[8] = ezx_a3;
-    params_[9] = eax_c1;
-    params_[10] = ebx_c1;
-    params_[11] = ecx_c1;
-    params_[12] = eyy_a1;
-    params_[13] = eyy_a2;
-    params_[14] = eyy_a3;
-    params_[15] = exy_a1;
-    params_[16] = exy_a2;
-    params_[17] = exy_a3;
-    params_[18] = ezy_a1;
-    params_[19] = ezy_a2;
-    params_[20] = ezy_a3;
-    params_[21] = eay_c1;
-    params_[22] = eby_c1;
-    params_[23] = ecy_c1;
-    params_[24] = ezz_a1;
-    params_[25] = ezz_a2;
-    params_[26] = ezz_a3;
-    params_[27] = exz_a1;
-    params_[28] = exz_a2;
-    params_[29] = exz_a3;
-    params_[30] = eyz_a1;
-    params_[31] = eyz_a2;
-    params_[32] = eyz_a3;
-    params_[33] = eaz_c1;
-    params_[34] = ebz_c1;
-    params_[35] = ecz_c1;
-    params_[36] = ec0x_v;
-    params_[37] = eb0z_v;
-    params_[38] = ea0z_v;
-    vmc3_error(in_, params_, out_);
-    vmc3_compensate(in_, params_, cmd_);
+    vmc3_error(in_, active_, out_);
+    vmc3_compensate(in_, active_, cmd_);
     ex = out_[0];
     ey = out_[1];
     ez = out_[2];
