@@ -130,7 +130,7 @@ def location_rows(fit) -> list[dict]:
 
 def _slices(machine) -> list[tuple[str, str, dict[str, float]]]:
     """Planes of two linear axes through the middle of the others' ranges: [(a, b, fixed positions)]."""
-    linear = [j for j in machine.axes if j.kind == "linear" and j.range is not None]
+    linear = [j for j in machine.axes if j.is_linear and j.range is not None]
     mid = {j.axis: 0.5 * (j.range[0] + j.range[1]) for j in linear}
     out = []
     for i in range(len(linear)):
@@ -276,7 +276,7 @@ def iso230_2_lines(fit) -> list[tuple[str, Iso2302Result]]:
     out = []
     for axis in machine.axis_names:
         component = COMPONENT_OF_AXIS.get(axis.upper())
-        if component is None or machine.axis(axis).kind != "linear" or f"dir_{axis}" not in meas.inputs:
+        if component is None or not machine.axis(axis).is_linear or f"dir_{axis}" not in meas.inputs:
             continue
         values = meas.values[:, "ex ey ez".split().index(component)]
         rows = np.flatnonzero((meas.line == axis) & np.isfinite(values))
