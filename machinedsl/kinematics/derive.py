@@ -239,11 +239,11 @@ def tw_matrices(machine: Machine) -> dict[str, sp.ImmutableMatrix]:
     for joint in machine.joints:
         if machine.side(joint.body).acts or joint.kind is JointKind.BASE:
             tw = differential_transform(chains.relative(chains.body(joint.body), chains.tool))
-            out[joint.body] = tw.applyfunc(_tidy)
+            out[joint.body] = tw.applyfunc(tidy)
     return out
 
 
-def _tidy(expr: sp.Expr) -> sp.Expr:
+def tidy(expr: sp.Expr) -> sp.Expr:
     """Cancel sin² + cos² left by products of rotations (cheap: expand, sin² -> 1 - cos²); keep it if shorter."""
     if not expr.has(sp.sin):
         return expr
@@ -282,4 +282,4 @@ def pose_jacobian(machine: Machine, chains: Chains | None = None) -> sp.Immutabl
 
 __all__ = ["COMPONENT_NAMES", "DIRECTION", "Derivation", "ORIENTATION", "POSITION", "TIME", "TIME_SYMBOL", "derive",
            "direction_symbol", "insertion_order", "known_values", "param_symbols", "parameter_symbols", "pose_jacobian",
-           "second_order_error", "second_order_stages", "term_symbol", "term_value", "tw_matrices"]
+           "second_order_error", "second_order_stages", "term_symbol", "term_value", "tidy", "tw_matrices"]

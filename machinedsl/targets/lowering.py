@@ -46,6 +46,7 @@ from machinedsl.kinematics.derive import (
     pose_jacobian,
     second_order_error,
     term_symbol,
+    tidy,
 )
 from machinedsl.model import Machine
 from machinedsl.targets.options import CodeOptions
@@ -175,10 +176,27 @@ def compensation_plan(machine: Machine) -> CompensationPlan:
     return CompensationPlan(linear, held)
 
 
+def _pythagoras(expr: sp.Expr) -> sp.Expr:
+    """``expr`` expanded with sin² -> 1 − cos²: enough to reduce the Gram matrix of rotated unit directions to
+    numbers, at a small part of ``trigsimp``'s cost (seconds on a five-axis machine)."""
+    if not expr.has(sp.sin, sp.cos):
+        return expr
+    return sp.expand(sp.expand(expr).replace(
+        lambda e: e.is_Pow and isinstance(e.base, sp.sin) and e.exp.is_Integer and e.exp >= 2,
+        lambda e: (1 - sp.cos(e.base.args[0]) ** 2) ** (e.exp // 2) * e.base ** (e.exp % 2)))
+
+
 def _pseudo_inverse(jac: sp.Matrix) -> sp.Matrix:
-    """(JᵀJ)⁻¹Jᵀ of a small symbolic matrix, entries simplified (J's entries are short trigonometric terms)."""
-    jtj = (jac.T * jac).applyfunc(sp.trigsimp)
-    inverse = jtj.adjugate().applyfunc(sp.trigsimp) / sp.trigsimp(jtj.det())
+    """(JᵀJ)⁻¹Jᵀ of a small symbolic matrix, entries simplified (J's entries are short trigonometric terms).
+
+    JᵀJ is the Gram matrix of the linear axes' directions in the workpiece frame: numbers when they are rotated
+    together, which ``_pythagoras`` finds; ``trigsimp`` only where trigonometry is left."""
+    jtj = (jac.T * jac).applyfunc(_pythagoras)
+    if any(e.has(sp.sin, sp.cos) for e in jtj):
+        jtj = jtj.applyfunc(sp.trigsimp)
+        inverse = jtj.adjugate().applyfunc(sp.trigsimp) / sp.trigsimp(jtj.det())
+    else:
+        inverse = jtj.adjugate() / jtj.det()
     return (inverse * jac.T).applyfunc(sp.cancel)
 
 
@@ -232,7 +250,7 @@ def _compensated_command(machine: Machine, error: Sequence[sp.Expr], values: Map
         return {}, tuple(axes)
     jac = pose_jacobian(machine)
     cols = [machine.axis_names.index(a) for a in plan.axes]
-    j_lin = sp.Matrix([[jac[r, c] for c in cols] for r in range(3)]).applyfunc(sp.trigsimp)
+    j_lin = sp.Matrix([[jac[r, c] for c in cols] for r in range(3)]).applyfunc(tidy)
     gain = _pseudo_inverse(j_lin) / machine.units.length_to_um  # µm of error -> axis units of correction
     e_pos = sp.Matrix(error[:3])
     first = gain * e_pos
@@ -282,18 +300,20 @@ def _ordered(statements: Sequence[Statement]) -> tuple[Statement, ...]:
 
 
 def lower_function(name: str, outputs: Mapping[str, sp.Expr], inputs: Sequence[str], degrees: bool = False,
-                   stages: Mapping[str, sp.Expr] | None = None) -> IRFunction:
+                   stages: Mapping[str, sp.Expr] | None = None, whole: Sequence[str] = ()) -> IRFunction:
     """Flatten, convert numbers, one CSE over all outputs (and stage values) together -> IRFunction.
 
-    ``stages`` are named intermediate values the outputs may read as symbols; they become temporaries.
-    Temporaries of the CSE are named _t0, _t1, ...; everything is deterministic (canonical CSE order,
-    stable topological order).
+    ``stages`` are named intermediate values the outputs may read as symbols; they become temporaries. The
+    stages named in ``whole`` stay out of the CSE (statements as they are). Temporaries of the CSE are named
+    _t0, _t1, ...; everything is deterministic (canonical CSE order, stable topological order).
     """
     stages = dict(stages or {})
+    kept = [Statement(n, _prepare(e, degrees)) for n, e in stages.items() if n in whole]
+    stages = {n: e for n, e in stages.items() if n not in whole}
     exprs = [_prepare(e, degrees) for e in list(stages.values()) + list(outputs.values())]
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(TEMP_PREFIX, real=True), order="canonical")
     k = len(stages)
-    staged = [Statement(n, e) for n, e in zip(stages, reduced[:k])]
+    staged = kept + [Statement(n, e) for n, e in zip(stages, reduced[:k])]
     temporaries = _ordered(staged + [Statement(str(s), e) for s, e in replacements])
     outs = tuple(Statement(n, e) for n, e in zip(outputs, reduced[k:]))
     return _function(name, inputs, _needed(temporaries, outs), outs)
@@ -398,11 +418,15 @@ def lower(machine: Machine, options: CodeOptions, degrees: bool = False) -> Lowe
     """The three functions of every code target: error, nominal_position, compensate."""
     exprs, runtime, defaults = model_expressions(machine, options)
     inputs = tuple(machine.inputs) + runtime
-    error = lower_function("error", dict(zip(COMPONENT_NAMES, exprs.error)), inputs, degrees, stages=exprs.values)
+    # splines with runtime parameters are piecewise cubics in symbols: the CSE spends seconds on them and gains
+    # little (their branches share nothing with the rest), so their terms' values are written whole
+    whole = [n for n, e in {**exprs.values, **exprs.stages}.items() if runtime and e.has(sp.Piecewise)]
+    error = lower_function("error", dict(zip(COMPONENT_NAMES, exprs.error)), inputs, degrees, stages=exprs.values,
+                           whole=whole)
     position = dict(zip(("nominal_x", "nominal_y", "nominal_z"), exprs.nominal))
     nominal = lower_function("nominal_position", position, machine.inputs, degrees)
     compensate = lower_function("compensate", dict(zip([f"cmd_{a}" for a in machine.axis_names], exprs.command)), inputs, degrees,
-                                stages=exprs.stages)
+                                stages=exprs.stages, whole=whole)
     return Lowered(machine, tuple(machine.inputs), input_defaults(machine), runtime, defaults,
                    error, nominal, compensate, exprs.plan)
 

@@ -8,12 +8,35 @@ from machinedsl.targets.lowering import IRFunction
 from machinedsl.targets.options import CodeOptions
 from machinedsl.targets.printers import NumpyPrinter, float_literal
 
+#: points per block of the generated functions (``BLOCK``): 1024 doubles are 8 KiB an array, so the arrays alive
+#: at once stay in the CPU cache; measured in benchmarks/python_target.py
+BLOCK = 1024
+
+
+def released(function: IRFunction) -> list[list[str]]:
+    """For each statement, the temporaries it is the last to read: deleted right after it, so that few arrays are
+    alive at once (the outputs and inputs are kept)."""
+    temporaries = {st.name for st in function.temporaries}
+    last: dict[str, int] = {}
+    for i, st in enumerate(function.statements):
+        for symbol in st.expr.free_symbols:
+            if symbol.name in temporaries:
+                last[symbol.name] = i
+    out: list[list[str]] = [[] for _ in function.statements]
+    for name, i in last.items():
+        out[i].append(name)
+    return [sorted(names) for names in out]
+
 
 def print_function(function: IRFunction, runtime: tuple[str, ...]) -> Printed:
-    """Statements ``name = expr`` (numpy), runtime parameters unpacked from ``params`` first."""
+    """Statements ``name = expr`` (numpy), runtime parameters unpacked from ``params`` first; each temporary is
+    deleted after its last use."""
     printer = NumpyPrinter()
     lines = [f"{p} = params[{runtime.index(p)}]" for p in reads(function, runtime)]
-    lines += [f"{st.name} = {printer.doprint(st.expr)}" for st in function.statements]
+    for st, done in zip(function.statements, released(function)):
+        lines.append(f"{st.name} = {printer.doprint(st.expr)}")
+        if done:
+            lines.append(f"del {', '.join(done)}")
     return Printed(function.name, reads(function, function.inputs), tuple(lines), function.operations)
 
 
@@ -44,6 +67,11 @@ class PythonTarget(CodeTarget):
             signature=signature(machine, low.input_defaults, bool(runtime)),
             nominal_signature=signature(machine, low.input_defaults, bool(runtime), with_params=False),
             defaults=[float_literal(v) for v in low.param_defaults],
+            block=BLOCK,
+            arguments="".join(f"{n}, " for n in machine.inputs),
+            params_argument=", params" if runtime else "",
+            block_signature=", ".join(list(machine.inputs) + (["params"] if runtime else [])),
+            nominal_block_signature=", ".join(machine.inputs),
         )
         text = self.environment().get_template("error.py.j2").render(ctx)
         return {f"{machine.name}_error.py": text}

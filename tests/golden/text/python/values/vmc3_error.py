@@ -17,13 +17,34 @@ AXES = ("Y", "X", "Z", )
 COMPENSATED_AXES = ("Y", "X", "Z", )
 
 
+#: points per block: the arrays of one block stay in the CPU cache, so numpy runs several times faster than on
+#: whole arrays; the results are the same to the last bit (every operation is elementwise)
+BLOCK = 1024
+
+
 def _stack(*values):
     arrays = numpy.broadcast_arrays(*[numpy.asarray(v, dtype=float) for v in values])
     return numpy.stack(arrays, axis=-1)
 
 
+def _blocked(function, width, inputs, *extra):
+    """``function(*inputs, *extra)`` over the broadcast inputs, BLOCK points at a time -> array (..., width)."""
+    arrays = numpy.broadcast_arrays(*[numpy.asarray(v, dtype=float) for v in inputs])
+    shape = arrays[0].shape
+    flat = [a.reshape(-1) for a in arrays]
+    out = numpy.empty((flat[0].size, width))
+    for start in range(0, flat[0].size, BLOCK):
+        out[start:start + BLOCK] = function(*[a[start:start + BLOCK] for a in flat], *extra)
+    return out.reshape(shape + (width,))
+
+
 def error(Y, X, Z, L=120.0):
     """Second-order error: ex, ey, ez (um), ea, eb, ec (urad) -> array (..., 6). 280 operations."""
+    return _blocked(_error, 6, (Y, X, Z, L, ))
+
+
+def _error(Y, X, Z, L):
+    """error() on one block of points."""
     EAX = -0.75*X
     EBX = 1.0*X
     ECX = -1.25*X
@@ -60,6 +81,7 @@ def error(Y, X, Z, L=120.0):
     _g5_w0 = (1e-06)*EAZ
     _g5_w1 = (1e-06)*EBZ
     _g5_w2 = (1e-06)*ECZ
+    del ECZ
     _g5_o0 = _g4_o0 + _g5_w0
     _g5_o1 = _g4_o1 + _g5_w1
     _g5_o2 = _g4_o2 + _g5_w2
@@ -68,69 +90,110 @@ def error(Y, X, Z, L=120.0):
     EXX = -0.0021875*X - 4.6875e-06*_t0 + 2.9296875e-08*_t1
     EYX = 0.003125*X + 1.171875e-05*_t0 - 5.859375e-08*_t1
     EZX = 0.0025*X - 2.34375e-06*_t0 + 1.953125e-08*_t1
+    del _t0, _t1
     _t2 = (Y*Y)
     _t3 = (Y*Y*Y)
     EYY = 0.0045*Y - 4.2e-05*_t2 + 4e-08*_t3
     EXY = 0.004*Y + 1.8e-05*_t2 - 1.6e-07*_t3
     EZY = -0.0055*Y - 3.6e-05*_t2 + 2.8e-07*_t3
+    del _t2, _t3
     _t4 = (0.005714285714285714)*Z + 1
     _t5 = (_t4*_t4)
     _t6 = (_t4*_t4*_t4)
+    del _t4
     EZZ = -0.007142857142857143*Z - 1.875*_t5 + 3.75*_t6 - 1.875
     EXZ = -0.005714285714285714*Z + 0.375*_t5 - 1.25*_t6 + 0.875
     EYZ = -0.0064285714285714285*Z - 1.5*_t5 + 3.125*_t6 - 1.625
+    del _t5, _t6
     _g5_dp2 = EZZ
+    del EZZ
     _t7 = (0.001)*ECX
+    del ECX
     _t8 = (0.001)*L
     _g5_r0 = -EBZ*_t8
+    del EBZ
     _g5_r1 = EAZ*_t8
+    del EAZ
     _g5_dp0 = EXZ + _g5_r0
+    del EXZ
     _g5_dp1 = EYZ + _g5_r1
+    del EYZ
     _t9 = (0.001)*Z
     _t10 = -_t8 + _t9 + 0.45
     _g0_r0 = EBX*_t10 - Y*_t7
     _g0_dp0 = EXX + _g0_r0
+    del EXX
     _t11 = -_t10
     _g0_r1 = EAX*_t11 + X*_t7
+    del _t7
     _g0_dp1 = EYX + _g0_r1
+    del EYX
     _g2_r1 = EAY*_t11
+    del _t11
     _g2_dp1 = EYY + _g2_r1
+    del EYY
     _t12 = (0.001)*Y
     _g0_r2 = EAX*_t12 - 0.001*EBX*X
+    del EAX, EBX
     _g0_dp2 = EZX + _g0_r2
+    del EZX
     _g1_r0 = -EC0X*_t12
+    del EC0X
     _g1_dp0 = _g1_r0
     _g2_r0 = EBY*_t10 - ECY*_t12
+    del EBY, ECY, _t10
     _g2_r2 = EAY*_t12
+    del EAY, _t12
     _g2_dp0 = EXY + _g2_r0
+    del EXY
     _g2_dp2 = EZY + _g2_r2
+    del EZY
     _t13 = _t8 - _t9
+    del _t8, _t9
     _g4_r0 = -EB0Z*_t13
+    del EB0Z
     _g4_r1 = EA0Z*_t13
+    del EA0Z, _t13
     _g4_dp0 = _g4_r0
     _g4_dp1 = _g4_r1
     _t14 = (0.5)*_g0_w2
+    del _g0_w2
     _t15 = (0.5)*_g0_r2
+    del _g0_r2
     _t16 = (0.5)*_g2_w2
     _t17 = (0.5)*_g2_r2
+    del _g2_r2
     _t18 = (0.5)*_g5_w2
     _t19 = 500000*_g1_w2
     _t20 = 500000*_g2_w2
+    del _g2_w2
     _t21 = 500000*_g1_o2
     _t22 = 500000*_g2_o2
     _t23 = 500000*_g5_w2
+    del _g5_w2
     _t24 = 500000*_g4_o2
     ex = _g0_dp0 - _g0_r1*_t14 + _g0_w1*_t15 + _g1_dp0 + _g1_o1*_g2_dp2 - _g1_o2*_g2_dp1 + _g2_dp0 - _g2_o2*_g4_dp1 - _g2_r1*_t16 + _g2_w1*_t17 + _g4_dp0 + _g4_o1*_g5_dp2 - _g4_o2*_g5_dp1 + _g5_dp0 - _g5_r1*_t18
+    del _g0_dp0
     ey = _g0_dp1 + _g0_o2*_g1_dp0 + _g0_r0*_t14 - _g0_w0*_t15 - _g1_o0*_g2_dp2 + _g1_o2*_g2_dp0 + (0.5)*_g1_r0*_g1_w2 + _g2_dp1 + _g2_o2*_g4_dp0 + _g2_r0*_t16 - _g2_w0*_t17 + _g4_dp1 - _g4_o0*_g5_dp2 + _g4_o2*_g5_dp0 + _g5_dp1 + _g5_r0*_t18
+    del _g0_dp1, _g0_o2, _g1_o2, _g1_r0, _g1_w2, _g2_o2, _g4_o2, _t14, _t15, _t16, _t17, _t18
     ez = _g0_dp2 - _g0_o1*_g1_dp0 - 0.5*_g0_r0*_g0_w1 + (0.5)*_g0_r1*_g0_w0 + _g1_o0*_g2_dp1 - _g1_o1*_g2_dp0 + _g2_dp2 + _g2_o0*_g4_dp1 - _g2_o1*_g4_dp0 - 0.5*_g2_r0*_g2_w1 + (0.5)*_g2_r1*_g2_w0 + _g4_o0*_g5_dp1 - _g4_o1*_g5_dp0 - 0.5*_g4_r0*_g4_w1 + (0.5)*_g4_r1*_g4_w0 + _g5_dp2 - 0.5*_g5_r0*_g5_w1 + (0.5)*_g5_r1*_g5_w0
+    del _g0_dp2, _g0_r0, _g0_r1, _g0_w0, _g0_w1, _g1_dp0, _g2_dp0, _g2_dp1, _g2_dp2, _g2_r0, _g2_r1, _g4_dp0, _g4_dp1, _g4_r0, _g4_r1, _g5_dp0, _g5_dp1, _g5_dp2, _g5_r0, _g5_r1
     ea = _g0_o1*_t19 + _g1_o1*_t20 - _g2_w1*_t21 + _g4_o1*_t23 - _g4_w1*_t22 + 1000000*_g5_o0 - _g5_w1*_t24
+    del _g0_o1, _g5_o0
     eb = -_g0_o0*_t19 - _g1_o0*_t20 + _g2_w0*_t21 - _g4_o0*_t23 + _g4_w0*_t22 + 1000000*_g5_o1 + _g5_w0*_t24
+    del _g0_o0, _g5_o1, _t19, _t20, _t21, _t22, _t23, _t24
     ec = 500000*_g1_o0*_g2_w1 - 500000*_g1_o1*_g2_w0 + 500000*_g2_o0*_g4_w1 - 500000*_g2_o1*_g4_w0 + 500000*_g4_o0*_g5_w1 - 500000*_g4_o1*_g5_w0 + 1000000*_g5_o2
+    del _g1_o0, _g1_o1, _g2_o0, _g2_o1, _g2_w0, _g2_w1, _g4_o0, _g4_o1, _g4_w0, _g4_w1, _g5_o2, _g5_w0, _g5_w1
     return _stack(ex, ey, ez, ea, eb, ec)
 
 
 def nominal_position(Y, X, Z, L=120.0):
     """Nominal tool position x, y, z in the workpiece frame (mm) -> array (..., 3)."""
+    return _blocked(_nominal_position, 3, (Y, X, Z, L, ))
+
+
+def _nominal_position(Y, X, Z, L):
+    """nominal_position() on one block of points."""
     nominal_x = X
     nominal_y = Y
     nominal_z = -L + Z + 370
@@ -139,6 +202,12 @@ def nominal_position(Y, X, Z, L=120.0):
 
 def compensate(Y, X, Z, L=120.0):
     """Compensated commands by axis (mm / deg): first order plus one fixed-point iteration."""
+    out = _blocked(_compensate, 3, (Y, X, Z, L, ))
+    return {name: out[..., k] for k, name in enumerate(AXES)}
+
+
+def _compensate(Y, X, Z, L):
+    """compensate() on one block of points."""
     EAX = -0.75*X
     EBX = 1.0*X
     ECX = -1.25*X
@@ -158,17 +227,21 @@ def compensate(Y, X, Z, L=120.0):
     EXX = -0.0021875*X - 4.6875e-06*_t0 + 2.9296875e-08*_t1
     EYX = 0.003125*X + 1.171875e-05*_t0 - 5.859375e-08*_t1
     EZX = 0.0025*X - 2.34375e-06*_t0 + 1.953125e-08*_t1
+    del _t0, _t1
     _t2 = (Y*Y)
     _t3 = (Y*Y*Y)
     EYY = 0.0045*Y - 4.2e-05*_t2 + 4e-08*_t3
     EXY = 0.004*Y + 1.8e-05*_t2 - 1.6e-07*_t3
     EZY = -0.0055*Y - 3.6e-05*_t2 + 2.8e-07*_t3
+    del _t2, _t3
     _t4 = (0.005714285714285714)*Z + 1
     _t5 = (_t4*_t4)
     _t6 = (_t4*_t4*_t4)
+    del _t4
     EZZ = -0.007142857142857143*Z - 1.875*_t5 + 3.75*_t6 - 1.875
     EXZ = -0.005714285714285714*Z + 0.375*_t5 - 1.25*_t6 + 0.875
     EYZ = -0.0064285714285714285*Z - 1.5*_t5 + 3.125*_t6 - 1.625
+    del _t5, _t6
     _t7 = -Y
     _t8 = (1e-06)*L
     _t9 = (0.001)*L
@@ -176,20 +249,25 @@ def compensate(Y, X, Z, L=120.0):
     _t11 = -_t10 + _t9
     _t12 = 0.45 - _t9
     _t13 = _t10 + _t12
+    del _t10
     _t14 = -0.001*_t13
     _q1_Y = -0.001*EA0Z*_t11 - EAX*_t14 - EAY*_t14 - EAZ*_t8 - 1e-06*ECX*X - 0.001*EYX - 0.001*EYY - 0.001*EYZ - _t7
+    del EA0Z, EAZ, EYX, EYY, EYZ, _t14
     _q1_EAY = -0.25*_q1_Y
     _q1_EBY = 0.5*_q1_Y
     _q1_ECY = -0.75*_q1_Y
     _t15 = -X
     _t16 = (0.001)*_t13
+    del _t13
     _q1_X = (0.001)*EB0Z*_t11 - EBX*_t16 - EBY*_t16 + (1e-06)*EBZ*L + (1e-06)*EC0X*Y + (1e-06)*ECX*Y + (1e-06)*ECY*Y - 0.001*EXX - 0.001*EXY - 0.001*EXZ - _t15
+    del EB0Z, EBY, EBZ, EC0X, ECX, ECY, EXX, EXY, EXZ, _t11, _t16
     _q1_EAX = -0.75*_q1_X
     _q1_EBX = 1.0*_q1_X
     _q1_ECX = -1.25*_q1_X
     _t17 = -Z
     _t18 = (1e-06)*Y
     _q1_Z = -EAX*_t18 - EAY*_t18 + (1e-06)*EBX*X - 0.001*EZX - 0.001*EZY - 0.001*EZZ - _t17
+    del EAX, EAY, EBX, EZX, EZY, EZZ, _t18
     _q1_EAZ = -1.5*_q1_Z
     _q1_EBZ = 1.75*_q1_Z
     _t19 = (_q1_X*_q1_X)
@@ -197,25 +275,35 @@ def compensate(Y, X, Z, L=120.0):
     _q1_EXX = -0.0021875*_q1_X - 4.6875e-06*_t19 + 2.9296875e-08*_t20
     _q1_EYX = 0.003125*_q1_X + 1.171875e-05*_t19 - 5.859375e-08*_t20
     _q1_EZX = 0.0025*_q1_X - 2.34375e-06*_t19 + 1.953125e-08*_t20
+    del _t19, _t20
     _t21 = (_q1_Y*_q1_Y)
     _t22 = (_q1_Y*_q1_Y*_q1_Y)
     _q1_EYY = 0.0045*_q1_Y - 4.2e-05*_t21 + 4e-08*_t22
     _q1_EXY = 0.004*_q1_Y + 1.8e-05*_t21 - 1.6e-07*_t22
     _q1_EZY = -0.0055*_q1_Y - 3.6e-05*_t21 + 2.8e-07*_t22
+    del _t21, _t22
     _t23 = (0.005714285714285714)*_q1_Z + 1
     _t24 = (_t23*_t23)
     _t25 = (_t23*_t23*_t23)
+    del _t23
     _q1_EZZ = -0.007142857142857143*_q1_Z - 1.875*_t24 + 3.75*_t25 - 1.875
     _q1_EXZ = -0.005714285714285714*_q1_Z + 0.375*_t24 - 1.25*_t25 + 0.875
     _q1_EYZ = -0.0064285714285714285*_q1_Z - 1.5*_t24 + 3.125*_t25 - 1.625
+    del _t24, _t25
     _t26 = (0.001)*_q1_Z
+    del _q1_Z
     _t27 = -_t26 + _t9
+    del _t9
     _t28 = _t12 + _t26
+    del _t12, _t26
     _t29 = -0.001*_t28
     _t30 = (0.001)*_t28
+    del _t28
     _t31 = (1e-06)*_q1_Y
     cmd_Y = -0.001*_q1_EA0Z*_t27 - _q1_EAX*_t29 - _q1_EAY*_t29 - _q1_EAZ*_t8 - 1e-06*_q1_ECX*_q1_X - 0.001*_q1_EYX - 0.001*_q1_EYY - 0.001*_q1_EYZ - _t7
+    del _q1_EA0Z, _q1_EAZ, _q1_EYX, _q1_EYY, _q1_EYZ, _t29, _t7, _t8
     cmd_X = (1e-06)*L*_q1_EBZ + (0.001)*_q1_EB0Z*_t27 - _q1_EBX*_t30 - _q1_EBY*_t30 + (1e-06)*_q1_EC0X*_q1_Y + (1e-06)*_q1_ECX*_q1_Y + (1e-06)*_q1_ECY*_q1_Y - 0.001*_q1_EXX - 0.001*_q1_EXY - 0.001*_q1_EXZ - _t15
+    del _q1_EB0Z, _q1_EBY, _q1_EBZ, _q1_EC0X, _q1_ECX, _q1_ECY, _q1_EXX, _q1_EXY, _q1_EXZ, _q1_Y, _t15, _t27, _t30
     cmd_Z = -_q1_EAX*_t31 - _q1_EAY*_t31 + (1e-06)*_q1_EBX*_q1_X - 0.001*_q1_EZX - 0.001*_q1_EZY - 0.001*_q1_EZZ - _t17
-    out = _stack(cmd_Y, cmd_X, cmd_Z, )
-    return {name: out[..., k] for k, name in enumerate(AXES)}
+    del _q1_EAX, _q1_EAY, _q1_EBX, _q1_EZX, _q1_EZY, _q1_EZZ, _q1_X, _t17, _t31
+    return _stack(cmd_Y, cmd_X, cmd_Z, )
