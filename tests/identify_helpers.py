@@ -11,6 +11,7 @@ from machinedsl.measure import parse_measurements
 from machinedsl.measure.simulate import PlanOptions, simulate_csv
 from machinedsl.model import Machine
 from machinedsl.terms.call import ModelCall
+from tests import reference as ref
 
 #: a three-axis machine (vmc3's geometry) whose terms the tracker grid can all separate
 M3 = """# small three-axis model for identification tests
@@ -82,4 +83,62 @@ def truth_of(text: str, values: dict[str, float], added: tuple[ErrorsBlock, ...]
 def simulate(truth: Machine, model: Machine, plan: str, noise: float = 1.0, seed: int = 0, **options):
     """Simulated measurements of ``truth`` read as data for ``model``."""
     csv = simulate_csv(truth, plan, noise, seed, PlanOptions(**options))
+    return parse_measurements(csv, model, f"{plan}.csv"), csv
+
+
+# --- m3 on the independent reference (tests/reference.py): data for fitting and diagnosis ------------------------
+
+M3_RANGES = {"Y": (-250.0, 250.0), "X": (-400.0, 400.0), "Z": (-350.0, 0.0)}
+M3_REFERENCE = ref.vmc3(120.0)  # m3 is vmc3's geometry with L = 120
+
+
+def _legendre_sum(values: dict[str, float], term: str, n: int, axis: str):
+    shapes = [(values.get(f"{term}_a{k}", 0.0), ref.legendre_shape(k, *M3_RANGES[axis])) for k in range(1, n + 1)]
+    return lambda q: sum(a * shape(q) for a, shape in shapes)
+
+
+def m3_errors(values: dict[str, float], extra_x=None) -> ref.Errors:
+    """m3's error terms written out by hand for the reference, with the values by symbol (µm, µrad, µrad/mm);
+    ``extra_x(q, direction, t)`` adds a hidden positioning error of X (µm)."""
+    exx, eyx = _legendre_sum(values, "EXX", 3, "X"), _legendre_sum(values, "EYX", 2, "X")
+    eyy, ezy = _legendre_sum(values, "EYY", 3, "Y"), _legendre_sum(values, "EZY", 2, "Y")
+    ezz = _legendre_sum(values, "EZZ", 3, "Z")
+    eax = values.get("EAX_c1", 0.0)
+    extra = extra_x or (lambda q, d, t: 0.0)
+    return ref.Errors(
+        location={"Z": ref.Small(ea=values.get("EA0Z_v", 0.0), eb=values.get("EB0Z_v", 0.0)),
+                  "X": ref.Small(ec=values.get("EC0X_v", 0.0))},
+        motion={"X": lambda q, d, t: ref.Small(ex=exx(q) + extra(q, d, t), ey=eyx(q), ea=eax * q),
+                "Y": lambda q, d, t: ref.Small(ey=eyy(q), ez=ezy(q)),
+                "Z": lambda q, d, t: ref.Small(ez=ezz(q))})
+
+
+def m3_rows(plan: str, rng_seed: int = 0, **options) -> list[dict]:
+    """Positions (and directions, times) of a plan on m3: ``grid`` (points per axis), ``lines`` (ISO 230-2 along
+    ``axes``, points, runs), ``runs`` (a 3-point grid measured ``runs`` times over ``duration`` s), ``random``."""
+    rng = np.random.default_rng(rng_seed)
+    if plan == "grid":
+        return ref.grid_rows(M3_RANGES, options.get("points", 5))
+    if plan == "lines":
+        rows: list[dict] = []
+        for axis in options.get("axes", ("Y", "X", "Z")):
+            rows += ref.line_rows(M3_RANGES, axis, {"X": "ex", "Y": "ey", "Z": "ez"}[axis], options.get("points", 11),
+                                  options.get("runs", 5), rng, rows[-1]["t"] + 2.0 if rows else 0.0)
+        return rows
+    if plan == "runs":
+        one = ref.grid_rows(M3_RANGES, 3, line="runs")
+        runs = options.get("runs", 5)
+        times = np.linspace(0.0, options.get("duration", 3600.0), len(one) * runs)
+        return [dict(r, t=float(t)) for r, t in zip(one * runs, times)]
+    if plan == "random":
+        n = options.get("points", 200)
+        return [{a: float(rng.uniform(lo, hi)) for a, (lo, hi) in M3_RANGES.items()} | {"line": "random",
+                "measure": ("ex", "ey", "ez")} for _ in range(n)]
+    raise ValueError(plan)
+
+
+def m3_measurements(model: Machine, values: dict[str, float], plan: str, noise: float = 1.0, seed: int = 0,
+                    extra_x=None, **options):
+    """Reference measurements of m3 with ``values`` (and a hidden X positioning error) read as data for ``model``."""
+    csv = ref.measurement_csv(M3_REFERENCE, m3_rows(plan, seed, **options), m3_errors(values, extra_x), noise, seed)
     return parse_measurements(csv, model, f"{plan}.csv"), csv

@@ -298,3 +298,63 @@ def gravity_sag(q: Mapping[str, float], size_um: float) -> np.ndarray:
     times the horizontal reach of the two arm links driven by A2 and A3 (cos A2 + 0.8 · sin(A2 + A3))."""
     a2, a3 = np.radians(q["A2"]), np.radians(q["A3"])
     return np.array([0.0, 0.0, -size_um * (np.cos(a2) + 0.8 * np.sin(a2 + a3)), 0.0, 0.0, 0.0])
+
+
+# --- measurement plans written out (positions, directions, times) and their files ------------------------------
+
+COMPONENTS = ("ex", "ey", "ez", "ea", "eb", "ec")
+
+
+def grid_rows(ranges: Mapping[str, tuple[float, float]], points: int, line: str = "grid",
+              measure: tuple[str, ...] = ("ex", "ey", "ez")) -> list[dict]:
+    """Every combination of ``points`` evenly spaced positions per axis over its range (a tracker grid)."""
+    names = list(ranges)
+    axes = np.meshgrid(*[np.linspace(lo, hi, points) for lo, hi in ranges.values()], indexing="ij")
+    return [{**{a: float(g.ravel()[i]) for a, g in zip(names, axes)}, "line": line, "measure": measure}
+            for i in range(axes[0].size)]
+
+
+def line_rows(ranges: Mapping[str, tuple[float, float]], axis: str, component: str, points: int, runs: int,
+              rng: np.random.Generator, start_time: float = 0.0) -> list[dict]:
+    """ISO 230-2 bidirectional runs along ``axis`` (the others at 0): irregular targets within 1 % of the ends,
+    ``runs`` times forward then back, one component measured, 2 s per point, directions in ``dir_<AXIS>``."""
+    lo, hi = ranges[axis]
+    margin = 0.01 * (hi - lo)
+    base = np.linspace(lo + margin, hi - margin, points)
+    step = base[1] - base[0]
+    targets = base + np.concatenate([[0.0], rng.uniform(-0.3, 0.3, points - 2) * step, [0.0]])
+    rows, t = [], start_time
+    for _ in range(runs):
+        for direction, order in ((1.0, targets), (-1.0, targets[::-1])):
+            for q in order:
+                row = {a: 0.0 for a in ranges} | {axis: float(q), f"dir_{axis}": direction, "t": t,
+                                                   "line": axis, "measure": (component,)}
+                rows.append(row)
+                t += 2.0
+    return rows
+
+
+def measurement_csv(machine: Machine, rows: list[dict], errors: Errors, noise: float, seed: int,
+                    offset: float = 10.0, units: str = "units: length mm, angle deg, error um, tilt urad") -> str:
+    """The file a measurement of ``rows`` on ``machine`` with ``errors`` gives: the measured components (µm, µrad)
+    plus Gaussian noise (σ = ``noise``) and an instrument offset per line and component (σ = ``offset``)."""
+    rng = np.random.default_rng(seed)
+    true = errors_at(machine, rows, errors)
+    lines = list(dict.fromkeys(r["line"] for r in rows))
+    offsets = {line: rng.normal(0.0, offset, 6) for line in lines}
+    measured = [c for c in COMPONENTS if any(c in r["measure"] for r in rows)]
+    inputs = [k for k in rows[0] if k not in ("line", "measure")]
+    inputs += [k for r in rows for k in r if k not in inputs and k not in ("line", "measure")]
+    inputs = list(dict.fromkeys(inputs))
+    out = []
+    for r, e in zip(rows, true):
+        cells = {k: r.get(k, 1.0 if k.startswith("dir_") else 0.0) for k in inputs}
+        for c in measured:
+            k = COMPONENTS.index(c)
+            cells[c] = e[k] + offsets[r["line"]][k] + rng.normal(0.0, noise) if c in r["measure"] else None
+        out.append(cells)
+    text = csv_text(inputs + measured, out, [units])
+    header, *body = text.split("\n")[1:]
+    line_of = [r["line"] for r in rows]
+    body = [f"{b},{line_of[i]}" for i, b in enumerate(body) if b]
+    return "\n".join([f"# {units}", header + ",line", *body]) + "\n"

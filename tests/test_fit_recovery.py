@@ -1,11 +1,17 @@
-"""fit: recovers known values (noise-free to 1e-6 relative; with noise within 3 standard errors)."""
+"""fit: recovers known values (noise-free to 1e-6 relative; with noise within 3 standard errors).
+
+The data come from the independent reference (tests/reference.py: plain 4×4 transforms), except the ballbar
+circles, which it does not plan (readings along u).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from machinedsl.identify.fit import fit
-from tests.identify_helpers import m3_text, machine_from, random_values, simulate, truth_of
+from machinedsl.measure import parse_measurements
+from tests import reference as ref
+from tests.identify_helpers import m3_measurements, m3_text, machine_from, random_values, simulate, truth_of
 
 MODEL = machine_from(m3_text("        EC0X = const"))
 TRUTH_VALUES = random_values(MODEL, seed=3)
@@ -13,7 +19,7 @@ TRUTH = truth_of(m3_text("        EC0X = const"), TRUTH_VALUES)
 
 
 def test_noise_free_grid_recovers_every_value_to_1e6_relative():
-    meas, _ = simulate(TRUTH, MODEL, "grid", noise=0.0, points=5)
+    meas, _ = m3_measurements(MODEL, TRUTH_VALUES, "grid", noise=0.0, points=5)
     result = fit(MODEL, meas)
     assert result.identifiability["rank"] == len(TRUTH_VALUES), result.identifiability
     assert all(r.status == "fitted" for r in result.parameters)
@@ -24,7 +30,7 @@ def test_noise_free_grid_recovers_every_value_to_1e6_relative():
 
 
 def test_noisy_grid_recovers_values_within_three_standard_errors():
-    meas, _ = simulate(TRUTH, MODEL, "grid", noise=1.0, seed=5, points=6)
+    meas, _ = m3_measurements(MODEL, TRUTH_VALUES, "grid", noise=1.0, seed=5, points=6)
     result = fit(MODEL, meas)
     for r in result.parameters:
         truth = TRUTH_VALUES[r.parameter.symbol]
@@ -35,8 +41,8 @@ def test_noisy_grid_recovers_values_within_three_standard_errors():
 
 def test_instrument_offsets_are_estimated_not_fitted_into_the_machine():
     # the same truth seen by an instrument with other offsets (another seed) gives the same values
-    a, _ = simulate(TRUTH, MODEL, "grid", noise=0.0, seed=1, points=5)
-    b, _ = simulate(TRUTH, MODEL, "grid", noise=0.0, seed=2, points=5)
+    a, _ = m3_measurements(MODEL, TRUTH_VALUES, "grid", noise=0.0, seed=1, points=5)
+    b, _ = m3_measurements(MODEL, TRUTH_VALUES, "grid", noise=0.0, seed=2, points=5)
     va, vb = fit(MODEL, a).values(), fit(MODEL, b).values()
     assert not np.allclose(a.values, b.values)  # the offsets differ ...
     for k in va:  # ... the machine does not
@@ -62,8 +68,10 @@ def test_nonlinear_sines_fit_with_analytic_jacobian():
         errors X { EXX = sines(1) }
     }"""
     model = machine_from(text)
-    truth = machine_from(text.replace("sines(1)", "sines(1) [4.0, 0.009, 0.3]"))
-    meas, _ = simulate(truth, model, "iso230-2", noise=0.0, seed=2, points=41, runs=1)
+    slide = ref.Machine(tool=(ref.linear("X", (1, 0, 0)),), ranges={"X": (0.0, 500.0)})
+    errors = ref.Errors(motion={"X": lambda q, d, t: ref.Small(ex=4.0 * np.sin(0.009 * q + 0.3))})
+    rows = ref.line_rows(slide.ranges, "X", "ex", 41, 1, np.random.default_rng(2))
+    meas = parse_measurements(ref.measurement_csv(slide, rows, errors, 0.0, 2), model, "line.csv")
     result = fit(model, meas)
     got = {r.parameter.name: r.value for r in result.parameters}
     assert result.rms_after < 1e-6
