@@ -1,22 +1,35 @@
-"""diagnose finds the one effect a truth has and the model lacks; adding its snippet brings fit to the noise.
+"""diagnose finds the one effect a truth has and the model lacks; adding its statement brings fit to the noise.
 
-Each case simulates (exact chain, instrument offsets, Gaussian noise σ = 1 µm) a truth that is the
-model with plausible values plus one hidden effect.
+Each m3 case measures, on the independent reference (tests/reference.py: plain 4×4 transforms, m3's terms
+written out in tests/identify_helpers.py), the model with plausible values plus one hidden effect — instrument
+offsets per line, Gaussian noise σ = 1 µm. The five-axis head and the robot have no hand-written reference
+with their known values; their cases simulate the truth with the package's exact chain.
 """
 
 from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 
 from machinedsl.identify.diagnose import diagnose
 from machinedsl.identify.fit import fit
 from machinedsl.language import extend
+from tests import reference as ref
 from tests.conftest import MACHINES
-from tests.identify_helpers import m3_text, machine_from, random_values, simulate, statement, truth_of
+from tests.identify_helpers import (
+    m3_measurements,
+    m3_text,
+    machine_from,
+    random_values,
+    simulate,
+    statement,
+    truth_of,
+)
 
 NOISE = 1.0
+M3_VALUES = random_values(machine_from(m3_text()), seed=3)
 
 
 def _ca_head5_c_positioning_only() -> str:
@@ -26,42 +39,56 @@ def _ca_head5_c_positioning_only() -> str:
     return "\n".join(line for line in text.split("\n") if not re.match(r"\s+E[XYZAB]C = fourier", line))
 
 
+def _cycle(s: float, c: float, period: float):
+    """fourier(1, period=P) [s, c] written out: s sin(2πq/P) + c (cos(2πq/P) − 1) (µm)."""
+    return lambda q, d, t: s * np.sin(2 * np.pi * q / period) + c * (np.cos(2 * np.pi * q / period) - 1)
+
+
+def _m3(plan: str, extra_x=None, hidden: dict | None = None, **options):
+    return lambda model: m3_measurements(model, M3_VALUES | (hidden or {}), plan, NOISE, 1, extra_x, **options)[0]
+
+
+def _simulated(model_text: str, hidden_statement, hidden: dict, plan: str, **options):
+    def measure(model):
+        values = random_values(machine_from(model_text), seed=3) | hidden
+        truth = truth_of(model_text, values, (hidden_statement,))
+        return simulate(truth, model, plan, noise=NOISE, seed=1, **options)[0]
+
+    return measure
+
+
 CASES = {
-    # name: (model text, hidden statement, hidden values, plan, plan options, expected term, expected model prefix)
-    "xy squareness": (m3_text(), statement("EC0X", "=", "const"), {"EC0X_v": 40.0}, "grid", {"points": 5},
-                      "EC0X", "const"),
-    "backlash": (m3_text(), statement("EXX", "+=", "backlash"), {"EXX_b": 6.0}, "iso230-2", {}, "EXX", "backlash"),
-    "thermal drift": (m3_text(), statement("EXX", "+=", "thermal", tau=1200), {"EXX_a": 0.02}, "runs",
-                      {"duration": 3600}, "EXX", "thermal"),
-    "lead-screw cyclic": (m3_text(), statement("EXX", "+=", "fourier", 1, period=20), {"EXX_s1": 2.0, "EXX_c1": 1.0},
-                          "iso230-2", {"axis": "X", "points": 41, "runs": 3}, "EXX", "fourier(1, period=20)"),
+    # name: (model text, measurement of the truth, expected term, model, period (found to 0.3 %) or None)
+    "xy squareness": (m3_text(), _m3("grid", hidden={"EC0X_v": 40.0}, points=5), "EC0X", "const", None),
+    "backlash": (m3_text(), _m3("lines", lambda q, d, t: 6.0 / 2 * d), "EXX", "backlash", None),
+    "thermal drift": (m3_text(), _m3("runs", lambda q, d, t: 0.02 * q * (1 - np.exp(-t / 1200)), duration=3600),
+                      "EXX", "thermal", None),
+    "lead-screw cyclic": (m3_text(), _m3("lines", _cycle(2.0, 1.0, 20.0), axes=("X",), points=41, runs=3), "EXX",
+                          "fourier", 20.0),
     # not one of the listed pitches: found as the strongest period of the residuals' periodogram
-    "lead-screw cyclic, unlisted period": (m3_text(), statement("EXX", "+=", "fourier", 1, period=13.7),
-                                           {"EXX_s1": 1.5, "EXX_c1": -1.0}, "iso230-2",
-                                           {"axis": "X", "points": 161, "runs": 2}, "EXX", "fourier(1, period=13.7"),
-    "five-axis A zero offset": (_ca_head5_c_positioning_only(), statement("EA0A", "=", "const"), {"EA0A_v": 30.0},
-                                "random", {"points": 300}, "EA0A", "const"),
-    "robot joint offset": ((MACHINES / "kr5.machine").read_text(), statement("EC0A2", "=", 0.005), {}, "random",
-                           {"points": 200}, "EC0A2", "const"),
+    "lead-screw cyclic, unlisted period": (m3_text(), _m3("lines", _cycle(1.5, -1.0, 13.7), axes=("X",), points=161,
+                                                          runs=2), "EXX", "fourier", 13.7),
+    "five-axis A zero offset": (_ca_head5_c_positioning_only(),
+                                _simulated(_ca_head5_c_positioning_only(), statement("EA0A", "=", "const"),
+                                           {"EA0A_v": 30.0}, "random", points=300), "EA0A", "const", None),
+    "robot joint offset": ((MACHINES / "kr5.machine").read_text(),
+                           _simulated((MACHINES / "kr5.machine").read_text(), statement("EC0A2", "=", 0.005), {},
+                                      "random", points=200), "EC0A2", "const", None),
 }
-
-
-def _truth(model_text: str, hidden_statement, hidden: dict) -> object:
-    values = random_values(machine_from(model_text), seed=3)
-    values.update(hidden)
-    return truth_of(model_text, values, (hidden_statement,))
 
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_hidden_effect_is_named_first_and_its_snippet_fits_to_the_noise(case):
-    model_text, snippet, hidden, plan, options, term, model_prefix = CASES[case]
+    model_text, measure, term, model_name, period = CASES[case]
     model = machine_from(model_text)
-    meas, _ = simulate(_truth(model_text, snippet, hidden), model, plan, noise=NOISE, seed=1, **options)
+    meas = measure(model)
     d = diagnose(model, meas)
     out = d.to_json()
     assert out["verdict"] == "missing effect"
     first = out["missing"][0]
-    assert first["term"] == term and first["model"].startswith(model_prefix), out["missing"][:2]
+    call = d.missing[0].candidate.call
+    assert first["term"] == term and call.name == model_name, out["missing"][:2]
+    assert period is None or abs(call.keyword("period") / period - 1) < 3e-3, out["missing"][:2]
     assert first["p_value"] < 1e-6 and first["delta_bic"] < -10 and first["cause"]
     assert first["rms_after"] < out["rms"]
     assert 0.8 * NOISE < out["noise"] < 1.25 * NOISE
@@ -71,16 +98,9 @@ def test_hidden_effect_is_named_first_and_its_snippet_fits_to_the_noise(case):
     assert refit.rms_after < 0.8 * d.rms
 
 
-def _control():
-    model_text = m3_text()
-    model = machine_from(model_text)
-    truth = truth_of(model_text, random_values(model, seed=3))
-    return model, truth
-
-
 def test_control_without_hidden_effect_is_consistent_with_noise():
-    model, truth = _control()
-    meas, _ = simulate(truth, model, "grid", noise=NOISE, seed=1, points=5)
+    model = machine_from(m3_text())
+    meas = _m3("grid", points=5)(model)
     out = diagnose(model, meas).to_json()
     assert out["verdict"] == "consistent with noise"
     assert out["missing"] == []
@@ -88,8 +108,8 @@ def test_control_without_hidden_effect_is_consistent_with_noise():
 
 
 def test_control_on_line_data_is_consistent_with_noise():
-    model, truth = _control()
-    meas, _ = simulate(truth, model, "iso230-2", noise=NOISE, seed=2)
+    model = machine_from(m3_text())
+    meas = m3_measurements(model, M3_VALUES, "lines", NOISE, 2)[0]
     out = diagnose(model, meas).to_json()
     assert out["verdict"] == "consistent with noise" and out["missing"] == []
     # the periodogram always has a strongest period: offered, and corrected for the frequencies searched
@@ -99,10 +119,8 @@ def test_control_on_line_data_is_consistent_with_noise():
 
 def test_cyclic_error_on_a_regular_grid_is_reported_aliased_not_absent():
     # period 200 mm, tracker grid every 200 mm along X: the cycle is sampled at the same phase everywhere
-    model_text = m3_text()
-    truth = _truth(model_text, statement("EXX", "+=", "fourier", 1, period=200), {"EXX_s1": 3.0, "EXX_c1": 1.0})
-    model = machine_from(model_text)
-    meas, _ = simulate(truth, model, "grid", noise=NOISE, seed=1, points=5)
+    model = machine_from(m3_text())
+    meas = _m3("grid", _cycle(3.0, 1.0, 200.0), points=5)(model)
     out = diagnose(model, meas).to_json()
     aliased = {(a["term"], a["model"]): a for a in out["aliased"]}
     assert ("EXX", "fourier(1, period=200)") in aliased
@@ -124,10 +142,8 @@ def test_full_ca_head5_reports_the_a_zero_offset_aliased():
 
 def test_cycle_found_by_the_periodogram_of_thousands_of_tracker_points():
     # 4500 random poses: the periodogram works on binned means (FFT), not on every point
-    model_text = m3_text()
-    model = machine_from(model_text)
-    truth = _truth(model_text, statement("EXX", "+=", "fourier", 1, period=45), {"EXX_s1": 1.2, "EXX_c1": 0.8})
-    meas, _ = simulate(truth, model, "random", noise=NOISE, seed=4, points=4500)
+    model = machine_from(m3_text())
+    meas = m3_measurements(model, M3_VALUES, "random", NOISE, 4, _cycle(1.2, 0.8, 45.0), points=4500)[0]
     d = diagnose(model, meas)
     out = d.to_json()
     first = out["missing"][0]
@@ -138,10 +154,9 @@ def test_cycle_found_by_the_periodogram_of_thousands_of_tracker_points():
 
 
 def test_higher_order_snippet_adds_the_next_order_alone():
-    model_text = m3_text()  # EXX = legendre(3)
-    model = machine_from(model_text)
-    truth = _truth(model_text, statement("EXX", "+=", "legendre", 4, first=4), {"EXX_a4": 3.0})
-    meas, _ = simulate(truth, model, "iso230-2", noise=NOISE, seed=1, axis="X", points=41, runs=3)
+    model = machine_from(m3_text())  # EXX = legendre(3)
+    p4 = ref.legendre_shape(4, -400.0, 400.0)
+    meas = _m3("lines", lambda q, d, t: 3.0 * p4(q), axes=("X",), points=41, runs=3)(model)
     d = diagnose(model, meas)
     first = d.to_json()["missing"][0]
     assert first["snippet"] == "errors { EXX += legendre(4, first=4) }" and first["kind"] == "higher order"

@@ -13,7 +13,8 @@ import pytest
 import reference as ref
 
 from machinedsl.kinematics.exact import ExactModel
-from machinedsl.language import load_machine, parse_machine
+from machinedsl.language import extend, load_machine, parse_machine
+from machinedsl.language.edit import errors_block, term_statement
 from machinedsl.resources import machine_path
 
 CASES = {"vmc3": ref.vmc3, "trt_gear5": ref.trt_gear5, "kr5": ref.kr5}
@@ -57,9 +58,7 @@ def test_single_errors_follow_the_functional_convention(name, term, small, axis)
     value = small.vector[np.flatnonzero(small.vector)[0]]
     if name == "kr5":  # kr5 states errors in mm and deg
         value = value * 1e-3 if term[1] in "XYZ" else np.degrees(value * 1e-6)
-    end = text.rstrip().rfind("}")
-    text = text[:end] + f"    errors {{ {term} = {float(value)!r} }}\n" + text[end:]
-    machine = parse_machine(text, f"{name}.machine")
+    machine = extend(parse_machine(text, f"{name}.machine"), [errors_block([term_statement(term, "=", float(value))])])
     reference = CASES[name]()
     rows = _random_rows(reference, 10, 2)
     inputs = {a: np.array([r[a] for r in rows]) for a in reference.axes}
