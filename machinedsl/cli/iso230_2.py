@@ -42,7 +42,7 @@ def run(args) -> int:
     from machinedsl.io import check_writable
     from machinedsl.measure.table import read_table
 
-    table = read_table(args.data, labels=tuple(dict.fromkeys((*LABELS, args.run_column))), empty=True)
+    table = read_table(args.data, label_columns=tuple(dict.fromkeys((*LABELS, args.run_column))), empty=True)
     component = args.component or COMPONENTS.get(args.axis.upper(), "ex")
     at = f"{args.data}:{table.header_line}"
     for name in (args.axis, component):

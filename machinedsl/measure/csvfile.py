@@ -19,7 +19,7 @@ import numpy as np
 from machinedsl.errors import MachineDSLError
 from machinedsl.io import read_bytes
 from machinedsl.measure.columns import DIRECTIONAL, LABELS, MEASURED, POINT, QUATERNION
-from machinedsl.measure.table import RawTable, check_header, check_width, decode, number, split_table
+from machinedsl.measure.table import RawTable, check_header, decode, read_columns, split_table
 from machinedsl.model import Machine
 from machinedsl.model.units import FACTORS, Units
 
@@ -244,12 +244,12 @@ def parse_measurements(data: bytes | str, machine: Machine, name: str = "<data>"
     table = split_table(text, name)
     header = _read_comments(table, machine)
     _check_columns(table, machine)
-    if not table.rows:
+    if not table.lines:
         raise MachineDSLError(f"{name}:{table.header[0].line}: no data rows after the header")
     cells = _Cells.read(table)
     _check_rows(cells, machine)
     units = header.units or Units(length=machine.units.length, angle=machine.units.angle)
-    numeric, n = cells.numeric, len(table.rows)
+    numeric, n = cells.numeric, table.n_rows
     inputs = _inputs(numeric, machine, units)
     values = np.full((n, 6), np.nan)
     for k, col in enumerate(MEASURED):
@@ -279,38 +279,25 @@ def parse_measurements(data: bytes | str, machine: Machine, name: str = "<data>"
 
 @dataclass(frozen=True)
 class _Cells:
-    """The data cells: numbers by column (NaN for an empty optional cell), labels, and where each cell starts."""
+    """The data cells: numbers by column (NaN for an empty optional cell), labels, and each row's file line."""
 
     table: RawTable
     numeric: dict[str, np.ndarray]
     labels: dict[str, np.ndarray]
-    where: dict[str, np.ndarray]
     file_lines: np.ndarray
 
     @staticmethod
     def read(table: RawTable) -> _Cells:
         columns = table.columns
-        n = len(table.rows)
-        numeric = {c: np.full(n, np.nan) for c in columns if c not in LABELS}
-        labels = {c: [""] * n for c in LABELS}
-        where = {c: np.zeros(n, dtype=int) for c in columns}
-        for r, row in enumerate(table.rows):
-            check_width(table, row)
-            for col, cell in zip(columns, row):
-                where[col][r] = cell.column
-                if col in LABELS:
-                    labels[col][r] = cell.text
-                elif cell.text:
-                    numeric[col][r] = number(cell, table, col)
-                elif col not in OPTIONAL:
-                    raise MachineDSLError(f"{table.at(cell)}: column {col}: empty cell — {col} must be given on "
-                                          "every row")
-        return _Cells(table, numeric, {c: np.array(v, dtype=object) for c, v in labels.items()}, where,
-                      np.array([row[0].line for row in table.rows], dtype=int))
+        numbers, words = read_columns(table, {k: c in OPTIONAL for k, c in enumerate(columns) if c not in LABELS},
+                                      tuple(k for k, c in enumerate(columns) if c in LABELS))
+        labels = {c: np.full(table.n_rows, "", dtype=object) for c in LABELS}
+        labels.update({columns[k]: v for k, v in words.items()})
+        return _Cells(table, {columns[k]: v for k, v in numbers.items()}, labels, np.array(table.row_lines, dtype=int))
 
     def at(self, r: int, column: str) -> str:
         """``FILE:LINE:COL`` of row ``r``'s cell in ``column``."""
-        return f"{self.table.name}:{self.file_lines[r]}:{self.where[column][r]}"
+        return self.table.where(r, self.table.columns.index(column))
 
 
 #: columns whose cells may be empty (a component not measured on that row)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from itertools import repeat
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +33,8 @@ from machinedsl.io import decode_text, read_bytes
 HUGE = 1e9
 SEPARATORS = {",": "comma", ";": "semicolon", "\t": "tab"}
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+#: a character that is none of those of ASCII decimal numbers (nor a line end between a column's cells)
+_OTHER_CHARACTER = re.compile(r"[^0-9+\-.eE\n]")
 _NOT_FINITE = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"}
 
 
@@ -46,13 +49,18 @@ class Cell:
 
 @dataclass(frozen=True)
 class RawTable:
-    """A CSV split into located cells: the comment lines (line number, text), the header and the data rows."""
+    """A CSV split into its parts: the comment lines (line number, text), the located header cells, the data lines
+    (text) and the line number of each. Data lines are split into cells block by block (:func:`read_columns`),
+    and where a cell starts is worked out only for a message, so a large file costs neither an object per cell
+    nor all its cells at once."""
 
     name: str
     comments: tuple[tuple[int, str], ...]
     header: tuple[Cell, ...]
-    rows: tuple[tuple[Cell, ...], ...]
+    lines: tuple[str, ...]
+    row_lines: tuple[int, ...] = ()
     separator: str = ","
+    quoted: frozenset[int] = frozenset()
 
     @property
     def decimal_comma(self) -> bool:
@@ -62,9 +70,28 @@ class RawTable:
     def columns(self) -> tuple[str, ...]:
         return tuple(c.text for c in self.header)
 
+    @property
+    def n_rows(self) -> int:
+        return len(self.lines)
+
     def at(self, cell: Cell) -> str:
         """``FILE:LINE:COL`` of a cell, the start of a message."""
         return f"{self.name}:{cell.line}:{cell.column}"
+
+    def cells(self, r: int) -> tuple[str, ...]:
+        """Data row ``r``'s cell texts (not stripped)."""
+        line = self.lines[r]
+        if '"' in line:
+            return tuple(c.text for c in _split_line(line, self.separator, self.name, self.row_lines[r]))
+        return tuple(line.split(self.separator))
+
+    def cell(self, r: int, k: int) -> Cell:
+        """Data row ``r``'s cell ``k`` (0-based), located."""
+        return _split_line(self.lines[r], self.separator, self.name, self.row_lines[r])[k]
+
+    def where(self, r: int, k: int) -> str:
+        """``FILE:LINE:COL`` of data row ``r``'s cell ``k`` (0-based)."""
+        return self.at(self.cell(r, k))
 
 
 def decode(data: bytes | str, name: str, what: str = "CSV file") -> str:
@@ -84,21 +111,27 @@ def split_table(text: str, name: str) -> RawTable:
     """Split decoded CSV text (see the module docstring); the header may be missing only if there is no data."""
     comments: list[tuple[int, str]] = []
     header: tuple[Cell, ...] = ()
-    rows: list[tuple[Cell, ...]] = []
+    data: list[str] = []
+    lines: list[int] = []
+    quoted: list[int] = []
     separator = ","
     for number, line_text in enumerate(text.split("\n"), start=1):
         stripped = line_text.strip()
         if not stripped:
             continue
-        if stripped.startswith("#"):
+        if stripped[0] == "#":
             comments.append((number, line_text))
             continue
         if not header:
             separator = _separator(line_text, name, number)
             header = _split_line(line_text, separator, name, number)
             continue
-        rows.append(_split_line(line_text, separator, name, number))
-    return RawTable(name, tuple(comments), header, tuple(rows), separator)
+        if '"' in line_text:
+            _split_line(line_text, separator, name, number)  # an unclosed quote is refused here, in file order
+            quoted.append(len(data))
+        data.append(line_text)
+        lines.append(number)
+    return RawTable(name, tuple(comments), header, tuple(data), tuple(lines), separator, frozenset(quoted))
 
 
 def _separator(line_text: str, name: str, number: int) -> str:
@@ -155,12 +188,15 @@ def _split_line(line_text: str, separator: str, name: str, number: int) -> tuple
         i = end + 1
 
 
-def number(cell: Cell, table: RawTable, column: str) -> float:
+def _cell_number(cell: Cell, table: RawTable, column: str) -> float:
     """The cell as a float; not ASCII decimal, not finite or huge: a located MachineDSLError."""
     text = cell.text
     if table.decimal_comma and text.count(",") == 1 and "." not in text:
         text = text.replace(",", ".")
     if not _NUMBER.fullmatch(text):
+        if not text:
+            raise MachineDSLError(f"{table.at(cell)}: column {column}: empty cell — {column} must be given on every "
+                                  "row")
         if text.lower() in _NOT_FINITE:
             raise MachineDSLError(f"{table.at(cell)}: column {column}: {cell.text!r} is not a finite number (NaN "
                                   "and inf are refused; leave a measured cell empty if it was not measured)")
@@ -170,6 +206,80 @@ def number(cell: Cell, table: RawTable, column: str) -> float:
         raise MachineDSLError(f"{table.at(cell)}: column {column}: {cell.text!r} is implausibly large "
                               f"(|value| > {HUGE:g})")
     return value
+
+
+#: data rows split at a time (bounds the memory of the cell texts)
+BLOCK = 8192
+
+
+def read_columns(table: RawTable, numeric: dict[int, bool], text: tuple[int, ...] = ()
+                 ) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray]]:
+    """The data columns: ``numeric`` maps a column index to whether an empty cell is allowed (NaN) there, ``text``
+    lists the indices of id columns (stripped text). Rows are split a block at a time; a short or long row, or a
+    bad number cell, is a located MachineDSLError."""
+    width = len(table.header)
+    parts: dict[int, list[np.ndarray]] = {k: [] for k in numeric}
+    words: dict[int, list[str]] = {k: [] for k in text}
+    for start in range(0, table.n_rows, BLOCK):
+        stop = min(start + BLOCK, table.n_rows)
+        flat = _flat_cells(table, start, stop)
+        for k, empty in numeric.items():
+            parts[k].append(_numbers(flat[k::width], table, start, k, empty))
+        for k in text:
+            words[k] += [w.strip() for w in flat[k::width]]
+    numbers = {k: np.concatenate(v) if v else np.zeros(0) for k, v in parts.items()}
+    return numbers, {k: np.array(v, dtype=object) for k, v in words.items()}
+
+
+def _flat_cells(table: RawTable, start: int, stop: int) -> list[str]:
+    """The cells of rows ``start`` to ``stop``, row after row, in one flat list (cell k of row r at
+    ``(r - start) * width + k``): one split of the block's text, no object per row. A short or long row is refused."""
+    width = len(table.header)
+    separator = table.separator
+    block = table.lines[start:stop]
+    if not any(start <= r < stop for r in table.quoted) and \
+            set(map(str.count, block, repeat(separator, len(block)))) == {width - 1}:
+        return "\n".join(block).replace(separator, "\n").split("\n")
+    flat = []
+    for r in range(start, stop):
+        row = table.cells(r)
+        if len(row) != width:
+            word = "short" if len(row) < width else "long"
+            raise MachineDSLError(f"{table.name}:{table.row_lines[r]}: {word} row: {len(row)} cells, the header has "
+                                  f"{width} ({', '.join(table.columns)})")
+        flat += row
+    return flat
+
+
+def _numbers(cells: list[str], table: RawTable, start: int, k: int, empty: bool) -> np.ndarray:
+    """One column of a block of rows (from row ``start``) as floats. The column is checked as one text (only the
+    characters of ASCII decimal numbers) and converted by numpy, so a large file is read at C speed; a bad cell
+    is then found and refused with its place (:func:`_cell_number` says why)."""
+    column = table.columns[k]
+    joined = "\n".join(cells)
+    if " " in joined or "\t" in joined:
+        cells = [c.strip() for c in cells]
+        joined = "\n".join(cells)
+    if table.decimal_comma:
+        joined = joined.replace(",", ".")
+    values = None
+    if not _OTHER_CHARACTER.search(joined):
+        found = joined.split("\n")
+        try:
+            values = np.array([p or "nan" for p in found] if empty else found, dtype=float)
+        except ValueError:
+            values = None
+    if values is not None:
+        big = np.flatnonzero(np.abs(np.nan_to_num(values, nan=0.0)) > HUGE)
+        if not len(big):
+            return values
+        bad = [int(big[0])]
+    else:
+        bad = range(len(cells))
+    for r in bad:
+        if not (empty and cells[r] == ""):
+            _cell_number(table.cell(start + r, k), table, column)
+    raise AssertionError("a cell failed the column's check but passes alone")  # pragma: no cover
 
 
 def _why(text: str) -> str:
@@ -197,14 +307,6 @@ def check_header(table: RawTable) -> None:
         seen[cell.text] = cell
 
 
-def check_width(table: RawTable, row: tuple[Cell, ...]) -> None:
-    """A row has as many cells as the header."""
-    if len(row) != len(table.header):
-        word = "short" if len(row) < len(table.header) else "long"
-        raise MachineDSLError(f"{table.name}:{row[0].line}: {word} row: {len(row)} cells, the header has "
-                              f"{len(table.header)} ({', '.join(table.columns)})")
-
-
 @dataclass(frozen=True)
 class Table:
     """A numeric CSV by column name: float arrays (NaN for an empty cell where allowed), text columns in
@@ -223,31 +325,18 @@ class Table:
         return len(next(iter(self.columns.values()))) if self.columns else 0
 
 
-def read_table(path: str | Path, labels: tuple[str, ...] = (), empty: bool = False) -> Table:
-    """Read a numeric CSV at ``path``; columns named in ``labels`` are text; ``empty``: an empty number cell is NaN
+def read_table(path: str | Path, label_columns: tuple[str, ...] = (), empty: bool = False) -> Table:
+    """Read a numeric CSV at ``path``; columns named in ``label_columns`` are text; ``empty``: an empty number cell is NaN
     (else refused). Every error is ``FILE:LINE[:COL]: ...``."""
     table = read_raw(path)
     check_header(table)
     header = table.columns
-    numeric = [c for c in header if c not in labels]
-    data = np.full((len(table.rows), len(numeric)), np.nan)
-    text: dict[str, list[str]] = {c: [] for c in header if c in labels}
-    for r, row in enumerate(table.rows):
-        check_width(table, row)
-        k = 0
-        for name, cell in zip(header, row):
-            if name in text:
-                text[name].append(cell.text)
-                continue
-            if cell.text or not empty:
-                if not cell.text:
-                    raise MachineDSLError(f"{table.at(cell)}: column {name}: empty cell")
-                data[r, k] = number(cell, table, name)
-            k += 1
-    comments = tuple(t for line, t in table.comments if not table.header or line < table.header[0].line)
-    return Table({name: data[:, i].copy() for i, name in enumerate(numeric)}, header, comments,
-                 {c: np.array(v, dtype=object) for c, v in text.items()},
-                 np.array([row[0].line for row in table.rows], dtype=int), table.header[0].line)
+    numbers, words = read_columns(table, {k: empty for k, c in enumerate(header) if c not in label_columns},
+                                  tuple(k for k, c in enumerate(header) if c in label_columns))
+    columns = {header[k]: v for k, v in numbers.items()}
+    text = {header[k]: v for k, v in words.items()}
+    comments = tuple(t for line, t in table.comments if line < table.header[0].line)
+    return Table(columns, header, comments, text, np.array(table.row_lines, dtype=int), table.header[0].line)
 
 
 def format_table(columns: dict[str, np.ndarray], header: list[str], comments: list[str], digits: int = 9) -> str:
