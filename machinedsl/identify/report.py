@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import base64
 import math
+from dataclasses import dataclass
 
 import jinja2
 
 from machinedsl import __version__
+from machinedsl.identify import figures
 from machinedsl.identify.diagnose import Diagnosis
 from machinedsl.identify.plots import before_after_chart, candidates_chart, residual_views
 from machinedsl.resources import resource_dir
@@ -22,6 +24,8 @@ CAPTIONS = {
     "candidates.png": "Candidate effects ranked by how much they lower the BIC (red: significant).",
     "before_after.png": "Residuals against the nominal machine (offsets removed) and after fitting the model.",
 }
+#: the data-plot kind of each residual view (tests and readers find figures by it)
+KINDS = {"periodogram.png": "periodogram", "candidates.png": "candidates", "before_after.png": "before-after"}
 
 
 def _number(value, digits: int = 4) -> str:
@@ -30,19 +34,91 @@ def _number(value, digits: int = 4) -> str:
     return f"{value:.{digits}g}"
 
 
-def render_report(diagnosis: Diagnosis, title: str = "") -> str:
-    """The HTML text of the report for a diagnosis (which carries its fit)."""
+@dataclass(frozen=True)
+class Figure:
+    """One figure of a diagnosis: its data-plot kind, file name, caption and PNG bytes."""
+
+    kind: str
+    name: str
+    caption: str
+    png: bytes
+
+
+def _numbers(fit, circles, lines) -> dict:
+    return {
+        "circles": [{"line": c.line, "run": c.run, "G": c.G, "centre_um": c.centre, "radius_offset_um": c.radius_offset}
+                    for c in circles],
+        "iso230_2": {axis: result.as_dict() for axis, result in lines},
+        "locations": figures.location_rows(fit),
+    }
+
+
+def diagnosis_figures(diagnosis: Diagnosis, history: list | None = None) -> tuple[list[Figure], dict]:
+    """Every figure of a diagnosis, the machine's first (term curves, volumetric map, ballbar polar plot, ISO 230-2
+    chart, the loop's history), then the residual views; and the numbers they show ({"circles": [...],
+    "iso230_2": {axis: {...}}, "locations": [...]}). The report embeds them; ``diagnose --plots`` writes them."""
     fit = diagnosis.fit
+    circles = figures.circle_deviations(fit)
+    lines = figures.iso230_2_lines(fit)
+    candidates = [
+        ("term-curves", "term_curves.png", "Each fitted motion error over its axis range, with its ±2σ band from the "
+         "covariance of the fit; ticks at the bottom: the measured positions.", figures.term_curves(fit)),
+        ("volumetric-map", "volumetric_map.png", "Predicted position error of the tool relative to the workpiece over "
+         "slices of the work volume: before compensation (left) and what remains after it, the 2σ uncertainty of the "
+         f"model's prediction (right), on one colour scale; the fit leaves {fit.rms_after:.3g} µm rms unexplained.",
+         figures.volumetric_map(fit)),
+        ("polar", "polar.png", "Ballbar circles (ISO 230-4): radial deviation, magnified around the nominal circle, "
+         "measured (solid) and predicted by the model (dashed) in both directions; G is the circular deviation "
+         "(max − min after removing the least-squares centre); steps at the quadrant changes are reversal spikes.",
+         figures.polar_plot(circles)),
+        ("iso230-2", "iso230_2.png", "ISO 230-2 positioning of each axis: mean deviation ± 2s per target in both "
+         "approach directions, with A, B, E, M and R.", figures.iso230_2_chart(lines, fit.machine.units.length)),
+        ("history", "history.png", "The loop: the rms each model leaves on these data, and what each step added.",
+         figures.history_chart(list(history or []))),
+    ]
     images = residual_views(fit.problem, fit.residual)
     images["candidates.png"] = candidates_chart(diagnosis)
     images["before_after.png"] = before_after_chart(fit.problem.y_projected, fit.residual,
                                                     ("nominal machine", "fitted model"))
-    plots = [{"name": name, "caption": CAPTIONS.get(name, name),
-              "data": base64.b64encode(data).decode("ascii")} for name, data in images.items()]
+    candidates += [(KINDS.get(name, "residuals"), name, CAPTIONS.get(name, name), data) for name, data in images.items()]
+    return [Figure(*c) for c in candidates if c[3] is not None], _numbers(fit, circles, lines)
+
+
+def _model_labels(machine) -> list[str]:
+    return [f"{term.name} {use.model}" + (f" of {use.variable}" if use.variable != term.axis else "")
+            for term in machine.terms for use in term.models]
+
+
+def history_steps(machines: list, meas_of, final_fit) -> list[figures.HistoryStep]:
+    """The loop's steps: each earlier model fitted to the same data (``meas_of(machine)`` reads them for it), then
+    the final fit; what each added to the one before it (term and model), rms before and after (µm)."""
+    from machinedsl.identify.fit import fit
+
+    steps: list[figures.HistoryStep] = []
+    before: list[str] = []
+    results = [fit(m, meas_of(m)) for m in machines] + [final_fit]
+    for k, result in enumerate(results):
+        labels = _model_labels(result.machine)
+        added = tuple(label for label in labels if label not in before) if k else ()
+        name = result.machine.path or result.machine.name
+        steps.append(figures.HistoryStep(str(name).rsplit("/", 1)[-1], added, result.rms_before, result.rms_after,
+                                         final_fit.sigma))
+        before = labels
+    return steps
+
+
+def render_report(diagnosis: Diagnosis, title: str = "", history: list | None = None) -> str:
+    """The HTML text of the report for a diagnosis (which carries its fit); ``history``: the loop's earlier
+    steps (figures.HistoryStep, oldest first) to tell its story."""
+    fit = diagnosis.fit
+    shown, numbers = diagnosis_figures(diagnosis, history)
+    plots = [{"kind": f.kind, "name": f.name, "caption": f.caption, "data": base64.b64encode(f.png).decode("ascii")}
+             for f in shown]
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(resource_dir("templates") / "report")),
                              autoescape=True, undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
     env.filters["num"] = _number
     return env.get_template("report.html.j2").render(
         title=title or f"{fit.machine.name}: fit and diagnosis",
         version=__version__, fit=fit, diagnosis=diagnosis, d=diagnosis.to_json(), f=fit.to_json(),
-        plots=plots, others=[s for s in diagnosis.candidates if not s.significant][:25])
+        plots=plots, numbers=numbers, history=list(history or []),
+        others=[s for s in diagnosis.candidates if not s.significant][:25])
