@@ -143,3 +143,27 @@ def test_first_starts_a_series_at_order_k(family, names):
 def test_first_out_of_range_is_refused_with_the_call_that_works(text, says):
     with pytest.raises(Exception, match=says):
         parse_machine(TEMPLATE.format(terms=f"EXX = {text}"))
+
+
+@pytest.mark.parametrize("text,position,functions,frequencies", [
+    ("const", False, set(), ()), ("poly(3)", True, set(), ()), ("legendre(2)", True, set(), ()),
+    ("fourier(1, period=25)", True, {"sin", "cos"}, ()), ("sines(2)", True, {"sin"}, ("b1", "b2")),
+    ("spline(knots=5)", True, {"Piecewise"}, ()), ("backlash", False, set(), ()), ("drift", False, set(), ()),
+    ("drift(tau=300)", False, {"exp"}, ()), ("thermal(tau=600)", True, {"exp"}, ()),
+])
+def test_what_a_bound_model_declares_about_itself(text, position, functions, frequencies):
+    # what fit (extrapolation warnings, multi-start) and code targets (functions to print) read from a model
+    m = parse_machine(TEMPLATE.format(terms=f"EXX = {text}"))
+    basis = m.term("EXX").models[0].basis
+    assert basis.position_dependent is position
+    assert basis.functions == functions
+    assert tuple(basis.param_names[k] for k in basis.frequencies) == frequencies
+
+
+def test_builtin_next_order_adds_the_next_order_alone():
+    from machinedsl.terms import ModelCall
+
+    legendre = available_models()["legendre"]
+    calls = [ModelCall("legendre", (3.0,)), ModelCall("legendre", (5.0,), (("first", 5.0),))]
+    assert legendre.next_order(calls, None) == (1, ModelCall("legendre", (6.0,), (("first", 6.0),)))
+    assert available_models()["const"].next_order([ModelCall("const")], None) is None
