@@ -41,7 +41,7 @@ def test_evaluate_and_fit_test_on_held_out_kr5(tmp_path):
     assert ev.returncode == 0, ev.stderr
     held = json.loads(ev.stdout)["files"][0]
     assert held["rms"] == pytest.approx(out["test"][0]["rms"], rel=1e-9)
-    assert out["train"]["rms"] == pytest.approx(out["rms_after"], rel=1e-9)  # the written file means what was fitted
+    assert out["train"][0]["rms"] == pytest.approx(out["rms_after"], rel=1e-9)  # the written file means what was fitted
 
     # the position-error norm, computed independently: measured minus the reference's prediction, offsets removed
     machine = parse_machine(fitted.read_text(), "fitted.machine")

@@ -31,7 +31,7 @@ def register(sub) -> None:
                                    "which are missing, with a snippet to add and its physical cause.",
                        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", metavar="FILE.machine")
-    p.add_argument("data", metavar="DATA.csv")
+    p.add_argument("data", metavar="DATA.csv", nargs="+", help="one or more measurement files, one instrument each")
     p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN.md §5)")
     p.add_argument("--plots", metavar="DIR", help="write the figures (PNG) into DIR: term curves, volumetric map, "
                    "ballbar polar plot, ISO 230-2 chart, residual views")
@@ -43,13 +43,13 @@ def run(args) -> int:
     from machinedsl.identify.diagnose import diagnose
     from machinedsl.identify.diagnose_text import diagnosis_lines
     from machinedsl.identify.progress import Progress
-    from machinedsl.measure import read_measurements
+    from machinedsl.measure import read_measurement_files
 
     if args.plots and Path(args.plots).exists() and not Path(args.plots).is_dir():
         raise MachineDSLError(f"--plots {args.plots}: exists and is not a folder")
     machine = load_machine(args.file)
-    meas = read_measurements(args.data, machine)
-    for warning in meas.warnings:  # the data's own problems, said before any result
+    meas = read_measurement_files(args.data, machine)
+    for warning in (w for m in meas for w in m.warnings):  # the data's own problems, said before any result
         print(f"warning: {warning}", file=sys.stderr)
     with Progress("diagnose: candidates") as progress:
         d = diagnose(machine, meas, progress=progress)

@@ -19,7 +19,8 @@ examples:
   machinedsl fit machines/vmc3.machine tracker.csv
   machinedsl fit machines/vmc3.machine tracker.csv --json
   machinedsl fit machines/vmc3.machine tracker.csv -o vmc3.fitted.machine
-  machinedsl fit machines/vmc3.machine train.csv --test heldout.csv"""
+  machinedsl fit machines/vmc3.machine train.csv --test heldout.csv
+  machinedsl fit machines/vmc3.machine tracker.csv laser_x.csv ballbar.csv   (one instrument per file)"""
 
 
 def register(sub) -> None:
@@ -28,7 +29,7 @@ def register(sub) -> None:
                                    "measurement CSV: values, standard errors, identifiability, rms before/after.",
                        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", metavar="FILE.machine")
-    p.add_argument("data", metavar="DATA.csv")
+    p.add_argument("data", metavar="DATA.csv", nargs="+", help="one or more measurement files, one instrument each")
     p.add_argument("-o", "--output", metavar="FITTED.machine", help="write the machine with the fitted values")
     p.add_argument("--json", action="store_true", help="print one JSON object (DESIGN.md §5)")
     p.add_argument("--test", metavar="TEST.csv", nargs="+", default=[],
@@ -42,13 +43,13 @@ def run(args) -> int:
     from machinedsl.identify.fit import fit
     from machinedsl.identify.fitted_file import fitted_text, read_original
     from machinedsl.identify.summary import fit_table
-    from machinedsl.measure import read_measurements
+    from machinedsl.measure import read_measurement_files
 
     if args.output:
         check_writable(args.output, args.force)
     machine = load_machine(args.file)
-    meas = read_measurements(args.data, machine)
-    for warning in meas.warnings:  # the data's own problems, said before any result
+    meas = read_measurement_files(args.data, machine)
+    for warning in (w for m in meas for w in m.warnings):  # the data's own problems, said before any result
         print(f"warning: {warning}", file=sys.stderr)
     result = fit(machine, meas)
     text = fitted_text(result, read_original(args.file))
@@ -58,20 +59,19 @@ def run(args) -> int:
     if args.test:
         from machinedsl.identify.evaluate import evaluate, side_by_side
         from machinedsl.language import parse_machine
-        from machinedsl.measure import read_measurement_files
 
         fitted = parse_machine(text, args.output or args.file)
-        held_out = evaluate(fitted, [meas] + read_measurement_files(args.test, fitted))
+        held_out = evaluate(fitted, list(meas) + read_measurement_files(args.test, fitted))
     if args.json:
         out = result.to_json()
         if held_out is not None:
             files = held_out.to_json()["files"]
-            out["train"], out["test"] = files[0], files[1:]
+            out["train"], out["test"] = files[:len(meas)], files[len(meas):]
         print(json.dumps(out, indent=2, allow_nan=False, default=_nan_safe))
     else:
         print("\n".join(fit_table(result)))
         if held_out is not None:
-            print("\n" + "\n".join(side_by_side(held_out)))
+            print("\n" + "\n".join(side_by_side(held_out, len(meas))))
         if args.output:
             print(f"\nwrote {args.output}")
     if not args.json:

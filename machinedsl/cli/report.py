@@ -20,7 +20,7 @@ def register(sub) -> None:
                               "  machinedsl report m2.machine tracker.csv --history m0.machine m1.machine -o report.html",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", metavar="FILE.machine")
-    p.add_argument("data", metavar="DATA.csv")
+    p.add_argument("data", metavar="DATA.csv", nargs="+", help="one or more measurement files, one instrument each")
     p.add_argument("-o", "--output", required=True, metavar="REPORT.html")
     p.add_argument("--history", nargs="+", metavar="M.machine", default=[],
                    help="the loop's earlier models, oldest first: each is fitted to the same data and the report tells "
@@ -33,17 +33,17 @@ def run(args) -> int:
     from machinedsl.identify.diagnose import diagnose
     from machinedsl.identify.progress import Progress
     from machinedsl.identify.report import history_steps, render_report
-    from machinedsl.measure import read_measurements
+    from machinedsl.measure import read_measurement_files
 
     check_writable(args.output, args.force)
     machine = load_machine(args.file)
-    meas = read_measurements(args.data, machine)
-    for warning in meas.warnings:  # the data's own problems, said before any result
+    meas = read_measurement_files(args.data, machine)
+    for warning in (w for m in meas for w in m.warnings):  # the data's own problems, said before any result
         print(f"warning: {warning}", file=sys.stderr)
     with Progress("report: candidates") as progress:
         d = diagnose(machine, meas, progress=progress)
     earlier = [load_machine(path) for path in args.history]
-    steps = history_steps(earlier, lambda m: read_measurements(args.data, m), d.fit) if earlier else []
+    steps = history_steps(earlier, lambda m: read_measurement_files(args.data, m), d.fit) if earlier else []
     atomic_write(args.output, render_report(d, history=steps), args.force)
     print(f"wrote {args.output}: {d.verdict}; rms {d.rms:.3g} um, noise {d.noise:.3g} um", file=sys.stderr)
     return 0

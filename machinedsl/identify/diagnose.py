@@ -181,6 +181,7 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
              candidates: list[Candidate] | None = None, progress=None) -> Diagnosis:
     """Rank the candidate effects (see the module docstring)."""
     problem = Problem(machine, meas) if result is None else result.problem
+    meas = problem.meas  # several files: their rows end to end
     result = result or fit_problem(problem)
     if not result.enough_data:  # nothing to judge candidates against: say so, never "consistent with noise"
         return Diagnosis(result, result.rms_after, float("nan"), result.not_enough_data(), (), (), (),

@@ -99,10 +99,11 @@ def evaluate(machine: Machine, files: list[Measurements]) -> Evaluation:
     return Evaluation(machine, tuple(evaluate_file(machine, m) for m in files), tuple(warnings))
 
 
-def side_by_side(e: Evaluation) -> list[str]:
-    """Training file first, then the held-out ones, as columns (``fit --test``)."""
+def side_by_side(e: Evaluation, n_train: int = 1) -> list[str]:
+    """The training files first, then the held-out ones, as columns (``fit --test``)."""
     files = e.files
-    names = ["train"] + [f"test {k}" if len(files) > 2 else "test" for k in range(1, len(files))]
+    names = [f"train {k + 1}" if n_train > 1 else "train" for k in range(n_train)]
+    names += [f"test {k + 1}" if len(files) - n_train > 1 else "test" for k in range(len(files) - n_train)]
     width = 14
 
     def row(label, cells):
@@ -116,7 +117,6 @@ def side_by_side(e: Evaluation) -> list[str]:
            row("|position error| mean (um)", [g(f.norm_mean) for f in files]),
            row("|position error| std (um)", [g(f.norm_std) for f in files]),
            row("|position error| max (um)", [g(f.norm_max) for f in files])]
-    for k, f in enumerate(files[1:], start=1):
-        if len(files) > 2:
-            out.append(f"  test {k}: {f.path}")
+    if len(files) > 2:
+        out += [f"  {name}: {f.path}" for name, f in zip(names, files)]
     return out

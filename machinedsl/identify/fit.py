@@ -125,6 +125,7 @@ class FitResult:
             "enough_data": self.enough_data,
             "prediction_uncertainty": self.prediction.to_json() if self.prediction is not None else None,
             "placements": placement_report(self),
+            "files": file_report(self),
         })
 
 
@@ -379,8 +380,10 @@ def _prior(problem: Problem, a: np.ndarray, sel: linear.Selection, r0: np.ndarra
     y = problem.y_projected
     ceiling = _rms(y[position]) if position.any() else _rms(y)
     residual, effective, shrunk = r_ls, float(len(kept)), None
+    given = problem.given_sigma
     for _ in range(NOISE_ITERATIONS):
-        weights = 1.0 / _group_sigma(residual, group, n_groups, obs, effective, y)[group]
+        weights = 1.0 / np.where(np.isfinite(given), given, _group_sigma(residual, group, n_groups, obs, effective,
+                                                                         y)[group])
         s, vt, g = _weighted_factor(a, kept, weights, r0, scale)
         d = (vt @ g) / np.where(s > 0, s, 1.0)
         tau = shrinkage.estimate_tau(s, d, ceiling)
@@ -551,7 +554,7 @@ def _moves(problem: Problem, term: str, rows: np.ndarray, k6: int) -> bool:
     return bool(np.any(np.abs(cols[:, k6, names.index(term)]) > 1e-12))
 
 
-def fit(machine: Machine, meas: Measurements, exact: bool = True,
+def fit(machine: Machine, meas: Measurements | list[Measurements], exact: bool = True,
         first_order: FirstOrderModel | None = None) -> FitResult:
     """Fit ``machine``'s free parameters to ``meas`` (see the module docstring).
 
@@ -560,7 +563,7 @@ def fit(machine: Machine, meas: Measurements, exact: bool = True,
     fitted again, until the placements change by less than 1e-9 (rad, length unit)."""
     problem = Problem(machine, meas, first_order)
     result = fit_problem(problem, exact=exact)
-    if meas.has_points and not meas.registered:
+    if any(part.has_points and not part.registered for part in problem.parts):
         for _ in range(PLACEMENT_ITERATIONS):
             moved, change = _moved_placements(result.problem, result.x)
             problem = problem.moved(moved)
@@ -607,6 +610,31 @@ def _moved_placements(problem: Problem, x: np.ndarray):
     return placements, change
 
 
+def file_report(result: FitResult) -> list[dict]:
+    """Per file (one instrument each): values, rms of its residual, per kind (µm positions and readings, µrad
+    angles), and its noise σ per kind — from its ``sigma`` column, else estimated from the residual (variance
+    components: RSS over the file's share of the degrees of freedom)."""
+    problem, r = result.problem, result.residual
+    obs = problem.obs
+    out = []
+    dof_share = (obs.n_nuisance + len(result.kept)) / max(obs.n, 1)
+    for k, part in enumerate(problem.parts):
+        mine = problem.obs_file == k
+        entry: dict = {"data": part.path, "n_values": part.n_values, "rms": _rms(r[mine])}
+        for kind, mask in (("position", problem.position_mask), ("orientation", ~problem.position_mask)):
+            m = mine & mask
+            if not m.any():
+                continue
+            given = problem.given_sigma[m]
+            dof = m.sum() * (1 - dof_share)
+            sigma = (float(np.sqrt(np.mean(given[np.isfinite(given)] ** 2))) if np.isfinite(given).all() else
+                     float(np.sqrt(r[m] @ r[m] / dof)) if dof > 0 else None)
+            entry[f"rms_{kind}"] = _rms(r[m])
+            entry[f"sigma_{kind}"] = sigma
+        out.append(entry)
+    return out
+
+
 def placement_report(result: FitResult) -> list[dict]:
     """Each station's fitted placement with standard errors: the rotation vector (deg) and translation (length
     unit) of workpiece-frame point = R·instrument point + t, std in µrad and µm.
@@ -639,7 +667,8 @@ def placement_report(result: FitResult) -> list[dict]:
         skew = np.array([[0, -tx[2], tx[1]], [tx[2], 0, -tx[0]], [-tx[1], tx[0], 0]])
         to_t = np.block([[np.eye(3), -skew], [np.zeros((3, 3)), np.eye(3)]])
         std = np.sqrt(np.clip(np.diag(to_t @ cov @ to_t.T), 0.0, None))
-        out.append({"data": problem.meas.path, "station": problem.resolved.stations[g.station],
+        path, station = problem.station_names[g.station]
+        out.append({"data": path, "station": station,
                     "rotation_deg": list(np.degrees(rotation_vector(placement.rotation))),
                     "translation": list(placement.translation),
                     "std_rotation_urad": list(std[3:]), "std_translation_um": list(std[:3])})

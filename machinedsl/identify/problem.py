@@ -17,7 +17,7 @@ from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.kinematics.exact import ExactModel
 from machinedsl.measure import Measurements, Observations, observations
 from machinedsl.measure.instrument import Placement, deviations, initial_placements
-from machinedsl.measure.observations import Resolved
+from machinedsl.measure.observations import Resolved, combine
 from machinedsl.model import Machine, Parameter
 
 #: observations per block when assembling the Jacobian (keeps temporaries in cache)
@@ -29,9 +29,9 @@ class Problem:
     """The machine, its measurements, and which parameters are free (``value is None``)."""
 
     machine: Machine
-    meas: Measurements
+    meas: Measurements | list[Measurements] | tuple[Measurements, ...]
     first_order: FirstOrderModel | None = None
-    placements: list[Placement] | None = None  # per station of a points file (None: the closed-form start)
+    placements: list[Placement] | None = None  # per station of the points files (None: the closed-form start)
     exact_model: ExactModel | None = None
 
     def __post_init__(self) -> None:
@@ -39,33 +39,63 @@ class Problem:
             self.first_order = FirstOrderModel(self.machine)
         self._linear_design: tuple[np.ndarray, np.ndarray] | None = None
         self._linear_gram: np.ndarray | None = None
+        #: the files, one instrument each; ``meas`` becomes their rows end to end (``concatenate``)
+        self.parts: tuple[Measurements, ...] = tuple(self.meas) if isinstance(self.meas, (list, tuple)) else (self.meas,)
+        self.meas = concatenate(self.parts, self.machine)
 
     @cached_property
     def obs(self) -> Observations:
-        return observations(self.meas, self.resolved)
+        return self._combined[0]
 
     @cached_property
-    def resolved(self) -> Resolved | None:
-        """A points file's deviations: measured minus nominal at the current placements (module
-        ``measure.instrument``); None for a file of deviations."""
-        meas = self.meas
-        if not meas.has_points:
-            return None
-        _check_instrument(self.machine, meas)
-        stations = meas.stations
-        index = np.array([stations.index(s) for s in meas.station.tolist()], dtype=int)
-        nominal = self.exact.poses(self.inputs, errors=False)
-        placements = self.placements
-        if placements is None:
-            if meas.registered:
-                placements = [Placement(np.eye(3), np.zeros(3)) for _ in stations]
+    def obs_file(self) -> np.ndarray:
+        """(n_obs,) the file (index in ``parts``) of each observation."""
+        return self._combined[1]
+
+    @cached_property
+    def _combined(self) -> tuple[Observations, np.ndarray]:
+        resolved = self.resolved_parts
+        return combine([observations(part, res) for part, res in zip(self.parts, resolved)],
+                       [part.n_rows for part in self.parts])
+
+    @cached_property
+    def resolved_parts(self) -> list[Resolved | None]:
+        """Each points file's deviations: measured minus nominal at the current placements (module
+        ``measure.instrument``); None for a file of deviations. Stations are numbered across the files."""
+        out: list[Resolved | None] = []
+        placements: list[Placement] = []
+        given = self.placements
+        start = 0
+        for part in self.parts:
+            if not part.has_points:
+                out.append(None)
+                start += part.n_rows
+                continue
+            _check_instrument(self.machine, part)
+            stations = part.stations
+            index = np.array([stations.index(s) for s in part.station.tolist()], dtype=int)
+            inputs = {k: v[start:start + part.n_rows] for k, v in self.inputs.items()}
+            nominal = self.exact.poses(inputs, errors=False)
+            if given is not None:
+                mine = given[len(placements):len(placements) + len(stations)]
+            elif part.registered:
+                mine = [Placement(np.eye(3), np.zeros(3)) for _ in stations]
             else:
-                placements = initial_placements(meas.points, index, len(stations), nominal[:, :3, 3])
+                mine = initial_placements(part.points, index, len(stations), nominal[:, :3, 3])
+            to_um = float(self.machine.units.length_to_um)
+            values, _ = deviations(part.points, part.quaternions, index, mine, nominal, to_um)
+            # the placement's columns at the nominal points: the same linearisation point as the model's design
+            out.append(Resolved(values, nominal[:, :3, 3], index, stations, to_um, len(placements)))
+            placements += mine
+            start += part.n_rows
         self.placements = placements
-        to_um = float(self.machine.units.length_to_um)
-        values, _ = deviations(meas.points, meas.quaternions, index, placements, nominal, to_um)
-        # the placement's columns at the nominal points: the same linearisation point as the model's design
-        return Resolved(values, nominal[:, :3, 3], index, stations, to_um)
+        return out
+
+    @cached_property
+    def station_names(self) -> list[tuple[str, str]]:
+        """(file, station) of every placement, in ``placements`` order."""
+        return [(part.path, s) for part, res in zip(self.parts, self.resolved_parts) if res is not None
+                for s in res.stations]
 
     @cached_property
     def position_mask(self) -> np.ndarray:
@@ -74,9 +104,18 @@ class Problem:
 
     @cached_property
     def noise_groups(self) -> np.ndarray:
-        """(n_obs,) noise group of each observation (its own σ, estimated from the residual): positions and
-        angles apart."""
-        return (~self.position_mask).astype(int) if self.position_mask.any() else np.zeros(self.obs.n, dtype=int)
+        """(n_obs,) noise group of each observation (its own σ, estimated from the residual): per file, positions
+        and angles apart."""
+        kind = (~self.position_mask).astype(int)
+        _, group = np.unique(self.obs_file * 2 + kind, return_inverse=True)
+        return group.ravel().astype(int)
+
+    @cached_property
+    def given_sigma(self) -> np.ndarray:
+        """(n_obs,) σ of each observation from a file's ``sigma`` column (µm, positions and readings), NaN where
+        the file gives none (then it is estimated)."""
+        sigma = self.meas.sigma[self.obs.row]
+        return np.where(self.position_mask, sigma, np.nan)
 
     @cached_property
     def inputs(self) -> dict[str, np.ndarray]:
@@ -98,7 +137,7 @@ class Problem:
 
     def moved(self, placements: list[Placement]) -> Problem:
         """The same problem with other instrument placements (the models are shared, not rebuilt)."""
-        return Problem(self.machine, self.meas, self.first_order, placements, self.exact)
+        return Problem(self.machine, list(self.parts), self.first_order, placements, self.exact)
 
     @cached_property
     def y(self) -> np.ndarray:
@@ -236,3 +275,31 @@ def _check_instrument(machine: Machine, meas: Measurements) -> None:
     if meas.registered:
         raise MachineDSLError(f"{where}: a registered instrument must give its readings in the workpiece frame — "
                               f"write '# instrument: on {machine.workpiece}' or leave the placement to be fitted")
+
+
+def concatenate(parts: tuple[Measurements, ...], machine: Machine) -> Measurements:
+    """Several files' rows end to end, as one :class:`Measurements` (inputs a file lacks take their defaults: +1
+    approach, t = 0, the params' values); line and station ids carry their file's number so that each file keeps
+    its own offsets and placements."""
+    if len(parts) == 1:
+        return parts[0]
+    keys = list(dict.fromkeys(k for part in parts for k in part.inputs))
+    defaults = {p.name: p.value for p in machine.params} | {"t": 0.0}
+
+    def column(part, key):
+        if key in part.inputs:
+            return part.inputs[key]
+        return np.full(part.n_rows, 1.0 if key.startswith("dir_") else float(defaults.get(key, 0.0)))
+
+    def ids(name):
+        return np.concatenate([np.array([f"{k + 1}:{v}" for v in getattr(part, name).tolist()], dtype=object)
+                               for k, part in enumerate(parts)])
+
+    stack = np.concatenate
+    return Measurements(
+        ", ".join(p.path for p in parts), {k: stack([column(p, k) for p in parts]) for k in keys},
+        stack([p.values for p in parts]), stack([p.u for p in parts]), stack([p.e for p in parts]), ids("line"),
+        ids("run"), stack([p.file_lines for p in parts]), all(p.registered for p in parts), parts[0].units,
+        tuple(dict.fromkeys(c for p in parts for c in p.columns)), tuple(w for p in parts for w in p.warnings),
+        stack([p.points for p in parts]), stack([p.quaternions for p in parts]), stack([p.sigma for p in parts]),
+        ids("station"), parts[0].instrument, parts[0].instrument_line)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from machinedsl.identify.fit import FitResult
+from machinedsl.identify.fit import FitResult, file_report
 
 
 def _g(value: float | None, width: int = 11) -> str:
@@ -20,6 +20,12 @@ def fit_table(result: FitResult) -> list[str]:
            f"rms before {result.rms_before:.4g} um -> after {result.rms_after:.4g} um "
            + (f"(sigma {result.sigma:.3g} um, dof {result.dof})" if result.enough_data else
               f"({result.not_enough_data()})"), ""]
+    if len(result.problem.parts) > 1:
+        for f in file_report(result):
+            kinds = ", ".join(f"{kind} rms {f[f'rms_{kind}']:.4g} (sigma {_g(f.get(f'sigma_{kind}'), 1).strip()})"
+                              for kind in ("position", "orientation") if f"rms_{kind}" in f)
+            out.append(f"  {f['data']}: {f['n_values']} values, {kinds} um")
+        out.append("")
     if result.parameters:
         out.append(f"  {'term':<8}{'model':<10}{'name':<6}{'value':>12}{'std':>11}  {'unit':<12}status")
         for r in result.parameters:

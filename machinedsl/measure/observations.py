@@ -126,6 +126,7 @@ class Resolved:
     station_index: np.ndarray  # (n_rows,) int
     stations: tuple[str, ...]
     length_to_um: float
+    first_station: int = 0  # index of this file's first station among all files' (several files)
 
 
 def _placement_groups(resolved: Resolved, row: np.ndarray, weight: np.ndarray, path: str) -> list[NuisanceGroup]:
@@ -137,7 +138,7 @@ def _placement_groups(resolved: Resolved, row: np.ndarray, weight: np.ndarray, p
         p = resolved.body_points[row[index]]
         raw = np.column_stack([w[:, :3], np.cross(p, w[:, :3]) * resolved.length_to_um * 1e-6 + w[:, 3:]])
         name = f"instrument placement{f' (station {station})' if station else ''} of {path}"
-        out.append(NuisanceGroup(name, index, _orthonormal(raw), PLACEMENT_COLUMNS, raw, k))
+        out.append(NuisanceGroup(name, index, _orthonormal(raw), PLACEMENT_COLUMNS, raw, resolved.first_station + k))
     return out
 
 
@@ -194,3 +195,18 @@ def observations(meas: Measurements, resolved: Resolved | None = None) -> Observ
                 groups.append(NuisanceGroup(g.name, index, _orthonormal(_raw_columns(g, obs_tmp)), g.columns))
             start += len(block)
     return Observations(row, weight, value, label, tuple(groups))
+
+
+def combine(parts: list[Observations], n_rows: list[int]) -> tuple[Observations, np.ndarray]:
+    """The observations of several files (one instrument each) as one set, rows numbered on; and the file index of
+    each observation. Nuisance groups stay per file."""
+    if len(parts) == 1:
+        return parts[0], np.zeros(parts[0].n, dtype=int)
+    row_start = np.concatenate([[0], np.cumsum(n_rows)[:-1]]).astype(int)
+    obs_start = np.concatenate([[0], np.cumsum([p.n for p in parts])[:-1]]).astype(int)
+    groups = tuple(NuisanceGroup(g.name, g.index + o, g.basis, g.columns, g.raw, g.station)
+                   for p, o in zip(parts, obs_start) for g in p.groups)
+    obs = Observations(np.concatenate([p.row + r for p, r in zip(parts, row_start)]),
+                       np.concatenate([p.weight for p in parts]), np.concatenate([p.value for p in parts]),
+                       np.concatenate([p.label for p in parts]), groups)
+    return obs, np.concatenate([np.full(p.n, k, dtype=int) for k, p in enumerate(parts)])
