@@ -18,6 +18,7 @@ import jinja2
 from machinedsl import __version__
 from machinedsl.model import Machine
 from machinedsl.resources import resource_dir
+from machinedsl.targets.escape import FILTERS
 from machinedsl.targets.options import Options
 
 
@@ -68,6 +69,8 @@ class Target:
         folder = Path(self.template_folder)
         if not folder.is_absolute():
             folder = resource_dir("templates") / folder
-        return jinja2.Environment(loader=jinja2.FileSystemLoader(str(folder)), undefined=jinja2.StrictUndefined,
-                                  trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
-                                  autoescape=False)
+        env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(folder)), undefined=jinja2.StrictUndefined,
+                                 trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
+                                 autoescape=False)
+        env.filters.update(FILTERS)  # the escaping rule of each language (targets.escape), for text from input
+        return env

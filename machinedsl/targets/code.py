@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from machinedsl.errors import Diagnostic, Location, MachineDSLError, MachineFileError
 from machinedsl.model import Machine
 from machinedsl.targets.base import Target, banner_lines
+from machinedsl.targets.escape import c_comment
 from machinedsl.targets.identifiers import check_identifiers
 from machinedsl.targets.lowering import IRFunction, Lowered, lower
 from machinedsl.targets.options import CodeOptions
@@ -82,8 +84,9 @@ class CodeTarget(Target):
             raise MachineDSLError(f"{machine.path}: cannot generate {self.name} code: " + "; ".join(lines))
 
     @staticmethod
-    def banner(machine: Machine, prefix: str, suffix: str = "") -> str:
-        return "\n".join(f"{prefix}{line}{suffix}" for line in banner_lines(machine))
+    def banner(machine: Machine, prefix: str, suffix: str = "", escape: Callable[[str], str] = c_comment) -> str:
+        """The banner as comment lines ``prefix + escape(line) + suffix`` (``escape``: the language's rule)."""
+        return "\n".join(f"{prefix}{escape(line)}{suffix}" for line in banner_lines(machine))
 
     def context(self, machine: Machine, options: CodeOptions, low: Lowered) -> dict:
         """What every template gets: machine facts, inputs, parameters, units."""

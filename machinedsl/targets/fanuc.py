@@ -20,7 +20,9 @@ import sympy as sp
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
+from machinedsl.targets.base import banner_lines
 from machinedsl.targets.code import CodeTarget
+from machinedsl.targets.escape import macro_b_comment
 from machinedsl.targets.lowering import IRFunction, Statement, hoist_piecewise, limit_size
 from machinedsl.targets.options import CodeOptions, option
 from machinedsl.targets.printers import MacroBPrinter, bracket_depth, deeper_than
@@ -139,8 +141,8 @@ class FanucTarget(CodeTarget):
             lines += macro_lines(f, names)
         ctx = self.context(machine, options, low)
         ctx.update(
-            banner=[_comment(line) for line in self.banner(machine, "").splitlines()],
-            title_comment=_comment(machine.title),
+            banner=[piece for line in banner_lines(machine) for piece in macro_b_comment(line)],
+            title_comment=macro_b_comment(machine.title),
             program=f"O{options.program:04d}",
             letters=[(letters[n], n) for n in low.inputs],
             call=f"G65 P{options.program} " + " ".join(f"{letters[n]}.." for n in low.inputs),
@@ -155,8 +157,3 @@ class FanucTarget(CodeTarget):
 def _rename_outputs(function: IRFunction, outputs: dict[str, str]) -> IRFunction:
     outs = tuple(Statement(outputs[st.name], st.expr) for st in function.outputs)
     return IRFunction(function.name, function.inputs, function.temporaries, outs, function.operations)
-
-
-def _comment(text: str) -> str:
-    """Text for a Macro B comment: no parentheses inside, upper case as a control shows it."""
-    return text.replace("(", "<").replace(")", ">").upper()

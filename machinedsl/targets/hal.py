@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from machinedsl.model import Machine
 from machinedsl.targets.c import CTarget
+from machinedsl.targets.escape import c_comment, line_comment
 from machinedsl.targets.options import COptions, Options, check_order, order_option
 
 
@@ -47,8 +48,8 @@ class HalTarget(CTarget):
         ctx.update(
             comp=f"{machine.name}_comp",
             hal_comp=f"{machine.name}_comp".replace("_", "-"),
-            banner_c=self.banner(machine, "// "),
-            banner_hal=self.banner(machine, "# "),
+            banner_c=self.banner(machine, "// ", escape=c_comment),
+            banner_hal=self.banner(machine, "# ", escape=line_comment),
             input_pins=[(pin_name(n), n) for n in ctx["inputs"]],
             param_pins=[(pin_name(p), p, v) for p, v in zip(ctx["runtime_params"], ctx["defaults"])],
             command_pins=[(f"cmd_{a.lower()}", a) for a in ctx["axes"]],

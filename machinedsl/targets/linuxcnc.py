@@ -15,13 +15,16 @@ from __future__ import annotations
 
 import sympy as sp
 
+from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.model import Machine
-from machinedsl.targets.code import CodeTarget, reads, refuse_input
+from machinedsl.targets.code import CodeTarget, input_location, reads, refuse_input
+from machinedsl.targets.escape import ngc_comment
 from machinedsl.targets.lowering import IRFunction, hoist_piecewise, limit_size
 from machinedsl.targets.options import CodeOptions
 from machinedsl.targets.printers import NgcPrinter, deeper_than, fixed_literal
 
 MAX_ARGUMENTS = 30  # o<sub> call takes #1..#30
+LINE_LIMIT = 255  # rs274ngc: 'Command too long' beyond
 MAX_LINE = 200  # rs274ngc reads lines of up to 255 characters; keep a margin for the assignment
 
 
@@ -60,6 +63,22 @@ def _fits(expr: sp.Expr) -> bool:
     return len(NgcPrinter().doprint(expr)) <= MAX_LINE
 
 
+def check_line_length(machine: Machine, files: dict[str, str]) -> None:
+    """Refuse, at the longest name in it, a line over rs274ngc's limit: comments are wrapped and expressions
+    split, so only a very long name (an axis, param or term of ~100 characters) can make one."""
+    for fname, text in files.items():
+        for number, line in enumerate(text.splitlines(), start=1):
+            if len(line.encode("utf-8")) > LINE_LIMIT:
+                names = [n for n in (*machine.inputs, *(t.name for t in machine.terms)) if n in line]
+                name = max(names, key=len, default=machine.name)
+                term = next((t for t in machine.terms if t.name == name), None)
+                where = term.location if term is not None else input_location(machine, name)
+                raise MachineFileError([Diagnostic(where or Location(machine.path, 1, 1),
+                                                   f"cannot generate linuxcnc code: the name {name[:40]}... "
+                                                   f"({len(name)} characters) makes line {number} of {fname} longer "
+                                                   f"than the {LINE_LIMIT} characters rs274ngc reads — shorten it")])
+
+
 class LinuxCNCTarget(CodeTarget):
     name = "linuxcnc"
     summary = "rs274ngc subroutines <name>_error.ngc (#<_ex>..) and <name>_comp.ngc (#<_c_X>..) for LinuxCNC"
@@ -87,7 +106,7 @@ class LinuxCNCTarget(CodeTarget):
         error = prepare(low.error)
         compensate = prepare(low.compensate)
         ctx.update(
-            banner=self.banner(machine, "; "),
+            banner=self.banner(machine, "; ", escape=ngc_comment),
             error_lines=ngc_lines(error, names, error_out, 100),
             comp_lines=ngc_lines(compensate, names, command_out, 100),
             error_reads=reads(error, low.inputs),
@@ -99,4 +118,5 @@ class LinuxCNCTarget(CodeTarget):
                  f"{machine.name}_comp.ngc": env.get_template("comp.ngc.j2").render(ctx)}
         if low.runtime_params:
             files[f"{machine.name}_params.ngc"] = env.get_template("params.ngc.j2").render(ctx)
+        check_line_length(machine, files)
         return files

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from machinedsl.model import Machine
 from machinedsl.targets.code import CodeTarget, Printed, reads
+from machinedsl.targets.escape import python_comment
 from machinedsl.targets.lowering import IRFunction
 from machinedsl.targets.options import CodeOptions
 from machinedsl.targets.printers import NumpyPrinter, float_literal
@@ -37,7 +38,7 @@ class PythonTarget(CodeTarget):
         runtime = low.runtime_params
         ctx = self.context(machine, options, low)
         ctx.update(
-            banner=self.banner(machine, "# "),
+            banner=self.banner(machine, "# ", escape=python_comment),
             error=print_function(low.error, runtime),
             nominal=print_function(low.nominal, ()),
             compensate=print_function(low.compensate, runtime),
