@@ -160,12 +160,12 @@ def test_target_options_from_the_command_line(tmp_path, capsys):
     """The options that were reachable only from Python (comp_type, grid, at, detection units, table size) are
     set on the command line and reach the files."""
     from machinedsl.compensate.values import random_values
-    from machinedsl.identify.fitted_file import with_values
+    from machinedsl.identify.fitted_file import text_with_values
     from machinedsl.language import load_machine
 
     machine = load_machine(ROOT / "machines" / "vmc3.machine")
     fitted = tmp_path / "vmc3.fitted.machine"
-    fitted.write_text(with_values(machine, random_values(machine, seed=1)))
+    fitted.write_text(text_with_values(machine, random_values(machine, seed=1)))
     assert main(["gen", str(fitted), "--target", "linuxcnc-comp", "--comp-type", "1", "-o", str(tmp_path / "a")]) == 0
     assert "COMP_FILE_TYPE = 1" in (tmp_path / "a" / "comp.ini").read_text()
     with pytest.raises(SystemExit) as refused:  # argparse's usage error: exit 2, the choices named
