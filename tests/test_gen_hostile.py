@@ -150,6 +150,8 @@ def test_halcompile_builds_the_component_and_inivar_sees_no_new_entry(outputs, t
                            text=True, timeout=300)
         assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
         inis = list(folder.glob("*.ini")) + list(write(tmp_path / key / "comp", outputs[key]["linuxcnc-comp"]).glob("*.ini"))
+        if "linuxcnc-config" in outputs[key]:  # the full configuration's INI, where the target is installed
+            inis += list(write(tmp_path / key / "config", outputs[key]["linuxcnc-config"]).glob("*.ini"))
         assert inis
         for ini in inis:
             got = subprocess.run([inivar, "-ini", str(ini), "-var", "HALCMD", "-sec", "HAL"], capture_output=True, text=True)

@@ -15,8 +15,9 @@ generated code; names that become identifiers are checked instead (``identifiers
 - Fanuc Macro B ``( )`` comments: ASCII, upper case, ``(`` ``)`` as ``<`` ``>``, only the tape characters
   letters, digits, space and ``+-*/=.,:<>?!'#$&@[]_`` (``%``, the tape's end, and ``;`` become ``<U+XXXX>``),
   wrapped into comments of at most ``MACRO_B_WIDTH`` characters.
-- INI, HAL and CSV ``#`` comments, Siemens ``;`` comments: ``visible``; no line ends with a backslash
-  (LinuxCNC's INI reader and halcmd continue such a line).
+- INI, HAL and CSV ``#`` comments, Siemens and tool-table ``;`` comments: ``visible``; no line ends with a
+  backslash (LinuxCNC's INI reader and halcmd continue such a line).
+- Markdown text: ``visible``; inside an HTML comment ``<!-- -->`` also ``--`` broken (``- -``).
 """
 
 from __future__ import annotations
@@ -106,6 +107,19 @@ def macro_b_comment(text: str) -> list[str]:
     return wrap(safe, MACRO_B_WIDTH)
 
 
+def markdown_text(text: str) -> str:
+    return visible(text)
+
+
+def html_comment(text: str) -> str:
+    """Text inside ``<!-- ... -->`` (a Markdown file's banner)."""
+    out = visible(text)
+    while "--" in out:
+        out = out.replace("--", "- -")
+    return out
+
+
 #: the Jinja filters every target's environment has, by the language of the place they are used in
 FILTERS = {"c_comment": c_comment, "c_string": c_string, "python_comment": python_comment,
-           "python_string": python_string, "ngc_comment": ngc_comment, "line_comment": line_comment}
+           "python_string": python_string, "ngc_comment": ngc_comment, "line_comment": line_comment,
+           "markdown_text": markdown_text, "html_comment": html_comment}

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
 from machinedsl.targets.code import CodeTarget
+from machinedsl.targets.escape import html_comment, line_comment
 from machinedsl.targets.hal import HalOptions, HalTarget
 from machinedsl.targets.options import option
 from machinedsl.targets.printers import float_literal
@@ -118,8 +119,8 @@ class LinuxCNCConfig(CodeTarget):
         linear_units, angular_units = units(machine)
         axes = config_axes(machine, ctx["linear"], options)
         ctx.update(
-            banner_md=self.banner(machine, "<!-- ", " -->"),
-            banner_tbl=self.banner(machine, ";"),
+            banner_md=self.banner(machine, "<!-- ", " -->", escape=html_comment),
+            banner_tbl=self.banner(machine, ";", escape=line_comment),
             config_axes=axes,
             coordinates="".join(a.letter for a in axes),
             linear_units=linear_units,
