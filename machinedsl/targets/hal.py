@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from machinedsl.model import Machine
 from machinedsl.targets.c import CTarget
+from machinedsl.targets.escape import c_comment, line_comment
 from machinedsl.targets.options import COptions, Options, check_order, order_option
 from machinedsl.targets.printers import float_literal
 
@@ -64,8 +65,8 @@ class HalTarget(CTarget):
         ctx.update(
             comp=comp,
             hal_comp=hal_comp,
-            banner_c=self.banner(machine, "// "),
-            banner_hal=self.banner(machine, "# "),
+            banner_c=self.banner(machine, "// ", escape=c_comment),
+            banner_hal=self.banner(machine, "# ", escape=line_comment),
             input_pins=[(pin_name(n), n, None if n in axes else float_literal(defaults.get(n, 0.0)))
                         for n in ctx["inputs"]],
             defaulted_pins=[(hal_name(n), n, float_literal(defaults[n])) for n in ctx["inputs"]
