@@ -26,10 +26,10 @@ from machinedsl.language import load_machine
 from {module} import {function} as rewrite
 machine = load_machine({machine!r})
 values = random_values(machine, seed=1)
-t = time.perf_counter()
+t, c = time.perf_counter(), time.process_time()
 report = rewrite(machine, {program!r}, {output!r}, values, tol_um=0.5, force=True)
-dt = time.perf_counter() - t
-print(dt, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, report.splitlines()[0])
+dt, dc = time.perf_counter() - t, time.process_time() - c
+print(dt, dc, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, report.splitlines()[0])
 """
 
 
@@ -51,11 +51,12 @@ def baseline_package(folder: Path) -> Path:
     return folder
 
 
-def measure(folder: Path, module: str, function: str, source: Path) -> tuple[float, float, str]:
+def measure(folder: Path, module: str, function: str, source: Path) -> tuple[float, float, float, str]:
+    """Wall time (s), CPU time (s), peak RSS (MB) and the first report line of one rewrite in a fresh process."""
     code = CHILD.format(path=str(folder), module=module, function=function, machine=str(ROOT / "machines/vmc3.machine"),
                         program=str(source), output=str(source.with_suffix(".out.ngc")))
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split(maxsplit=2)
-    return float(out[0]), float(out[1]), out[2].strip()
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split(maxsplit=3)
+    return float(out[0]), float(out[1]), float(out[2]), out[3].strip()
 
 
 def main() -> None:
@@ -65,12 +66,15 @@ def main() -> None:
         small, big = Path(tmp) / "small.ngc", Path(tmp) / "big.ngc"
         program(small, SMALL)
         program(big, lines)
-        t_old, rss_old, _ = measure(folder, "old_gcode", "compensate_gcode_file", small)
-        t_new, rss_new, _ = measure(folder, "machinedsl.compensate.gcode", "compensate_gcode_file", small)
-        print(f"{SMALL:>9,} lines: before {t_old:6.1f} s {rss_old:6.0f} MB   now {t_new:6.1f} s {rss_new:6.0f} MB   "
-              f"speed-up x{t_old / t_new:.2f}")
-        t_big, rss_big, report = measure(folder, "machinedsl.compensate.gcode", "compensate_gcode_file", big)
-        print(f"{lines:>9,} lines: now {t_big:6.1f} s, peak RSS {rss_big:6.0f} MB ({report})")
+        t_old, c_old, rss_old, _ = measure(folder, "old_gcode", "compensate_gcode_file", small)
+        t_new, c_new, rss_new, _ = measure(folder, "machinedsl.compensate.gcode", "compensate_gcode_file", small)
+        print(f"{SMALL:>9,} lines: before {t_old:6.1f} s wall {c_old:6.1f} s CPU {rss_old:5.0f} MB   now {t_new:6.1f} s "
+              f"wall {c_new:6.1f} s CPU {rss_new:5.0f} MB   speed-up x{t_old / t_new:.2f} wall, x{c_old / c_new:.2f} CPU")
+        t_big, c_big, rss_big, report = measure(folder, "machinedsl.compensate.gcode", "compensate_gcode_file", big)
+        print(f"{lines:>9,} lines: now {t_big:6.1f} s wall, {c_big:6.1f} s CPU, peak RSS {rss_big:5.0f} MB ({report})")
+        with open("/proc/loadavg") as f:
+            print(f"load average during the run: {f.read().split()[:3]} on {len(__import__('os').sched_getaffinity(0))} "
+                  "cores")
 
 
 if __name__ == "__main__":

@@ -121,6 +121,7 @@ class Move:
     end: list[float]
     arc: Arc | None = None
     from_known: bool = True
+    programmed: frozenset[int] = frozenset()  # indices of the axes the line programs
 
 
 class Paths:

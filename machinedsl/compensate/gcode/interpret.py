@@ -42,7 +42,8 @@ REFUSED_M = {98: "M98 subprogram call is not supported by compensate (the subpro
              99: "M99 subprogram return is not supported by compensate (subprogram moves would not be "
                  "compensated): expand the program first"}
 MOTION = (0.0, 1.0, 2.0, 3.0)
-_ARC_LETTERS = "IJKR"
+_ARC_LETTERS = frozenset("IJKR")
+_AXIS_SET = frozenset(GCODE_AXES)
 
 
 @dataclass
@@ -84,9 +85,10 @@ class Interpreter:
         self.units = ProgramUnits.of(machine)
         self.axes = list(self.units.axes)
         self.index = {a: k for k, a in enumerate(self.axes)}
-        self.range = [j.range for j in machine.axes]
+        self.range = [None if j.range is None else (float(j.range[0]), float(j.range[1])) for j in machine.axes]
         self.modal = Modal()
         self.position = self._positions(start, "--start").tolist()
+        self.all_known = False  # every axis known (a fast path; G28 to an unknown position clears it)
         self.g28 = self._positions(g28, "--g28")
         self.backlash = [self.index[a] for a in machine.direction_axes]
 
@@ -111,30 +113,41 @@ class Interpreter:
             raise self._error(number, 1, "o-word control flow (sub, call, while, if, ...) is not supported: "
                                          "expand the program first")
         tokens = tokenize(raw, self.path, number)
-        words = [t for t in tokens if t.kind == "word"]
-        axis_words = [t for t in words if t.letter in GCODE_AXES]
-        self._check_words(number, raw, tokens, words, axis_words)
-        gs = [t for t in words if t.letter == "G"]
+        words, axis_words, arc_words, gs, ms, stray = [], [], [], [], [], []
+        for t in tokens:
+            if t.kind == "word":
+                words.append(t)
+                letter = t.letter
+                if letter in _AXIS_SET:
+                    axis_words.append(t)
+                elif letter in _ARC_LETTERS:
+                    arc_words.append(t)
+                elif letter == "G":
+                    gs.append(t)
+                elif letter == "M":
+                    ms.append(t)
+            elif t.kind == "other" and t.text.strip():
+                stray.append(t)
+        self._check_words(number, raw, tokens, axis_words, arc_words, gs, ms, stray)
         self._modal_codes(number, gs)
-        if any(round(g.value, 1) == 28.0 for g in gs):
+        if gs and any(round(g.value, 1) == 28.0 for g in gs):
             return self._home(number, raw, tokens, axis_words)
-        move = self._move(number, tokens, words, axis_words) if axis_words else None
-        if not axis_words:
-            arc_words = [t for t in words if t.letter in _ARC_LETTERS]
+        if axis_words:
+            move = self._move(number, tokens, words, axis_words, arc_words)
+        else:
+            move = None
             if arc_words and self.modal.motion in (2.0, 3.0):
                 raise self._error(number, arc_words[0].column, "an arc needs at least one axis word")
         return Line(number, raw, tokens, move, self.modal.inch, self.modal.incremental)
 
-    def _check_words(self, number: int, raw: str, tokens: list[Token], words: list[Token],
-                     axis_words: list[Token]) -> None:
-        """Refuse block delete on a move, G-codes the rewriter cannot follow and expressions in a move."""
-        motion_words = [t for t in words if t.letter in GCODE_AXES or t.letter in _ARC_LETTERS]
-        stray = [t for t in tokens if t.kind == "other" and t.text.strip()]
+    def _check_words(self, number: int, raw: str, tokens: list[Token], axis_words: list[Token],
+                     arc_words: list[Token], gs: list[Token], ms: list[Token], stray: list[Token]) -> None:
+        """Refuse block delete on a move, G- and M-codes the rewriter cannot follow and expressions in a move."""
         if stray and stray[0].text.startswith("/") and stray[0] is next(t for t in tokens if t.text.strip()):
             stray = stray[1:] if stray[0].text.strip() == "/" else stray
-        if raw.lstrip().startswith("/") and motion_words:
+        if (axis_words or arc_words) and raw.lstrip().startswith("/"):
             raise self._error(number, raw.index("/") + 1, "block delete ('/') on a move is not supported")
-        gs = [t for t in words if t.letter == "G"]
+        motions = []
         for g in gs:
             code = round(g.value, 1)
             if code in REJECTED:
@@ -142,20 +155,23 @@ class Interpreter:
                                                     "offsets the machine in ways the rewriter cannot follow)")
             if code in REFUSED:
                 raise self._error(number, g.column, REFUSED[code])
-        for t in words:
-            if t.letter == "M" and t.value in REFUSED_M:
+            if code in MOTION:
+                motions.append(g)
+        for t in ms:
+            if t.value in REFUSED_M:
                 raise self._error(number, t.column, REFUSED_M[int(t.value)])
-        motions = [g for g in gs if round(g.value, 1) in MOTION]
         if len(motions) > 1:
             raise self._error(number, motions[1].column, "two motion G-codes on one line")
         if stray and (axis_words or motions or stray[0].text[0].upper() in GCODE_AXES):
             raise self._error(number, stray[0].column, f"{stray[0].text.strip()!r}: not a word (expressions and "
                                                        "parameters are not supported in a move)")
-        seen: set[str] = set()
-        for t in motion_words if axis_words else ():
-            if t.letter in seen:
-                raise self._error(number, t.column, f"{t.letter} appears twice on this line")
-            seen.add(t.letter)
+        if axis_words:
+            motion_words = [t for t in tokens if t.kind == "word" and (t.letter in _AXIS_SET or t.letter in _ARC_LETTERS)]
+            seen: set[str] = set()
+            for t in motion_words:
+                if t.letter in seen:
+                    raise self._error(number, t.column, f"{t.letter} appears twice on this line")
+                seen.add(t.letter)
         for t in axis_words:
             if t.letter not in self.index:
                 raise self._error(number, t.column, f"axis {t.letter}: machine {self.machine.name} has no such axis "
@@ -180,7 +196,8 @@ class Interpreter:
         if motions:
             m.motion = motions[0]
 
-    def _move(self, number: int, tokens: list[Token], words: list[Token], axis_words: list[Token]) -> Move:
+    def _move(self, number: int, tokens: list[Token], words: list[Token], axis_words: list[Token],
+              arc_words: list[Token]) -> Move:
         m = self.modal
         if m.motion is None:
             raise self._error(number, axis_words[0].column, "axis words without a motion mode (G0, G1, G2, G3)")
@@ -194,16 +211,15 @@ class Interpreter:
         arc = None
         if m.motion in (2.0, 3.0):
             arc = self._arc(number, words, start, end, axis_words[0].column)
-        else:
-            stray = [t for t in words if t.letter in _ARC_LETTERS]
-            if stray:
-                raise self._error(number, stray[0].column, f"{stray[0].letter} is an arc word, and the motion "
+        elif arc_words:
+            raise self._error(number, arc_words[0].column, f"{arc_words[0].letter} is an arc word, and the motion "
                                                            f"mode is G{m.motion:g}")
         self._check_range(number, end, axis_words)
         self.position = end
+        programmed = frozenset(self.index[t.letter] for t in axis_words)
         if not start_known:  # a rapid from where the program has not said: only its end is compensated
-            return Move(number, tokens, True, end, end, None, False)
-        return Move(number, tokens, m.motion == 0.0, start, end, arc)
+            return Move(number, tokens, True, end, end, None, False, programmed)
+        return Move(number, tokens, m.motion == 0.0, start, end, arc, True, programmed)
 
     def _names(self, mask) -> str:
         """The axes where ``mask`` holds, in the order a G-code line writes them."""
@@ -212,7 +228,10 @@ class Interpreter:
     def _check_known(self, number: int, start: list[float], end: list[float], axis_words: list[Token]) -> bool:
         """Refuse a move whose compensation would need a position the program (or --start, G28) has not given;
         whether its start is known."""
+        if self.all_known:
+            return True
         if not any(v != v for v in start):  # nan: unknown
+            self.all_known = not any(v != v for v in end)
             return True
         start, end = np.array(start), np.array(end)
         column = axis_words[0].column
@@ -244,6 +263,7 @@ class Interpreter:
         """G28: the named axes (all without axis words) go to the reference position, through the given point."""
         homed = [self.index[t.letter] for t in axis_words] or list(range(len(self.axes)))
         self.position = list(self.position)  # the last move's end stays as it was
+        self.all_known = False
         for k in homed:
             self.position[k] = float(self.g28[k])
         m = self.modal

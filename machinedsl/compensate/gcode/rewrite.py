@@ -88,7 +88,7 @@ class _Run:
             column = next((t.column for t in move.tokens if t.kind == "word" and t.letter in GCODE_AXES), 1)
             raise gcode_error(self.path, move.line, column, err.message) from None
         self.directions = pcs.directions[-1]
-        end = nodes.per_piece[-1][-1]
+        end = nodes.order[-1]
         self.previous = (paths.at(np.array([len(moves) - 1]), np.array([1.0]))[0], pcs.directions[-1], nodes.q[end])
         self.largest = max(self.largest, nodes.largest)
         self.moves += len(moves)
@@ -112,11 +112,10 @@ class _Run:
             code = "G0" if move.rapid else "G1"
             t = ticks[line.inch]
             first = True
-            programmed = frozenset(self.interpreter.index[w.letter] for w in move.tokens
-                                   if w.kind == "word" and w.letter in GCODE_AXES)
+            programmed = move.programmed
             last = bounds[index + 1] - 1
             for p in range(bounds[index], last + 1):
-                piece_nodes = nodes.per_piece[p].tolist()
+                piece_nodes = nodes.order[nodes.offsets[p]:nodes.offsets[p + 1]]
                 for k, node in enumerate(piece_nodes):
                     # a piece's first node repeats where the machine is: it moves only if the approach directions
                     # changed (backlash take-up), or to the corrected start; a rapid from an unknown start has none

@@ -36,11 +36,13 @@ class MoveError(Exception):
 
 @dataclass(frozen=True)
 class Nodes:
-    """Corrected nodes of a block: commands ``q`` (N, n_axes) in file units, the node indices of each piece in
-    path order, and the largest correction of a linear axis (file length unit)."""
+    """Corrected nodes of a block: commands ``q`` (N, n_axes) in file units; the node indices of every piece in
+    path order, one after the other (``order``), piece p's being ``order[offsets[p]:offsets[p + 1]]``; the largest
+    correction of a linear axis (file length unit)."""
 
     q: np.ndarray
-    per_piece: list[np.ndarray]
+    order: list[int]
+    offsets: list[int]
     largest: float
 
 
@@ -150,7 +152,7 @@ def subdivide(paths: Paths, pcs: Pieces, model: NodeModel, tol_um: float, units:
         seg_p = np.concatenate([seg_p[bad], seg_p[bad]])
         seg_a, seg_b = np.concatenate([seg_a[bad], mid]), np.concatenate([mid, seg_b[bad]])
         seg_ia, seg_ib = np.concatenate([seg_ia[bad], im]), np.concatenate([im, seg_ib[bad]])
-    return Nodes(nodes_q, _per_piece(done, len(n0)), largest)
+    return Nodes(nodes_q, *_per_piece(done, len(n0)), largest)
 
 
 def _corrected(model: NodeModel, q0: np.ndarray, dirs: np.ndarray, moves: np.ndarray) -> np.ndarray:
@@ -180,11 +182,13 @@ def _worst(paths: Paths, model: NodeModel, qa: np.ndarray, qb: np.ndarray, a: np
     return deviation.reshape(len(_QUARTERS), len(a)).max(axis=0)
 
 
-def _per_piece(done: list[tuple[np.ndarray, ...]], n_pieces: int) -> list[np.ndarray]:
-    """Node indices of each piece in path order, from its accepted segments."""
+def _per_piece(done: list[tuple[np.ndarray, ...]], n_pieces: int) -> tuple[list[int], list[int]]:
+    """Node indices of every piece in path order, from its accepted segments, and where each piece starts."""
     p, a, ia, ib = (np.concatenate([d[i] for d in done]) for i in range(4))
     order = np.lexsort((a, p))
     p, ia, ib = p[order], ia[order], ib[order]
     ends = np.cumsum(np.bincount(p, minlength=n_pieces))
-    starts = ends - np.bincount(p, minlength=n_pieces)
-    return [np.append(ia[i:j], ib[j - 1]) for i, j in zip(starts.tolist(), ends.tolist())]
+    # each piece: the start nodes of its segments, then the end node of its last segment
+    flat = np.insert(ia, ends, ib[ends - 1])
+    offsets = np.concatenate([[0], ends + np.arange(1, n_pieces + 1)])
+    return flat.tolist(), offsets.tolist()

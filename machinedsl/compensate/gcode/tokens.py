@@ -11,7 +11,7 @@ comments before parsing, so ``G 0 X 10`` is ``G0 X10``, ``G1 X 2 0`` is ``G1 X20
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from machinedsl.errors import MachineDSLError
 
@@ -29,8 +29,7 @@ _OWORD_FLOW = re.compile(r"^\s*o\s*(?:<[^>]*>|\d+)\s*(sub|endsub|call|do|while|e
                          r"endrepeat|return|break|continue)\b", re.IGNORECASE)
 
 
-@dataclass(frozen=True, slots=True)
-class Token:
+class Token(NamedTuple):
     """One piece of a line: ``kind`` is ``word``, ``comment`` or ``other``; ``text`` exactly as written.
 
     ``letter`` (upper case) and ``value`` are set for words; ``column`` is 1-based."""
