@@ -9,6 +9,7 @@ the same run, so the ratio is against today's machine load.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import tempfile
@@ -73,8 +74,7 @@ def main() -> None:
         t_big, c_big, rss_big, report = measure(folder, "machinedsl.compensate.gcode", "compensate_gcode_file", big)
         print(f"{lines:>9,} lines: now {t_big:6.1f} s wall, {c_big:6.1f} s CPU, peak RSS {rss_big:5.0f} MB ({report})")
         with open("/proc/loadavg") as f:
-            print(f"load average during the run: {f.read().split()[:3]} on {len(__import__('os').sched_getaffinity(0))} "
-                  "cores")
+            print(f"load average during the run: {f.read().split()[:3]} on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":
