@@ -1,27 +1,31 @@
 """G-code rewriting: every G0/G1/G2/G3 move replaced by straight moves to corrected absolute targets.
 
-The program's axis words are machine-axis commands (no work offsets are applied: G54..G59 and tool
-length offsets pass through, and the program is taken as written in machine coordinates). Each move is
-a path q₀(s) in axis space — a straight line for G0/G1, an arc (helical where the normal axis moves) for
-G2/G3 in the G17/G18/G19 plane. The rewritten program visits corrected commands q_c(s) =
+The program's axis words are machine-axis commands: the program is taken as written in machine coordinates,
+so work offsets (G54..G59.3), tool length offsets (G43) and cutter compensation (G41/G42) are refused by name.
+Each move is a path q₀(s) in axis space — a straight line for G0/G1, an arc (helical where the normal axis
+moves) for G2/G3 in the G17/G18/G19 plane. The rewritten program visits corrected commands q_c(s) =
 correct(q₀(s)) at nodes along the path, joined by straight moves; a segment is halved until the exact
 model, moved along the straight segment between corrected nodes, stays within ``0.6 · tol`` µm of the
 intended path at the quarter points (the rest of ``tol`` is left for what lies between those samples
 and for the output resolution of 1e-6 mm / 1e-7 in / 1e-6 deg). Corrections are computed on absolute
 targets; in G91 the increments are differences of the rounded absolute outputs, so nothing accumulates.
 
-Approach directions (``dir_<AXIS>``, for backlash) follow each axis's direction of travel; moves are
-split where an axis reverses (arcs at quadrant points), and a reversal emits the short move that takes
+Positions are unknown until the program (or ``start``, or G28 to a given ``g28`` position) gives them; a move
+whose compensation needs an unknown axis is refused with FILE:LINE:COL naming the axes. Every axis word of a
+move appears on the output line that reaches its end.
+
+Approach directions (``dir_<AXIS>``, for backlash) follow each axis's direction of programmed travel; moves
+are split where an axis reverses (arcs at quadrant points), and a reversal emits the short move that takes
 up the change of correction. Time ``t`` is 0; params keep the file's values.
 
-Passed through untouched: comments, unrecognised words (M, S, T, F on its own line, G54, G64 P.., ...),
+Passed through untouched: comments, unrecognised words (M, S, T, F on its own line, G64 P.., ...), G28 lines
 and every line without axis words. Rejected with FILE:LINE:COL: G-codes that move the machine or change
-coordinates in ways the rewriter cannot follow (G28, G30, G53, G92, G10, canned cycles, G93 inverse time,
-splines, lathe diameter mode), o-word control flow, and expressions or parameters in a move.
+coordinates in ways the rewriter cannot follow (G30, G53, G92, G10, G52, canned cycles, G93 inverse time,
+splines, lathe diameter mode), M98/M99 and o-word control flow, and expressions or parameters in a move.
 
 The modules follow the data: ``tokens`` (one pass per line) → ``interpret`` (the modal state, each line's
 move) → ``geometry`` (``Arc``, paths, pieces) → ``subdivide`` (corrected nodes within tol) → ``output``
-(text); ``rewrite`` runs them block by block.
+(text); ``rewrite`` runs them block by block, so memory does not grow with the program.
 """
 
 from __future__ import annotations
