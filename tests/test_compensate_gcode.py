@@ -303,6 +303,11 @@ def test_vmc3_partial_move_refused_without_start_and_compensated_with_it(tmp_pat
     err = capsys.readouterr().err
     assert f"{tmp_path / 'in.ngc'}:1:4: position of Y, Z unknown" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "out.ngc").exists()
+    assert main(args + ["--start", "X=0,Y=0,Q=0"]) == 2
+    assert "--start: machine vmc3 has no axis Q" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        main(args + ["--start", "X=0,Y=abc"])
+    assert info.value.code == 2 and "'Y=abc': write AXIS=NUMBER" in capsys.readouterr().err
     assert main(args + ["--start", "X=0,Y=0,Z=0"]) == 0
     new = (tmp_path / "out.ngc").read_text()
     assert {"X", "Y", "Z"} <= _axis_letters(new.splitlines()[-1])  # Y and Z are known: their corrections are written
