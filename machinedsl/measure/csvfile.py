@@ -38,8 +38,9 @@ class Measurements:
     ``values``: (n, 6) measured ex..ec in µm / µrad, NaN where not measured.
     ``u``, ``e``: (n, 3) unit vectors and (n,) readings along them in µm (NaN where a row has none).
     ``points``: (n, 3) measured tool point x, y, z in the machine's length unit, in the instrument's frame
-    (NaN where a row has none). ``quaternions``: (n, 4) measured tool orientation qw, qx, qy, qz, a unit
-    quaternion (normalised) from the instrument's frame to the tool's, NaN where a row has none.
+    (NaN where a row has none). ``quaternions``: (n, 4) measured tool orientation qw, qx, qy, qz: a unit
+    quaternion (normalised; Hamilton, w first) of the tool frame in the instrument's frame — a vector v given in the
+    tool frame is R(q)·v in the instrument's frame — NaN where a row has none.
     ``sigma``: (n,) standard uncertainty of each row's readings in µm (NaN where the file gives none).
     ``line``, ``run``, ``station``: ids as text ("" where the file has no such column: one station).
     ``file_lines``: the line in the file of each row (for messages).
