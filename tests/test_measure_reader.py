@@ -265,3 +265,12 @@ def test_fit_says_the_data_warnings_before_the_result(tmp_path):
     first = proc.stderr.splitlines()[0]
     assert first.startswith(f"warning: {data}: the linear axes move under 1 %") and "rms before" in proc.stdout
     assert "linear axes move" not in proc.stdout  # said once, before the result
+
+
+def test_evaluate_says_the_data_warnings_first(tmp_path):
+    data = tmp_path / "m.csv"
+    data.write_text("X,Y,Z,ex\n0.1,0.05,-0.1,1\n-0.2,-0.1,-0.2,2\n0.3,0.2,-0.05,1\n0.1,0.1,-0.1,1\n")
+    proc = subprocess.run([sys.executable, "-m", "machinedsl", "evaluate", str(MACHINES / "vmc3.machine"), str(data)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0 and "rms" in proc.stdout
+    assert proc.stderr.splitlines()[0].startswith(f"warning: {data}: the linear axes move under 1 %")

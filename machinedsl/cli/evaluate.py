@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from machinedsl.language import load_machine
 
@@ -34,7 +35,10 @@ def run(args) -> int:
     from machinedsl.measure import read_measurement_files
 
     machine = load_machine(args.file)
-    result = evaluate(machine, read_measurement_files(args.data, machine))
+    files = read_measurement_files(args.data, machine)
+    for warning in (w for meas in files for w in meas.warnings):  # the data's own problems, said first
+        print(f"warning: {warning}", file=sys.stderr)
+    result = evaluate(machine, files)
     if args.json:
         print(json.dumps(result.to_json(), indent=2, allow_nan=False))
     else:

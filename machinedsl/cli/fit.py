@@ -61,7 +61,10 @@ def run(args) -> int:
         from machinedsl.measure import read_measurement_files
 
         fitted = parse_machine(text, args.output or args.file)
-        held_out = evaluate(fitted, [meas] + read_measurement_files(args.test, fitted))
+        tests = read_measurement_files(args.test, fitted)
+        for warning in (w for test in tests for w in test.warnings):
+            print(f"warning: {warning}", file=sys.stderr)
+        held_out = evaluate(fitted, [meas] + tests)
     if args.json:
         out = result.to_json()
         if held_out is not None:

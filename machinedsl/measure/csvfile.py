@@ -26,10 +26,6 @@ from machinedsl.model.units import FACTORS, Units
 __all__ = ["DIRECTIONAL", "MEASURED", "Measurements", "parse_measurements", "read_measurement_files",
            "read_measurements"]
 
-#: cells larger than this (in magnitude) are refused: no machine moves a kilometre or errs by one
-HUGE = 1e9
-
-
 @dataclass(frozen=True)
 class Measurements:
     """The rows of one measurement file, as arrays (one entry per data row); one file is one instrument.
