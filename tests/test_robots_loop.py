@@ -106,5 +106,7 @@ def test_the_loop_on_a_urdf_robot(tmp_path, capsys):
         point = (result.registration @ hand @ result.tool_point)[:3, 3]
         before.append(np.linalg.norm(true_point - _point(nominal, q)))
         after.append(np.linalg.norm(true_point - point))
+    print(f"fit rms {fit['rms_before']:.1f} -> {fit['rms_after']:.2f} um; held-out tool point off the truth: "
+          f"{np.mean(before) * 1000:.0f} um before, {np.mean(after) * 1000:.1f} um after (noise {NOISE_UM} um)")
     assert np.mean(before) > 0.3  # mm
     assert np.mean(after) < 0.01  # mm: 10 µm, a few times the noise over 60 postures
