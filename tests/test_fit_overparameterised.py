@@ -127,3 +127,55 @@ def test_kr5_all_location_errors_stay_honest(still_deg, sag_um):
     refit = fit(again, parse_measurements(_csv(training, e_train), again, "train.csv"))
     assert refit.rms_after == pytest.approx(result.rms_after, rel=1e-9)
     assert not refit.parameters
+
+
+def _instrument_csv(poses, values, sag_um: float, placement: np.ndarray, rng) -> str:
+    """Tracker readings: the flange point (σ 20 µm) and orientation (σ 50 µrad) in the tracker's frame."""
+    from scipy.spatial.transform import Rotation
+
+    lines = ["# instrument: on world", ",".join(JOINTS + ("x", "y", "z", "qw", "qx", "qy", "qz"))]
+    for q in poses:
+        t = ref.pose(ref.kr5(), q, _errors(values))
+        t[:3, 3] += ref.gravity_sag(q, sag_um)[:3] * ref.UM
+        local = np.linalg.inv(placement) @ t
+        point = local[:3, 3] + rng.normal(0.0, NOISE[0] * ref.UM, 3)
+        turn = rng.normal(0.0, NOISE[3] * ref.URAD, 3)
+        x, y, z, w = Rotation.from_matrix(ref.rot(turn, np.linalg.norm(turn))[:3, :3] @ local[:3, :3]).as_quat()
+        lines.append(",".join(repr(float(v)) for v in [q[j] for j in JOINTS] + list(point) + [w, x, y, z]))
+    return "\n".join(lines) + "\n"
+
+
+def test_kr5_in_a_tracker_frame_with_orientations():
+    """The same robot measured as a tracker would: points and quaternions in a frame 2 m away, turned 30° about z and
+    tilted 0.5 mrad. A1's six location errors act like a move of the tracker and are named so; on held-out poses
+    (placement fitted, nothing of the machine) the fit is within 1.3× of the deviation-data fit above and better
+    than the nominal robot."""
+    from machinedsl.identify.evaluate import evaluate
+
+    placement = ref.trans((2000.0, 300.0, -100.0)) @ ref.rot((0, 0, 1), np.radians(30)) @ ref.rot((1, 0, 0), 0.5e-3)
+    truth = _truth()
+    rng = np.random.default_rng(7)
+    training = _poses(800, 1, 2.0)
+    held_out = _poses(200, 2, None)
+    machine = parse_machine(MODEL, "kr5_all.machine")
+    train = parse_measurements(_instrument_csv(training, truth, 20.0, placement, rng), machine, "tracker.csv")
+    result = fit(machine, train)
+    status = {r.parameter.symbol: r for r in result.parameters}
+    for c in "XYZABC":
+        assert status[f"E{c}0A1_v"].status == "aliased"
+        assert status[f"E{c}0A1_v"].aliases == ("instrument placement",)
+    fitted = parse_machine(fitted_text(result), "kr5_all.fitted.machine")
+    test = parse_measurements(_instrument_csv(held_out, truth, 20.0, placement, rng), fitted, "heldout.csv")
+    held = evaluate(fitted, [test]).files[0]
+    # the deviation-data fit of the same robot, evaluated the same way (its A1 errors fold into the placement)
+    e_train = _measured(training, truth, 20.0) + np.random.default_rng(7).normal(0.0, NOISE, (len(training), 6))
+    reference_fit = fit(machine, parse_measurements(_csv(training, e_train), machine, "train.csv"))
+    ref_machine = parse_machine(fitted_text(reference_fit), "kr5_all.ref.machine")
+    ref_held = evaluate(ref_machine, [parse_measurements(_instrument_csv(held_out, truth, 20.0, placement,
+                                                                         np.random.default_rng(8)),
+                                                         ref_machine, "heldout.csv")]).files[0]
+    print(f"held-out |e| mean: tracker-frame fit {held.norm_mean:.1f} um, deviation fit {ref_held.norm_mean:.1f} um, "
+          f"nominal rms {held.rms_nominal:.1f} um vs {held.rms:.1f} um")
+    assert held.norm_mean <= 1.3 * ref_held.norm_mean
+    assert held.rms < held.rms_nominal
+    assert max(abs(r.value) for r in result.parameters) <= 10 * np.max(np.abs(truth))
