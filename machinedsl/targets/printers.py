@@ -53,16 +53,36 @@ def _number(expr: sp.Expr) -> float:
 
 
 class CPrinter(C99CodePrinter):
-    """C99 for the generated controller code; ``names`` maps symbol names to C expressions."""
+    """C99 for the generated controller code; ``names`` maps symbol names to C expressions.
 
-    def __init__(self, names: Mapping[str, str] | None = None, float32_: bool = False):
+    ``macro`` (the machine's macro prefix, e.g. ``VMC3``): code for any scalar type ``<MACRO>_REAL`` — constants
+    as ``VMC3_C(0.5)`` (a cast to the type) and math as ``VMC3_MATH(sin)(x)`` (``sinf`` for float), so that
+    ``-DVMC3_REAL=float`` compiles without a double operation."""
+
+    def __init__(self, names: Mapping[str, str] | None = None, float32_: bool = False, macro: str | None = None):
         settings = {"type_aliases": {real: float32}} if float32_ else {}
         super().__init__(settings=settings)
         self.names = dict(names or {})
         self.float32 = float32_
+        self.macro = macro
 
     def _literal(self, value: float) -> str:
+        if self.macro:
+            return f"{self.macro}_C({float_literal(value)})"
         return float_literal(value) + ("F" if self.float32 else "")
+
+    def _generic(self, text: str) -> str:
+        """``sin(x)`` -> ``VMC3_MATH(sin)(x)`` (with ``macro``)."""
+        name, paren, rest = text.partition("(")
+        if not self.macro or not paren or not name.isidentifier():
+            return text
+        return f"{self.macro}_MATH({name})({rest}"
+
+    def _get_func_suffix(self, type_):
+        return "" if self.macro else super()._get_func_suffix(type_)
+
+    def _print_math_func(self, expr, nest=False, known=None):
+        return self._generic(super()._print_math_func(expr, nest=nest, known=known))
 
     def _print_Symbol(self, expr):
         return self.names.get(expr.name, expr.name)
@@ -86,7 +106,7 @@ class CPrinter(C99CodePrinter):
             return "(" + "*".join([b] * int(exp)) + ")"
         if exp == -1:
             return f"({self._literal(1.0)}/{self.parenthesize(base, PRECEDENCE['Mul'])})"
-        return super()._print_Pow(expr)
+        return self._generic(super()._print_Pow(expr))
 
     def _print_Piecewise(self, expr):
         if expr.args[-1].cond != sp.true:
@@ -95,6 +115,11 @@ class CPrinter(C99CodePrinter):
         for e, c in reversed(expr.args[:-1]):
             text = f"(({self._print(c)}) ? ({self._print(e)}) : ({text}))"
         return text
+
+
+# sympy binds every math function's printer to C99CodePrinter._print_math_func itself: route them through ours
+for _name in [n for n, v in vars(C99CodePrinter).items() if v is C99CodePrinter._print_math_func and n != "_print_math_func"]:
+    setattr(CPrinter, _name, CPrinter._print_math_func)
 
 
 class NumpyPrinter(NumPyPrinter):

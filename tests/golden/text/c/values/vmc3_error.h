@@ -11,6 +11,8 @@
  *                   the nominal machine would (first order plus one fixed-point iteration)
  *                   moves Y, X, Z to correct the position error
  * Pure functions: no dynamic memory, no state, no I/O; the caller owns every buffer.
+ * Scalar type: VMC3_REAL (default double); -DVMC3_REAL=float gives single precision throughout
+ * (float constants, sinf, ...), clean under -Wdouble-promotion -Wconversion.
  */
 #ifndef VMC3_ERROR_H
 #define VMC3_ERROR_H
@@ -19,10 +21,34 @@
 #define VMC3_REAL double
 #endif
 typedef VMC3_REAL vmc3_real;
+#define VMC3_C(x) ((vmc3_real)(x))  /* a constant of the scalar type */
+
+/* slots of in[] */
+enum vmc3_input {
+    VMC3_IN_Y = 0,
+    VMC3_IN_X = 1,
+    VMC3_IN_Z = 2,
+    VMC3_IN_L = 3
+};
+/* slots of out[] of vmc3_error */
+enum vmc3_output {
+    VMC3_OUT_EX = 0,
+    VMC3_OUT_EY = 1,
+    VMC3_OUT_EZ = 2,
+    VMC3_OUT_EA = 3,
+    VMC3_OUT_EB = 4,
+    VMC3_OUT_EC = 5
+};
+/* slots of cmd[] of vmc3_compensate */
+enum vmc3_axis {
+    VMC3_CMD_Y = 0,
+    VMC3_CMD_X = 1,
+    VMC3_CMD_Z = 2
+};
 
 #define VMC3_INPUTS "Y,X,Z,L"
 #define VMC3_N_INPUTS 4
-#define VMC3_INPUTS_DEFAULT { 0.0, 0.0, 0.0, 120.0 }
+#define VMC3_INPUTS_DEFAULT { VMC3_C(0.0), VMC3_C(0.0), VMC3_C(0.0), VMC3_C(120.0) }
 #define VMC3_AXES "Y,X,Z"
 #define VMC3_N_AXES 3
 #define VMC3_OUTPUTS "ex,ey,ez,ea,eb,ec"
