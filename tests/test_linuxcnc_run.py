@@ -1,4 +1,4 @@
-"""The linuxcnc-config target run for real: LinuxCNC 2.9 headless (tests/linuxcnc/display.py as the display
+"""The linuxcnc-config target run for real: LinuxCNC 2.9 headless (tests/linuxcnc_display/display.py as the display
 program, under /usr/bin/python3) from the generated INI, as an unprivileged user. It homes, runs a G-code program
 through the interpreter and the motion planner with a dwell at each programmed point, samples the joints every
 10 ms, and checks at the home position and at each dwell that the joints equal the python target's compensated
@@ -28,7 +28,7 @@ from machinedsl.kinematics.exact import ExactModel
 from machinedsl.language import parse_machine
 from machinedsl.resources import machine_path
 
-DISPLAY = Path(__file__).resolve().parent / "linuxcnc" / "display.py"
+DISPLAY = Path(__file__).resolve().parent / "linuxcnc_display" / "display.py"
 TOL_MM = 1e-4  # 0.1 um
 DWELL_S = 1.5
 STILL_MM = 1e-4  # a joint that moved less than this in one 10 ms sample stands (the offsets hunt ~10 nm at rest)
