@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from machinedsl.identify.fit import FitResult
+from machinedsl.identify.fit import FitResult, file_report
 
 
 def _g(value: float | None, width: int = 11) -> str:
@@ -20,6 +20,12 @@ def fit_table(result: FitResult) -> list[str]:
            f"rms before {result.rms_before:.4g} um -> after {result.rms_after:.4g} um "
            + (f"(sigma {result.sigma:.3g} um, dof {result.dof})" if result.enough_data else
               f"({result.not_enough_data()})"), ""]
+    if len(result.problem.parts) > 1:
+        for f in file_report(result):
+            kinds = ", ".join(f"{kind} rms {f[f'rms_{kind}']:.4g} (sigma {_g(f.get(f'sigma_{kind}'), 1).strip()})"
+                              for kind in ("position", "orientation") if f"rms_{kind}" in f)
+            out.append(f"  {f['data']}: {f['n_values']} values, {kinds} um")
+        out.append("")
     if result.parameters:
         out.append(f"  {'term':<8}{'model':<10}{'name':<6}{'value':>12}{'std':>11}  {'unit':<12}status")
         for r in result.parameters:
@@ -28,6 +34,11 @@ def fit_table(result: FitResult) -> list[str]:
             out.append(f"  {p.term:<8}{p.model:<10}{p.name:<6}{_g(r.value, 12)}{_g(r.std)}  {p.unit:<12}{status}")
     else:
         out.append("  nothing to fit: every model has known values")
+    if result.prediction is not None:
+        u = result.prediction
+        out += ["", f"prediction uncertainty (1 sigma of the predicted position error): rms {u.measured_rms:.3g}, "
+                    f"max {u.measured_max:.3g} um at the measured poses; rms {u.box_rms:.3g}, max {u.box_max:.3g} um "
+                    "over the axis-range box"]
     ident = result.identifiability
     cond = "inf" if ident["condition"] is None else f"{ident['condition']:.4g}"
     out += ["", f"identifiability: rank {ident['rank']} / {ident['n_params']}, condition {cond} (column-scaled)"]
