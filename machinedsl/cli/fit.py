@@ -61,7 +61,10 @@ def run(args) -> int:
         from machinedsl.language import parse_machine
 
         fitted = parse_machine(text, args.output or args.file)
-        held_out = evaluate(fitted, list(meas) + read_measurement_files(args.test, fitted))
+        tests = read_measurement_files(args.test, fitted)
+        for warning in (w for test in tests for w in test.warnings):
+            print(f"warning: {warning}", file=sys.stderr)
+        held_out = evaluate(fitted, list(meas) + tests)
     if args.json:
         out = result.to_json()
         if held_out is not None:
