@@ -41,4 +41,4 @@ def test_ordinary_names_pass():
     assert inspect.signature(module.error).parameters["L"].default == 10.0
     error = module.error(X=50.0)  # EXX = 0.01 X: 0.5 um in x, whatever the sign convention
     assert abs(abs(float(error[0])) - 0.5) < 1e-12 and abs(error[1:]).max() == 0
-    assert re.search(r"\bL\b", files["c"]["m_error.c"])
+    assert re.search(r"^\s*M_IN_L = 1\b", files["c"]["m_error.h"], re.M)  # the input slot named after the param
