@@ -23,6 +23,7 @@ from machinedsl.kinematics.transforms import np_rotvec_matrix, np_translation
 from machinedsl.model import JointKind, Machine, Side
 from machinedsl.robots.to_machine import TOOL_POINT, names_of
 from machinedsl.robots.urdf import UrdfChain, UrdfError, read_chain
+from machinedsl.robots.urdf import etree as urdf_etree
 
 
 @dataclass(frozen=True)
@@ -134,7 +135,7 @@ def file_names(urdf_path: str) -> UrdfChain:
 def _rewrite(urdf_path: str, origins: dict[str, tuple[tuple[float, ...], tuple[float, ...]]]) -> str:
     """The URDF with only the named joints' ``<origin>`` rewritten: the text before the <robot> element (declaration,
     comments) verbatim, the element through lxml (which keeps comments, order and layout inside it)."""
-    from lxml import etree
+    etree = urdf_etree()
 
     from machinedsl.robots.urdf import read_text
 

@@ -53,11 +53,20 @@ class UrdfChain:
     joint_names: tuple[str, ...]
 
 
+def etree():
+    """lxml's etree, or a one-line UrdfError saying how to install it (the optional extra ``urdf``)."""
+    try:
+        from lxml import etree as module
+    except ImportError:
+        raise UrdfError("reading and writing URDF needs lxml and urdf-parser-py: pip install 'machinedsl[urdf]'") from None
+    return module
+
+
 def _require_parser():
     try:
         from urdf_parser_py import urdf
-    except ImportError:  # pragma: no cover - the extra is installed with the tests
-        raise UrdfError("reading URDF needs urdf-parser-py: pip install 'machinedsl[urdf]'") from None
+    except ImportError:
+        raise UrdfError("reading and writing URDF needs lxml and urdf-parser-py: pip install 'machinedsl[urdf]'") from None
     return urdf
 
 
@@ -74,11 +83,10 @@ KINEMATIC = ("link", "joint", "material")
 
 def _root(path: str, text: str):
     """The file as lxml's tree, checked to be XML with a <robot> root."""
-    from lxml import etree
-
+    xml = etree()
     try:
-        root = etree.fromstring(text.encode("utf-8"), etree.XMLParser(resolve_entities=False, no_network=True))
-    except etree.XMLSyntaxError as err:
+        root = xml.fromstring(text.encode("utf-8"), xml.XMLParser(resolve_entities=False, no_network=True))
+    except xml.XMLSyntaxError as err:
         line, col = err.position if err.position else (1, 1)
         raise UrdfError(f"{path}:{line}:{col}: not XML: {err.msg}") from None
     if root.tag != "robot":
@@ -88,8 +96,6 @@ def _root(path: str, text: str):
 
 def parse_robot(path: str):
     """urdf-parser-py's model of the file, and {(tag, name): line} of its links and joints (for located refusals)."""
-    from lxml import etree
-
     root = _root(path, read_text(path))
     lines = {(el.tag, el.get("name")): el.sourceline for el in root if el.tag in ("link", "joint")}
     for element in [el for el in root if not isinstance(el.tag, str) or el.tag not in KINEMATIC]:
@@ -97,7 +103,7 @@ def parse_robot(path: str):
     urdf = _require_parser()
     with contextlib.redirect_stderr(io.StringIO()):  # its notes on tags it does not model
         try:
-            return urdf.URDF.from_xml_string(etree.tostring(root)), lines
+            return urdf.URDF.from_xml_string(etree().tostring(root)), lines
         except Exception as err:  # its own checks: a joint without parent, a non-number
             first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
             raise UrdfError(f"{path}: not a valid URDF: {first}") from None
