@@ -46,7 +46,11 @@ def position_uncertainty(first_order: FirstOrderModel, free: list[int], cov: np.
     for lo in range(0, n, BLOCK):
         block = {k: np.asarray(v)[lo:lo + BLOCK] for k, v in inputs.items()}
         d = first_order.design_matrix(block, values)[:, :3][..., cols]  # (b, 3, k)
-        out[lo:lo + BLOCK] = np.sqrt(np.clip(np.einsum("bip,pq,biq->b", d, sub, d), 0.0, None))
+        flat = d.reshape(-1, len(cols))
+        # trace(D Σ Dᵀ) per pose as a row sum of (D Σ) ∘ D: one BLAS product (an einsum over three operands
+        # without a contraction path is a plain loop: 10 s for 1e5 values and 200 parameters)
+        var = np.einsum("ij,ij->i", flat @ sub, flat).reshape(d.shape[0], 3).sum(axis=1)
+        out[lo:lo + BLOCK] = np.sqrt(np.clip(var, 0.0, None))
     return out
 
 
