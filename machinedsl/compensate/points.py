@@ -214,7 +214,7 @@ def refuse_non_finite(source, table, inputs: Mapping[str, np.ndarray], commands:
         bad |= ~np.isfinite(column)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
-        line = int(table.file_lines[k]) if len(table.file_lines) > k else k + 1
+        line = int(table.file_lines[k])
         where = ", ".join(f"{a} = {inputs[a][k]:g}" for a in machine.axis_names)
         raise MachineDSLError(f"{source}:{line}: the model's error is not a finite number at {where} "
                               f"({int(bad.sum())} rows in all) — the position lies far outside what the model was "

@@ -25,6 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from machinedsl.compensate.iso230_2 import Iso2302Result, statistics  # noqa: E402
+from machinedsl.identify.uncertainty import position_uncertainty  # noqa: E402
 
 WIDTH_IN = 10.0  # figure width in inches at DPI: 1000 px
 DPI = 100
@@ -41,10 +42,8 @@ def _png(fig) -> bytes:
 def _fitted_covariance(fit) -> tuple[list[int], np.ndarray]:
     """(indices in machine.parameters of the free parameters, their covariance in the parameters' own units)."""
     free = fit.problem.free
-    cov = getattr(fit, "covariance", None)
-    if cov is None or np.shape(cov) != (len(free), len(free)):
-        cov = np.diag([(r.std or 0.0) ** 2 for r in fit.parameters])
-    return free, np.nan_to_num(np.asarray(cov, dtype=float))
+    cov = fit.covariance if fit.covariance is not None else np.zeros((len(free), len(free)))
+    return free, np.nan_to_num(np.asarray(cov, dtype=float))  # no degrees of freedom: NaN variances, no band
 
 
 # --- error curves ------------------------------------------------------------------------------------------------
@@ -148,7 +147,6 @@ def volumetric_map(fit, n: int = 31) -> bytes | None:
         return None
     free, cov = _fitted_covariance(fit)
     values = fit.values()
-    params = [free_i for free_i in free]
     fields = []
     for a, b, fixed in planes:
         qa = np.linspace(*machine.axis(a).range, n)
@@ -156,9 +154,8 @@ def volumetric_map(fit, n: int = 31) -> bytes | None:
         ga, gb = np.meshgrid(qa, qb)
         inputs = {a: ga, b: gb, **{x: np.full_like(ga, v) for x, v in fixed.items()}}
         before = np.linalg.norm(model.error(inputs, values)[..., :3], axis=-1)
-        design = model.design_matrix(inputs, values)[..., :3, params]  # (n, n, 3, F)
-        var = np.einsum("...ci,ij,...cj->...", design, cov, design)
-        after = 2 * np.sqrt(np.maximum(var, 0.0))
+        flat = {k: v.ravel() for k, v in inputs.items()}
+        after = 2 * position_uncertainty(model, free, cov, flat, values).reshape(ga.shape)
         fields.append((a, b, fixed, qa, qb, before, after))
     top = max(max(float(np.max(f[5])), float(np.max(f[6]))) for f in fields) or 1.0
     fig, axes = plt.subplots(len(fields), 2, figsize=(WIDTH_IN, 4.0 * len(fields)), squeeze=False,
