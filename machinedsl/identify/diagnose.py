@@ -22,13 +22,14 @@ final model's residual degrees of freedom.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import stats
 
 from machinedsl.identify.candidates import Candidate, library, periodogram_candidates
 from machinedsl.identify.fit import FitResult, finite, fit_problem
+from machinedsl.identify.groups import KIND_RANK, SAME_EFFECT, choose, mutual
 from machinedsl.identify.problem import Problem
 from machinedsl.identify.screening import CandidateColumns, ModelSpan, Screen
 from machinedsl.kinematics.evaluate import FirstOrderModel
@@ -41,11 +42,7 @@ from machinedsl.terms.call import ModelCall
 ALPHA = 0.01
 BIC_GATE = -10.0
 PRACTICAL = 0.1
-SAME_EFFECT = 0.98
 MAX_STEPS = 6
-#: between candidates that explain the data equally well, the simpler physical reading first
-KIND_RANK = {"squareness": 0, "location error": 0, "backlash": 1, "motion error": 2, "cyclic": 3, "higher order": 4,
-             "thermal": 5, "drift": 6}
 
 
 @dataclass(frozen=True)
@@ -61,13 +58,22 @@ class Scored:
     significant: bool = False
     aliases: tuple[str, ...] = ()
     step: int = 0
+    #: the other candidates of its group (they and this one explain > 98 % of each other: see ``groups``), simplest
+    #: first, and the group's best ΔBIC
+    group: tuple[str, ...] = ()
+    group_delta_bic: float | None = None
+    #: the standard test that would tell the group apart (``machinedsl plan``), "" if none is known
+    separate_by: str = ""
 
     def to_json(self) -> dict:
         c = self.candidate
-        return {"term": c.term, "model": c.model, "snippet": c.snippet, "rms_after": self.rms_after,
-                "p_value": self.p_value, "delta_bic": self.delta_bic, "aliases": list(self.aliases),
-                "significant": self.significant, "kind": c.kind, "cause": c.cause, "dof": self.dof,
-                "effect_rms": self.effect_rms}
+        out = {"term": c.term, "model": c.model, "snippet": c.snippet, "rms_after": self.rms_after,
+               "p_value": self.p_value, "delta_bic": self.delta_bic, "aliases": list(self.aliases),
+               "significant": self.significant, "kind": c.kind, "cause": c.cause, "dof": self.dof,
+               "effect_rms": self.effect_rms}
+        if self.step:
+            out.update(group=list(self.group), group_delta_bic=self.group_delta_bic, separate_by=self.separate_by)
+        return out
 
 
 @dataclass(frozen=True)
@@ -107,7 +113,9 @@ class Diagnosis:
                 "missing": [s.to_json() for s in self.missing],
                 "candidates": [s.to_json() for s in self.candidates],
                 "aliased": [a.to_json() for a in self.aliased], "where": list(self.where),
-                "warnings": list(self.warnings)})
+                "warnings": list(self.warnings),
+                "groups": [{"name": s.candidate.label, "members": list(s.group), "delta_bic": s.group_delta_bic,
+                            "separate_by": s.separate_by} for s in self.missing]})
 
 
 def augmented(machine: Machine, cands: list[Candidate]) -> Machine:
@@ -217,19 +225,30 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
             break
         j_best = min(passing, key=lambda j: (round(scored[j].delta_bic, 3),
                                              KIND_RANK.get(source.candidates[j].kind, 5), scored[j].p_value))
-        best = scored[j_best]
         screen.active.remove(j_best)
+        dims = {j: screen.adds(j) for j in screen.active}
         basis = screen.orthonormal(j_best, model, chosen_bases)
         fraction = screen.remove(basis, r, model, chosen_bases)
-        aliases = tuple(source.candidates[j].label for j, f in fraction.items() if f > SAME_EFFECT)
+        # the group that explains what j_best does, named by its simplest reading (its span goes through j_best's)
+        group = choose(j_best, source.candidates, {j: s.dof for j, s in scored.items()},
+                       {j: s.significant for j, s in scored.items()}, mutual(fraction, dims, scored[j_best].dof),
+                       {j: s.delta_bic for j, s in scored.items()})
+        best = scored[group.named]
+        if group.named in screen.active:
+            screen.active.remove(group.named)
+        aliases = tuple(source.candidates[j].label for j, f in [*fraction.items(), (j_best, 1.0)]
+                        if f > SAME_EFFECT and j != group.named)
         chosen = Scored(best.candidate, best.dof, best.rms_after, best.p_value, best.delta_bic, best.effect_rms,
-                        True, aliases, step)
+                        True, aliases, step, tuple(source.candidates[j].label for j in group.members),
+                        scored[j_best].delta_bic)
         missing.append(chosen)
+        if group.named != j_best:  # as good as the one named, listed with its group
+            final[source.candidates[j_best].label] = replace(scored[j_best], step=step)
         final[best.candidate.label] = chosen
         chosen_bases.append(basis)
         r = r - basis @ (basis.T @ r)
         rss = float(r @ r)
-        dof -= best.dof
+        dof -= scored[j_best].dof
     noise_fit = float(np.sqrt(rss / max(dof, 1)))
     noise_rep, rep_dof = repeat_noise(problem, r)
     if rep_dof >= 10:

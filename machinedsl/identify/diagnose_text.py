@@ -24,6 +24,11 @@ def diagnosis_lines(d: Diagnosis, top: int = 8) -> list[str]:
             out.append(f"     cause: {c.cause}")
             if s.aliases:
                 out.append(f"     these data cannot tell it from: {', '.join(s.aliases[:6])}")
+            if s.group:
+                apart = (f"; to tell them apart, measure: {s.separate_by} (machinedsl plan)" if s.separate_by
+                         else "")
+                out.append(f"     group (explain > 98 % of each other; named by the simplest reading): "
+                           f"{', '.join(s.group[:6])}{apart}")
     others = [s for s in d.candidates if not s.significant][:top]
     if others:
         out.append("")
