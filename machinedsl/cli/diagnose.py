@@ -9,7 +9,6 @@ from pathlib import Path
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.io import atomic_write
-from machinedsl.language import load_machine
 
 ORDER = 42
 
@@ -40,32 +39,28 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from machinedsl.identify.diagnose import diagnose
-    from machinedsl.identify.diagnose_text import diagnosis_lines
+    from machinedsl import api
     from machinedsl.identify.progress import Progress
-    from machinedsl.measure import read_measurement_files
 
     if args.plots and Path(args.plots).exists() and not Path(args.plots).is_dir():
         raise MachineDSLError(f"--plots {args.plots}: exists and is not a folder")
-    machine = load_machine(args.file)
-    meas = read_measurement_files(args.data, machine)
+    machine = api.load(args.file)
+    meas = api.read_measurements(args.data, machine)
     for warning in (w for m in meas for w in m.warnings):  # the data's own problems, said before any result
         print(f"warning: {warning}", file=sys.stderr)
     with Progress("diagnose: candidates") as progress:
-        d = diagnose(machine, meas, progress=progress)
+        d = api.diagnose(machine, meas, progress=progress)
     written = []
     if args.plots:
-        from machinedsl.identify.report import diagnosis_figures  # matplotlib: only when plots are asked for
-
-        for figure in diagnosis_figures(d)[0]:
+        for figure in d.figures():  # matplotlib: only when plots are asked for
             written.append(str(atomic_write(Path(args.plots) / figure.name, figure.png, args.force)))
     if args.json:
-        out = d.to_json()
+        out = d.to_dict()
         if written:
             out["plots"] = written
         print(json.dumps(out, indent=2, allow_nan=False, default=lambda v: None))
     else:
-        print("\n".join(diagnosis_lines(d)))
+        print("\n".join(d.lines()))
         if written:
             print(f"\nplots: {', '.join(written)}")
     return 0

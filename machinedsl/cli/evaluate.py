@@ -6,8 +6,6 @@ import argparse
 import json
 import sys
 
-from machinedsl.language import load_machine
-
 ORDER = 43
 
 EPILOG = """Only the nuisances are fitted (each file's instrument offsets); the machine's values are used as
@@ -31,16 +29,15 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from machinedsl.identify.evaluate import evaluate
-    from machinedsl.measure import read_measurement_files
+    from machinedsl import api
 
-    machine = load_machine(args.file)
-    files = read_measurement_files(args.data, machine)
+    machine = api.load(args.file)
+    files = api.read_measurements(args.data, machine)
     for warning in (w for meas in files for w in meas.warnings):  # the data's own problems, said first
         print(f"warning: {warning}", file=sys.stderr)
-    result = evaluate(machine, files)
+    result = api.evaluate(machine, files)
     if args.json:
-        print(json.dumps(result.to_json(), indent=2, allow_nan=False))
+        print(json.dumps(result.to_dict(), indent=2, allow_nan=False))
     else:
         print("\n".join(result.lines()))
     return 0

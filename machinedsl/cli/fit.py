@@ -7,7 +7,6 @@ import json
 import sys
 
 from machinedsl.io import atomic_write, check_writable
-from machinedsl.language import load_machine
 
 ORDER = 41
 
@@ -40,41 +39,24 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from machinedsl.identify.fit import fit
-    from machinedsl.identify.fitted_file import fitted_text, read_original
-    from machinedsl.identify.summary import fit_table
-    from machinedsl.measure import read_measurement_files
+    from machinedsl import api
 
     if args.output:
         check_writable(args.output, args.force)
-    machine = load_machine(args.file)
-    meas = read_measurement_files(args.data, machine)
+    machine = api.load(args.file)
+    meas = api.read_measurements(args.data, machine)
     for warning in (w for m in meas for w in m.warnings):  # the data's own problems, said before any result
         print(f"warning: {warning}", file=sys.stderr)
-    result = fit(machine, meas)
-    text = fitted_text(result, read_original(args.file))
-    if args.output:
-        atomic_write(args.output, text, args.force)
-    held_out = None
-    if args.test:
-        from machinedsl.identify.evaluate import evaluate, side_by_side
-        from machinedsl.language import parse_machine
-
-        fitted = parse_machine(text, args.output or args.file)
-        tests = read_measurement_files(args.test, fitted)
-        for warning in (w for test in tests for w in test.warnings):
+    report = api.fit(machine, meas, test=args.test or None)
+    if report.held_out is not None:
+        for warning in (w for w in report.held_out.warnings if w not in {w for m in meas for w in m.warnings}):
             print(f"warning: {warning}", file=sys.stderr)
-        held_out = evaluate(fitted, list(meas) + tests)
+    if args.output:
+        atomic_write(args.output, report.fitted_text(), args.force)
     if args.json:
-        out = result.to_json()
-        if held_out is not None:
-            files = held_out.to_json()["files"]
-            out["train"], out["test"] = files[:len(meas)], files[len(meas):]
-        print(json.dumps(out, indent=2, allow_nan=False, default=_nan_safe))
+        print(json.dumps(report.to_dict(), indent=2, allow_nan=False, default=_nan_safe))
     else:
-        print("\n".join(fit_table(result)))
-        if held_out is not None:
-            print("\n" + "\n".join(side_by_side(held_out, len(meas))))
+        print("\n".join(report.lines()))
         if args.output:
             print(f"\nwrote {args.output}")
     if not args.json:

@@ -199,3 +199,19 @@ def before_after_chart(before: np.ndarray, after: np.ndarray, labels: tuple[str,
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return _png(fig)
+
+
+def evaluation_chart(paths, rms, rms_nominal) -> bytes:
+    """Bars of each file's rms (µm) against the machine and against the nominal machine (``evaluate``)."""
+    fig, ax = plt.subplots(figsize=(6.5, 0.5 * max(len(paths), 2) + 1.2))
+    k = np.arange(len(paths))
+    ax.barh(k + 0.2, rms_nominal, height=0.4, color="tab:gray", label="nominal machine")
+    ax.barh(k - 0.2, rms, height=0.4, color="tab:blue", label="the machine's values")
+    ax.set_yticks(k)
+    ax.set_yticklabels([str(p).rsplit("/", 1)[-1] for p in paths], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("rms of the residual (um), instrument offsets fitted")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, axis="x")
+    fig.tight_layout()
+    return _png(fig)

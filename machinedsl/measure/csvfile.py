@@ -11,6 +11,7 @@ length and angle units, error µm, tilt µrad).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -19,11 +20,11 @@ import numpy as np
 from machinedsl.errors import MachineDSLError
 from machinedsl.io import read_bytes
 from machinedsl.measure.columns import DIRECTIONAL, LABELS, MEASURED, POINT, QUATERNION
-from machinedsl.measure.table import RawTable, check_header, decode, read_columns, split_table
+from machinedsl.measure.table import HUGE, RawTable, check_header, decode, read_columns, split_table
 from machinedsl.model import Machine
 from machinedsl.model.units import FACTORS, Units
 
-__all__ = ["DIRECTIONAL", "MEASURED", "Measurements", "parse_measurements", "read_measurement_files",
+__all__ = ["DIRECTIONAL", "MEASURED", "Measurements", "measurements_from_columns", "parse_measurements", "read_measurement_files",
            "read_measurements"]
 
 @dataclass(frozen=True)
@@ -202,33 +203,39 @@ def _format_rows(rows: list[int]) -> str:
 
 def _check_columns(table: RawTable, machine: Machine) -> None:
     """The header: known columns, every axis, complete groups (u and e, x y z, q with x y z), something measured."""
-    name = table.name
     check_header(table)
+    _check_names(table.columns, machine, table.name, table.header[0].line,
+                 lambda k: table.at(table.header[k]))
+
+
+def _check_names(columns: tuple[str, ...], machine: Machine, name: str, line: int | None, at) -> None:
+    """The column names (``at(k)``: where column k's name is, for a message; ``line``: the header's line, None for
+    in-memory columns): known names, every axis, complete groups, something measured."""
+    where = f"{name}:{line}" if line is not None else name
     allowed = _allowed_columns(machine)
-    for cell in table.header:
-        if cell.text not in allowed:
-            raise MachineDSLError(f"{table.at(cell)}: unknown column {cell.text!r} — machine {machine.name} takes "
+    for k, text in enumerate(columns):
+        if text not in allowed:
+            raise MachineDSLError(f"{at(k)}: unknown column {text!r} — machine {machine.name} takes "
                                   f"{', '.join(allowed)}")
-    seen = set(table.columns)
-    line = table.header[0].line
+    seen = set(columns)
     for axis in machine.axis_names:
         if axis not in seen:
-            raise MachineDSLError(f"{name}:{line}: column {axis!r} is missing — every axis of {machine.name} needs "
+            raise MachineDSLError(f"{where}: column {axis!r} is missing — every axis of {machine.name} needs "
                                   f"a column ({', '.join(machine.axis_names)})")
     for group, needs in ((DIRECTIONAL, "ux, uy, uz, e go together"), (POINT, "x, y, z go together"),
                          (QUATERNION, "qw, qx, qy, qz go together")):
         has = [c for c in group if c in seen]
         if has and len(has) != len(group):
             missing = [c for c in group if c not in seen]
-            raise MachineDSLError(f"{name}:{line}: columns {', '.join(has)} need {', '.join(missing)} too ({needs})")
+            raise MachineDSLError(f"{where}: columns {', '.join(has)} need {', '.join(missing)} too ({needs})")
     if "qw" in seen and "x" not in seen:
-        raise MachineDSLError(f"{name}:{line}: columns qw, qx, qy, qz need the measured point x, y, z too")
+        raise MachineDSLError(f"{where}: columns qw, qx, qy, qz need the measured point x, y, z too")
     errors = any(c in seen for c in MEASURED) or "e" in seen
     if errors and "x" in seen:
-        raise MachineDSLError(f"{name}:{line}: the file gives deviations (ex..ec, e) and measured points (x, y, z) "
+        raise MachineDSLError(f"{where}: the file gives deviations (ex..ec, e) and measured points (x, y, z) "
                               "— one file is one instrument: put each kind in a file of its own")
     if not errors and "x" not in seen:
-        raise MachineDSLError(f"{name}:{line}: no measured component — give ex, ey, ez (ea, eb, ec), ux, uy, uz, e "
+        raise MachineDSLError(f"{where}: no measured component — give ex, ey, ez (ea, eb, ec), ux, uy, uz, e "
                               "or the measured point x, y, z")
 
 
@@ -243,10 +250,43 @@ def parse_measurements(data: bytes | str, machine: Machine, name: str = "<data>"
     _check_columns(table, machine)
     if not table.lines:
         raise MachineDSLError(f"{name}:{table.header[0].line}: no data rows after the header")
-    cells = _Cells.read(table)
+    return _measurements(_Cells.read(table), header, machine)
+
+
+def measurements_from_columns(columns, machine: Machine, name: str = "<columns>", units: str | None = None,
+                              registered: bool = False, instrument: str | None = None) -> Measurements:
+    """Measurements from in-memory columns (``{name: sequence}``, one entry per row, the names and meanings of a
+    file's columns), checked as a file is. An empty cell is NaN (where a file may leave it empty); ``line``,
+    ``run``, ``station`` hold ids of any kind. ``units`` says what a ``# units:`` line would (``"length m,
+    error mm"``), ``registered`` and ``instrument`` (a body) what ``# registered: yes`` and ``# instrument: on
+    BODY`` would. A message names ``name``, the row (1-based) and the column."""
+    names = tuple(str(c) for c in columns)
+    for k, text in enumerate(names):
+        if text in names[:k]:
+            raise MachineDSLError(f"{name}: duplicate column {text!r}")
+    _check_names(names, machine, name, None, lambda k: f"{name}: column {names[k]!r}")
+    try:
+        parsed = _parse_units(units, name, 0) if units else None
+    except MachineDSLError:
+        raise MachineDSLError(f"{name}: cannot read units {units!r} — write e.g. 'length mm, angle deg, error um, "
+                              "tilt urad'") from None
+    bodies = [j.body for j in machine.joints]
+    if instrument is not None and instrument not in bodies:
+        raise MachineDSLError(f"{name}: no body {instrument!r} in machine {machine.name} — the instrument is fixed to "
+                              f"one of {', '.join(bodies)}")
+    header = _Header(parsed, bool(registered), instrument or "")
+    cells = _Cells.of_columns({n: columns[c] for n, c in zip(names, columns)}, name)
+    if not len(cells.file_lines):
+        raise MachineDSLError(f"{name}: no rows")
+    return _measurements(cells, header, machine)
+
+
+def _measurements(cells: _Cells, header: _Header, machine: Machine) -> Measurements:
+    """The checked, unit-converted rows of one file (or in-memory table)."""
+    name = cells.name
     _check_rows(cells, machine)
     units = header.units or Units(length=machine.units.length, angle=machine.units.angle)
-    numeric, n = cells.numeric, table.n_rows
+    numeric, n = cells.numeric, len(cells.file_lines)
     inputs = _inputs(numeric, machine, units)
     values = np.full((n, 6), np.nan)
     for k, col in enumerate(MEASURED):
@@ -270,18 +310,21 @@ def parse_measurements(data: bytes | str, machine: Machine, name: str = "<data>"
     warnings = tuple(_range_warnings(inputs, machine, cells.file_lines)
                      + unit_warnings(inputs, values, e, points, machine, name))
     return Measurements(name, inputs, values, u, e, cells.labels["line"], cells.labels["run"], cells.file_lines,
-                        header.registered, units, table.columns, warnings, points, quaternions, sigma,
+                        header.registered, units, cells.columns, warnings, points, quaternions, sigma,
                         cells.labels["station"], header.instrument or machine.workpiece, header.instrument_line)
 
 
 @dataclass(frozen=True)
 class _Cells:
-    """The data cells: numbers by column (NaN for an empty optional cell), labels, and each row's file line."""
+    """The data cells: numbers by column (NaN for an empty optional cell), labels, and each row's file line (the row
+    number for in-memory columns); ``at(r, column)`` says where a cell is, for a message."""
 
-    table: RawTable
+    name: str
+    columns: tuple[str, ...]
     numeric: dict[str, np.ndarray]
     labels: dict[str, np.ndarray]
     file_lines: np.ndarray
+    locate: Callable[[int, str], str]
 
     @staticmethod
     def read(table: RawTable) -> _Cells:
@@ -290,11 +333,41 @@ class _Cells:
                                       tuple(k for k, c in enumerate(columns) if c in LABELS))
         labels = {c: np.full(table.n_rows, "", dtype=object) for c in LABELS}
         labels.update({columns[k]: v for k, v in words.items()})
-        return _Cells(table, {columns[k]: v for k, v in numbers.items()}, labels, np.array(table.row_lines, dtype=int))
+        return _Cells(table.name, columns, {columns[k]: v for k, v in numbers.items()}, labels,
+                      np.array(table.row_lines, dtype=int), lambda r, c: table.where(r, columns.index(c)))
+
+    @staticmethod
+    def of_columns(columns: dict, name: str) -> _Cells:
+        """In-memory columns: numbers checked as a file's cells are (finite, at most ``HUGE``; NaN only where a
+        cell may be empty), ids as text."""
+        lengths = {len(v) for v in columns.values()}
+        if len(lengths) > 1:
+            raise MachineDSLError(f"{name}: the columns have different lengths ({', '.join(map(str, sorted(lengths)))})")
+        n = lengths.pop() if lengths else 0
+        labels = {c: np.full(n, "", dtype=object) for c in LABELS}
+        numeric: dict[str, np.ndarray] = {}
+        for column, data in columns.items():
+            if column in LABELS:
+                labels[column] = np.array(["" if v is None else str(v).strip() for v in data], dtype=object)
+                continue
+            try:
+                values = np.asarray(data, dtype=float).reshape(n)
+            except (TypeError, ValueError):
+                raise MachineDSLError(f"{name}: column {column}: not numbers") from None
+            bad = np.flatnonzero(np.isinf(values) | (np.abs(np.nan_to_num(values)) > HUGE)
+                                 | (np.isnan(values) & (column not in OPTIONAL)))
+            if len(bad):
+                r = int(bad[0])
+                what = "empty (NaN)" if np.isnan(values[r]) else f"{values[r]!r} is not a finite number of at most {HUGE:g}"
+                raise MachineDSLError(f"{name}: row {r + 1}, column {column}: {what} — {column} must be given on "
+                                      "every row as a finite number")
+            numeric[column] = values
+        return _Cells(name, tuple(columns), numeric, labels, np.arange(1, n + 1),
+                      lambda r, c: f"{name}: row {r + 1}, column {c}")
 
     def at(self, r: int, column: str) -> str:
         """``FILE:LINE:COL`` of row ``r``'s cell in ``column``."""
-        return self.table.where(r, self.table.columns.index(column))
+        return self.locate(r, column)
 
 
 #: columns whose cells may be empty (a component not measured on that row)
@@ -322,9 +395,9 @@ def _check_rows(cells: _Cells, machine: Machine) -> None:
             raise MachineDSLError(f"{cells.at(r, 'qw')}: (qw, qx, qy, qz) has norm {norms[r]:.6g}, not 1 — give a "
                                   f"unit quaternion (within {QUATERNION_TOLERANCE:g})")
     for r in np.flatnonzero(~measured)[:1]:
-        raise MachineDSLError(f"{cells.table.name}:{cells.file_lines[r]}: nothing measured on this row — give at "
+        raise MachineDSLError(f"{cells.name}:{cells.file_lines[r]}: nothing measured on this row — give at "
                               "least one of ex, ey, ez, ea, eb, ec, e or the point x, y, z")
-    for col in cells.table.columns:
+    for col in cells.columns:
         if col.startswith("dir_"):
             for r in np.flatnonzero(~np.isin(numeric[col], (1.0, -1.0)))[:1]:
                 raise MachineDSLError(f"{cells.at(r, col)}: column {col}: approach direction must be +1 or -1, "

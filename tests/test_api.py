@@ -1,0 +1,181 @@
+"""The public API (machinedsl.api): each command's --json is the API result's to_dict() on the same inputs;
+inputs as paths, text, Machine, columns, numpy arrays and DataFrames give the same result; errors are the CLI's.
+
+The data are measurements of m3 made by the independent reference (tests/reference.py), with an X–Y squareness
+(EC0X) the model lacks, so that diagnose has something to find."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import machinedsl
+from machinedsl import api
+from machinedsl.cli import main
+from machinedsl.errors import MachineDSLError, MachineFileError
+from tests.identify_helpers import m3_measurements, m3_text, machine_from, random_values
+
+VALUES = random_values(machine_from(m3_text()), seed=5) | {"EC0X_v": 30.0}
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("api")
+    model = machine_from(m3_text())
+    paths = {"model": folder / "m3.machine", "train": folder / "grid.csv", "test": folder / "random.csv"}
+    paths["model"].write_bytes(m3_text().replace("\n", "\r\n").encode())  # CRLF: the fitted file keeps it
+    paths["train"].write_text(m3_measurements(model, VALUES, "grid", noise=0.8, seed=1, points=4)[1])
+    paths["test"].write_text(m3_measurements(model, VALUES, "random", noise=0.8, seed=2, points=60)[1])
+    return paths
+
+
+def _json(capsys, *argv: str) -> dict:
+    capsys.readouterr()
+    assert main(list(argv)) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def _plain(d: dict) -> dict:
+    """A result's dict as its JSON reads back (tuples as lists, no NaN)."""
+    return json.loads(json.dumps(d, allow_nan=False, default=lambda v: None))
+
+
+# --- one serializer: --json == to_dict() --------------------------------------------------------------------------
+
+def test_fit_json_is_to_dict(files, capsys):
+    out = _json(capsys, "fit", str(files["model"]), str(files["train"]), "--json")
+    report = machinedsl.fit(files["model"], files["train"])
+    assert out == _plain(report.to_dict())
+    assert out["rms_after"] < 0.2 * out["rms_before"] or out["rms_after"] < 5.0
+
+
+def test_fit_with_test_json_is_to_dict(files, capsys):
+    out = _json(capsys, "fit", str(files["model"]), str(files["train"]), "--test", str(files["test"]), "--json")
+    report = machinedsl.fit(files["model"], files["train"], test=files["test"])
+    assert out == _plain(report.to_dict())
+    assert [f["data"] for f in out["train"]] == [str(files["train"])]
+    assert [f["data"] for f in out["test"]] == [str(files["test"])]
+
+
+def test_diagnose_json_is_to_dict(files, capsys):
+    out = _json(capsys, "diagnose", str(files["model"]), str(files["train"]), "--json")
+    report = machinedsl.diagnose(files["model"], files["train"])
+    assert out == _plain(report.to_dict())
+    assert report.verdict == "missing effect"
+    assert report.snippets[0] == "errors { EC0X = const }"  # the hidden squareness, named
+
+
+def test_evaluate_json_is_to_dict(files, capsys, tmp_path):
+    fitted = tmp_path / "m3.fitted.machine"
+    assert main(["fit", str(files["model"]), str(files["train"]), "-o", str(fitted)]) == 0
+    out = _json(capsys, "evaluate", str(fitted), str(files["test"]), str(files["train"]), "--json")
+    report = machinedsl.evaluate(fitted, [files["test"], files["train"]])
+    assert out == _plain(report.to_dict())
+    assert report.paths == (str(files["test"]), str(files["train"]))
+    assert np.all(report.rms < report.rms_nominal)
+
+
+# --- inputs in any form ------------------------------------------------------------------------------------------
+
+def _rows(path: Path) -> tuple[list[str], list[list[str]]]:
+    lines = [line for line in path.read_text().splitlines() if line and not line.startswith("#")]
+    table = list(csv.reader(io.StringIO("\n".join(lines))))
+    return table[0], table[1:]
+
+
+def _columns(path: Path) -> dict[str, np.ndarray]:
+    header, rows = _rows(path)
+    out = {}
+    for k, name in enumerate(header):
+        cells = [r[k] for r in rows]
+        out[name] = np.array(cells, dtype=object) if name == "line" else np.array(
+            [float(c) if c else np.nan for c in cells])
+    return out
+
+
+def test_machine_as_path_text_or_object_and_data_as_columns_give_one_fit(files):
+    by_path = machinedsl.fit(files["model"], files["train"])
+    text = files["model"].read_bytes().decode()
+    machine = machinedsl.load(files["model"])
+    columns = _columns(files["train"])
+    for model, data in ((text, files["train"].read_text()), (machine, columns), (machine, str(files["train"]))):
+        other = machinedsl.fit(model, data)
+        np.testing.assert_allclose(other.values, by_path.values, rtol=1e-9, atol=1e-12)
+        assert other.symbols == by_path.symbols
+    structured = np.rec.fromarrays([columns[c] for c in columns if c != "line"],
+                                   names=[c for c in columns if c != "line"])
+    plain = np.column_stack([columns[c] for c in columns if c != "line"])
+    names = [c for c in columns if c != "line"]
+    a = machinedsl.fit(machine, structured)
+    b = machinedsl.fit(machine, api.read_measurements(plain, machine, columns=names))
+    np.testing.assert_allclose(a.values, b.values, rtol=1e-12)
+
+
+def test_dataframe_is_read_as_the_file_is(files):
+    import pandas as pd  # a test extra (pyproject): never skipped
+    frame = pd.read_csv(files["train"], comment="#")
+    from_frame = machinedsl.fit(files["model"], frame)
+    from_file = machinedsl.fit(files["model"], files["train"])
+    np.testing.assert_allclose(from_frame.values, from_file.values, rtol=1e-9, atol=1e-12)
+    assert from_frame.n_values == from_file.n_values == 3 * 4**3
+
+
+def test_in_memory_columns_are_refused_with_row_and_column(files):
+    machine = machinedsl.load(files["model"])
+    columns = _columns(files["train"])
+    columns["X"] = columns["X"].copy()
+    columns["X"][4] = np.nan
+    with pytest.raises(MachineDSLError, match=r"<columns>: row 5, column X: empty \(NaN\)"):
+        api.read_measurements(columns, machine)
+    with pytest.raises(MachineDSLError, match=r"<columns>: column 'Q': unknown column 'Q'"):
+        api.read_measurements({"Q": [1.0]} | _columns(files["train"]), machine)
+    with pytest.raises(MachineDSLError, match="column 'Z' is missing"):
+        api.read_measurements({k: v for k, v in _columns(files["train"]).items() if k != "Z"}, machine)
+
+
+# --- errors: the CLI's messages ----------------------------------------------------------------------------------
+
+def test_api_errors_are_the_cli_messages(tmp_path, capsys):
+    bad = tmp_path / "bad.machine"
+    bad.write_text(m3_text().replace("EXX = legendre(3)", "EXX = legendary(3)"))
+    with pytest.raises(MachineFileError) as err:
+        machinedsl.load(bad)
+    capsys.readouterr()
+    assert main(["fit", str(bad), str(tmp_path / "none.csv")]) == 2
+    assert capsys.readouterr().err.strip() == err.value.format().strip()
+    assert f"{bad}:" in str(err.value) and "legendary" in str(err.value)
+    data = tmp_path / "bad.csv"
+    data.write_text("Y,X,Z,ex\n0,0,0,1\n0,abc,0,2\n")
+    with pytest.raises(MachineDSLError) as err2:
+        machinedsl.fit(m3_text(), data)
+    assert main(["fit", str(_write(tmp_path)), str(data)]) == 2
+    assert str(err2.value) in capsys.readouterr().err
+    assert f"{data}:3:" in str(err2.value)
+
+
+def _write(tmp_path: Path) -> Path:
+    path = tmp_path / "m3.machine"
+    path.write_text(m3_text())
+    return path
+
+
+# --- results in a notebook ----------------------------------------------------------------------------------------
+
+def test_results_show_tables_and_their_plot(files):
+    fit = machinedsl.fit(files["model"], files["train"], test=files["test"])
+    md = fit._repr_markdown_()
+    assert "| term | model | name | value | std | unit | status |" in md
+    for symbol in fit.symbols:
+        assert f"| {symbol.split('_')[0]} |" in md
+    assert "data:image/png;base64," in md and "train: " in md and "test: " in md
+    assert "<table>" in fit._repr_html_() and "<img" in fit._repr_html_()
+    d = machinedsl.diagnose(files["model"], files["train"])
+    html = d._repr_html_()
+    assert "verdict: missing effect" in html and "errors { EC0X = const }" in html and "<img" in html
+    e = machinedsl.evaluate(fit.machine, files["test"])
+    assert "| data | values | rms | rms nominal |" in e._repr_markdown_()
