@@ -129,8 +129,9 @@ def test_kr5_all_location_errors_stay_honest(still_deg, sag_um):
     assert not refit.parameters
 
 
-def _instrument_csv(poses, values, sag_um: float, placement: np.ndarray, rng) -> str:
-    """Tracker readings: the flange point (σ 20 µm) and orientation (σ 50 µrad) in the tracker's frame."""
+def _instrument_csv(poses, values, sag_um: float, placement: np.ndarray, rng: np.random.Generator | None) -> str:
+    """Tracker readings: the flange point (σ 20 µm) and orientation (σ 50 µrad) in the tracker's frame; without
+    ``rng``, the readings without noise."""
     from scipy.spatial.transform import Rotation
 
     lines = ["# instrument: on world", ",".join(JOINTS + ("x", "y", "z", "qw", "qx", "qy", "qz"))]
@@ -138,44 +139,116 @@ def _instrument_csv(poses, values, sag_um: float, placement: np.ndarray, rng) ->
         t = ref.pose(ref.kr5(), q, _errors(values))
         t[:3, 3] += ref.gravity_sag(q, sag_um)[:3] * ref.UM
         local = np.linalg.inv(placement) @ t
-        point = local[:3, 3] + rng.normal(0.0, NOISE[0] * ref.UM, 3)
-        turn = rng.normal(0.0, NOISE[3] * ref.URAD, 3)
-        x, y, z, w = Rotation.from_matrix(ref.rot(turn, np.linalg.norm(turn))[:3, :3] @ local[:3, :3]).as_quat()
+        point, turn = local[:3, 3], np.zeros(3)
+        if rng is not None:
+            point = point + rng.normal(0.0, NOISE[0] * ref.UM, 3)
+            turn = rng.normal(0.0, NOISE[3] * ref.URAD, 3)
+        spin = ref.rot(turn, np.linalg.norm(turn))[:3, :3] if np.any(turn) else np.eye(3)
+        x, y, z, w = Rotation.from_matrix(spin @ local[:3, :3]).as_quat()
         lines.append(",".join(repr(float(v)) for v in [q[j] for j in JOINTS] + list(point) + [w, x, y, z]))
     return "\n".join(lines) + "\n"
 
 
-def test_kr5_in_a_tracker_frame_with_orientations():
-    """The same robot measured as a tracker would: points and quaternions in a frame 2 m away, turned 30° about z and
-    tilted 0.5 mrad. A1's six location errors act like a move of the tracker and are named so; on held-out poses
-    (placement fitted, nothing of the machine) the fit is within 1.3× of the deviation-data fit above and better
-    than the nominal robot."""
-    from machinedsl.identify.evaluate import evaluate
+def _readings(text: str) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3) points (mm) and (n, 3, 3) rotations of an ``_instrument_csv`` text, read back with numpy only."""
+    from scipy.spatial.transform import Rotation
 
+    rows = np.array([[float(v) for v in line.split(",")] for line in text.splitlines()[2:]])
+    w, x, y, z = rows[:, 9:13].T
+    return rows[:, 6:9], Rotation.from_quat(np.column_stack([x, y, z, w])).as_matrix()
+
+
+def _kabsch(source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The rigid 4×4 that maps the (n, 3) ``source`` points onto ``target`` in least squares (Kabsch)."""
+    cs, ct = source.mean(axis=0), target.mean(axis=0)
+    u, _, vt = np.linalg.svd((source - cs).T @ (target - ct))
+    d = np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))])
+    r = vt.T @ d @ u.T
+    return ref.trans(ct - r @ cs) @ np.block([[r, np.zeros((3, 1))], [np.zeros((1, 3)), np.ones((1, 1))]])
+
+
+def _flange_points(poses, values) -> np.ndarray:
+    return np.array([ref.pose(ref.kr5(), q, _errors(values))[:3, 3] for q in poses])
+
+
+def _registered_rms(poses, values, points: np.ndarray) -> float:
+    """Held-out position-error rms (µm) of the robot with ``values``: the tracker's points registered onto the
+    predicted flange points (the placement is all that is fitted), rms of what is left."""
+    predicted = _flange_points(poses, values)
+    mapped = (_kabsch(points, predicted) @ np.column_stack([points, np.ones(len(points))]).T).T[:, :3]
+    return float(np.sqrt(np.mean(np.sum((mapped - predicted) ** 2, axis=1)))) / ref.UM
+
+
+def _tracker_oracle(poses, points: np.ndarray, turns: np.ndarray) -> np.ndarray:
+    """Least squares over only the parameters the tracker readings identify, with the tracker's placement fitted
+    alongside: Gauss–Newton on the reference's exact chain, the placement updated as a small twist in the world
+    frame (position d + θ × w, orientation θ), started from a Kabsch registration on the nominal points."""
+    w = 1.0 / np.array(NOISE)
+    x = np.zeros(36)
+    placement = _kabsch(points, _flange_points(poses, x))
+    jac = np.vstack([ref.location_jacobian(ref.kr5(), q) * w[:, None] for q in poses])  # (6n, 36)
+
+    def deviations(placement):
+        world = np.einsum("ij,nj->ni", placement[:3, :3], points) + placement[:3, 3]
+        return world, np.vstack([
+            np.concatenate([(p - t[:3, 3]) / ref.UM,
+                            ref.rotvec(placement[:3, :3] @ r @ t[:3, :3].T) / ref.URAD])
+            for p, r, t in zip(world, turns, (ref.pose(ref.kr5(), q, _errors(x)) for q in poses))])
+
+    def twist_columns(world):
+        blocks = []
+        for p in world:
+            g = np.eye(6)
+            g[:3, 3:] = -np.array([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]]) * ref.URAD / ref.UM
+            blocks.append(g * w[:, None])
+        return np.vstack(blocks)
+
+    world, _ = deviations(placement)
+    g = twist_columns(world)
+    q_basis, _ = np.linalg.qr(g)
+    projected = jac - q_basis @ (q_basis.T @ jac)
+    _, r, piv = scipy.linalg.qr(projected * np.tile(SIZE, 6) / np.sqrt(3.0), mode="economic", pivoting=True)
+    chosen = piv[: int(np.sum(np.abs(np.diag(r)) > 3.0))]
+    for _ in range(4):
+        world, e = deviations(placement)
+        step = np.linalg.lstsq(np.hstack([jac[:, chosen], -twist_columns(world)]), (e * w).ravel(), rcond=None)[0]
+        x[chosen] += step[: len(chosen)]
+        d, theta = step[len(chosen):len(chosen) + 3], step[len(chosen) + 3:]
+        placement = ref.trans(d * ref.UM) @ ref.rot(theta, np.linalg.norm(theta * ref.URAD)) @ placement
+    return x
+
+
+@pytest.mark.parametrize("sag_um", [0.0, 20.0], ids=["no-unmodelled-effect", "unmodelled-sag"])
+def test_kr5_in_a_tracker_frame_reaches_the_oracle(sag_um):
+    """The robot measured as a tracker would: points and quaternions in a frame 2 m away, turned 30° about z and
+    tilted 0.5 mrad, A1, A4, A5, A6 within ±2°. A1's six location errors act like a move of the tracker and are
+    named so. On held-out poses moving every joint (the placement registered, nothing of the machine fitted) the fit
+    is within 1.3× of the oracle on the same readings and better than the nominal robot; no fitted value exceeds 10×
+    the largest true error; fitting the written file again gives the same rms."""
     placement = ref.trans((2000.0, 300.0, -100.0)) @ ref.rot((0, 0, 1), np.radians(30)) @ ref.rot((1, 0, 0), 0.5e-3)
     truth = _truth()
-    rng = np.random.default_rng(7)
-    training = _poses(800, 1, 2.0)
-    held_out = _poses(200, 2, None)
+    training, held_out = _poses(800, 1, 2.0), _poses(200, 2, None)
+    train_text = _instrument_csv(training, truth, sag_um, placement, np.random.default_rng(7))
+    held_points, _ = _readings(_instrument_csv(held_out, truth, sag_um, placement, None))
+
     machine = parse_machine(MODEL, "kr5_all.machine")
-    train = parse_measurements(_instrument_csv(training, truth, 20.0, placement, rng), machine, "tracker.csv")
-    result = fit(machine, train)
+    result = fit(machine, parse_measurements(train_text, machine, "tracker.csv"))
     status = {r.parameter.symbol: r for r in result.parameters}
     for c in "XYZABC":
         assert status[f"E{c}0A1_v"].status == "aliased"
         assert status[f"E{c}0A1_v"].aliases == ("instrument placement",)
-    fitted = parse_machine(fitted_text(result), "kr5_all.fitted.machine")
-    test = parse_measurements(_instrument_csv(held_out, truth, 20.0, placement, rng), fitted, "heldout.csv")
-    held = evaluate(fitted, [test]).files[0]
-    # the deviation-data fit of the same robot, evaluated the same way (its A1 errors fold into the placement)
-    e_train = _measured(training, truth, 20.0) + np.random.default_rng(7).normal(0.0, NOISE, (len(training), 6))
-    reference_fit = fit(machine, parse_measurements(_csv(training, e_train), machine, "train.csv"))
-    ref_machine = parse_machine(fitted_text(reference_fit), "kr5_all.ref.machine")
-    ref_held = evaluate(ref_machine, [parse_measurements(_instrument_csv(held_out, truth, 20.0, placement,
-                                                                         np.random.default_rng(8)),
-                                                         ref_machine, "heldout.csv")]).files[0]
-    print(f"held-out |e| mean: tracker-frame fit {held.norm_mean:.1f} um, deviation fit {ref_held.norm_mean:.1f} um, "
-          f"nominal rms {held.rms_nominal:.1f} um vs {held.rms:.1f} um")
-    assert held.norm_mean <= 1.3 * ref_held.norm_mean
-    assert held.rms < held.rms_nominal
-    assert max(abs(r.value) for r in result.parameters) <= 10 * np.max(np.abs(truth))
+    values = result.values()
+    fitted = np.array([values[f"E{c}0{j}_v"] for j in JOINTS for c in "XYZABC"])
+    rms_fit = _registered_rms(held_out, fitted, held_points)
+    rms_oracle = _registered_rms(held_out, _tracker_oracle(training, *_readings(train_text)), held_points)
+    rms_nominal = _registered_rms(held_out, np.zeros(36), held_points)
+    print(f"held-out position rms (tracker frame): fit {rms_fit:.1f} um, oracle {rms_oracle:.1f} um, "
+          f"nominal {rms_nominal:.1f} um, largest value {np.max(np.abs(fitted)):.1f} (truth {np.max(np.abs(truth)):.1f})")
+    assert rms_fit <= 1.3 * rms_oracle, (rms_fit, rms_oracle)
+    assert rms_fit < rms_nominal, (rms_fit, rms_nominal)
+    assert np.max(np.abs(fitted)) <= 10 * np.max(np.abs(truth)), np.max(np.abs(fitted))
+
+    again = parse_machine(fitted_text(result), "kr5_all.fitted.machine")
+    refit = fit(again, parse_measurements(train_text, again, "tracker.csv"))
+    assert refit.rms_after == pytest.approx(result.rms_after, rel=1e-6)
+    assert not refit.parameters
