@@ -81,3 +81,22 @@ def test_report_renders_in_headless_chromium(tmp_path: Path):
     # 3. no console errors while loading the report
     console = [line for line in (run.stderr + dom.stderr).splitlines() if "CONSOLE" in line]
     assert not [line for line in console if re.search(r"error|uncaught|failed", line, re.I)], console
+
+
+def test_report_shows_the_prediction_uncertainty_of_the_fit(tmp_path: Path):
+    """The uncertainty of what the model predicts (issue 13 item 6) is in the report, with the numbers `fit --json`
+    gives for the same model and data (checked against the scatter of refits in tests/test_fit_heldout.py)."""
+    import json
+
+    html = _report(tmp_path).read_text()
+    proc = subprocess.run([sys.executable, "-m", "machinedsl", "fit", str(tmp_path / "m3.machine"),
+                           str(tmp_path / "iso.csv"), "--json"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    u = json.loads(proc.stdout)["prediction_uncertainty"]
+    for where, label in (("measured", "at the measured poses"), ("box", "over the axis-range box")):
+        row = re.search(rf"predicted position error \(1σ\) {label}</th><td class=\"n\">rms ([^ ]+) µm</td>"
+                        r"<td>max ([^ ]+) µm", html)
+        assert row, label
+        assert float(row.group(1)) == float(f"{u[where]['rms']:.3g}")
+        assert float(row.group(2)) == float(f"{u[where]['max']:.3g}")
+        assert 0 < u[where]["rms"] <= u[where]["max"]
