@@ -1,5 +1,7 @@
 """An outside term-model plugin, installed from a tiny package of its own, works end to end: listed, parsed,
-fitted, proposed by diagnose and generated in C and Python, with nothing in machinedsl naming it."""
+fitted, proposed by diagnose and generated in C, Python, rs274ngc (run in LinuxCNC's rs274) and Fanuc Macro B,
+with nothing in machinedsl naming it. Its value uses tanh, which the CNC languages lack: the plugin defines it,
+and the CNC targets read that definition."""
 
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from machinedsl.errors import MachineFileError
 from machinedsl.identify.diagnose import diagnose
 from machinedsl.identify.fit import fit
 from machinedsl.language import extend, parse_machine, with_values
@@ -19,6 +22,8 @@ from machinedsl.terms import available_models
 from tests import reference as ref
 from tests.conftest import require_tool
 from tests.test_gen_common import STRICT, CModel, compile_shared, python_module, render, write
+from tests.test_gen_fanuc import run_macro
+from tests.test_gen_linuxcnc import _program, _run
 
 PLUGIN = '''
 import sympy as sp
@@ -33,6 +38,7 @@ class Ramp(TermModel):
     summary = "saturating ramp a tanh(q/W) (an outside plugin)"
     meaning = "ramp(width=W) [a] = a tanh(q/W)"
     keywords = ("width",)
+    definitions = {"tanh": lambda x: 1 - 2 / (sp.exp(2 * x) + 1)}  # for languages without tanh (rs274ngc, Macro B)
 
     def bind(self, args, kwargs, axis):
         self.expect(args, kwargs, 0, required=("width",))
@@ -176,3 +182,33 @@ def test_outside_plugin_is_proposed_fitted_and_generated(ramp_installed, tmp_pat
     hand = slope * q + a.value * np.tanh(q / 10)  # the fitted positioning error, written out here
     np.testing.assert_allclose(np.abs(e_py[:, 0]), np.abs(hand), atol=1e-9)
     assert np.allclose(e_py[:, 0], hand, atol=1e-9) or np.allclose(e_py[:, 0], -hand, atol=1e-9)
+    _check_cnc_targets(fitted, q, e_py, tmp_path)
+
+
+def _check_cnc_targets(fitted, q, e_py, tmp_path):
+    """rs274ngc run in LinuxCNC's rs274 and Macro B run in the tests' Macro B reader give the python target's error
+    (tanh written through the plugin's definition: neither language has it)."""
+    require_tool("rs274")
+    ngc = render(fitted, "linuxcnc")
+    assert "tanh" not in "".join(ngc.values()).lower() and "EXP[" in ngc["ramped_error.ngc"]
+    folder = write(ngc, tmp_path / "ngc")
+    got = _run(folder, _program(fitted, {"X": q}, len(q)))
+    assert np.abs(got["ex"] / 1000 - e_py[:, 0]).max() < 1e-5  # DEBUG prints 6 decimals of 1000·ex
+    program = render(fitted, "fanuc")["O9100_ramped.nc"]
+    assert "EXP[" in program
+    macro = np.array([run_macro(program, {"X": float(x)})[100] for x in q])
+    assert np.abs(macro - e_py[:, 0]).max() < 1e-6 * np.abs(e_py[:, 0]).max()  # constants of 8 digits
+
+
+def test_a_target_lacking_a_function_no_model_defines_refuses_at_the_model(ramp_installed, monkeypatch):
+    """Without the plugin's definition of tanh, the CNC targets refuse at the model's place in the file; C and
+    Python print tanh themselves."""
+    monkeypatch.setattr(available_models()["ramp"], "definitions", {})
+    machine = parse_machine(MACHINE, "ramped.machine")
+    assert "tanh(" in render(machine, "python", runtime_params=True)["ramped_error.py"]
+    for target in ("linuxcnc", "fanuc"):
+        with pytest.raises(MachineFileError) as err:
+            render(machine, target, runtime_params=True)
+        assert str(err.value).splitlines()[0] == (
+            f"ramped.machine:6:32: cannot generate {target} code: EXX uses ramp, whose value needs tanh, which the "
+            "target lacks and no model of the term defines (it prints Abs, cos, exp, log, sin, sqrt)")

@@ -15,7 +15,7 @@ from machinedsl.model import Machine
 from machinedsl.targets.code import CodeTarget, Printed, reads
 from machinedsl.targets.lowering import IRFunction, Lowered
 from machinedsl.targets.options import COptions
-from machinedsl.targets.printers import CPrinter, float_literal
+from machinedsl.targets.printers import CPrinter, float_literal, printed_functions
 
 
 def print_function(function: IRFunction, runtime: tuple[str, ...], real: str, float32: bool,
@@ -57,6 +57,7 @@ COMPONENT_NAMES = ("ex", "ey", "ez", "ea", "eb", "ec")
 class CTarget(CodeTarget):
     name = "c"
     identifier_language = "c"
+    functions = printed_functions(CPrinter())
     summary = "C99 <name>_error.h/.c: error, nominal position, compensated command; no malloc, only <math.h>"
     template_folder = "c"
     Options = COptions

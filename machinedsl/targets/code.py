@@ -65,10 +65,13 @@ class CodeTarget(Target):
     degrees = False  # rs274ngc and Macro B: trigonometry in degrees
     #: the language whose identifiers the machine's names become (None: names only appear in strings)
     identifier_language: str | None = None
+    #: the sympy functions (by class name) the target's language prints; a term model defines any other its
+    #: value uses (``TermModel.definitions``), else generating is refused at the model (None: it prints all)
+    functions: frozenset[str] | None = None
 
     def lowered(self, machine: Machine, options: CodeOptions) -> Lowered:
         self.check_names(machine)
-        return lower(machine, options, degrees=self.degrees)
+        return lower(machine, options, degrees=self.degrees, functions=self.functions, target=self.name)
 
     def check_names(self, machine: Machine) -> None:
         """Refuse names from the machine file that are keywords or reserved in the target language.

@@ -23,7 +23,7 @@ from machinedsl.model import Machine
 from machinedsl.targets.base import banner_lines
 from machinedsl.targets.code import CodeTarget
 from machinedsl.targets.escape import macro_b_comment
-from machinedsl.targets.lowering import IRFunction, Statement, hoist_piecewise, limit_size
+from machinedsl.targets.lowering import IRFunction, Statement, degree_functions, hoist_piecewise, limit_size
 from machinedsl.targets.options import CodeOptions, option
 from machinedsl.targets.printers import MacroBPrinter, bracket_depth, deeper_than
 
@@ -35,6 +35,8 @@ MAX_DEPTH = 5
 RESULTS = 100  # #100..#105 errors, #106.. commands
 COMMON_TEMPS = range(120, 200)
 RETAINED = 500
+#: Custom Macro B's functions, by the sympy function they print (the lowering writes sin / cos as sind / cosd)
+FUNCTIONS = {"sind": "SIN", "cosd": "COS", "exp": "EXP", "log": "LN", "Abs": "ABS", "sqrt": "SQRT"}
 
 
 @dataclass(frozen=True)
@@ -67,7 +69,7 @@ def argument_letters(inputs: tuple[str, ...]) -> dict[str, str]:
 def _fits(expr: sp.Expr, names: dict[str, str], budget: int) -> bool:
     if deeper_than(expr, 2 * MAX_DEPTH + 2):
         return False
-    printer = MacroBPrinter(_AnyName(names))
+    printer = MacroBPrinter(_AnyName(names), FUNCTIONS)
     text = printer.doprint(expr)
     return len(text) <= budget and bracket_depth(text) <= MAX_DEPTH - 1  # an IF line adds one level
 
@@ -101,7 +103,7 @@ def allocate(function: IRFunction, free_locals: list[int], fixed: dict[str, str]
 
 
 def macro_lines(function: IRFunction, names: dict[str, str]) -> list[str]:
-    printer = MacroBPrinter(names)
+    printer = MacroBPrinter(names, FUNCTIONS)
     lines = []
     for st in function.statements:
         target = names[st.name]
@@ -122,6 +124,7 @@ class FanucTarget(CodeTarget):
     Options = FanucOptions
     files = ("O{program:04d}_{name}.nc",)
     degrees = True
+    functions = degree_functions(FUNCTIONS)
 
     def render(self, machine: Machine, options: FanucOptions) -> dict[str, str]:
         low = self.lowered(machine, options)

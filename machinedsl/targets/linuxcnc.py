@@ -19,13 +19,15 @@ from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.model import Machine
 from machinedsl.targets.code import CodeTarget, input_location, reads, refuse_input
 from machinedsl.targets.escape import ngc_comment
-from machinedsl.targets.lowering import IRFunction, hoist_piecewise, limit_size
+from machinedsl.targets.lowering import IRFunction, degree_functions, hoist_piecewise, limit_size
 from machinedsl.targets.options import CodeOptions
 from machinedsl.targets.printers import NgcPrinter, deeper_than, fixed_literal
 
 MAX_ARGUMENTS = 30  # o<sub> call takes #1..#30
 LINE_LIMIT = 255  # rs274ngc: 'Command too long' beyond
 MAX_LINE = 200  # rs274ngc reads lines of up to 255 characters; keep a margin for the assignment
+#: rs274ngc's functions, by the sympy function they print (the lowering writes sin / cos as sind / cosd)
+FUNCTIONS = {"sind": "SIN", "cosd": "COS", "exp": "EXP", "log": "LN", "Abs": "ABS", "sqrt": "SQRT"}
 
 
 def local_name(name: str) -> str:
@@ -38,7 +40,7 @@ def ngc_lines(function: IRFunction, names: dict[str, str], outputs: dict[str, st
         return outputs.get(st_name) or names.get(st_name) or local_name(st_name)
 
     all_names = {st.name: name_of(st.name) for st in function.statements}
-    printer = NgcPrinter({**names, **all_names})
+    printer = NgcPrinter({**names, **all_names}, functions=FUNCTIONS)
     lines: list[str] = []
     label = first_label
     for st in function.statements:
@@ -60,7 +62,7 @@ def ngc_lines(function: IRFunction, names: dict[str, str], outputs: dict[str, st
 def _fits(expr: sp.Expr) -> bool:
     if deeper_than(expr, 40):
         return False
-    return len(NgcPrinter().doprint(expr)) <= MAX_LINE
+    return len(NgcPrinter(functions=FUNCTIONS).doprint(expr)) <= MAX_LINE
 
 
 def check_line_length(machine: Machine, files: dict[str, str]) -> None:
@@ -85,6 +87,7 @@ class LinuxCNCTarget(CodeTarget):
     template_folder = "linuxcnc"
     files = ("{name}_error.ngc", "{name}_comp.ngc", "{name}_params.ngc")  # params only with --runtime-params
     degrees = True
+    functions = degree_functions(FUNCTIONS)
 
     def render(self, machine: Machine, options: CodeOptions) -> dict[str, str]:
         low = self.lowered(machine, options)

@@ -49,6 +49,7 @@ from machinedsl.kinematics.derive import (
     tidy,
 )
 from machinedsl.model import Machine
+from machinedsl.targets.functions import term_values_for
 from machinedsl.targets.options import CodeOptions
 
 TEMP_PREFIX = "_t"
@@ -64,6 +65,12 @@ class cosd(sp.Function):  # noqa: N801
     """cos of an angle in degrees."""
 
     nargs = 1
+
+
+def degree_functions(table: Mapping[str, str]) -> frozenset[str]:
+    """The functions of a term's value that a degree-trigonometry target prints with its printer's ``table``
+    (sympy name -> the language's): sin and cos where it has ``sind`` / ``cosd``, and Piecewise (as IF blocks)."""
+    return frozenset({"sind": "sin", "cosd": "cos"}.get(name, name) for name in table) | {"Piecewise"}
 
 
 @dataclass(frozen=True)
@@ -200,8 +207,12 @@ def _pseudo_inverse(jac: sp.Matrix) -> sp.Matrix:
     return (inverse * jac.T).applyfunc(sp.cancel)
 
 
-def model_expressions(machine: Machine, options: CodeOptions) -> tuple[ModelExpressions, tuple[str, ...], tuple[float, ...]]:
+def model_expressions(machine: Machine, options: CodeOptions, functions: frozenset[str] | None = None,
+                      target: str = "") -> tuple[ModelExpressions, tuple[str, ...], tuple[float, ...]]:
     """Error, nominal position and compensated command of ``machine`` (see module docstring).
+
+    ``functions``: the sympy functions the ``target``'s language prints (None: any); each term's value is written
+    with them (``targets.functions``: the term models define what the target lacks).
 
     The error is Σ column_k · value_k with each term's value a stage of its own (named as the term, e.g.
     ``EXX``): the columns stay short products of trigonometric terms, and the models (splines are Piecewise)
@@ -224,6 +235,7 @@ def model_expressions(machine: Machine, options: CodeOptions) -> tuple[ModelExpr
     error = derivation.error
     used = sorted({s.name for e in error for s in e.free_symbols})
     values = {t.name: derivation.term_values[t.name].xreplace(fill) for t in machine.terms if t.name in used}
+    values = term_values_for(machine, values, functions, target)
     nominal = tuple(derivation.nominal[i, 3] for i in range(3))
     plan = compensation_plan(machine)
     stages, command = _compensated_command(machine, error, values, plan)
@@ -414,9 +426,11 @@ def limit_size(function: IRFunction, fits: Callable[[sp.Expr], bool], prefix: st
     return _function(function.name, function.inputs, temporaries + out, outputs)
 
 
-def lower(machine: Machine, options: CodeOptions, degrees: bool = False) -> Lowered:
-    """The three functions of every code target: error, nominal_position, compensate."""
-    exprs, runtime, defaults = model_expressions(machine, options)
+def lower(machine: Machine, options: CodeOptions, degrees: bool = False, functions: frozenset[str] | None = None,
+          target: str = "") -> Lowered:
+    """The three functions of every code target: error, nominal_position, compensate (``functions``, ``target``:
+    see ``model_expressions``)."""
+    exprs, runtime, defaults = model_expressions(machine, options, functions, target)
     inputs = tuple(machine.inputs) + runtime
     # splines with runtime parameters are piecewise cubics in symbols: the CSE spends seconds on them and gains
     # little (their branches share nothing with the rest), so their terms' values are written whole
@@ -432,5 +446,6 @@ def lower(machine: Machine, options: CodeOptions, degrees: bool = False) -> Lowe
 
 
 __all__ = ["CompensationPlan", "IRFunction", "Lowered", "ModelExpressions", "Statement", "TEMP_PREFIX", "cosd",
+           "degree_functions",
            "input_defaults", "input_symbols", "lower", "lower_function", "model_expressions", "parameter_values", "sind",
            "hoist_piecewise", "limit_size"]

@@ -7,15 +7,20 @@ and piecewise models print; nothing is done to printed text afterwards.
   ``float32``), small integer powers as products, Piecewise as one-line ``?:``, π as a literal (C99 has no
   ``M_PI``).
 - ``NumpyPrinter`` (NumPyPrinter): the same numbers, vectorised Piecewise (numpy.select).
-- ``NgcPrinter`` (StrPrinter): rs274ngc expressions ``[a + b]``, ``SIN[deg]``, fixed-point numbers (the
-  interpreter reads no exponents), ``#<name>`` parameters.
+- ``NgcPrinter`` (StrPrinter): rs274ngc expressions ``[a + b]``, ``NAME[x]`` calls of the functions the
+  target gives it (its language's table), fixed-point numbers (the interpreter reads no exponents), ``#<name>``
+  parameters.
 - ``MacroBPrinter`` (NgcPrinter): Fanuc Custom Macro B, ``#n`` variables and at most 8 significant digits.
+
+``printed_functions`` says which sympy functions a printer prints: what a code target declares it can print
+(``CodeTarget.functions``; a term model defines the others, ``machinedsl.targets.functions``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from decimal import Decimal
+from types import MappingProxyType
 
 import sympy as sp
 from sympy.codegen.ast import float32, real
@@ -27,6 +32,7 @@ from sympy.printing.str import StrPrinter
 from machinedsl.targets.lowering import cosd, sind
 
 MAX_PRODUCT_POWER = 6  # x**n for n up to this prints as a product
+CodePrinterLike = C99CodePrinter | NumPyPrinter
 
 
 def float_literal(value: float) -> str:
@@ -46,6 +52,11 @@ def fixed_literal(value: float, digits: int = 17) -> str:
         text += ".0"
     text = text.rstrip("0")
     return text + "0" if text.endswith(".") else text
+
+
+def printed_functions(printer: CodePrinterLike) -> frozenset[str]:
+    """The sympy functions (by class name) a C or numpy printer prints: its known functions and Piecewise."""
+    return frozenset(printer.known_functions) | {"Piecewise"}
 
 
 def _number(expr: sp.Expr) -> float:
@@ -110,7 +121,7 @@ class CPrinter(C99CodePrinter):
 
     def _print_Piecewise(self, expr):
         if expr.args[-1].cond != sp.true:
-            raise ValueError("Piecewise without a default branch")  # the spline model always ends with True
+            raise ValueError("Piecewise without a default branch")  # sympy gives one wherever the cases cover all
         text = self._print(expr.args[-1].expr)
         for e, c in reversed(expr.args[:-1]):
             text = f"(({self._print(c)}) ? ({self._print(e)}) : ({text}))"
@@ -153,15 +164,17 @@ class NumpyPrinter(NumPyPrinter):
 
 
 class NgcPrinter(StrPrinter):
-    """rs274ngc (LinuxCNC) expressions: every operation in brackets, trigonometry in degrees."""
+    """rs274ngc (LinuxCNC) expressions: every operation in brackets, ``functions`` (sympy name -> the
+    language's, e.g. ``{"sind": "SIN"}``: the target's table) called as ``NAME[x]``."""
 
-    FUNCTIONS = {"sind": "SIN", "cosd": "COS", "exp": "EXP", "log": "LN", "Abs": "ABS", "sqrt": "SQRT"}
     RELATIONS = {"<": "LT", "<=": "LE", ">": "GT", ">=": "GE", "==": "EQ", "!=": "NE"}
 
-    def __init__(self, names: Mapping[str, str] | None = None, digits: int = 17):
+    def __init__(self, names: Mapping[str, str] | None = None, digits: int = 17,
+                 functions: Mapping[str, str] = MappingProxyType({})):
         super().__init__()
         self.names = dict(names or {})
         self.digits = digits
+        self.functions = functions
 
     def _print_Symbol(self, expr):
         return self.names.get(expr.name, f"#<{expr.name}>")
@@ -209,12 +222,12 @@ class NgcPrinter(StrPrinter):
             return "[" + " * ".join([self._print(base)] * int(exp)) + "]"
         if exp.is_Integer and exp < 0:
             return f"[1.0 / {self._print(base ** -exp)}]"
-        if exp == sp.Rational(1, 2):
-            return f"SQRT[{self._print(base)}]"
+        if exp == sp.Rational(1, 2) and "sqrt" in self.functions:
+            return f"{self.functions['sqrt']}[{self._print(base)}]"
         raise ValueError(f"cannot print the power {expr} for this controller")
 
     def _print_Function(self, expr):
-        name = self.FUNCTIONS.get(type(expr).__name__)
+        name = self.functions.get(type(expr).__name__)
         if name is None or len(expr.args) != 1:
             raise ValueError(f"the controller has no function {type(expr).__name__}")
         return f"{name}[{self._print(expr.args[0])}]"
@@ -234,8 +247,8 @@ class NgcPrinter(StrPrinter):
 class MacroBPrinter(NgcPrinter):
     """Fanuc Custom Macro B: ``#n`` variables (``names`` maps every symbol), constants of ≤ 8 significant digits."""
 
-    def __init__(self, names: Mapping[str, str], digits: int = 8):
-        super().__init__(names, digits)
+    def __init__(self, names: Mapping[str, str], functions: Mapping[str, str], digits: int = 8):
+        super().__init__(names, digits, functions)
         self.names = names  # as given: a mapping may supply names for unknown symbols (__missing__)
 
     def _print_Symbol(self, expr):
@@ -266,4 +279,4 @@ def bracket_depth(text: str) -> int:
 
 
 __all__ = ["CPrinter", "MacroBPrinter", "NgcPrinter", "NumpyPrinter", "bracket_depth", "cosd", "deeper_than", "fixed_literal",
-           "float_literal", "sind", "precedence"]
+           "float_literal", "printed_functions", "sind", "precedence"]

@@ -7,7 +7,7 @@ from machinedsl.targets.code import CodeTarget, Printed, reads
 from machinedsl.targets.escape import python_comment
 from machinedsl.targets.lowering import IRFunction
 from machinedsl.targets.options import CodeOptions
-from machinedsl.targets.printers import NumpyPrinter, float_literal
+from machinedsl.targets.printers import NumpyPrinter, float_literal, printed_functions
 
 #: points per block of the generated functions (``BLOCK``): 1024 doubles are 8 KiB an array, so the arrays alive
 #: at once stay in the CPU cache; measured in benchmarks/python_target.py
@@ -52,6 +52,7 @@ def signature(machine: Machine, defaults: dict[str, float], runtime: bool, with_
 class PythonTarget(CodeTarget):
     name = "python"
     identifier_language = "python"
+    functions = printed_functions(NumpyPrinter())
     summary = "numpy module <name>_error.py: error(), nominal_position(), compensate(), vectorised"
     template_folder = "python"
     files = ("{name}_error.py",)

@@ -12,13 +12,16 @@ Optional hooks make a model take part in ``diagnose`` like the built-ins do (not
 a model): ``candidates(context)`` lists what the model would add to one axis of a machine,
 ``next_order(calls, axis)`` proposes a higher order of a term that uses the model already, and
 ``cycle(period)`` / ``period_of(call)`` make it the model of a cycle found in the residuals' periodogram.
+A model whose value uses a function some target language lacks (``tanh`` in rs274ngc) writes it in more
+elementary ones in ``definitions``; each target reads that (``machinedsl.targets.functions``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from types import MappingProxyType
+from typing import TYPE_CHECKING, ClassVar
 
 import sympy as sp
 
@@ -33,6 +36,11 @@ Q = sp.Symbol("q", real=True)
 DIRECTION = sp.Symbol("dir", real=True)
 #: placeholder for the time since the start of the measurement, s
 TIME = sp.Symbol("t", real=True)
+
+
+def function_names(expr: sp.Expr) -> frozenset[str]:
+    """The sympy functions ``expr`` uses, by class name (``sin``, ``exp``, ``Piecewise`` ...)."""
+    return frozenset(type(f).__name__ for f in expr.atoms(sp.Function))
 
 
 def param_symbol(k: int) -> sp.Symbol:
@@ -92,7 +100,7 @@ class Basis:
     @property
     def functions(self) -> frozenset[str]:
         """The sympy functions the value uses (``sin``, ``exp``, ``Piecewise`` ...): what a code target must print."""
-        return frozenset(type(f).__name__ for f in self.expression.atoms(sp.Function))
+        return function_names(self.expression)
 
     def value(self, q: sp.Expr, direction: sp.Expr, time: sp.Expr, params: tuple[sp.Expr, ...]) -> sp.Expr:
         """The model's value with the placeholders replaced (xreplace: no re-simplification)."""
@@ -110,6 +118,9 @@ class TermModel:
     meaning: str = ""
     #: keyword arguments the model accepts (besides ``of``, which every model takes)
     keywords: tuple[str, ...] = ()
+    #: functions of the model's value that a target language may lack, each written in more elementary ones
+    #: (``{"tanh": lambda x: 1 - 2 / (sp.exp(2 * x) + 1)}``); a target that cannot print one uses this
+    definitions: ClassVar[Mapping[str, Callable[..., sp.Expr]]] = MappingProxyType({})
 
     def bind(self, args: tuple[float, ...], kwargs: dict[str, float], axis: AxisInfo) -> Basis:
         raise NotImplementedError  # pragma: no cover - abstract
