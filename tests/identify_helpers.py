@@ -137,6 +137,70 @@ def m3_rows(plan: str, rng_seed: int = 0, **options) -> list[dict]:
     raise ValueError(plan)
 
 
+FIELDS = dict(zip("XYZABC", ("ex", "ey", "ez", "ea", "eb", "ec")))
+
+
+def _shape(use, name: str, lo: float, hi: float):
+    """The value at q of one basis function of the shipped models (DESIGN.md's term models, written out here)."""
+    k = int(name[1:]) if name[1:].isdigit() else 0
+    if use.model == "const":
+        return lambda q: 1.0
+    if use.model == "poly":
+        return lambda q: q ** k
+    if use.model == "legendre":
+        return ref.legendre_shape(k, lo, hi)
+    if use.model == "fourier":
+        w = 2 * np.pi * k / dict(use.kwargs)["period"]
+        return (lambda q: np.sin(w * q)) if name[0] == "s" else (lambda q: np.cos(w * q) - 1.0)
+    raise AssertionError(f"no reference shape for {use.model}")
+
+
+def reference_errors(machine: Machine, reference: ref.Machine, values: dict[str, float], length_um: float = 1.0,
+                     tilt_urad: float = 1.0) -> ref.Errors:
+    """The error terms of ``machine`` (the truth: which terms, which models, read from its file) with ``values``
+    by symbol (else the file's known values) as plain functions for tests/reference.py. ``length_um`` and
+    ``tilt_urad``: µm per unit of the file's errors and µrad per unit of its tilts (kr5: 1000 and π/180·1e6)."""
+    scale = {f: length_um if f in ("ex", "ey", "ez") else tilt_urad for f in FIELDS.values()}
+    location: dict[str, dict[str, float]] = {}
+    motion: dict[str, list] = {}
+    for term in machine.terms:
+        params = [p for p in machine.parameters if p.term == term.name]
+        field = FIELDS[term.component]
+        if term.is_location:
+            location.setdefault(term.axis, {})[field] = scale[field] * sum(values.get(p.symbol, p.value)
+                                                                          for p in params)
+            continue
+        parts = []
+        for p in params:
+            use = term.models[p.model_index]
+            parts.append((scale[field] * values.get(p.symbol, p.value),
+                          _shape(use, p.name, *reference.ranges[use.variable])))
+        motion.setdefault(term.axis, []).append((field, parts))
+
+    def moving(terms):
+        return lambda q, d, t: ref.Small(**{f: sum(v * shape(q) for v, shape in parts) for f, parts in terms})
+
+    return ref.Errors(location={a: ref.Small(**f) for a, f in location.items()},
+                      motion={a: moving(t) for a, t in motion.items()})
+
+
+def random_rows(reference: ref.Machine, points: int, seed: int) -> list[dict]:
+    """``points`` poses of every axis uniformly over its range, measuring ex, ey, ez (a tracker's random plan)."""
+    rng = np.random.default_rng(seed)
+    return [{a: float(rng.uniform(*reference.ranges[a])) for a in reference.axes} | {"line": "random",
+            "measure": ("ex", "ey", "ez")} for _ in range(points)]
+
+
+def reference_measurements(truth: Machine, reference: ref.Machine, model: Machine, rows: list[dict],
+                           noise: float = 1.0, seed: int = 0, **units: float):
+    """Measurements of ``rows`` on ``reference`` with the errors of ``truth`` (``reference_errors``), read as data
+    for ``model``: the CSV text of a tracker (``measure`` in the rows) or of readings along ``u``."""
+    errors = reference_errors(truth, reference, {}, **units)
+    write = ref.reading_csv if "u" in rows[0] else ref.measurement_csv
+    csv = write(reference, rows, errors, noise, seed)
+    return parse_measurements(csv, model, "reference.csv"), csv
+
+
 def m3_measurements(model: Machine, values: dict[str, float], plan: str, noise: float = 1.0, seed: int = 0,
                     extra_x=None, **options):
     """Reference measurements of m3 with ``values`` (and a hidden X positioning error) read as data for ``model``."""

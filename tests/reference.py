@@ -1,7 +1,7 @@
 """An independent reference for test data: plain numpy 4×4 transforms, sharing no code with machinedsl.
 
 Physics tests must not check the package against itself, so their measured data come from here. A machine is
-written out by hand (``vmc3()``, ``trt_gear5()``, ``kr5()`` below restate the shipped files), as two chains of
+written out by hand (``vmc3()``, ``trt_gear5()``, ``ca_head5()``, ``kr5()`` below restate the shipped files), as two chains of
 joints from the base: one to the tool, one to the workpiece. The rules are DESIGN.md §2, implemented again:
 
 - a joint is ``P · L · Tr(q·u) · E(q)`` (linear) or ``P · L · E(q) · Rot(u, q)`` (rotary), with P = Trans(at)·Rot(turns);
@@ -227,6 +227,16 @@ def trt_gear5(tool_length: float = 150.0) -> Machine:
     )
 
 
+def ca_head5(tool_length: float = 100.0) -> Machine:
+    """machines/ca_head5.machine: Y slide on the bed carries X and the part; Z on the bed carries C, then A."""
+    return Machine(
+        tool=(linear("Z", (0, 0, 1), at=(0, 0, 600)), rotary("C", (0, 0, 1)),
+              rotary("A", (1, 0, 0), at=(0, 0, -150)), fixed(at=(0, 0, -tool_length))),
+        workpiece=(linear("Y", (0, -1, 0)), linear("X", (-1, 0, 0))),
+        ranges={"X": (-500, 500), "Y": (-300, 300), "Z": (-400, 0), "C": (-180, 180), "A": (-90, 90)},
+    )
+
+
 def kr5() -> Machine:
     """machines/kr5.machine: the KUKA KR5 of seed 001 (workpiece = the base), flange as the tool."""
     return Machine(
@@ -334,6 +344,55 @@ def line_rows(ranges: Mapping[str, tuple[float, float]], axis: str, component: s
     return rows
 
 
+def nominal_position(machine: Machine, q: Mapping[str, float]) -> np.ndarray:
+    """The tool point in the workpiece frame (mm), without errors."""
+    return pose(machine, q)[:3, 3]
+
+
+def circle_rows(machine: Machine, axes: tuple[str, ...], points: int = 36) -> list[dict]:
+    """Ballbar circles (ISO 230-4) in the plane of each pair of ``axes`` (Y X Z: YX, XZ, ZY; two axes: one plane),
+    counter-clockwise then clockwise, ``points`` per circle at half steps from the first axis, radius 40 % of the
+    shorter stroke around the strokes' middles, the other axes at 0. Each row carries the positions, the motion's
+    ``dir_<AXIS>`` (+1 where it stands still), the circle as its ``line`` and ``u``, the unit vector from the
+    circle's centre to the point (workpiece frame, nominal): the ballbar reads the error along it."""
+    pairs = [(axes[i], axes[(i + 1) % len(axes)]) for i in range(len(axes) if len(axes) > 2 else 1)]
+    theta = 2 * np.pi * (np.arange(points) + 0.5) / points
+    rows = []
+    for a, b in pairs:
+        (la, ha), (lb, hb) = machine.ranges[a], machine.ranges[b]
+        radius = 0.4 * min(ha - la, hb - lb)
+        ca, cb = 0.5 * (la + ha), 0.5 * (lb + hb)
+        centre = {x: 0.0 for x in machine.axes} | {a: ca, b: cb}
+        middle = nominal_position(machine, centre)
+        for sense in (1.0, -1.0):
+            for th in theta * sense:
+                q = centre | {a: ca + radius * np.cos(th), b: cb + radius * np.sin(th)}
+                da, db = -np.sign(np.sin(th)) * sense, np.sign(np.cos(th)) * sense
+                d = nominal_position(machine, q) - middle
+                rows.append(q | {f"dir_{x}": 1.0 for x in axes} | {f"dir_{a}": da or 1.0, f"dir_{b}": db or 1.0,
+                                                                   "line": f"circle {a}{b}", "u": d / np.linalg.norm(d)})
+    return rows
+
+
+def reading_csv(machine: Machine, rows: list[dict], errors: Errors, noise: float, seed: int, offset: float = 10.0,
+                units: str = "units: length mm, angle deg, error um, tilt urad") -> str:
+    """The file of readings along ``u`` (a ballbar, a laser along a diagonal) of ``rows`` on ``machine`` with
+    ``errors``: e = u · (position error) (µm) plus, per line, the instrument's unknown reference position (σ =
+    ``offset`` per component, read through u) and zero (σ = ``offset``), plus Gaussian noise (σ = ``noise``)."""
+    rng = np.random.default_rng(seed)
+    true = errors_at(machine, rows, errors)
+    lines = list(dict.fromkeys(r["line"] for r in rows))
+    zero = {line: (rng.normal(0.0, offset, 3), rng.normal(0.0, offset)) for line in lines}
+    inputs = list(dict.fromkeys(k for r in rows for k in r if k not in ("line", "u")))
+    out = []
+    for r, e in zip(rows, true):
+        u = np.asarray(r["u"], dtype=float)
+        centre, length = zero[r["line"]]
+        reading = float(u @ e[:3]) - float(u @ centre) + length + rng.normal(0.0, noise)
+        out.append({k: r[k] for k in inputs} | {"ux": u[0], "uy": u[1], "uz": u[2], "e": reading})
+    return _with_lines(inputs + ["ux", "uy", "uz", "e"], out, [r["line"] for r in rows], units)
+
+
 def measurement_csv(machine: Machine, rows: list[dict], errors: Errors, noise: float, seed: int,
                     offset: float = 10.0, units: str = "units: length mm, angle deg, error um, tilt urad") -> str:
     """The file a measurement of ``rows`` on ``machine`` with ``errors`` gives: the measured components (µm, µrad)
@@ -353,8 +412,10 @@ def measurement_csv(machine: Machine, rows: list[dict], errors: Errors, noise: f
             k = COMPONENTS.index(c)
             cells[c] = e[k] + offsets[r["line"]][k] + rng.normal(0.0, noise) if c in r["measure"] else None
         out.append(cells)
-    text = csv_text(inputs + measured, out, [units])
-    header, *body = text.split("\n")[1:]
-    line_of = [r["line"] for r in rows]
-    body = [f"{b},{line_of[i]}" for i, b in enumerate(body) if b]
-    return "\n".join([f"# {units}", header + ",line", *body]) + "\n"
+    return _with_lines(inputs + measured, out, [r["line"] for r in rows], units)
+
+
+def _with_lines(columns: list[str], cells: list[Mapping[str, float]], lines: list[str], units: str) -> str:
+    """``csv_text`` of the numeric ``cells`` with a last, textual ``line`` column and the units comment."""
+    header, *body = csv_text(columns, cells).rstrip("\n").split("\n")
+    return "\n".join([f"# {units}", header + ",line", *(f"{b},{line}" for b, line in zip(body, lines))]) + "\n"

@@ -1,9 +1,9 @@
 """diagnose finds the one effect a truth has and the model lacks; adding its statement brings fit to the noise.
 
-Each m3 case measures, on the independent reference (tests/reference.py: plain 4×4 transforms, m3's terms
-written out in tests/identify_helpers.py), the model with plausible values plus one hidden effect — instrument
-offsets per line, Gaussian noise σ = 1 µm. The five-axis head and the robot have no hand-written reference
-with their known values; their cases simulate the truth with the package's exact chain.
+Each case measures, on the independent reference (tests/reference.py: plain 4×4 transforms; m3's terms written
+out in tests/identify_helpers.py, the five-axis head's and the robot's read from their files into plain functions
+by ``reference_errors``), the model with plausible values plus one hidden effect — instrument offsets per line,
+Gaussian noise σ = 1 µm.
 """
 
 from __future__ import annotations
@@ -22,8 +22,9 @@ from tests.identify_helpers import (
     m3_measurements,
     m3_text,
     machine_from,
+    random_rows,
     random_values,
-    simulate,
+    reference_measurements,
     statement,
     truth_of,
 )
@@ -48,13 +49,20 @@ def _m3(plan: str, extra_x=None, hidden: dict | None = None, **options):
     return lambda model: m3_measurements(model, M3_VALUES | (hidden or {}), plan, NOISE, 1, extra_x, **options)[0]
 
 
-def _simulated(model_text: str, hidden_statement, hidden: dict, plan: str, **options):
+def _referenced(model_text: str, hidden_statement, hidden: dict, reference: ref.Machine, points: int, **units):
+    """Random tracker poses measured on ``reference`` with the terms of ``model_text`` at plausible values plus the
+    ``hidden`` statement and values (``units``: see ``reference_errors``)."""
     def measure(model):
         values = random_values(machine_from(model_text), seed=3) | hidden
         truth = truth_of(model_text, values, (hidden_statement,))
-        return simulate(truth, model, plan, noise=NOISE, seed=1, **options)[0]
+        return reference_measurements(truth, reference, model, random_rows(reference, points, 1), NOISE, 1,
+                                      **units)[0]
 
     return measure
+
+
+KR5 = (MACHINES / "kr5.machine").read_text()
+KR5_UNITS = {"length_um": 1000.0, "tilt_urad": np.pi / 180 * 1e6}  # kr5 states errors in mm and deg
 
 
 CASES = {
@@ -69,11 +77,10 @@ CASES = {
     "lead-screw cyclic, unlisted period": (m3_text(), _m3("lines", _cycle(1.5, -1.0, 13.7), axes=("X",), points=161,
                                                           runs=2), "EXX", "fourier", 13.7),
     "five-axis A zero offset": (_ca_head5_c_positioning_only(),
-                                _simulated(_ca_head5_c_positioning_only(), statement("EA0A", "=", "const"),
-                                           {"EA0A_v": 30.0}, "random", points=300), "EA0A", "const", None),
-    "robot joint offset": ((MACHINES / "kr5.machine").read_text(),
-                           _simulated((MACHINES / "kr5.machine").read_text(), statement("EC0A2", "=", 0.005), {},
-                                      "random", points=200), "EC0A2", "const", None),
+                                _referenced(_ca_head5_c_positioning_only(), statement("EA0A", "=", "const"),
+                                            {"EA0A_v": 30.0}, ref.ca_head5(), 300), "EA0A", "const", None),
+    "robot joint offset": (KR5, _referenced(KR5, statement("EC0A2", "=", 0.005), {}, ref.kr5(), 200, **KR5_UNITS),
+                           "EC0A2", "const", None),
 }
 
 
@@ -132,7 +139,7 @@ def test_full_ca_head5_reports_the_a_zero_offset_aliased():
     text = (MACHINES / "ca_head5.machine").read_text()
     model = machine_from(text)
     truth = truth_of(text, random_values(model, seed=3))
-    meas, _ = simulate(truth, model, "random", noise=NOISE, seed=1, points=150)
+    meas, _ = reference_measurements(truth, ref.ca_head5(), model, random_rows(ref.ca_head5(), 150, 1), NOISE, 1)
     out = diagnose(model, meas).to_json()
     assert any(a["term"] == "EA0A" for a in out["aliased"])
     # never proposed: translations along a rotary axis's own direction, or of a linear axis

@@ -1,7 +1,7 @@
 """fit: recovers known values (noise-free to 1e-6 relative; with noise within 3 standard errors).
 
-The data come from the independent reference (tests/reference.py: plain 4×4 transforms), except the ballbar
-circles, which it does not plan (readings along u).
+The data come from the independent reference (tests/reference.py: plain 4×4 transforms), the ballbar circles
+(readings along u) too.
 """
 
 from __future__ import annotations
@@ -11,11 +11,10 @@ import numpy as np
 from machinedsl.identify.fit import fit
 from machinedsl.measure import parse_measurements
 from tests import reference as ref
-from tests.identify_helpers import m3_measurements, m3_text, machine_from, random_values, simulate, truth_of
+from tests.identify_helpers import M3_REFERENCE, m3_errors, m3_measurements, m3_text, machine_from, random_values
 
 MODEL = machine_from(m3_text("        EC0X = const"))
 TRUTH_VALUES = random_values(MODEL, seed=3)
-TRUTH = truth_of(m3_text("        EC0X = const"), TRUTH_VALUES)
 
 
 def test_noise_free_grid_recovers_every_value_to_1e6_relative():
@@ -50,7 +49,9 @@ def test_instrument_offsets_are_estimated_not_fitted_into_the_machine():
 
 
 def test_ballbar_and_diagonal_rows_fit_reference_offsets():
-    meas, csv = simulate(TRUTH, MODEL, "circles", noise=0.0, seed=4)
+    rows = ref.circle_rows(M3_REFERENCE, ("Y", "X", "Z"))
+    csv = ref.reading_csv(M3_REFERENCE, rows, m3_errors(TRUTH_VALUES), noise=0.0, seed=4)
+    meas = parse_measurements(csv, MODEL, "circles.csv")
     assert "ux,uy,uz,e" in csv
     result = fit(MODEL, meas)
     # per circle: centre (3, seen through u in its plane: 2 independent) and length zero

@@ -21,6 +21,7 @@ import pytest
 import reference as ref
 import rtapi_user
 from conftest import require_tool
+from identify_helpers import reference_errors
 from test_gen_common import python_module, render, scaled_values, write
 
 from machinedsl.errors import MachineDSLError
@@ -43,56 +44,7 @@ CASES = {
 }
 
 
-def ca_head5_reference(tool_length: float = 100.0) -> ref.Machine:
-    """machines/ca_head5.machine restated: Y slide on the bed carries X and the part; Z on the bed carries C, A."""
-    return ref.Machine(
-        tool=(ref.linear("Z", (0, 0, 1), at=(0, 0, 600)), ref.rotary("C", (0, 0, 1)),
-              ref.rotary("A", (1, 0, 0), at=(0, 0, -150)), ref.fixed(at=(0, 0, -tool_length))),
-        workpiece=(ref.linear("Y", (0, -1, 0)), ref.linear("X", (-1, 0, 0))),
-        ranges={"X": (-500, 500), "Y": (-300, 300), "Z": (-400, 0), "C": (-180, 180), "A": (-90, 90)},
-    )
-
-
-REFERENCES = {"vmc3": ref.vmc3, "ca_head5": ca_head5_reference}
-FIELDS = dict(zip("XYZABC", ("ex", "ey", "ez", "ea", "eb", "ec")))
-
-
-def _shape(model: str, name: str, lo: float, hi: float):
-    """The value of one basis function of the shipped models at q (DESIGN.md's term models, written out here)."""
-    k = int(name[1:]) if name[1:].isdigit() else 0
-    if model == "const":
-        return lambda q: 1.0
-    if model == "poly":
-        return lambda q: q ** k
-    if model == "legendre":
-        return ref.legendre_shape(k, lo, hi)
-    if model == "fourier":  # period 360 on every shipped rotary term
-        w = 2 * np.pi * k / 360.0
-        return (lambda q: np.sin(w * q)) if name[0] == "s" else (lambda q: np.cos(w * q) - 1.0)
-    raise AssertionError(f"no reference shape for {model}")
-
-
-def reference_errors(m, reference: ref.Machine, values: dict[str, float]) -> ref.Errors:
-    """The machine's error terms with ``values`` as plain functions for tests/reference.py."""
-    location: dict[str, dict[str, float]] = {}
-    motion: dict[str, list] = {}
-    for term in m.terms:
-        params = [p for p in m.parameters if p.term == term.name]
-        if term.is_location:
-            location.setdefault(term.axis, {})[FIELDS[term.component]] = sum(values[p.symbol] for p in params)
-            continue
-        parts = []
-        for p in params:
-            use = term.models[p.model_index]
-            lo, hi = reference.ranges[use.variable]
-            parts.append((values[p.symbol], _shape(use.model, p.name, lo, hi)))
-        motion.setdefault(term.axis, []).append((FIELDS[term.component], parts))
-
-    def moving(terms):
-        return lambda q, d, t: ref.Small(**{f: sum(v * shape(q) for v, shape in parts) for f, parts in terms})
-
-    return ref.Errors(location={a: ref.Small(**f) for a, f in location.items()},
-                      motion={a: moving(t) for a, t in motion.items()})
+REFERENCES = {"vmc3": ref.vmc3, "ca_head5": ref.ca_head5}
 
 
 def _program(points: list[dict[str, float]]) -> str:

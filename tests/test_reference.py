@@ -17,7 +17,7 @@ from machinedsl.language import extend, load_machine, parse_machine
 from machinedsl.language.edit import errors_block, term_statement
 from machinedsl.resources import machine_path
 
-CASES = {"vmc3": ref.vmc3, "trt_gear5": ref.trt_gear5, "kr5": ref.kr5}
+CASES = {"vmc3": ref.vmc3, "trt_gear5": ref.trt_gear5, "ca_head5": ref.ca_head5, "kr5": ref.kr5}
 
 
 def _random_rows(machine: ref.Machine, n: int, seed: int) -> list[dict[str, float]]:
@@ -50,6 +50,9 @@ def _geometry_only(name: str) -> str:
     ("trt_gear5", "EY0C", ref.Small(ey=12.0), "C"),   # rotary offset on the workpiece side
     ("trt_gear5", "EB0A", ref.Small(eb=40.0), "A"),
     ("trt_gear5", "ECC", ref.Small(ec=25.0), "C"),    # rotary motion error
+    ("ca_head5", "EA0A", ref.Small(ea=30.0), "A"),    # the swivel's zero, on the tool side
+    ("ca_head5", "EB0C", ref.Small(eb=-25.0), "C"),   # tool-side rotary axis tilted
+    ("ca_head5", "EYC", ref.Small(ey=9.0), "C"),      # tool-side rotary motion error
     ("kr5", "EA0A3", ref.Small(ea=300.0), "A3"),      # mid-chain robot joint (file units mm/deg)
     ("kr5", "EZ0A4", ref.Small(ez=150.0), "A4"),
 ])
