@@ -40,9 +40,10 @@ def column_norms(a: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->j", a, a))
 
 
-def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int], gram: np.ndarray | None = None) -> Selection:
+def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int], gram: np.ndarray | None = None,
+           aliases: bool = True) -> Selection:
     """Decide the fitted set from a projected design matrix ``a`` (n × P), in ``priority`` order (``gram``: aᵀa,
-    if known)."""
+    if known; ``aliases=False``: the held ones' alias coefficients are not worked out)."""
     large = is_large(*a.shape)
     if large and gram is None:
         gram = a.T @ a  # tall problems: everything from the Gram matrix, no scaled copy of a
@@ -71,13 +72,13 @@ def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int], gram: np.n
         else:
             held_local.append(k)
     r_kept = r_full[:, kept_local]
-    aliases: dict[int, list[tuple[int, float]]] = {}
-    for k in held_local:
+    found: dict[int, list[tuple[int, float]]] = {}
+    for k in held_local if aliases else ():
         z, *_ = np.linalg.lstsq(r_kept, r_full[:, k], rcond=None)
         j = candidates[k]
         group = [(candidates[kept_local[i]], float(z[i] * scale[j] / scale[candidates[kept_local[i]]]))
                  for i in np.flatnonzero(np.abs(z) > 0.05)]
-        aliases[j] = group
+        found[j] = group
     s = np.linalg.svd(r_kept, compute_uv=False) if kept_local else np.array([1.0])
     condition = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
     kept = np.array([candidates[k] for k in kept_local], dtype=int)
@@ -85,7 +86,7 @@ def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int], gram: np.n
     # R of the kept columns alone, in kept order (QR of r_kept keeps RᵀR = AᵀA)
     r_small = np.linalg.qr(r_kept, mode="r") if kept_local else np.zeros((0, 0))
     r_small = r_small[: len(kept_local)]
-    return Selection(kept, held, unobs, aliases, scale, r_small, condition)
+    return Selection(kept, held, unobs, found, scale, r_small, condition)
 
 
 def is_large(n: int, p: int) -> bool:

@@ -106,3 +106,22 @@ def with_values(machine: Machine, values: Mapping[str, float]) -> Machine:
         terms[t] = dataclasses.replace(stmt, models=tuple(models))
         statements[b] = dataclasses.replace(block, terms=tuple(terms))
     return build(dataclasses.replace(node, statements=tuple(statements)), machine.path, machine.source)
+
+
+def without_values(machine: Machine) -> Machine:
+    """``machine`` with every model's known values dropped, a bare number becoming ``const``: all its parameters free
+    (what a re-identification of a calibrated file fits)."""
+    def free(m):
+        if isinstance(m, ast.ConstNode):
+            return ast.ModelNode(ast.Name("const", m.pos), (), None, m.pos)
+        return dataclasses.replace(m, values=None)
+
+    node = _syntax(machine)
+    statements = list(node.statements)
+    for b, block in enumerate(statements):
+        if not isinstance(block, ast.ErrorsBlock):
+            continue
+        terms = [dataclasses.replace(stmt, models=tuple(map(free, stmt.models)))
+                 for stmt in block.terms]
+        statements[b] = dataclasses.replace(block, terms=tuple(terms))
+    return build(dataclasses.replace(node, statements=tuple(statements)), machine.path, machine.source)

@@ -159,11 +159,15 @@ def plan_iso230_2(machine: Machine, opt: PlanOptions, rng: np.random.Generator) 
 
 
 def plan_diagonals(machine: Machine, opt: PlanOptions, rng: np.random.Generator) -> PlanRows:
+    return diagonal_rows(machine, opt, ExactModel(machine))
+
+
+def diagonal_rows(machine: Machine, opt: PlanOptions, exact: ExactModel) -> PlanRows:
+    """The body diagonals of the linear-axis box, both ways, read along each (``exact``: the machine's model)."""
     axes = _need_linear(machine, "diagonals", 2)[:3]
     k = opt.points or 21
     spans = [_span(machine, a) for a in axes]
     corners = [np.array(c) for c in np.ndindex(*(2,) * len(axes)) if c[0] == 0]
-    exact = ExactModel(machine)
     rows = []
     for number, c in enumerate(corners, start=1):
         start = np.array([spans[i][c[i]] for i in range(len(axes))])

@@ -1,0 +1,271 @@
+"""The standard tests a metrologist can run next, each with the typical noise of its instrument (``machinedsl plan``).
+
+Every test is a set of poses and what is read at each (:class:`~machinedsl.measure.simulate.PlanRows`), laid out
+with the same pieces as ``simulate``'s plans:
+
+- **ISO 230-2 lines** of each linear axis (laser interferometer, σ 0.3 µm): 11 irregular targets, one bidirectional
+  run, read along the axis's direction of travel, with the other linear axes at their rest position or either end of
+  their range;
+- **ISO 230-4 circles** in each plane of two linear axes (ballbar, σ 0.5 µm): centred in the range, radius 40 % of
+  the shorter stroke, 36 points each way, with the third linear axis at its rest position or either end;
+- **ISO 230-6 body diagonals** (laser along the diagonal, σ 0.5 µm): the four diagonals of the linear-axis box, both
+  ways;
+- **a tracker grid** (laser tracker, σ 5 µm): 5 positions per linear axis, ex, ey, ez;
+- **R-test** (probe sphere, ISO 10791-6 style, σ 1 µm): a sphere at one of up to four places on the table, every
+  rotary axis stepped over its range (also with the other rotary axes at an end of their range), the linear axes
+  following so that the tool stays on the sphere; ex, ey, ez of the sphere centre, one unknown sphere position per
+  test;
+- **random poses** (tracker, σ 5 µm): 100 poses of every axis over its range, four independent sets.
+
+Readings along a direction u (lines, circles, diagonals) are rows with ``ux, uy, uz``; the others read ex, ey, ez.
+Each test is one measurement file of its own (its own offsets, its own noise). Units: the machine file's length and
+angle units for poses, µm for σ.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from machinedsl.errors import MachineDSLError
+from machinedsl.kinematics.exact import ExactModel
+from machinedsl.measure.csvfile import Measurements
+from machinedsl.measure.simulate import (
+    PlanOptions,
+    PlanRows,
+    _components,
+    _rest,
+    _span,
+    irregular_targets,
+    diagonal_rows,
+    plan_grid,
+    plan_random,
+)
+from machinedsl.model import Machine
+
+#: the typical standard uncertainty of each kind of test's instrument, µm
+NOISE = {"iso230-2": 0.3, "circle": 0.5, "diagonals": 0.5, "tracker-grid": 5.0, "r-test": 1.0, "random": 5.0}
+INSTRUMENT = {"iso230-2": "laser interferometer", "circle": "ballbar", "diagonals": "laser along the diagonal",
+              "tracker-grid": "laser tracker", "r-test": "probe sphere (R-test)", "random": "laser tracker"}
+#: targets per ISO 230-2 line, points per circle and direction, steps per rotary sweep, poses per random set
+LINE_TARGETS, CIRCLE_POINTS, ROTARY_STEPS, RANDOM_POSES, RANDOM_SETS = 11, 36, 12, 100, 4
+
+
+@dataclass(frozen=True)
+class StandardTest:
+    """One test: ``name`` (unique, says where), ``kind`` (a key of :data:`NOISE`), σ of its readings (µm) and its
+    rows."""
+
+    name: str
+    kind: str
+    sigma: float
+    rows: PlanRows
+
+    @property
+    def instrument(self) -> str:
+        return INSTRUMENT[self.kind]
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.rows.line)
+
+    def measurements(self, machine: Machine) -> Measurements:
+        """The test as an in-memory measurement file: every reading it makes given (as 0), nothing else."""
+        return measurements_of(machine, self.rows, self.name, self.sigma)
+
+
+def measurements_of(machine: Machine, rows: PlanRows, path: str, sigma: float | np.ndarray) -> Measurements:
+    """:class:`Measurements` of ``rows`` with zero readings (a design, not data): components where ``mask``, a reading
+    along u where a row has one; ``sigma`` per row (µm)."""
+    n = len(rows.line)
+    values = np.where(rows.mask, 0.0, np.nan)
+    u = np.full((n, 3), np.nan) if rows.u is None else np.asarray(rows.u, dtype=float)
+    e = np.where(np.isfinite(u[:, 0]), 0.0, np.nan)
+    inputs = {k: np.asarray(v, dtype=float) for k, v in rows.inputs.items()}
+    for a in machine.axis_names:
+        inputs.setdefault(f"dir_{a}", np.ones(n))
+    columns = tuple(machine.axis_names) + tuple(f"dir_{a}" for a in machine.axis_names) + (
+        "line", "run", "sigma", "ex", "ey", "ez", "ux", "uy", "uz", "e")
+    return Measurements(path, inputs, values, u, e, np.asarray(rows.line, dtype=object),
+                        np.asarray(rows.run, dtype=object), np.arange(n) + 1, columns=columns,
+                        sigma=np.broadcast_to(np.asarray(sigma, dtype=float), (n,)).copy())
+
+
+def _linear(machine: Machine) -> list[str]:
+    return [j.axis for j in machine.axes if j.is_linear]
+
+
+def _rotary(machine: Machine) -> list[str]:
+    return [j.axis for j in machine.axes if j.is_rotary]
+
+
+def _levels(machine: Machine, axis: str) -> list[float]:
+    """Where a test holds an axis it does not move: its rest, then the ends of its range."""
+    lo, hi = _span(machine, axis)
+    rest = _rest(machine, axis)
+    return list(dict.fromkeys([rest, lo, hi]))
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.6g}"
+
+
+def _at(held: Mapping[str, float]) -> str:
+    return " ".join(f"{a}={_fmt(v)}" for a, v in held.items())
+
+
+def _base(machine: Machine, n: int, held: Mapping[str, float]) -> dict[str, np.ndarray]:
+    return {a: np.full(n, float(held.get(a, _rest(machine, a)))) for a in machine.axis_names}
+
+
+def _unit(d: np.ndarray) -> np.ndarray:
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def iso230_2_line(machine: Machine, exact: ExactModel, axis: str, held: Mapping[str, float],
+                  rng: np.random.Generator) -> PlanRows:
+    """One bidirectional run of irregular targets along ``axis`` (the others at ``held``), read along the axis's
+    nominal direction of travel."""
+    targets = irregular_targets(*_span(machine, axis), LINE_TARGETS, rng)
+    order = np.concatenate([targets, targets[::-1]])
+    direction = np.concatenate([np.ones(len(targets)), -np.ones(len(targets))])
+    n = len(order)
+    inputs = _base(machine, n, held)
+    inputs[axis] = order
+    inputs[f"dir_{axis}"] = direction
+    step = dict(inputs)
+    step[axis] = order + 1.0
+    u = _unit(exact.nominal_position(step) - exact.nominal_position(inputs))
+    run = np.where(direction > 0, "forward", "backward").astype(object)
+    return PlanRows(inputs, np.zeros((n, 6), dtype=bool), u, np.full(n, axis, dtype=object), run, (axis,))
+
+
+def circle(machine: Machine, exact: ExactModel, a: str, b: str, held: Mapping[str, float]) -> PlanRows:
+    """A ballbar circle in the plane of ``a`` and ``b``, counter-clockwise then clockwise (the others at ``held``)."""
+    (la, ha), (lb, hb) = _span(machine, a), _span(machine, b)
+    radius = 0.4 * min(ha - la, hb - lb)
+    ca, cb = 0.5 * (la + ha), 0.5 * (lb + hb)
+    theta = 2 * np.pi * (np.arange(CIRCLE_POINTS) + 0.5) / CIRCLE_POINTS
+    th = np.concatenate([theta, -theta])
+    sense = np.concatenate([np.ones(CIRCLE_POINTS), -np.ones(CIRCLE_POINTS)])
+    n = len(th)
+    inputs = _base(machine, n, held)
+    centre = _base(machine, n, held)
+    inputs[a], inputs[b] = ca + radius * np.cos(th), cb + radius * np.sin(th)
+    centre[a], centre[b] = np.full(n, ca), np.full(n, cb)
+    da, db = -np.sign(np.sin(th)) * sense, np.sign(np.cos(th)) * sense
+    inputs[f"dir_{a}"], inputs[f"dir_{b}"] = np.where(da == 0, 1.0, da), np.where(db == 0, 1.0, db)
+    u = _unit(exact.nominal_position(inputs) - exact.nominal_position(centre))
+    run = np.where(sense > 0, "ccw", "cw").astype(object)
+    return PlanRows(inputs, np.zeros((n, 6), dtype=bool), u, np.full(n, f"circle {a}{b}", dtype=object), run,
+                    (a, b))
+
+
+def r_test(machine: Machine, exact: ExactModel, sphere: np.ndarray) -> PlanRows | None:
+    """Probe-sphere poses: every rotary axis stepped over its range (the other rotaries at rest, then at an end of
+    their range), the linear axes solved so that the nominal tool point is on ``sphere`` (workpiece frame, length
+    unit). Poses outside a linear axis's range are left out; None when fewer than 6 remain or the linear axes cannot
+    place the tool (fewer than three independent directions)."""
+    linear, rotary = _linear(machine), _rotary(machine)
+    if not rotary or len(linear) < 3:
+        return None
+    sweeps = []
+    for r in rotary:
+        lo, hi = _span(machine, r)
+        steps = np.linspace(lo, hi, ROTARY_STEPS, endpoint=(hi - lo) < 359.999)
+        others = [o for o in rotary if o != r]
+        settings = [{}] + [{o: _levels(machine, o)[-1] if _levels(machine, o)[-1] != _rest(machine, o)
+                            else _levels(machine, o)[0]} for o in others]
+        for held in settings:
+            sweeps += [{r: float(q), **held} for q in steps]
+    n = len(sweeps)
+    inputs = _base(machine, n, {})
+    for k, pose in enumerate(sweeps):
+        for a, v in pose.items():
+            inputs[a][k] = v
+    p0 = exact.nominal_position(inputs)
+    m = np.empty((n, 3, len(linear)))
+    for i, a in enumerate(linear):
+        step = dict(inputs)
+        step[a] = inputs[a] + 1.0
+        m[:, :, i] = exact.nominal_position(step) - p0
+    if np.min(np.linalg.svd(m, compute_uv=False)[:, -1]) < 1e-6 or len(linear) != 3:
+        return None
+    q = np.linalg.solve(m, (sphere[None, :] - p0)[..., None])[..., 0]
+    for i, a in enumerate(linear):
+        inputs[a] = inputs[a] + q[:, i]
+    inside = np.ones(n, dtype=bool)
+    for a in linear:
+        lo, hi = _span(machine, a)
+        inside &= (inputs[a] >= lo - 1e-9) & (inputs[a] <= hi + 1e-9)
+    if inside.sum() < 6:
+        return None
+    inputs = {a: v[inside] for a, v in inputs.items()}
+    k = int(inside.sum())
+    return PlanRows(inputs, _components(k, ("ex", "ey", "ez")), None, np.full(k, "sphere", dtype=object),
+                    np.full(k, "1", dtype=object), ())
+
+
+def _spheres(machine: Machine) -> list[np.ndarray]:
+    """Up to four sphere places on the table (workpiece frame): its origin, then a quarter of the shortest linear
+    stroke along x, along y and up."""
+    strokes = [np.ptp(_span(machine, a)) for a in _linear(machine)]
+    d = 0.25 * min(strokes) if strokes else 0.0
+    return [np.array(p, dtype=float) for p in ((0, 0, 0), (d, 0, 0), (0, d, 0), (0, 0, d))]
+
+
+def _component_rows(rows: PlanRows, machine: Machine) -> PlanRows:
+    """A plan's rows with approach directions for every axis (+1 where the plan gives none)."""
+    n = len(rows.line)
+    inputs = dict(rows.inputs)
+    for a in machine.axis_names:
+        inputs.setdefault(f"dir_{a}", np.ones(n))
+    return PlanRows(inputs, rows.mask, rows.u, rows.line, rows.run, rows.directions)
+
+
+def catalogue(machine: Machine, noise: Mapping[str, float] | None = None, seed: int = 0,
+              exact: ExactModel | None = None) -> tuple[StandardTest, ...]:
+    """Every standard test that fits ``machine`` (module docstring); ``noise`` overrides σ (µm) by kind or by test
+    name. The layout is fixed by ``seed`` (irregular targets, random poses); ``exact``: the machine's exact model
+    (one evaluation context's, if at hand)."""
+    noise = dict(noise or {})
+    rng = np.random.default_rng(seed)
+    out: list[StandardTest] = []
+    linear = _linear(machine)
+    exact = exact or ExactModel(machine)
+
+    def add(name: str, kind: str, rows: PlanRows | None) -> None:
+        if rows is not None and len(rows.line):
+            out.append(StandardTest(name, kind, float(noise.get(name, noise.get(kind, NOISE[kind]))),
+                                    _component_rows(rows, machine)))
+
+    for axis in linear:
+        others = [a for a in linear if a != axis]
+        for levels in itertools.product(*[_levels(machine, a) for a in others]):
+            held = dict(zip(others, levels))
+            add(f"iso230-2 {axis}" + (f" at {_at(held)}" if held else ""), "iso230-2",
+                iso230_2_line(machine, exact, axis, held, rng))
+    for a, b in itertools.combinations(linear[:3], 2):
+        third = [c for c in linear[:3] if c not in (a, b)]
+        for levels in itertools.product(*[_levels(machine, c) for c in third]):
+            held = dict(zip(third, levels))
+            add(f"circle {a}{b}" + (f" at {_at(held)}" if held else ""), "circle", circle(machine, exact, a, b, held))
+    if len(linear) >= 2:
+        add("diagonals", "diagonals", diagonal_rows(machine, PlanOptions(), exact))
+        add("tracker grid", "tracker-grid", plan_grid(machine, PlanOptions(), rng))
+    for sphere in _spheres(machine):
+        add(f"r-test sphere at ({', '.join(_fmt(v) for v in sphere)})", "r-test", r_test(machine, exact, sphere))
+    for k in range(1, RANDOM_SETS + 1):
+        add(f"random poses {k}", "random", plan_random(machine, PlanOptions(points=RANDOM_POSES), rng))
+    names = [t.name for t in out]
+    unknown = sorted(set(noise) - set(names) - set(NOISE))
+    if unknown:
+        raise MachineDSLError(f"--noise {unknown[0]}: no such test or kind of test for {machine.name} — kinds: "
+                              f"{', '.join(NOISE)}; tests: {', '.join(names)}")
+    bad = [k for k, v in noise.items() if not (np.isfinite(v) and v > 0)]
+    if bad:
+        raise MachineDSLError(f"--noise {bad[0]}={noise[bad[0]]:g}: σ must be a positive number of um")
+    return tuple(out)
