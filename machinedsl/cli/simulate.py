@@ -34,7 +34,8 @@ EPILOG = """the truth:
 
 examples:
   machinedsl simulate truth.machine --plan grid -o tracker.csv --noise 0.5 --seed 1
-  machinedsl simulate truth.machine --plan iso230-2 --axis X --points 21 -o x.csv"""
+  machinedsl simulate truth.machine --plan iso230-2 --axis X --points 21 -o x.csv
+  machinedsl simulate truth.machine --poses next.csv -o filled.csv --seed 2"""
 
 
 def register(sub) -> None:
@@ -43,7 +44,10 @@ def register(sub) -> None:
                                    "is the file's values), with instrument offsets and Gaussian noise.",
                        epilog=_plans_help() + "\n\n" + EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", metavar="FILE.machine", help="the truth: a machine file with known values")
-    p.add_argument("--plan", required=True, choices=tuple(PLAN_REGISTRY), help="what to measure (see below)")
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--plan", choices=tuple(PLAN_REGISTRY), help="what to measure (see below)")
+    what.add_argument("--poses", metavar="NEXT.csv", help="fill the value cells of a planned measurement file "
+                      "(machinedsl plan -o NEXT.csv): each row's sigma column is its noise, --noise where none")
     p.add_argument("-o", "--output", required=True, metavar="DATA.csv", help="the CSV to write")
     p.add_argument("--noise", type=float, default=1.0, help="σ of the Gaussian noise, um (default 1.0)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same file")
@@ -60,6 +64,14 @@ def register(sub) -> None:
 def run(args) -> int:
     check_writable(args.output, args.force)
     machine = load_machine(args.file)
+    if args.poses:
+        from machinedsl.measure.poses import read_poses
+        from machinedsl.measure.simulate import fill_poses_csv
+
+        poses = read_poses(args.poses, machine)
+        atomic_write(args.output, fill_poses_csv(machine, poses, args.noise, args.seed, args.file), args.force)
+        print(f"wrote {args.output}: {poses.n_rows} rows, poses of {args.poses}, seed {args.seed}", file=sys.stderr)
+        return 0
     options = PlanOptions(points=args.points, runs=args.runs, duration=args.duration, axis=args.axis,
                           radius=args.radius, registered=args.registered)
     text = simulate_csv(machine, args.plan, args.noise, args.seed, options, truth_name=args.file)

@@ -255,6 +255,13 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
         noise, source_text = noise_rep, f"repeated points ({rep_dof} dof)"
     else:
         noise, source_text = noise_fit, f"residual of the fit{' and the missing effects' if missing else ''} ({dof} dof)"
+    if any(s.group for s in missing):  # the standard test that would tell each group apart (machinedsl plan)
+        from machinedsl.identify.plan import separating_tests
+
+        apart = separating_tests(Diagnosis(result, result.rms_after, noise, source_text, tuple(missing), (), ()),
+                                 candidates={c.label: c for c in source.candidates})
+        missing = [replace(s, separate_by=apart.get(s.candidate.label, "")) for s in missing]
+        final.update({s.candidate.label: s for s in missing})
     ranked = sorted(final.values(), key=lambda s: (not s.significant, s.step if s.significant else 0, s.delta_bic))
     return Diagnosis(result, result.rms_after, noise, source_text, tuple(missing), tuple(ranked), tuple(aliased),
                      tuple(_where(problem, result.residual)), tuple(result.warnings) + tuple(source.skipped))

@@ -27,7 +27,7 @@ import numpy as np
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.identify.candidates import Candidate
-from machinedsl.identify.fit import fit_problem
+from machinedsl.identify.fit import finite, fit_problem
 from machinedsl.identify.problem import Problem
 from machinedsl.identify.separation import (
     SEPARATED,
@@ -108,7 +108,7 @@ class PlanResult:
         return tuple(c.test for c in self.tests)
 
     def to_dict(self) -> dict:
-        return {"machine": self.machine, "data": list(self.data), "target_um": self.target_um,
+        return finite({"machine": self.machine, "data": list(self.data), "target_um": self.target_um,
                 "planned_for": "every parameter (the file gives all values)" if self.all_free else "free parameters",
                 "tests": [c.to_dict() for c in self.tests], "rows": self.rows, "goals_met": self.goals_met,
                 "expected_std": dict(self.expected_std), "effect_std_um": dict(self.effect_std_um),
@@ -116,7 +116,7 @@ class PlanResult:
                 "unidentified": {"before": list(self.unidentified_before), "after": list(self.unidentified_after)},
                 "groups": {"before": [g.to_dict() for g in self.groups_before],
                            "after": [g.to_dict() for g in self.groups_after]},
-                "catalogue": self.n_catalogue}
+                "catalogue": self.n_catalogue})
 
     def lines(self) -> list[str]:
         """The plain-text report of ``machinedsl plan``."""
@@ -258,16 +258,16 @@ def plan(machine: Machine, data: list[Measurements] | tuple[Measurements, ...] =
         groups_before, groups_after, score[0] >= n_goals, len(tests))
 
 
-def separating_tests(diagnosis, seed: int = 0) -> dict[str, str]:
-    """For each group of ``diagnosis`` (a :class:`~machinedsl.identify.diagnose.Diagnosis`) with members, the one
-    standard test that tells it apart best, by the name of the group's candidate; groups no test tells apart are left
-    out."""
+def separating_tests(diagnosis, seed: int = 0, candidates: dict[str, Candidate] | None = None) -> dict[str, str]:
+    """For each group of ``diagnosis`` (a :class:`~machinedsl.identify.diagnose.Diagnosis`) with members, the standard
+    tests (at most three, chosen one by one) that tell it apart, by the name of the group's candidate; groups they do
+    not tell apart are left out. ``candidates``: the candidates by label (default: those the diagnosis lists)."""
     groups = [s for s in diagnosis.missing if s.group]
     if not groups:
         return {}
     fit = diagnosis.fit
     machine, data = fit.machine, list(fit.problem.parts)
-    by_label = {s.candidate.label: s.candidate for s in diagnosis.candidates}
+    by_label = candidates if candidates is not None else {s.candidate.label: s.candidate for s in diagnosis.candidates}
     group_cands = [[s.candidate] + [by_label[m] for m in s.group if m in by_label] for s in groups]
     flat = list(dict.fromkeys(c for g in group_cands for c in g))
     index = {c.label: k for k, c in enumerate(flat)}
@@ -279,10 +279,15 @@ def separating_tests(diagnosis, seed: int = 0) -> dict[str, str]:
     nd = len(data)
     base = combine(list(info.factor[:nd]))
     out = {}
-    for g in group_cands:
+    for g in group_cands:  # greedy: the test that tells the group apart best, then the next, up to three
         members = [index[c.label] for c in g]
-        values = [group_separation(combine([base, info.factor[nd + t]]), info, members) for t in range(len(tests))]
-        best = int(np.argmax(values))
-        if values[best] >= SEPARATED:
-            out[g[0].label] = tests[best].name
+        factor, names = base, []
+        for _ in range(3):
+            values = [group_separation(combine([factor, info.factor[nd + t]]), info, members) for t in range(len(tests))]
+            best = int(np.argmax(values))
+            factor = combine([factor, info.factor[nd + best]])
+            names.append(tests[best].name)
+            if values[best] >= SEPARATED:
+                out[g[0].label] = " + ".join(names)
+                break
     return out

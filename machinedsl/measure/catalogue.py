@@ -39,8 +39,8 @@ from machinedsl.measure.simulate import (
     _components,
     _rest,
     _span,
-    irregular_targets,
     diagonal_rows,
+    irregular_targets,
     plan_grid,
     plan_random,
 )
@@ -269,3 +269,9 @@ def catalogue(machine: Machine, noise: Mapping[str, float] | None = None, seed: 
     if bad:
         raise MachineDSLError(f"--noise {bad[0]}={noise[bad[0]]:g}: σ must be a positive number of um")
     return tuple(out)
+
+
+def joined_inputs(machine: Machine, tests) -> dict[str, np.ndarray]:
+    """The poses (axes and ``dir_<AXIS>``) of ``tests`` one after the other, in order."""
+    keys = list(machine.axis_names) + [f"dir_{a}" for a in machine.axis_names]
+    return {k: np.concatenate([np.asarray(t.rows.inputs[k], dtype=float) for t in tests]) for k in keys}

@@ -360,3 +360,53 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
 def _num(value: float) -> str:
     value = float(value)
     return "0" if value == 0 else f"{value:.12g}"
+
+
+def fill_poses_csv(machine: Machine, poses, noise: float = 1.0, seed: int = 0, truth_name: str = "") -> str:
+    """A planned measurement file (:class:`machinedsl.measure.poses.Poses`) with its value cells filled from the truth
+    ``machine``: the exact error, an unknown instrument offset per line (per component; for readings along u a
+    reference position and a zero), Gaussian noise of each row's ``sigma`` (µm; ``noise`` where a row gives none)."""
+    if noise < 0 or not np.isfinite(noise):
+        raise MachineDSLError(f"--noise must be ≥ 0 (µm), not {noise:g}")
+    rng = np.random.default_rng(seed)
+    n = poses.n_rows
+    errors = ExactModel(machine).error(poses.inputs)
+    along_u = np.isfinite(poses.u[:, 0])
+    comp = np.zeros((n, 6))
+    along = np.zeros(n)
+    for line in dict.fromkeys(poses.line):
+        sel = poses.line == line
+        comp[sel] = rng.normal(0.0, OFFSET_SIZE, 6)
+        centre = rng.normal(0.0, OFFSET_SIZE, 3)
+        along[sel] = -np.nan_to_num(poses.u[sel]) @ centre + rng.normal(0.0, OFFSET_SIZE)
+    sigma = np.where(np.isfinite(poses.sigma), poses.sigma, noise)
+    shake = rng.normal(0.0, 1.0, (n, 6)) * sigma[:, None]
+    value = {c: errors[:, k] + comp[:, k] + shake[:, k] for k, c in enumerate(MEASURED)}
+    value["e"] = np.einsum("ij,ij->i", np.nan_to_num(poses.u), errors[:, :3]) + along + shake[:, 0]
+    out = io.StringIO()
+    for c in poses.comments:
+        if not c.lstrip().startswith("# planned"):
+            out.write(c + "\n")
+    out.write(f"# simulated by machinedsl: poses, noise {noise:g} um where no sigma, seed {seed}, "
+              f"truth {truth_name or machine.name}\n")
+    out.write(",".join(poses.header) + "\n")
+    labels = {"line": poses.line, "run": poses.run}
+    for i in range(n):
+        cells = []
+        for c in poses.header:
+            if c in labels:
+                cells.append(str(labels[c][i]))
+            elif c in poses.inputs:
+                cells.append(_num(poses.inputs[c][i]))
+            elif c == "sigma":
+                cells.append(_num(poses.sigma[i]) if np.isfinite(poses.sigma[i]) else "")
+            elif c in ("ux", "uy", "uz"):
+                cells.append(_num(poses.u[i, "xyz".index(c[1])]) if along_u[i] else "")
+            elif c == "e":
+                cells.append(_num(value["e"][i]) if along_u[i] else "")
+            elif c in ("ex", "ey", "ez"):
+                cells.append("" if along_u[i] else _num(value[c][i]))
+            else:
+                cells.append("")
+        out.write(",".join(cells) + "\n")
+    return out.getvalue()

@@ -1,0 +1,99 @@
+"""``machinedsl plan FILE [DATA...] -o NEXT.csv``: which standard tests to measure next."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from machinedsl.errors import MachineDSLError
+from machinedsl.io import atomic_write, check_writable
+from machinedsl.language import load_machine
+
+ORDER = 43
+
+EPILOG = """The tests to choose from: ISO 230-2 lines of each linear axis (the others at rest or at either end),
+ISO 230-4 ballbar circles in each plane (the third axis at rest or at either end), ISO 230-6 body
+diagonals, a tracker grid, R-test poses (a probe sphere at up to four places, the rotary axes stepped)
+and random poses; each with its instrument's typical noise (laser 0.3 um, ballbar 0.5, diagonals 0.5,
+tracker 5, R-test 1). Without data: the fewest tests that make every parameter identifiable with the
+standard error of its effect within --target um; what no test can identify is named. With data: the
+groups diagnose finds (candidates the data cannot tell apart) and the parameters the data leave
+aliased, and the fewest tests that tell them apart (whitened smallest singular value per um of effect
+>= 5). NEXT.csv holds the chosen tests' poses with empty value cells; measure them (or
+`machinedsl simulate TRUTH --poses NEXT.csv -o FILLED.csv`) and give the filled file to fit or
+diagnose beside the earlier ones.
+
+examples:
+  machinedsl plan machines/trt_gear5.machine -o next.csv
+  machinedsl plan model.machine ballbar.csv -o next.csv --gcode next.ngc --json
+  machinedsl plan model.machine --noise tracker-grid=10 --noise circle=1 --max-tests 4 -o next.csv"""
+
+
+def _noise(text: str) -> tuple[str, float]:
+    name, eq, value = text.rpartition("=")
+    try:
+        sigma = float(value)
+    except ValueError:
+        sigma = float("nan")
+    if not eq or not name:
+        raise argparse.ArgumentTypeError(f"{text!r}: write TEST=SIGMA (a kind such as circle, or a test's name; um)")
+    return name.strip(), sigma
+
+
+def register(sub) -> None:
+    p = sub.add_parser("plan", help="which standard tests to measure next",
+                       description="Choose the fewest standard tests (ISO 230-2/-4/-6, tracker, R-test, random poses) "
+                                   "that identify every term, or that tell apart what the data cannot.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", metavar="FILE.machine")
+    p.add_argument("data", metavar="DATA.csv", nargs="*", help="measurements so far (optional), one instrument each")
+    p.add_argument("-o", "--output", required=True, metavar="NEXT.csv", help="the planned poses, value cells empty")
+    p.add_argument("--max-tests", type=int, default=8, metavar="N", help="at most N tests (default 8)")
+    p.add_argument("--noise", type=_noise, action="append", default=[], metavar="TEST=SIGMA",
+                   help="σ of a kind of test (iso230-2, circle, diagonals, tracker-grid, r-test, random) or of one "
+                        "test by name, um; repeatable")
+    p.add_argument("--target", type=float, default=1.0, metavar="UM",
+                   help="without data: the largest standard error of each parameter's effect, um (default 1)")
+    p.add_argument("--gcode", metavar="NEXT.ngc", help="also write a G-code program through the poses")
+    p.add_argument("--feed", type=float, default=500.0, help="--gcode feed, length units per minute (500)")
+    p.add_argument("--dwell", type=float, default=2.0, help="--gcode dwell at each pose, s (2)")
+    p.add_argument("--seed", type=int, default=0, help="layout of irregular targets and random poses (0)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from machinedsl.identify.plan import plan
+    from machinedsl.measure import read_measurement_files
+    from machinedsl.measure.poses import poses_csv
+    from machinedsl.measure.program import gcode_program
+
+    check_writable(args.output, args.force)
+    if args.gcode:
+        check_writable(args.gcode, args.force)
+    noise = dict(args.noise)
+    machine = load_machine(args.file)
+    data = read_measurement_files(args.data, machine) if args.data else []
+    for warning in (w for m in data for w in m.warnings):
+        print(f"warning: {warning}", file=sys.stderr)
+    result = plan(machine, data, args.max_tests, noise, args.target, args.seed)
+    if not result.tests:
+        raise MachineDSLError("no standard test adds anything these data lack: nothing to plan")
+    atomic_write(args.output, poses_csv(machine, result.chosen, ", ".join(t.name for t in result.chosen)), args.force)
+    written = [args.output]
+    if args.gcode:
+        from machinedsl.measure.catalogue import joined_inputs
+
+        atomic_write(args.gcode, gcode_program(machine, joined_inputs(machine, result.chosen), args.feed, args.dwell,
+                                               f"{len(result.tests)} tests for {machine.name}"), args.force)
+        written.append(args.gcode)
+    if args.json:
+        out = result.to_dict()
+        out["written"] = written
+        print(json.dumps(out, indent=2, allow_nan=False, default=lambda v: None))
+    else:
+        print("\n".join(result.lines()))
+        print(f"\nwrote {', '.join(written)}")
+    return 0
