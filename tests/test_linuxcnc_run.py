@@ -25,7 +25,6 @@ from identify_helpers import reference_errors
 from test_gen_common import python_module, render, scaled_values, write
 
 from machinedsl.errors import MachineDSLError
-from machinedsl.kinematics.exact import ExactModel
 from machinedsl.language import parse_machine
 from machinedsl.resources import machine_path
 
@@ -248,21 +247,3 @@ def test_config_files_and_hal_modules_loaded_once():
     ini = files["trt_gear5.ini"]
     assert "KINEMATICS = trivkins coordinates=XYZAC" in ini and "JOINTS = 5" in ini
     assert "pin in float l = 150.0" in files["trt_gear5_comp.comp"]
-
-
-@pytest.mark.parametrize("name", sorted(CASES))
-def test_reference_restatement_agrees_with_the_package(name):
-    """The restated chains and error terms the LinuxCNC runs are checked against agree with the package's exact
-    model (nominal poses to 1e-9 mm, errors to 1e-6 um/urad) at random poses, once, here."""
-    m = parse_machine(machine_path(name).read_text(), f"{name}.machine")
-    reference = REFERENCES[name]()
-    values = scaled_values(m, np.random.default_rng(15))
-    rng = np.random.default_rng(4)
-    rows = [{a: float(rng.uniform(*reference.ranges[a])) for a in reference.axes} for _ in range(10)]
-    inputs = {a: np.array([r[a] for r in rows]) for a in reference.axes}
-    exact = ExactModel(m)
-    package = exact.poses(inputs, errors=False)
-    for k, row in enumerate(rows):
-        np.testing.assert_allclose(ref.pose(reference, row), package[k], atol=1e-9)
-    expected = ref.errors_at(reference, rows, reference_errors(m, reference, values))
-    np.testing.assert_allclose(exact.error(inputs, values), expected, atol=1e-6)

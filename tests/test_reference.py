@@ -11,6 +11,8 @@ import re
 import numpy as np
 import pytest
 import reference as ref
+from identify_helpers import reference_errors
+from test_gen_common import scaled_values
 
 from machinedsl.kinematics.exact import ExactModel
 from machinedsl.language import extend, load_machine, parse_machine
@@ -71,3 +73,18 @@ def test_single_errors_follow_the_functional_convention(name, term, small, axis)
               else ref.Errors(location={axis: small}))
     expected = ref.errors_at(reference, rows, errors)
     np.testing.assert_allclose(package, expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["ca_head5", "kr5", "vmc3"])  # trt_gear5's splines are not written out
+def test_every_term_of_the_shipped_file_agrees_with_the_package(name):
+    """All terms of the shipped file at once, turned into plain functions by ``reference_errors`` (what the
+    hidden-effect and LinuxCNC tests measure with): random values within 50 µm / µrad per term, kr5 its own."""
+    m = load_machine(machine_path(name))
+    reference = CASES[name]()
+    values = {} if name == "kr5" else scaled_values(m, np.random.default_rng(15))
+    units = {"length_um": 1000.0, "tilt_urad": np.pi / 180 * 1e6} if name == "kr5" else {}  # kr5: mm and deg
+    rows = _random_rows(reference, 10, 4)
+    inputs = {a: np.array([r[a] for r in rows]) for a in reference.axes}
+    expected = ref.errors_at(reference, rows, reference_errors(m, reference, values, **units))
+    assert np.abs(expected).max() > 10  # the terms act
+    np.testing.assert_allclose(ExactModel(m).error(inputs, values or None), expected, rtol=1e-9, atol=1e-6)
