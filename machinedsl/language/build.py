@@ -20,7 +20,7 @@ from machinedsl.measure.columns import reserved_reason
 from machinedsl.model import ErrorTerm, Joint, Machine, ModelUse, Param, Units
 from machinedsl.model.iso import split_iso_name
 from machinedsl.model.units import DEFAULTS, FACTORS
-from machinedsl.terms import AxisInfo, ModelArgumentError, TermModel, available_models
+from machinedsl.terms import AxisInfo, Basis, ModelArgumentError, TermModel, available_models
 
 _AXIS_VECTORS = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
 RESERVED = {"t", "pi", "sqrt", "abs", "q", "dir"}
@@ -360,27 +360,13 @@ class _Builder:
     def model(self, node, stmt: ast.TermStmt, iso, axes, numbers, units: Units,
               models: dict[str, TermModel], origin: tuple[int, int, int],
               placed: dict[str, Joint]) -> ModelUse | None:
-        translational = iso.component in "XYZ"
-        term_unit = units.term_unit(translational)
+        """One model of a term statement bound to its axis: its arguments read, checked by the model's ``bind``,
+        its known values checked against the basis (None, with an error recorded, if anything is wrong)."""
+        term_unit = units.term_unit(iso.component in "XYZ")
         text = model_text(node)
         if iso.axis in placed:  # a constant (checked by constants_only); no position to be a function of
             info = AxisInfo(iso.axis, placed[iso.axis].kind, None, units.length, term_unit)
-            value = None
-            if isinstance(node, ast.ConstNode):
-                value = self.value(node.expr, numbers)
-                if value is None:
-                    return None
-            elif node.values is not None:
-                given = [self.value(v, numbers) for v in node.values]
-                if any(v is None for v in given):
-                    return None
-                if len(given) != 1:
-                    self.error(node.pos, f"const has 1 parameter (v), got {len(given)} values", "give [v]")
-                    return None
-                value = given[0]
-            basis = models["const"].bind((), {}, info)
-            return ModelUse("const", basis, iso.axis, None if value is None else (value,), text, self.where(node.pos),
-                            origin=origin)
+            return self.placed_constant(node, iso.axis, info, numbers, models, text, origin)
         own = axes[iso.axis]
         if isinstance(node, ast.ConstNode):
             value = self.value(node.expr, numbers)
@@ -393,6 +379,46 @@ class _Builder:
         if name not in models:
             self.error(node.name.pos, f"unknown model '{name}'", _suggest(name, models))
             return None
+        arguments = self.arguments(node, axes, own, numbers)
+        if arguments is None:
+            return None
+        args, kwargs, variable = arguments
+        info = AxisInfo(variable.axis, variable.kind, variable.range, units.position_unit(variable.kind), term_unit)
+        try:
+            basis = models[name].bind(tuple(args), kwargs, info)
+        except ModelArgumentError as err:
+            self.error(node.pos, err.message, err.hint)
+            return None
+        ok, values = self.known_values(node, f"{stmt.name.text} = {text}", basis, info, numbers)
+        if not ok:
+            return None
+        return ModelUse(name, basis, variable.axis, values, text, self.where(node.pos), tuple(args),
+                        tuple(kwargs.items()), origin)
+
+    def placed_constant(self, node, site: str, info: AxisInfo, numbers, models: dict[str, TermModel], text: str,
+                        origin: tuple[int, int, int]) -> ModelUse | None:
+        """The location error of a fixed placement: ``const`` (fitted), ``const [v]`` or a number."""
+        value = None
+        if isinstance(node, ast.ConstNode):
+            value = self.value(node.expr, numbers)
+            if value is None:
+                return None
+        elif node.values is not None:
+            given = [self.value(v, numbers) for v in node.values]
+            if any(v is None for v in given):
+                return None
+            if len(given) != 1:
+                self.error(node.pos, f"const has 1 parameter (v), got {len(given)} values", "give [v]")
+                return None
+            value = given[0]
+        basis = models["const"].bind((), {}, info)
+        return ModelUse("const", basis, site, None if value is None else (value,), text, self.where(node.pos),
+                        origin=origin)
+
+    def arguments(self, node, axes: dict[str, Joint], own: Joint,
+                  numbers) -> tuple[list[float], dict[str, float], Joint] | None:
+        """A model call's positional and keyword arguments (numbers) and the axis it is a function of (``of=``,
+        else the term's own); None, with errors recorded, if any is wrong."""
         args: list[float] = []
         kwargs: dict[str, float] = {}
         variable = own
@@ -421,34 +447,32 @@ class _Builder:
                 value = self.value(arg.expr, numbers)
                 ok = ok and value is not None
                 kwargs[arg.keyword.text] = value if value is not None else 0.0
-        if not ok:
-            return None
-        info = AxisInfo(variable.axis, variable.kind, variable.range, units.position_unit(variable.kind), term_unit)
-        try:
-            basis = models[name].bind(tuple(args), kwargs, info)
-        except ModelArgumentError as err:
-            self.error(node.pos, err.message, err.hint)
-            return None
-        values = None
-        if node.values is not None:
-            numbers_ = [self.value(v, numbers) for v in node.values]
-            if any(v is None for v in numbers_):
-                return None
-            if len(numbers_) != basis.n_params:
-                listing = ", ".join(basis.param_names)
-                self.error(node.pos, f"{name} has {basis.n_params} parameter{'s' if basis.n_params != 1 else ''} "
-                           f"({listing}), got {len(numbers_)} value{'s' if len(numbers_) != 1 else ''}",
-                           f"give [{', '.join('…' for _ in basis.param_names)}] with {basis.n_params} values")
-                return None
-            values = tuple(numbers_)
-            reach = _largest_value(basis, values, info.range)
-            if reach is not None:
-                self.error(node.pos, f"{stmt.name.text} = {text} reaches {reach[0]:.3g} {term_unit} at "
-                           f"{variable.axis} = {reach[1]:g}", f"known values keep a term within ±{MAX_VALUE:g} "
-                           "over its axis range; check the values and their units")
-                return None
-        return ModelUse(name, basis, variable.axis, values, text, self.where(node.pos), tuple(args),
-                        tuple(kwargs.items()), origin)
+        return (args, kwargs, variable) if ok else None
+
+    def known_values(self, node, written: str, basis: Basis, info: AxisInfo,
+                     numbers) -> tuple[bool, tuple[float, ...] | None]:
+        """The ``[...]`` values of a model (None: fitted), checked against its parameters and ``MAX_VALUE`` over
+        the axis range; (False, None), with an error recorded, if they are wrong. ``written``: ``EXX = poly(2)``."""
+        if node.values is None:
+            return True, None
+        given = [self.value(v, numbers) for v in node.values]
+        if any(v is None for v in given):
+            return False, None
+        name = node.name.text
+        if len(given) != basis.n_params:
+            listing = ", ".join(basis.param_names)
+            self.error(node.pos, f"{name} has {basis.n_params} parameter{'s' if basis.n_params != 1 else ''} "
+                       f"({listing}), got {len(given)} value{'s' if len(given) != 1 else ''}",
+                       f"give [{', '.join('…' for _ in basis.param_names)}] with {basis.n_params} values")
+            return False, None
+        values = tuple(given)
+        reach = _largest_value(basis, values, info.range)
+        if reach is not None:
+            self.error(node.pos, f"{written} reaches {reach[0]:.3g} {info.term_unit} at {info.name} = {reach[1]:g}",
+                       f"known values keep a term within ±{MAX_VALUE:g} over its axis range; check the values and "
+                       "their units")
+            return False, None
+        return True, values
 
     def text(self, pos: ast.Pos) -> str:
         if not (0 < pos.line <= len(self.lines)):
