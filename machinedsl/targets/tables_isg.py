@@ -48,6 +48,21 @@ def tabulated_terms(machine: Machine) -> tuple[dict[str, list], list, list]:
     return per_axis, location, skipped
 
 
+def _axis_inputs(machine: Machine, axis: str, q: np.ndarray, direction: float) -> dict[str, np.ndarray]:
+    """``axis`` at the positions ``q``, every other axis at 0, every approach direction ``direction``."""
+    inputs = {a: np.zeros_like(q) for a in machine.axis_names}
+    inputs[axis] = q
+    for a in machine.direction_axes:
+        inputs[f"dir_{a}"] = np.full(q.shape, direction)
+    return inputs
+
+
+def _levers(machine: Machine, model: FirstOrderModel) -> np.ndarray:
+    """Largest effect at the tool of one unit of each term over the workspace (µm or µrad per term unit)."""
+    cols = model.columns(workspace_grid(machine, 4))
+    return np.maximum(np.linalg.norm(cols[:, :3, :], axis=1), np.linalg.norm(cols[:, 3:, :], axis=1)).max(axis=0)
+
+
 class ISGVolumetric(TableTarget):
     name = "isg"
     summary = "Beckhoff/ISG volumetric compensation: component-error tables per axis (ISO symbols, mm/rad)"
@@ -57,68 +72,66 @@ class ISGVolumetric(TableTarget):
     def render(self, machine: Machine, options: TableOptions) -> dict[str, str]:
         values = require_values(machine, options)
         model = FirstOrderModel(machine)
-        names = [t.name for t in machine.terms]
         per_axis, location, skipped = tabulated_terms(machine)
-        # largest effect at the tool of one unit of each term over the workspace (µm or µrad per term unit)
-        grid = workspace_grid(machine, 4)
-        cols = model.columns(grid)
-        lever = np.maximum(np.linalg.norm(cols[:, :3, :], axis=1), np.linalg.norm(cols[:, 3:, :], axis=1)).max(axis=0)
+        lever = _levers(machine, model)
         axes = [a for a in machine.axis_names if per_axis[a]]
-        env = self.environment()
-        files: dict[str, str] = {}
         base = self.header(machine, options)
         if skipped:
             base.append("not in these tables (a function of another axis or of time): " + ", ".join(t.name for t in skipped))
+        files: dict[str, str] = {}
         for axis in axes:
-            terms = per_axis[axis]
-            idx = [names.index(t.name) for t in terms]
-            lo, hi = axis_range(machine, axis)
-            directions = [1.0, -1.0] if any(u.basis.uses_direction for t in terms for u in t.models) else [1.0]
-            budget = options.tol / len(axes)
-
-            def f(q, axis=axis, idx=idx, directions=directions):
-                out = []
-                for d in directions:
-                    inputs = {a: np.zeros_like(q) for a in machine.axis_names}
-                    inputs[axis] = q
-                    for a in machine.direction_axes:
-                        inputs[f"dir_{a}"] = np.full(q.shape, d)
-                    out.append(model.term_values(inputs, values)[..., idx] * lever[idx] * len(idx))
-                return np.concatenate(out, axis=-1)
-
-            spacing = choose_spacing(f, lo, hi, budget, what=f"isg {axis}")
-            q = spacing.points
-            joint = machine.axis(axis)
-            arg_scale = float(machine.units.factor("length")) if joint.is_linear else \
-                float(machine.units.angle_to_rad) * 180 / np.pi
-            unit = "mm" if joint.is_linear else "deg"
-            for d in directions:
-                inputs = {a: np.zeros_like(q) for a in machine.axis_names}
-                inputs[axis] = q
-                for a in machine.direction_axes:
-                    inputs[f"dir_{a}"] = np.full(q.shape, d)
-                tv = model.term_values(inputs, values)[..., idx]
-                rows = [[fmt(qq * arg_scale, 6)] + [f"{v * _term_scale(machine, t.translational):.9e}"
-                                                    for v, t in zip(row, terms)] for qq, row in zip(q, tv)]
-                suffix = "" if d > 0 else "_neg"
-                header = base + [
-                    f"ISG volumetric compensation, axis {axis}{' (negative approach direction)' if d < 0 else ''}: "
-                    f"component errors of {axis} over its position (ISO 230-1 symbols)",
-                    f"argument: {axis} in {unit}; values: translational errors in mm, angular errors in rad",
-                    "sign: error = actual minus nominal, the effect on the tool relative to the workpiece "
-                    "(functional convention); the controller applies the negative",
-                    f"spacing: {fmt(spacing.step * arg_scale, 6)} {unit}, {spacing.n} points, linear interpolation; "
-                    f"volumetric interpolation error of this axis at most {spacing.error:.3g} um (budget {budget:.3g} um)",
-                ]
-                files[f"ISG_{axis}{suffix}.csv"] = env.get_template("table.j2").render(
-                    header=header, columns=[axis] + [t.name for t in terms], rows=rows)
+            files.update(self.axis_files(machine, model, values, axis, per_axis[axis], lever,
+                                         options.tol / len(axes), base))
         if location:
-            zero = {a: np.zeros(1) for a in machine.axis_names}
-            tv = model.term_values(zero, values)[0]
-            rows = [[t.name, f"{tv[names.index(t.name)] * _term_scale(machine, t.translational):.9e}",
-                     "mm" if t.translational else "rad"] for t in location]
-            header = base + ["ISG volumetric compensation: location errors (squareness, rotary-axis offsets and tilts), "
-                             "constants; same sign convention as the axis tables"]
-            files["ISG_location.csv"] = env.get_template("table.j2").render(header=header, columns=["term", "value", "unit"],
-                                                                            rows=rows)
+            files["ISG_location.csv"] = self.location_file(machine, model, values, location, base)
         return files
+
+    def axis_files(self, machine: Machine, model: FirstOrderModel, values: dict[str, float], axis: str, terms: list,
+                   lever: np.ndarray, budget: float, base: list[str]) -> dict[str, str]:
+        """``ISG_<AXIS>.csv`` (and ``_neg`` for direction-dependent terms): the terms of ``axis`` at a spacing
+        whose volumetric interpolation error stays within ``budget`` µm."""
+        names = [t.name for t in machine.terms]
+        idx = [names.index(t.name) for t in terms]
+        lo, hi = axis_range(machine, axis)
+        directions = [1.0, -1.0] if any(u.basis.uses_direction for t in terms for u in t.models) else [1.0]
+
+        def effect(q):
+            return np.concatenate([model.term_values(_axis_inputs(machine, axis, q, d), values)[..., idx]
+                                   * lever[idx] * len(idx) for d in directions], axis=-1)
+
+        spacing = choose_spacing(effect, lo, hi, budget, what=f"isg {axis}")
+        q = spacing.points
+        joint = machine.axis(axis)
+        arg_scale = float(machine.units.factor("length")) if joint.is_linear else \
+            float(machine.units.angle_to_rad) * 180 / np.pi
+        unit = "mm" if joint.is_linear else "deg"
+        files = {}
+        for d in directions:
+            tv = model.term_values(_axis_inputs(machine, axis, q, d), values)[..., idx]
+            rows = [[fmt(qq * arg_scale, 6)] + [f"{v * _term_scale(machine, t.translational):.9e}"
+                                                for v, t in zip(row, terms)] for qq, row in zip(q, tv)]
+            suffix = "" if d > 0 else "_neg"
+            header = base + [
+                f"ISG volumetric compensation, axis {axis}{' (negative approach direction)' if d < 0 else ''}: "
+                f"component errors of {axis} over its position (ISO 230-1 symbols)",
+                f"argument: {axis} in {unit}; values: translational errors in mm, angular errors in rad",
+                "sign: error = actual minus nominal, the effect on the tool relative to the workpiece "
+                "(functional convention); the controller applies the negative",
+                f"spacing: {fmt(spacing.step * arg_scale, 6)} {unit}, {spacing.n} points, linear interpolation; "
+                f"volumetric interpolation error of this axis at most {spacing.error:.3g} um (budget {budget:.3g} um)",
+            ]
+            files[f"ISG_{axis}{suffix}.csv"] = self.environment().get_template("table.j2").render(
+                header=header, columns=[axis] + [t.name for t in terms], rows=rows)
+        return files
+
+    def location_file(self, machine: Machine, model: FirstOrderModel, values: dict[str, float], location: list,
+                      base: list[str]) -> str:
+        """``ISG_location.csv``: the constant location errors."""
+        names = [t.name for t in machine.terms]
+        tv = model.term_values({a: np.zeros(1) for a in machine.axis_names}, values)[0]
+        rows = [[t.name, f"{tv[names.index(t.name)] * _term_scale(machine, t.translational):.9e}",
+                 "mm" if t.translational else "rad"] for t in location]
+        header = base + ["ISG volumetric compensation: location errors (squareness, rotary-axis offsets and tilts), "
+                         "constants; same sign convention as the axis tables"]
+        return self.environment().get_template("table.j2").render(header=header, columns=["term", "value", "unit"],
+                                                                  rows=rows)
