@@ -5,15 +5,40 @@ The data flow: text --(language)--> Machine --(kinematics)--> closed-form error 
 
 The public API (a tour: docs/api.md) is :mod:`machinedsl.api`, re-exported here: ``machinedsl.load``,
 ``machinedsl.fit``, ``machinedsl.diagnose``, ... — each returns a frozen result whose ``to_dict()`` is the
-command's ``--json``.
+command's ``--json``. Importing it is cheap: the machinery is imported when a function is called.
 """
 
-from machinedsl.api import diagnose, evaluate, fit, load, read_measurements
+from machinedsl.api import (
+    check,
+    compensate_gcode,
+    compensate_points,
+    demo,
+    derive,
+    diagnose,
+    evaluate,
+    export_urdf,
+    fit,
+    fmt,
+    gen,
+    identify_axis,
+    import_urdf,
+    iso230_2,
+    load,
+    models,
+    plans,
+    read_measurements,
+    report,
+    sensitivity,
+    simulate,
+    targets,
+)
 from machinedsl.errors import MachineDSLError, MachineFileError
 from machinedsl.language import load_machine, parse_machine
 from machinedsl.model import Machine
 
 __version__ = "0.1.0"
 
-__all__ = ["Machine", "MachineDSLError", "MachineFileError", "__version__", "diagnose", "evaluate", "fit", "load",
-           "load_machine", "parse_machine", "read_measurements"]
+__all__ = ["Machine", "MachineDSLError", "MachineFileError", "__version__", "check", "compensate_gcode",
+           "compensate_points", "demo", "derive", "diagnose", "evaluate", "export_urdf", "fit", "fmt", "gen",
+           "identify_axis", "import_urdf", "iso230_2", "load", "load_machine", "models", "parse_machine", "plans",
+           "read_measurements", "report", "sensitivity", "simulate", "targets"]

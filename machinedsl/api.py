@@ -31,10 +31,29 @@ from machinedsl.language import load_machine, parse_machine
 from machinedsl.model import Machine
 
 if TYPE_CHECKING:
+    from machinedsl.describe import CheckReport
     from machinedsl.measure import Measurements
-    from machinedsl.results import DiagnoseReport, EvaluateReport, FitReport
+    from machinedsl.results import (
+        DeriveReport,
+        DiagnoseReport,
+        EvaluateReport,
+        FitReport,
+        GcodeReport,
+        GenReport,
+        IdentifyAxisReport,
+        Iso2302Report,
+        ModelsReport,
+        PointsReport,
+        ReportPage,
+        SensitivityReport,
+        SimulateReport,
+        UrdfExport,
+        UrdfImport,
+    )
 
-__all__ = ["diagnose", "evaluate", "fit", "load", "read_measurements"]
+__all__ = ["check", "compensate_gcode", "compensate_points", "demo", "derive", "diagnose", "evaluate", "export_urdf",
+           "fit", "fmt", "gen", "identify_axis", "import_urdf", "iso230_2", "load", "models", "plans",
+           "read_measurements", "report", "sensitivity", "simulate", "targets"]
 
 
 # --- inputs -------------------------------------------------------------------------------------------------------
@@ -170,3 +189,324 @@ def diagnose(machine: Machine | str | os.PathLike, data: Any, progress=None) -> 
     machine = load(machine)
     meas = read_measurements(data, machine)
     return DiagnoseReport.of(diagnose_measurements(machine, meas, progress=progress), _original(machine))
+
+
+# --- the language and the derivation ------------------------------------------------------------------------------
+
+def check(machine: Machine | str | os.PathLike) -> CheckReport:
+    """Validate a machine (``machinedsl check``): its tree and error terms, as the command prints them."""
+    from machinedsl.describe import CheckReport
+
+    return CheckReport(load(machine))
+
+
+def fmt(source: str | os.PathLike) -> str:
+    """A machine file's text in canonical layout, every comment kept (``machinedsl fmt``); ``source`` is a path or
+    machine text."""
+    from machinedsl.language import read_source
+    from machinedsl.language.format import format_machine
+
+    if isinstance(source, str) and _is_text(source):
+        return format_machine(source)
+    return format_machine(read_source(source), str(source))
+
+
+def derive(machine: Machine | str | os.PathLike, frame: str = "workpiece", expand: bool = False) -> DeriveReport:
+    """The closed-form first-order error of the tool relative to the workpiece (``machinedsl derive``), in the
+    ``frame`` "workpiece" or "tool"; ``expand``: each term replaced by its models (in the model parameters)."""
+    from machinedsl.kinematics.derive import derive as derive_machine
+    from machinedsl.kinematics.derive import pose_jacobian, tw_matrices
+    from machinedsl.results import DeriveReport
+
+    if frame not in ("workpiece", "tool"):
+        raise MachineDSLError(f"frame {frame!r}: the error is expressed in the workpiece or the tool frame")
+    machine = load(machine)
+    derivation = derive_machine(machine, frame)
+    error = derivation.error_in_parameters() if expand else derivation.error
+    return DeriveReport(machine, frame, tuple(error), derivation, pose_jacobian(machine),
+                        tw_matrices(machine) if frame == "tool" else None, expand)
+
+
+def models() -> ModelsReport:
+    """The installed error-term models and what their values mean (``machinedsl models``)."""
+    from importlib.metadata import entry_points
+
+    from machinedsl.results import ModelsReport
+    from machinedsl.terms import GROUP, available_models
+
+    origin = {ep.name: ep.value for ep in entry_points(group=GROUP)}
+    return ModelsReport(tuple({"name": name, "signature": m.signature, "summary": m.summary, "values": m.meaning,
+                               "keywords": list(m.keywords) + ["of"], "plugin": origin.get(name, "built-in")}
+                              for name, m in sorted(available_models().items())))
+
+
+# --- measurements made up -----------------------------------------------------------------------------------------
+
+def plans() -> dict:
+    """The measurement plans ``simulate`` knows, by name (objects with ``name`` and ``help``)."""
+    from machinedsl.measure.simulate import PLAN_REGISTRY
+
+    return dict(PLAN_REGISTRY)
+
+
+def simulate(machine: Machine | str | os.PathLike, plan: str = "grid", noise: float = 1.0, seed: int = 0, *,
+             points: int | None = None, runs: int = 5, duration: float = 3600.0, axis: str | None = None,
+             radius: float | None = None, registered: bool = False) -> SimulateReport:
+    """Virtual measurements of a machine whose values are known (``machinedsl simulate``): the exact error chain,
+    an unknown instrument offset per line and component (none if ``registered``), Gaussian noise of ``noise`` µm
+    (µrad for angles). ``plan``: grid, random, iso230-2, diagonals, circles, runs (``machinedsl simulate --help``)."""
+    from machinedsl.measure.simulate import PLAN_REGISTRY, PlanOptions, simulate_csv
+    from machinedsl.results import SimulateReport
+
+    machine = load(machine)
+    if plan not in PLAN_REGISTRY:
+        raise MachineDSLError(f"unknown plan {plan!r} — one of {', '.join(PLAN_REGISTRY)}")
+    options = PlanOptions(points=points, runs=runs, duration=duration, axis=axis, radius=radius, registered=registered)
+    text = simulate_csv(machine, plan, noise, seed, options, truth_name=machine.path)
+    n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
+    return SimulateReport(text, n, plan, noise, seed)
+
+
+# --- code and compensation ----------------------------------------------------------------------------------------
+
+def targets() -> dict:
+    """The installed code targets by name (objects with ``name``, ``summary``, ``files``, ``Options``)."""
+    from machinedsl.targets import available_targets
+
+    return available_targets()
+
+
+def gen(machine: Machine | str | os.PathLike, target: str, options: Any = None, **settings: Any) -> GenReport:
+    """Compensation code for ``target`` (``machinedsl gen``): the target's options as an ``Options`` object or as
+    keywords (the fields of ``machinedsl.targets()[target].Options``: ``runtime_params=True``, ``float32=True``,
+    ``values={...}``, ...). Returns the files as text; ``GenReport.write(folder)`` writes them."""
+    from machinedsl.results import GenReport
+
+    found = targets()
+    if target not in found:
+        raise MachineDSLError(f"unknown target {target!r} — installed: {', '.join(found)}")
+    chosen = found[target]
+    if options is None:
+        try:
+            options = chosen.Options(**settings)
+        except TypeError:
+            import dataclasses
+
+            names = ", ".join(f.name for f in dataclasses.fields(chosen.Options))
+            raise MachineDSLError(f"target {target} takes the options {names}, not "
+                                  f"{', '.join(sorted(settings))}") from None
+    machine = load(machine)
+    return GenReport(machine, target, dict(chosen.render(machine, options)))
+
+
+def _values(machine: Machine, values: Mapping[str, float] | str | os.PathLike | None, need_all: bool) -> dict:
+    """Error-parameter values by symbol: a mapping, or a JSON file of one; with ``need_all`` every free parameter
+    must have one (here or in the file)."""
+    from machinedsl.compensate.values import load_values, missing_parameters
+
+    given = dict(values) if isinstance(values, Mapping) else load_values(machine, values)
+    if need_all:
+        missing = missing_parameters(machine, given)
+        if missing:
+            raise MachineDSLError(f"{len(missing)} error parameters of {machine.name} have no value (e.g. {missing[0]}): "
+                                  "fit the machine first (machinedsl fit FILE DATA -o FITTED.machine) or give --values")
+    return given
+
+
+def _table(data: Any, columns: Sequence[str] | None = None, label_columns: tuple[str, ...] = (), empty: bool = False):
+    """A numeric table (``measure.table.Table``) and its name, from a path, CSV text or in-memory columns."""
+    from machinedsl.measure.table import parse_table, read_table, table_from_columns
+
+    if isinstance(data, str) and ("\n" in data or "\r" in data):
+        return parse_table(data, "<text>", label_columns, empty), "<text>"
+    if isinstance(data, (str, os.PathLike)):
+        return read_table(data, label_columns, empty), str(data)
+    found = _columns_of(data, columns)
+    if found is None:
+        raise MachineDSLError(f"a table is a path, CSV text, columns or a DataFrame, not {type(data).__name__}")
+    return table_from_columns(found[0], found[1], label_columns, empty), found[1]
+
+
+def compensate_points(machine: Machine | str | os.PathLike, points: Any, values: Any = None, *,
+                      orientation: bool = False, model: str = "exact", single_step: bool = False,
+                      inverse_errors: bool = False, columns: Sequence[str] | None = None) -> PointsReport:
+    """Corrected axis commands for intended positions (``machinedsl compensate --points``): ``points`` a path, CSV
+    text or columns (axis columns, optional ``dir_<AXIS>``, ``t``, params). By default the position through the
+    linear axes; ``orientation``: position and orientation over all axes; ``inverse_errors``: seed 001's inverse
+    error matrices (eq. 11). ``values``: error-parameter values (a mapping or a JSON file) over the file's."""
+    from machinedsl.results import PointsReport
+
+    machine = load(machine)
+    given = _values(machine, values, need_all=True)
+    table, name = _table(points, columns)
+    if inverse_errors:
+        from machinedsl.compensate.robot import inverse_error_points_table
+
+        done = inverse_error_points_table(machine, table, name, given)
+        r = done.correction
+        import numpy as np
+
+        before, after = (np.linalg.norm(e[:, :3], axis=-1) for e in (r.error_before, r.error_after))
+        return PointsReport(dict(r.commanded), before, after, done.text, done.summary, r)
+    from machinedsl.compensate.points import compensate_points_table
+
+    done = compensate_points_table(machine, table, name, given, "orientation" if orientation else "position", model,
+                                   single_step)
+    r = done.correction
+    return PointsReport(dict(r.commands), r.before_um, r.after_um, done.text, done.summary, r)
+
+
+def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.PathLike, values: Any = None, *,
+                     tol: float = 0.5, model: str = "exact", orientation: bool = False,
+                     start: Mapping[str, float] | None = None, g28: Mapping[str, float] | None = None,
+                     output: str | os.PathLike | None = None, force: bool = False) -> GcodeReport:
+    """A G-code program with every move replaced by straight moves to corrected targets, within ``tol`` µm
+    (``machinedsl compensate --gcode``). ``program``: a path or the program's text; ``start``, ``g28``: axis
+    positions (mm, degrees) at the start and of G28. With ``output`` the program is streamed into that file
+    (memory does not grow with it) and ``GcodeReport.text`` is None."""
+    from machinedsl.compensate.gcode import compensate_gcode_file, compensate_program
+    from machinedsl.results import GcodeReport
+
+    if not tol > 0:
+        raise MachineDSLError("--tol must be positive (um)")
+    machine = load(machine)
+    given = _values(machine, values, need_all=True)
+    mode = "orientation" if orientation else "position"
+    if output is not None:
+        summary: dict = {}
+        compensate_gcode_file(machine, program, output, given, tol_um=tol, model=model, force=force, mode=mode,
+                              start=start, g28=g28, summary=summary)
+        return GcodeReport(None, summary["moves"], summary["segments"], summary["largest_correction_um"], tol,
+                           str(output))
+    if isinstance(program, str) and ("\n" in program or "\r" in program):
+        text, path = program, "<program>"
+    else:
+        from machinedsl.io import read_text
+
+        text, path = read_text(program, "G-code program"), str(program)
+    out, summary = compensate_program(machine, text, given, tol, model, path, mode, start, g28)
+    return GcodeReport(out, summary["moves"], summary["segments"], summary["largest_correction_um"], tol)
+
+
+def iso230_2(data: Any, axis: str, component: str | None = None, run_column: str = "run", *,
+             columns: Sequence[str] | None = None) -> Iso2302Report:
+    """ISO 230-2:2014 positioning statistics of one axis from bidirectional runs (``machinedsl iso230-2``):
+    ``data`` a path, CSV text or columns with the axis column (targets), the deviation ``component`` (default
+    ex/ey/ez/ea/eb/ec after the axis letter), optionally ``dir_<AXIS>`` and a run column."""
+    from machinedsl.compensate.iso230_2 import COMPONENT_OF_AXIS, from_table
+    from machinedsl.measure.columns import LABELS
+    from machinedsl.results import Iso2302Report
+
+    table, name = _table(data, columns, tuple(dict.fromkeys((*LABELS, run_column))), empty=True)
+    component = component or COMPONENT_OF_AXIS.get(axis.upper(), "ex")
+    return Iso2302Report.of(from_table(table, name, axis, component, run_column), axis, component)
+
+
+def sensitivity(machine: Machine | str | os.PathLike, values: Any = None, over: Any = None,
+                grid: int | None = None) -> SensitivityReport:
+    """The influence Δ = ∂E/∂u · u of every error parameter over the workspace (``machinedsl sensitivity``), ranked:
+    over a grid of ``grid`` points per axis (default: about 20 000 points) or the points ``over`` (a path, CSV text
+    or columns). ``values``: a mapping or JSON file; a parameter without a value gets a typical magnitude."""
+    from machinedsl.compensate.sensitivity import default_grid_size, influences
+    from machinedsl.results import SensitivityReport
+
+    machine = load(machine)
+    given = _values(machine, values, need_all=False)
+    if grid is not None and not 2 <= grid <= 50:
+        raise MachineDSLError("--grid must be between 2 and 50")
+    inputs = None
+    if over is not None:
+        table, name = _table(over)
+        allowed = set(machine.axis_names) | {f"dir_{a}" for a in machine.axis_names} | {"t"} | {p.name for p in machine.params}
+        missing = [a for a in machine.axis_names if a not in table.columns]
+        if missing or table.n_rows == 0:
+            raise MachineDSLError(f"{name}: needs rows and a column for every axis (missing: {', '.join(missing)})")
+        inputs = {k: v for k, v in table.columns.items() if k in allowed}
+    grid = grid or default_grid_size(machine)
+    rows = influences(machine, given, inputs, grid)
+    n_points = len(next(iter(inputs.values()))) if inputs else grid ** len(machine.axis_names)
+    return SensitivityReport.of(machine, rows, n_points)
+
+
+def identify_axis(points: str | os.PathLike, joint: str, machine: Machine | str | os.PathLike,
+                  reflector: Sequence[float] = (0.0, 0.0, 0.0), bootstrap: int = 200, seed: int = 0,
+                  tolerance_depth: float | None = None) -> IdentifyAxisReport:
+    """A rotary joint's location errors from the points of a reflector measured while it turns (``machinedsl
+    identify-axis``, seed 001): circle fit, errors with bootstrap 1σ; ``tolerance_depth`` (length unit) adds the
+    bore's perpendicularity/parallelism tolerance."""
+    from machinedsl.identify.circle import as_json, format_statements, read_axis_points
+    from machinedsl.identify.circle import identify_axis as identify
+    from machinedsl.identify.tolerancing import identified_tolerance
+    from machinedsl.results import IdentifyAxisReport
+
+    if bootstrap < 2:
+        raise MachineDSLError("--bootstrap needs at least 2 samples")
+    machine = load(machine)
+    if joint not in machine.axis_names:
+        raise MachineDSLError(f"--joint {joint}: not an axis of {machine.name} (axes: {', '.join(machine.axis_names)})")
+    inputs, measured = read_axis_points(points, machine)
+    if tolerance_depth is not None and not tolerance_depth > 0:
+        raise MachineDSLError("--tolerance-depth must be a positive length")
+    result = identify(machine, joint, inputs, measured, tuple(reflector), n_boot=bootstrap, seed=seed)
+    data = as_json(result)
+    extra: tuple[str, ...] = ()
+    if tolerance_depth is not None:
+        u = machine.units
+        tol = identified_tolerance(result, machine, tolerance_depth)
+        data["tolerance"] = {"depth": tol.depth, "theta_rad": tol.theta, "delta": tol.delta, "mu_rad": tol.mu,
+                             "position": list(tol.position), "unit": u.length}
+        extra = (f"tolerance (seed 001 eq. 8, 20) over depth l = {tol.depth:g} {u.length}: perpendicularity/parallelism "
+                 f"delta = {tol.delta:.4f} {u.length}; position x, y, z = "
+                 + ", ".join(f"{v:.4f}" for v in tol.position) + f" {u.length}",)
+    return IdentifyAxisReport(joint, format_statements(result, str(points), extra), data, tuple(result.warnings), result)
+
+
+def report(machine: Machine | str | os.PathLike, data: Any, history: Sequence[Any] = (), title: str = "",
+           progress=None) -> ReportPage:
+    """One self-contained HTML page of the fit and diagnosis (``machinedsl report``); ``history``: the loop's
+    earlier models, oldest first, each fitted to the same data."""
+    from machinedsl.identify.diagnose import diagnose as diagnose_measurements
+    from machinedsl.identify.report import history_steps, render_report
+    from machinedsl.results import DiagnoseReport, ReportPage
+
+    machine = load(machine)
+    meas = read_measurements(data, machine)
+    d = diagnose_measurements(machine, meas, progress=progress)
+    earlier = [load(m) for m in history]
+    steps = history_steps(earlier, lambda m: read_measurements(data, m), d.fit) if earlier else []
+    return ReportPage(render_report(d, title, history=steps), DiagnoseReport.of(d, _original(machine)))
+
+
+def demo(out: str | os.PathLike = "demo", force: bool = False, say=print) -> dict:
+    """The whole loop on the bundled example into folder ``out`` (``machinedsl demo``); ``say`` gets the narration
+    line by line. Returns the steps' results."""
+    from machinedsl.identify.demo import run_demo
+
+    return run_demo(Path(out), force, say=say)
+
+
+# --- robots -------------------------------------------------------------------------------------------------------
+
+def import_urdf(urdf: str | os.PathLike, tool: str, base: str | None = None,
+                tool_point: Sequence[float] = (0.0, 0.0, 0.0), errors: str = "none", name: str = "<urdf>") -> UrdfImport:
+    """The serial chain of a URDF from ``base`` (default: its root link) to ``tool`` as a machine (``machinedsl
+    import-urdf``): ``tool_point`` in the tool link's frame (mm); ``errors`` "none" or "location" (every joint's
+    meaningful location errors). ``name`` names the machine text in messages (the file it will be written to)."""
+    from machinedsl.results import UrdfImport
+    from machinedsl.robots.to_machine import urdf_machine
+    from machinedsl.robots.urdf import read_chain
+
+    chain = read_chain(str(urdf), tool, base)
+    text, names = urdf_machine(chain, tuple(tool_point), errors, str(urdf))
+    machine = parse_machine(text, str(name))  # what is written must be a valid machine
+    return UrdfImport(text, machine, chain.base, chain.tool, tuple(names.mangled()))
+
+
+def export_urdf(fitted: Machine | str | os.PathLike, urdf: str | os.PathLike) -> UrdfExport:
+    """A fitted machine made by ``import_urdf`` folded back into its URDF (``machinedsl export-urdf``)."""
+    from machinedsl.results import UrdfExport
+    from machinedsl.robots.export import export_urdf as export
+
+    result = export(load(fitted), str(urdf))
+    return UrdfExport(result.text, tuple(result.changed), result.registration, result.tool_point,
+                      tuple(result.not_exported))

@@ -15,6 +15,7 @@ import html
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -306,3 +307,463 @@ class DiagnoseReport(_Notebook):
                            tuple((s.candidate.label, s.p_value, s.delta_bic, s.rms_after) for s in others)))
         title = f"diagnosis of {d.fit.machine.name} against {d.fit.problem.meas.path}"
         return _Shown(title, tuple(lines), tuple(tables), self.plot(), "candidates")
+
+
+# --- derive -------------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class DeriveReport(_Notebook):
+    """The closed-form first-order error (``machinedsl derive --format json`` is ``to_dict()``).
+
+    ``error``: six sympy expressions ex, ey, ez (µm), ea, eb, ec (µrad) in the axis positions, params and the error
+    terms (with ``expand``: the terms' model parameters); ``frame``: workpiece or tool. ``derivation``: the
+    kinematics' own object (``term_values``, ``columns``, ``nominal``); ``jacobian``: the 6 × n pose Jacobian
+    (dx, dy, dz in the length unit, wx, wy, wz in rad, per unit of each axis); ``tw``: seed 000's TW matrices
+    per body (``frame="tool"`` only)."""
+
+    machine: Machine = field(repr=False)
+    frame: str
+    error: tuple = field(repr=False)
+    derivation: Any = field(repr=False)
+    jacobian: Any = field(repr=False)
+    tw: dict | None = field(default=None, repr=False)
+    expand: bool = False
+
+    def to_dict(self) -> dict:
+        from machinedsl.kinematics.derive import COMPONENT_NAMES
+
+        m, d = self.machine, self.derivation
+        out = {
+            "machine": m.name,
+            "frame": self.frame,
+            "units": {"position_error": "um", "orientation_error": "urad", "length": m.units.length,
+                      "angle": m.units.angle, "terms": {"translational": m.units.error, "rotational": m.units.tilt}},
+            "inputs": list(m.inputs),
+            "error": {name: str(e) for name, e in zip(COMPONENT_NAMES, self.error)},
+            "terms": {name: str(v) for name, v in d.term_values.items()},
+            "columns": {name: [str(c) for c in col] for name, col in d.columns.items()},
+            "nominal": {"position": [str(d.nominal[i, 3]) for i in range(3)], "rotation": _strings(d.nominal[:3, :3])},
+            "pose_jacobian": {"axes": list(m.axis_names), "rows": ["dx", "dy", "dz", "wx", "wy", "wz"],
+                              "matrix": _strings(self.jacobian)},
+        }
+        if self.tw is not None:
+            out["tw"] = {body: _strings(t) for body, t in self.tw.items()}
+        return out
+
+    def latex_lines(self) -> list[str]:
+        """``derive --format latex``."""
+        import sympy as sp
+
+        from machinedsl.kinematics.derive import COMPONENT_NAMES
+
+        out = [f"e_{name[1]} = {sp.latex(e)} \\\\" for name, e in zip(COMPONENT_NAMES, self.error)]
+        out += [f"TW[M_{{{body}}}^t] = {sp.latex(t)} \\\\" for body, t in (self.tw or {}).items()]
+        return out
+
+    def lines(self) -> list[str]:
+        """``derive`` (text)."""
+        from machinedsl.kinematics.derive import COMPONENT_NAMES
+
+        m, d = self.machine, self.derivation
+        frame = "workpiece frame" if self.frame == "workpiece" else "tool frame"
+        out = [f"{m.name}: first-order error of the tool relative to the workpiece, {frame}",
+               f"  position error ex, ey, ez in um; orientation error ea, eb, ec in urad; axis positions in "
+               f"{m.units.length} / {m.units.angle}; terms in {m.units.error} / {m.units.tilt}", ""]
+        out += [f"{name} = {e}" for name, e in zip(COMPONENT_NAMES, self.error)]
+        if not self.expand:
+            out += ["", "terms:"] + [f"  {name} = {value}" for name, value in d.term_values.items()]
+        out += ["", "nominal tool position in the workpiece frame:"]
+        out += [f"  {axis} = {value}" for axis, value in zip("xyz", d.nominal[:3, 3])]
+        if self.tw is not None:
+            out += ["", "TW matrices (differential motion of each body's frame -> tool frame, seed 000 eq. 2):"]
+            out += [f"  TW[{body}] = {t.tolist()}" for body, t in self.tw.items()]
+        return out
+
+    def _shown(self) -> _Shown:
+        from machinedsl.kinematics.derive import COMPONENT_NAMES
+
+        rows = tuple((name, str(e)) for name, e in zip(COMPONENT_NAMES, self.error))
+        return _Shown(f"{self.machine.name}: first-order error, {self.frame} frame",
+                      ("ex, ey, ez in um; ea, eb, ec in urad",), (("error", ("component", "expression"), rows),),
+                      None, "")
+
+
+def _strings(matrix) -> list[list[str]]:
+    return [[str(matrix[i, j]) for j in range(matrix.cols)] for i in range(matrix.rows)]
+
+
+# --- simulate -----------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SimulateReport(_Notebook):
+    """Virtual measurements (``machinedsl simulate``): ``text`` is the CSV, ``n_rows`` its data rows; ``plan``,
+    ``noise`` (µm, µrad for angles), ``seed`` as asked. ``measurements(machine)`` reads it for a model."""
+
+    text: str = field(repr=False)
+    n_rows: int
+    plan: str
+    noise: float
+    seed: int
+
+    def measurements(self, machine):
+        """The data read for ``machine`` (a model to fit), as ``read_measurements`` would."""
+        from machinedsl.api import read_measurements
+
+        return read_measurements(self.text, machine, name=f"<simulated {self.plan}>")
+
+    def write(self, path, force: bool = False) -> str:
+        from machinedsl.io import atomic_write
+
+        atomic_write(path, self.text, force)
+        return f"wrote {path}: {self.n_rows} rows, plan {self.plan}, noise {self.noise:g} um, seed {self.seed}"
+
+    def _shown(self) -> _Shown:
+        head = tuple(line for line in self.text.splitlines()[:8])
+        return _Shown(f"simulated {self.plan}: {self.n_rows} rows, noise {self.noise:g} um, seed {self.seed}", head,
+                      (), None, "")
+
+
+# --- gen ----------------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class GenReport(_Notebook):
+    """Generated files (``machinedsl gen``): ``files`` maps each file name to its text; ``target`` the target's
+    name. ``write(folder)`` writes them all (nothing if any would be overwritten without ``force``)."""
+
+    machine: Machine = field(repr=False)
+    target: str
+    files: dict = field(repr=False)
+
+    def write(self, folder, force: bool = False) -> list[str]:
+        from machinedsl.io import atomic_write, check_writable
+
+        folder = Path(folder)
+        _check_name_lengths(self.machine, folder, self.files)
+        for name in sorted(self.files):
+            check_writable(folder / name, force)  # refuse before writing anything
+        return [str(atomic_write(folder / name, self.files[name], force=force)) for name in sorted(self.files)]
+
+    def _shown(self) -> _Shown:
+        rows = tuple((name, text.count("\n")) for name, text in sorted(self.files.items()))
+        return _Shown(f"{self.machine.name}: target {self.target}", (), (("files", ("file", "lines"), rows),), None, "")
+
+
+def _check_name_lengths(machine: Machine, folder: Path, names) -> None:
+    """Refuse, at the machine's name, file names longer than the file system takes (255 bytes here), before
+    anything is written: a long machine name is kept as it is (it is also the prefix of every identifier)."""
+    import os
+
+    from machinedsl.errors import Diagnostic, Location, MachineFileError
+
+    try:
+        limit = os.pathconf(folder if folder.is_dir() else ".", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    longest = max(names, key=lambda n: len(n.encode("utf-8")), default="")
+    if len(longest.encode("utf-8")) > limit:
+        at = machine.source.find(f"machine {machine.name}")
+        line = machine.source.count("\n", 0, at) + 1 if at >= 0 else 1
+        column = at - machine.source.rfind("\n", 0, at) + len("machine ") if at >= 0 else 1
+        raise MachineFileError([Diagnostic(Location(machine.path, line, column),
+                                           f"the machine name is {len(machine.name)} characters: the file "
+                                           f"{longest[:40]}... would be longer than the {limit} bytes a file name "
+                                           "can have here — shorten the machine name")])
+
+
+# --- iso230-2, sensitivity ----------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Iso2302Report(_Notebook):
+    """ISO 230-2:2014 statistics of one axis (``machinedsl iso230-2 --json`` is ``to_dict()``): ``A``, ``R``,
+    ``B``, ``E``, ``M`` and their per-direction values in the deviation's unit (µm for a linear axis); per target
+    ``positions`` (axis unit), ``mean_up``, ``mean_down``, ``s_up``, ``s_down``."""
+
+    axis: str
+    component: str
+    A: float
+    R: float
+    B: float
+    E: float
+    M: float
+    positions: np.ndarray
+    mean_up: np.ndarray
+    mean_down: np.ndarray
+    s_up: np.ndarray
+    s_down: np.ndarray
+    detail: Any = field(repr=False)
+
+    @staticmethod
+    def of(result, axis: str, component: str) -> Iso2302Report:
+        t = result.targets
+        return Iso2302Report(axis, component, result.A, result.R, result.B, result.E, result.M,
+                             *(np.array([getattr(x, k) for x in t], dtype=float)
+                               for k in ("position", "mean_up", "mean_down", "s_up", "s_down")), result)
+
+    def to_dict(self) -> dict:
+        return self.detail.as_dict()
+
+    def lines(self) -> list[str]:
+        from machinedsl.compensate.iso230_2 import KEYS
+
+        r = self.detail
+        out = [f"ISO 230-2:2014, axis {self.axis}, deviation {self.component}, {len(r.targets)} targets",
+               f"  {'target':>10} {'x_up':>8} {'x_down':>8} {'s_up':>7} {'s_down':>7} {'B_i':>8} {'R_i':>7}"]
+        out += [f"  {t.position:10.3f} {t.mean_up:8.3f} {t.mean_down:8.3f} {t.s_up:7.3f} {t.s_down:7.3f} "
+                f"{t.B:8.3f} {t.R:7.3f}" for t in r.targets]
+        out.append("  " + "  ".join(f"{k} = {getattr(r, k):.3f}" for k in KEYS))
+        return out
+
+    def write_plot(self, path, unit: str = "um", position_unit: str = "mm") -> None:
+        """The ISO 230-2 chart as a PNG file."""
+        from machinedsl.compensate.iso230_2 import plot
+
+        plot(self.detail, path, self.axis, unit, position_unit)
+
+    def plot(self) -> bytes:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / "iso230_2.png"
+            self.write_plot(path)
+            return path.read_bytes()
+
+    def _shown(self) -> _Shown:
+        from machinedsl.compensate.iso230_2 import KEYS
+
+        r = self.detail
+        rows = tuple((t.position, t.mean_up, t.mean_down, t.s_up, t.s_down, t.B, t.R) for t in r.targets)
+        return _Shown(f"ISO 230-2, axis {self.axis}, deviation {self.component}",
+                      ("  ".join(f"{k} = {getattr(r, k):.3f}" for k in KEYS),),
+                      (("targets", ("target", "x_up", "x_down", "s_up", "s_down", "B_i", "R_i"), rows),), self.plot(),
+                      "ISO 230-2 chart")
+
+
+@dataclass(frozen=True)
+class SensitivityReport(_Notebook):
+    """The influence Δ = ∂E/∂u · u of every error parameter over ``n_points`` points (``machinedsl sensitivity
+    --json`` is ``to_dict()``), ranked by the largest position influence: per parameter ``symbols``, ``values``
+    (its unit), ``max_position`` (µm), ``max_orientation`` (µrad), ``max`` ((P, 6): largest |Δ| of ex, ey, ez in µm
+    and ea, eb, ec in µrad)."""
+
+    machine: Machine = field(repr=False)
+    n_points: int
+    symbols: tuple[str, ...]
+    values: np.ndarray
+    max_position: np.ndarray
+    max_orientation: np.ndarray
+    max: np.ndarray
+    rows: tuple = field(repr=False)
+
+    @staticmethod
+    def of(machine: Machine, rows: list, n_points: int) -> SensitivityReport:
+        return SensitivityReport(machine, n_points, tuple(r.symbol for r in rows),
+                                 np.array([r.value for r in rows], dtype=float),
+                                 np.array([r.max_position for r in rows], dtype=float),
+                                 np.array([r.max_orientation for r in rows], dtype=float),
+                                 np.array([r.max for r in rows], dtype=float).reshape(len(rows), 6), tuple(rows))
+
+    def to_dict(self) -> dict:
+        from machinedsl.compensate.sensitivity import as_json
+
+        return as_json(self.machine, list(self.rows), self.n_points)
+
+    def lines(self, top: int = 0) -> list[str]:
+        shown = self.rows[:top] if top > 0 else self.rows
+        out = [f"{self.machine.name}: influence Δ = ∂E/∂u · u over {self.n_points} points, ranked by max |Δ position|",
+               "  max |Δ| per component (ex ey ez um, ea eb ec urad); source: file/given value, or typical = "
+               "a value making the term peak at 10 um / 10 urad",
+               f"  {'rank':>4} {'parameter':<14} {'value':>11} {'unit':<10} {'source':<8} {'|dpos|':>8} {'|drot|':>8}  "
+               + " ".join(f"{c:>7}" for c in ("ex", "ey", "ez", "ea", "eb", "ec"))]
+        for rank, r in enumerate(shown, start=1):
+            out.append(f"  {rank:>4} {r.symbol:<14} {r.value:>11.4g} {r.unit:<10} {r.source:<8} {r.max_position:8.3f} "
+                       f"{r.max_orientation:8.3f}  " + " ".join(f"{v:7.3f}" for v in r.max)
+                       + ("  (nonlinear model: linearised, not an error size)" if not r.linear else ""))
+        return out
+
+    def write_plot(self, path) -> None:
+        """A bar chart of the largest influences as a PNG file."""
+        from machinedsl.compensate.sensitivity import plot
+
+        plot(list(self.rows), path, f"{self.machine.name}: influence of each error parameter over {self.n_points} points")
+
+    def _shown(self) -> _Shown:
+        rows = tuple((r.symbol, r.value, r.unit, r.source, r.max_position, r.max_orientation) for r in self.rows[:30])
+        return _Shown(f"{self.machine.name}: influence of each error parameter over {self.n_points} points", (),
+                      (("largest influences", ("parameter", "value", "unit", "source", "|dpos| um", "|drot| urad"),
+                        rows),), None, "")
+
+
+# --- compensation -------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PointsReport(_Notebook):
+    """Corrected commands for intended positions (``machinedsl compensate --points``): ``commands`` by axis (the
+    machine's units); ``before_um`` / ``after_um``: position-error norm per point at the intended and at the
+    corrected commands (µm; for the inverse-error method, of the targets). ``text``: the output CSV (every input
+    column and comment kept); ``summary``: what the command prints."""
+
+    commands: dict = field(repr=False)
+    before_um: np.ndarray
+    after_um: np.ndarray
+    text: str = field(repr=False)
+    summary: tuple[str, ...]
+    detail: Any = field(repr=False)
+
+    def write(self, path, force: bool = False) -> str:
+        from machinedsl.io import atomic_write
+
+        atomic_write(path, self.text, force)
+        return f"wrote {path}"
+
+    def lines(self) -> list[str]:
+        return list(self.summary)
+
+    def _shown(self) -> _Shown:
+        axes = list(self.commands)
+        rows = tuple(tuple(float(self.commands[a][k]) for a in axes) + (float(self.before_um[k]), float(self.after_um[k]))
+                     for k in range(min(len(self.before_um), 20)))
+        return _Shown("corrected commands", self.summary, (("first points", (*axes, "before (um)", "after (um)"), rows),),
+                      None, "")
+
+
+@dataclass(frozen=True)
+class GcodeReport(_Notebook):
+    """A compensated G-code program (``machinedsl compensate --gcode``): ``text`` (None when it was streamed into
+    ``output``), ``moves`` and ``segments`` (straight moves written), ``largest_correction_um`` (µm), ``tol_um``."""
+
+    text: str | None = field(repr=False)
+    moves: int
+    segments: int
+    largest_correction_um: float
+    tol_um: float
+    output: str | None = None
+
+    def write(self, path, force: bool = False) -> str:
+        from machinedsl.io import atomic_write
+
+        atomic_write(path, self.text, force)
+        return f"wrote {path}"
+
+    def lines(self) -> list[str]:
+        out = [f"{self.moves} moves -> {self.segments} straight moves within {self.tol_um:g} um "
+               f"(largest correction {self.largest_correction_um:.2f} um)"]
+        return out + ([f"wrote {self.output}"] if self.output else [])
+
+    def _shown(self) -> _Shown:
+        return _Shown("compensated G-code", tuple(self.lines()), (), None, "")
+
+
+# --- small ones ---------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ModelsReport(_Notebook):
+    """The installed error-term models (``machinedsl models --json`` is ``to_dict()``: a list, as the command has
+    always printed, one ``{name, signature, summary, values, keywords, plugin}`` per model)."""
+
+    rows: tuple = field(repr=False)
+
+    def to_dict(self) -> list:
+        return [dict(r) for r in self.rows]
+
+    def lines(self) -> list[str]:
+        out = [f"error-term models ({len(self.rows)} installed; every model also takes of=AXIS):", ""]
+        for row in self.rows:
+            out += [f"  {row['signature']:<34} {row['summary']}", f"  {'':<34} values: {row['values']}",
+                    f"  {'':<34} from:   {row['plugin']}", ""]
+        return out
+
+    def _shown(self) -> _Shown:
+        rows = tuple((r["signature"], r["summary"], r["values"], r["plugin"]) for r in self.rows)
+        return _Shown("error-term models", (), (("models", ("model", "summary", "values", "from"), rows),), None, "")
+
+
+@dataclass(frozen=True)
+class IdentifyAxisReport(_Notebook):
+    """A rotary joint's location errors from a measured circle (``machinedsl identify-axis --json`` is
+    ``to_dict()``); ``statements``: the DSL statements to paste; ``detail``: the circle fit itself."""
+
+    joint: str
+    statements: str = field(repr=False)
+    data: dict = field(repr=False)
+    warnings: tuple[str, ...]
+    detail: Any = field(repr=False)
+
+    def to_dict(self) -> dict:
+        return self.data
+
+    def _shown(self) -> _Shown:
+        return _Shown(f"identify-axis {self.joint}", tuple(self.statements.splitlines()), (), None, "")
+
+
+@dataclass(frozen=True)
+class ReportPage(_Notebook):
+    """The HTML report (``machinedsl report``): ``html`` the self-contained page, ``diagnosis`` what it shows."""
+
+    html: str = field(repr=False)
+    diagnosis: DiagnoseReport = field(repr=False)
+
+    def write(self, path, force: bool = False) -> str:
+        from machinedsl.io import atomic_write
+
+        atomic_write(path, self.html, force)
+        d = self.diagnosis
+        return f"wrote {path}: {d.verdict}; rms {d.rms:.3g} um, noise {d.noise:.3g} um"
+
+    def _shown(self) -> _Shown:
+        return self.diagnosis._shown()
+
+
+# --- robots -------------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class UrdfImport(_Notebook):
+    """A robot's URDF chain as a machine (``machinedsl import-urdf``): ``text`` the ``.machine`` file, ``machine``
+    it parsed, ``base`` / ``tool`` the chain's end links, ``mangled`` the (URDF name, machine name) pairs renamed."""
+
+    text: str = field(repr=False)
+    machine: Machine = field(repr=False)
+    base: str
+    tool: str
+    mangled: tuple[tuple[str, str], ...]
+
+    def lines(self) -> list[str]:
+        m = self.machine
+        out = [f"name: URDF '{u}' -> {n}" for u, n in self.mangled
+               if n in m.axis_names or any(j.body == n for j in m.joints)]
+        return out + [f"{self.base} -> {self.tool}: {len(m.axis_names)} axes ({', '.join(m.axis_names)}), "
+                      f"{len(m.terms)} error terms"]
+
+    def _shown(self) -> _Shown:
+        return _Shown(f"{self.base} -> {self.tool}", tuple(self.lines()), (), None, "")
+
+
+@dataclass(frozen=True)
+class UrdfExport(_Notebook):
+    """A fitted robot's location errors folded into its URDF (``machinedsl export-urdf``): ``text`` the URDF,
+    ``changed`` the joints whose origins were rewritten, ``registration`` (4 × 4, length unit) the base link's
+    placement in the instrument frame and ``tool_point`` the tool point in the tool link (neither is in a URDF),
+    ``not_exported`` the motion errors a URDF cannot hold."""
+
+    text: str = field(repr=False)
+    changed: tuple[str, ...]
+    registration: np.ndarray
+    tool_point: np.ndarray
+    not_exported: tuple[str, ...]
+
+    def lines(self) -> list[str]:
+        out = [f"origins rewritten: {', '.join(self.changed) or 'none'}",
+               f"base registration (instrument -> base link, not in the URDF): {_pose(self.registration)}",
+               f"tool point (tool link -> point, not in the URDF): {_pose(self.tool_point)}"]
+        if self.not_exported:
+            out.append(f"not exported (motion errors, which a URDF cannot hold): {', '.join(self.not_exported)}")
+        return out
+
+    def _shown(self) -> _Shown:
+        return _Shown("URDF export", tuple(self.lines()), (), None, "")
+
+
+def _pose(t: np.ndarray) -> str:
+    from machinedsl.robots.export import rpy_of
+
+    rpy = ", ".join(f"{np.degrees(a):.6g}" for a in rpy_of(t[:3, :3]))
+    return f"xyz ({', '.join(f'{v:.6g}' for v in t[:3, 3])}) mm, rpy ({rpy}) deg"

@@ -179,3 +179,99 @@ def test_results_show_tables_and_their_plot(files):
     assert "verdict: missing effect" in html and "errors { EC0X = const }" in html and "<img" in html
     e = machinedsl.evaluate(fit.machine, files["test"])
     assert "| data | values | rms | rms nominal |" in e._repr_markdown_()
+
+
+# --- the other commands with --json -------------------------------------------------------------------------------
+
+MACHINES = Path(__file__).resolve().parent.parent / "machines"
+
+
+@pytest.mark.parametrize("frame", ["workpiece", "tool"])
+def test_derive_json_is_to_dict(capsys, frame):
+    out = _json(capsys, "derive", str(MACHINES / "vmc3.machine"), "--format", "json", "--frame", frame)
+    report = machinedsl.derive(MACHINES / "vmc3.machine", frame)
+    assert out == _plain(report.to_dict())
+    assert "EC0X" in out["error"]["ex"] and ("tw" in out) == (frame == "tool")
+
+
+def test_models_json_is_to_dict(capsys):
+    out = _json(capsys, "models", "--json")
+    assert out == _plain(machinedsl.models().to_dict())
+    assert {"const", "poly", "legendre", "backlash"} <= {m["name"] for m in out}
+
+
+def test_sensitivity_json_is_to_dict(capsys):
+    path = str(MACHINES / "vmc3.machine")
+    out = _json(capsys, "sensitivity", path, "--grid", "4", "--json")
+    report = machinedsl.sensitivity(path, grid=4)
+    assert out == _plain(report.to_dict())
+    assert report.n_points == 4**3 and out["parameters"][0]["symbol"] == report.symbols[0]
+    assert report.max.shape == (len(report.symbols), 6)
+
+
+def test_iso230_2_json_is_to_dict(capsys, tmp_path):
+    model = machine_from(m3_text())
+    data = tmp_path / "lines.csv"
+    data.write_text(m3_measurements(model, VALUES, "lines", noise=0.5, seed=3, points=8, runs=5)[1])
+    out = _json(capsys, "iso230-2", str(data), "--axis", "X", "--json")
+    report = machinedsl.iso230_2(data, "X")
+    assert out == _plain(report.to_dict())
+    assert report.component == "ex" and len(report.positions) == 8
+    # the same runs as columns in memory give the same statistics
+    header, rows = _rows(data)
+    columns = {name: [r[k] for r in rows] for k, name in enumerate(header)}
+    numeric = {k: np.array([float(c) if c else np.nan for c in v]) if k != "line" else v for k, v in columns.items()}
+    assert _plain(machinedsl.iso230_2(numeric, "X").to_dict()) == out
+
+
+def test_identify_axis_json_is_to_dict(capsys, tmp_path):
+    from tests import reference as ref
+
+    robot, reflector = ref.kr5(), np.array([60.0, 40.0, 30.0, 1.0])
+    lines = ["A1,A2,A3,A4,A5,A6,x,y,z"]
+    for a3 in range(0, 141, 7):  # seed 001 Table 2: A3 from 0 to 140 deg in steps of 7, A1 = 90, A2 = -90
+        q = {"A1": 90.0, "A2": -90.0, "A3": float(a3), "A4": 0.0, "A5": 0.0, "A6": 0.0}
+        point = (ref.pose(robot, q) @ reflector)[:3]
+        lines.append(",".join(f"{q[a]:g}" for a in q) + "," + ",".join(f"{c:.6f}" for c in point))
+    data = tmp_path / "a3.csv"
+    data.write_text("\n".join(lines) + "\n")
+    kr5 = str(MACHINES / "kr5.machine")
+    out = _json(capsys, "identify-axis", str(data), "--joint", "A3", kr5, "--reflector", "60,40,30", "--bootstrap",
+                "20", "--json")
+    report = machinedsl.identify_axis(data, "A3", kr5, (60, 40, 30), bootstrap=20)
+    assert out == _plain(report.to_dict())
+    assert "EX0A3" in report.statements
+
+
+# --- the command line calls the API and computes nothing itself ---------------------------------------------------
+
+CLI = Path(machinedsl.__file__).parent / "cli"
+#: what a command module may import from the package: the API, errors, file writing, the terminal's progress line,
+#: and the argparse glue of the targets' options
+ALLOWED = {"machinedsl", "machinedsl.api", "machinedsl.errors", "machinedsl.io", "machinedsl.identify.progress",
+           "machinedsl.targets.options"}
+COMPUTATION = {"numpy", "scipy", "sympy", "matplotlib", "pandas", "lark", "jinja2"}
+
+
+def test_cli_imports_no_computation_beyond_the_api():
+    import ast
+    import re
+
+    modules = sorted(CLI.glob("*.py"))
+    assert len(modules) >= 17
+    for path in modules:
+        text = path.read_text(encoding="utf-8")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""] if node.level == 0 else [f"machinedsl.cli.{node.module or ''}"]
+            else:
+                continue
+            for name in names:
+                assert name.split(".")[0] not in COMPUTATION, f"{path.name}:{node.lineno}: imports {name}"
+                if name.split(".")[0] == "machinedsl" and not name.startswith("machinedsl.cli"):
+                    assert name in ALLOWED, f"{path.name}:{node.lineno}: imports {name}, not the API"
+        # and no numpy/sympy reached some other way (importlib, an alias)
+        for pattern in (r"\bnp\.", r"\bsp\.", r"import_module\(\s*['\"](numpy|sympy|scipy)"):
+            assert not re.search(pattern, text), f"{path.name}: {pattern}"

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from machinedsl.errors import MachineDSLError
-from machinedsl.language import load_machine
-
 ORDER = 60
 
 EPILOG = """examples:
@@ -80,32 +77,17 @@ def _axis_values(option: str):
 
 
 def run(args) -> int:
-    from machinedsl.compensate.values import load_values, missing_parameters
+    from machinedsl import api
+    from machinedsl.io import check_writable
 
-    machine = load_machine(args.file)
-    values = load_values(machine, args.values)
-    missing = missing_parameters(machine, values)
-    if missing:
-        raise MachineDSLError(f"{len(missing)} error parameters of {machine.name} have no value (e.g. {missing[0]}): "
-                              "fit the machine first (machinedsl fit FILE DATA -o FITTED.machine) or give --values")
-    if args.points and args.inverse_errors:
-        from machinedsl.compensate.robot import inverse_error_points_file
-
-        report = inverse_error_points_file(machine, args.points, args.output, values, force=args.force)
-    elif args.points:
-        from machinedsl.compensate.points import compensate_points_file
-
-        report = compensate_points_file(machine, args.points, args.output, values,
-                                        mode="orientation" if args.orientation else "position",
-                                        model=args.model, force=args.force, single_step=args.single_step)
-    else:
-        if args.tol <= 0:
-            raise MachineDSLError("--tol must be positive (um)")
-        from machinedsl.compensate.gcode import compensate_gcode_file
-
-        report = compensate_gcode_file(machine, args.gcode, args.output, values, tol_um=args.tol,
-                                       model=args.model, force=args.force,
-                                       mode="orientation" if args.orientation else "position",
-                                       start=args.start, g28=args.g28)
-    print(report)
+    if args.gcode:
+        result = api.compensate_gcode(args.file, args.gcode, args.values, tol=args.tol, model=args.model,
+                                      orientation=args.orientation, start=args.start, g28=args.g28,
+                                      output=args.output, force=args.force)
+        print("\n".join(result.lines()))
+        return 0
+    check_writable(args.output, args.force)
+    result = api.compensate_points(args.file, args.points, args.values, orientation=args.orientation,
+                                   model=args.model, single_step=args.single_step, inverse_errors=args.inverse_errors)
+    print("\n".join(result.lines() + [result.write(args.output, args.force)]))
     return 0

@@ -21,7 +21,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from machinedsl.identify.demo import run_demo
+    from machinedsl import api
 
-    run_demo(args.output, args.force, say=lambda line: print(line, flush=True))
+    api.demo(args.output, args.force, say=lambda line: print(line, flush=True))
     return 0

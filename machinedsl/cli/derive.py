@@ -5,11 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 
-import sympy as sp
-
-from machinedsl.kinematics.derive import COMPONENT_NAMES, derive, pose_jacobian, tw_matrices
-from machinedsl.language import load_machine
-
 ORDER = 20
 
 
@@ -33,58 +28,12 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
-def _strings(matrix: sp.Matrix) -> list[list[str]]:
-    return [[str(matrix[i, j]) for j in range(matrix.cols)] for i in range(matrix.rows)]
-
-
 def run(args) -> int:
-    machine = load_machine(args.file)
-    derivation = derive(machine, args.frame)
-    error = derivation.error_in_parameters() if args.expand else derivation.error
-    jacobian = pose_jacobian(machine)
+    from machinedsl import api
+
+    result = api.derive(args.file, args.frame, expand=args.expand)
     if args.format == "json":
-        out = {
-            "machine": machine.name,
-            "frame": args.frame,
-            "units": {"position_error": "um", "orientation_error": "urad", "length": machine.units.length,
-                      "angle": machine.units.angle, "terms": {"translational": machine.units.error,
-                                                              "rotational": machine.units.tilt}},
-            "inputs": list(machine.inputs),
-            "error": {name: str(e) for name, e in zip(COMPONENT_NAMES, error)},
-            "terms": {name: str(v) for name, v in derivation.term_values.items()},
-            "columns": {name: [str(c) for c in col] for name, col in derivation.columns.items()},
-            "nominal": {"position": [str(derivation.nominal[i, 3]) for i in range(3)],
-                        "rotation": _strings(derivation.nominal[:3, :3])},
-            "pose_jacobian": {"axes": list(machine.axis_names), "rows": ["dx", "dy", "dz", "wx", "wy", "wz"],
-                              "matrix": _strings(jacobian)},
-        }
-        if args.frame == "tool":
-            out["tw"] = {body: _strings(m) for body, m in tw_matrices(machine).items()}
-        print(json.dumps(out, indent=2))
-        return 0
-    if args.format == "latex":
-        names = {"ex": r"e_x", "ey": r"e_y", "ez": r"e_z", "ea": r"e_a", "eb": r"e_b", "ec": r"e_c"}
-        for name, e in zip(COMPONENT_NAMES, error):
-            print(f"{names[name]} = {sp.latex(e)} \\\\")
-        if args.frame == "tool":
-            for body, m in tw_matrices(machine).items():
-                print(f"TW[M_{{{body}}}^t] = {sp.latex(m)} \\\\")
-        return 0
-    frame = "workpiece frame" if args.frame == "workpiece" else "tool frame"
-    print(f"{machine.name}: first-order error of the tool relative to the workpiece, {frame}")
-    print(f"  position error ex, ey, ez in um; orientation error ea, eb, ec in urad; axis positions in "
-          f"{machine.units.length} / {machine.units.angle}; terms in {machine.units.error} / {machine.units.tilt}\n")
-    for name, e in zip(COMPONENT_NAMES, error):
-        print(f"{name} = {e}")
-    if not args.expand:
-        print("\nterms:")
-        for name, value in derivation.term_values.items():
-            print(f"  {name} = {value}")
-    print("\nnominal tool position in the workpiece frame:")
-    for axis, value in zip("xyz", derivation.nominal[:3, 3]):
-        print(f"  {axis} = {value}")
-    if args.frame == "tool":
-        print("\nTW matrices (differential motion of each body's frame -> tool frame, seed 000 eq. 2):")
-        for body, m in tw_matrices(machine).items():
-            print(f"  TW[{body}] = {m.tolist()}")
+        print(json.dumps(result.to_dict(), indent=2))
+    else:
+        print("\n".join(result.latex_lines() if args.format == "latex" else result.lines()))
     return 0

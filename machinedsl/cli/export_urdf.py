@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from machinedsl.io import atomic_write, check_writable
 
 ORDER = 91
@@ -31,25 +29,12 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
-def _pose(t: np.ndarray) -> str:
-    from machinedsl.robots.export import rpy_of
-
-    rpy = ", ".join(f"{np.degrees(a):.6g}" for a in rpy_of(t[:3, :3]))
-    return f"xyz ({', '.join(f'{v:.6g}' for v in t[:3, 3])}) mm, rpy ({rpy}) deg"
-
-
 def run(args) -> int:
-    from machinedsl.language import load_machine
-    from machinedsl.robots.export import export_urdf
+    from machinedsl import api
 
     check_writable(args.output, args.force)
-    machine = load_machine(args.fitted)
-    result = export_urdf(machine, args.urdf)
+    result = api.export_urdf(args.fitted, args.urdf)
     atomic_write(args.output, result.text, args.force)
-    print(f"origins rewritten: {', '.join(result.changed) or 'none'}")
-    print(f"base registration (instrument -> base link, not in the URDF): {_pose(result.registration)}")
-    print(f"tool point (tool link -> point, not in the URDF): {_pose(result.tool_point)}")
-    if result.not_exported:
-        print(f"not exported (motion errors, which a URDF cannot hold): {', '.join(result.not_exported)}")
+    print("\n".join(result.lines()))
     print(f"wrote {args.output}")
     return 0

@@ -8,8 +8,6 @@ from pathlib import Path
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.io import atomic_write
-from machinedsl.language import read_source
-from machinedsl.language.format import format_machine
 
 ORDER = 15
 
@@ -49,11 +47,13 @@ def _raw_text(path: str) -> str | None:
 
 
 def run(args) -> int:
+    from machinedsl import api
+
     if args.output and len(args.files) != 1:
         raise MachineDSLError("-o takes exactly one input file")
     to_reformat = []
     for path in args.files:
-        formatted = format_machine(read_source(path), path)
+        formatted = api.fmt(Path(path))
         changed = _raw_text(path) != formatted
         if args.check:
             if changed:

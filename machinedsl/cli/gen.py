@@ -7,12 +7,10 @@ fields once ``--target`` is known, so ``gen --target NAME --help`` lists exactly
 from __future__ import annotations
 
 import argparse
-import os
 import textwrap
 from pathlib import Path
 
-from machinedsl.errors import Diagnostic, Location, MachineDSLError, MachineFileError
-from machinedsl.io import atomic_write, check_writable
+from machinedsl.errors import MachineDSLError
 
 ORDER = 30
 
@@ -78,33 +76,17 @@ def chosen_target(argv: list[str]):
     name = first.parse_known_args(argv)[0].target
     if name is None:
         return None, {}
-    from machinedsl.targets import available_targets
+    from machinedsl import api
 
-    targets = available_targets()
+    targets = api.targets()
     if name not in targets:
         raise MachineDSLError(f"unknown target {name!r} — installed: {', '.join(targets)}")
     return targets[name], targets
 
 
-def check_name_lengths(machine, folder: Path, names) -> None:
-    """Refuse, at the machine's name, file names longer than the file system takes (255 bytes here), before
-    anything is written: a long machine name is kept as it is (it is also the prefix of every identifier)."""
-    try:
-        limit = os.pathconf(folder if folder.is_dir() else ".", "PC_NAME_MAX")
-    except (OSError, ValueError):
-        limit = 255
-    longest = max(names, key=lambda n: len(n.encode("utf-8")), default="")
-    if len(longest.encode("utf-8")) > limit:
-        at = machine.source.find(f"machine {machine.name}")
-        line = machine.source.count("\n", 0, at) + 1 if at >= 0 else 1
-        column = at - machine.source.rfind("\n", 0, at) + len("machine ") if at >= 0 else 1
-        raise MachineFileError([Diagnostic(Location(machine.path, line, column),
-                                           f"the machine name is {len(machine.name)} characters: the file "
-                                           f"{longest[:40]}... would be longer than the {limit} bytes a file name "
-                                           "can have here — shorten the machine name")])
-
-
 def run(args) -> int:
+    from machinedsl import api
+
     target, targets = chosen_target(args.argv)
     parser = build_parser(target)
     ns = parser.parse_args(args.argv)
@@ -112,22 +94,12 @@ def run(args) -> int:
         parser.print_help()
         return 0
     if ns.list_targets:
-        from machinedsl.targets import available_targets
-
-        return list_targets(available_targets())
+        return list_targets(api.targets())
     if not ns.file or target is None:
         raise MachineDSLError("give a machine file and --target NAME (machinedsl gen --list-targets shows the targets)")
-    from machinedsl.language import load_machine
     from machinedsl.targets.options import from_arguments
 
-    options = from_arguments(target.Options, ns)
-    machine = load_machine(ns.file)
-    files = target.render(machine, options)
-    folder = Path(ns.output)
-    check_name_lengths(machine, folder, files)
-    for name in sorted(files):
-        check_writable(folder / name, ns.force)  # refuse before writing anything
-    for name in sorted(files):
-        path = atomic_write(folder / name, files[name], force=ns.force)
+    result = api.gen(ns.file, target.name, from_arguments(target.Options, ns))
+    for path in result.write(Path(ns.output), ns.force):
         print(f"wrote {path}")
     return 0

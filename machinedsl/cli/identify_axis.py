@@ -8,7 +8,6 @@ import sys
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.io import atomic_write, check_writable
-from machinedsl.language import load_machine
 
 ORDER = 45
 
@@ -63,32 +62,14 @@ def _vector(text: str) -> tuple[float, float, float]:
 
 
 def run(args) -> int:
-    from machinedsl.identify.circle import as_json, format_statements, identify_axis, read_axis_points
-    from machinedsl.identify.tolerancing import identified_tolerance
+    from machinedsl import api
 
     reflector = _vector(args.reflector)
-    if args.bootstrap < 2:
-        raise MachineDSLError("--bootstrap needs at least 2 samples")
     if args.output:
         check_writable(args.output, args.force)
-    machine = load_machine(args.file)
-    if args.joint not in machine.axis_names:
-        raise MachineDSLError(f"--joint {args.joint}: not an axis of {machine.name} (axes: {', '.join(machine.axis_names)})")
-    inputs, points = read_axis_points(args.points, machine)
-    if args.tolerance_depth is not None and not args.tolerance_depth > 0:
-        raise MachineDSLError("--tolerance-depth must be a positive length")
-    result = identify_axis(machine, args.joint, inputs, points, reflector, n_boot=args.bootstrap, seed=args.seed)
-    data = as_json(result)
-    extra: tuple[str, ...] = ()
-    if args.tolerance_depth is not None:
-        u = machine.units
-        tol = identified_tolerance(result, machine, args.tolerance_depth)
-        data["tolerance"] = {"depth": tol.depth, "theta_rad": tol.theta, "delta": tol.delta, "mu_rad": tol.mu,
-                             "position": list(tol.position), "unit": u.length}
-        extra = (f"tolerance (seed 001 eq. 8, 20) over depth l = {tol.depth:g} {u.length}: perpendicularity/parallelism "
-                 f"delta = {tol.delta:.4f} {u.length}; position x, y, z = "
-                 + ", ".join(f"{v:.4f}" for v in tol.position) + f" {u.length}",)
-    text = json.dumps(data, indent=2) + "\n" if args.json else format_statements(result, args.points, extra)
+    result = api.identify_axis(args.points, args.joint, args.file, reflector, args.bootstrap, args.seed,
+                               args.tolerance_depth)
+    text = json.dumps(result.to_dict(), indent=2) + "\n" if args.json else result.statements
     for warning in result.warnings:
         print(f"machinedsl identify-axis: warning: {warning}", file=sys.stderr)
     if args.output:

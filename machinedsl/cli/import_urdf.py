@@ -51,21 +51,13 @@ def _point(text: str) -> tuple[float, float, float]:
 
 
 def run(args) -> int:
-    from machinedsl.language import parse_machine
-    from machinedsl.robots.to_machine import urdf_machine
-    from machinedsl.robots.urdf import read_chain
+    from machinedsl import api
 
     point = _point(args.tool_point)
     check_writable(args.output, args.force)
-    chain = read_chain(args.urdf, args.tool, args.base)
-    text, names = urdf_machine(chain, point, args.errors, args.urdf)
-    machine = parse_machine(text, args.output)  # what is written must be a valid machine
-    atomic_write(args.output, text, args.force)
-    for urdf_name, name in names.mangled():
-        if name in machine.axis_names or any(j.body == name for j in machine.joints):
-            print(f"name: URDF '{urdf_name}' -> {name}")
-    print(f"{chain.base} -> {chain.tool}: {len(machine.axis_names)} axes ({', '.join(machine.axis_names)}), "
-          f"{len(machine.terms)} error terms")
+    result = api.import_urdf(args.urdf, args.tool, args.base, point, args.errors, name=args.output)
+    atomic_write(args.output, result.text, args.force)
+    print("\n".join(result.lines()))
     print(f"wrote {args.output}")
     sys.stdout.flush()
     return 0

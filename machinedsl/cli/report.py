@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from machinedsl.io import atomic_write, check_writable
-from machinedsl.language import load_machine
+from machinedsl.io import check_writable
 
 ORDER = 43
 
@@ -30,20 +29,15 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from machinedsl.identify.diagnose import diagnose
+    from machinedsl import api
     from machinedsl.identify.progress import Progress
-    from machinedsl.identify.report import history_steps, render_report
-    from machinedsl.measure import read_measurement_files
 
     check_writable(args.output, args.force)
-    machine = load_machine(args.file)
-    meas = read_measurement_files(args.data, machine)
+    machine = api.load(args.file)
+    meas = api.read_measurements(args.data, machine)
     for warning in (w for m in meas for w in m.warnings):  # the data's own problems, said before any result
         print(f"warning: {warning}", file=sys.stderr)
     with Progress("report: candidates") as progress:
-        d = diagnose(machine, meas, progress=progress)
-    earlier = [load_machine(path) for path in args.history]
-    steps = history_steps(earlier, lambda m: read_measurement_files(args.data, m), d.fit) if earlier else []
-    atomic_write(args.output, render_report(d, history=steps), args.force)
-    print(f"wrote {args.output}: {d.verdict}; rms {d.rms:.3g} um, noise {d.noise:.3g} um", file=sys.stderr)
+        page = api.report(machine, meas, history=args.history, progress=progress)
+    print(page.write(args.output, args.force), file=sys.stderr)
     return 0

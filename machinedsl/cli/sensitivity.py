@@ -5,9 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 
-from machinedsl.errors import MachineDSLError
-from machinedsl.language import load_machine
-
 ORDER = 75
 
 
@@ -37,46 +34,18 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from machinedsl.compensate.sensitivity import as_json, influences, plot
-    from machinedsl.compensate.values import load_values
+    from machinedsl import api
     from machinedsl.io import check_writable
 
-    machine = load_machine(args.file)
-    values = load_values(machine, args.values)
     if args.plot:
         check_writable(args.plot, args.force)
-    if args.grid is not None and not 2 <= args.grid <= 50:
-        raise MachineDSLError("--grid must be between 2 and 50")
-    inputs = None
-    if args.over:
-        from machinedsl.measure.table import read_table
-
-        table = read_table(args.over)
-        allowed = set(machine.axis_names) | {f"dir_{a}" for a in machine.axis_names} | {"t"} | {p.name for p in machine.params}
-        missing = [a for a in machine.axis_names if a not in table.columns]
-        if missing or table.n_rows == 0:
-            raise MachineDSLError(f"{args.over}: needs rows and a column for every axis (missing: {', '.join(missing)})")
-        inputs = {k: v for k, v in table.columns.items() if k in allowed}
-    from machinedsl.compensate.sensitivity import default_grid_size
-
-    grid = args.grid or default_grid_size(machine)
-    rows = influences(machine, values, inputs, grid)
-    n_points = len(next(iter(inputs.values()))) if inputs else grid ** len(machine.axis_names)
+    result = api.sensitivity(args.file, args.values, args.over, args.grid)
     if args.plot:
-        plot(rows, args.plot, f"{machine.name}: influence of each error parameter over {n_points} points")
+        result.write_plot(args.plot)
     if args.json:
-        print(json.dumps(as_json(machine, rows, n_points), indent=2))
+        print(json.dumps(result.to_dict(), indent=2))
         return 0
-    shown = rows[: args.top] if args.top > 0 else rows
-    print(f"{machine.name}: influence Δ = ∂E/∂u · u over {n_points} points, ranked by max |Δ position|")
-    print("  max |Δ| per component (ex ey ez um, ea eb ec urad); source: file/given value, or typical = "
-          "a value making the term peak at 10 um / 10 urad")
-    print(f"  {'rank':>4} {'parameter':<14} {'value':>11} {'unit':<10} {'source':<8} {'|dpos|':>8} {'|drot|':>8}  "
-          + " ".join(f"{c:>7}" for c in ("ex", "ey", "ez", "ea", "eb", "ec")))
-    for rank, r in enumerate(shown, start=1):
-        print(f"  {rank:>4} {r.symbol:<14} {r.value:>11.4g} {r.unit:<10} {r.source:<8} {r.max_position:8.3f} "
-              f"{r.max_orientation:8.3f}  " + " ".join(f"{v:7.3f}" for v in r.max)
-              + ("  (nonlinear model: linearised, not an error size)" if not r.linear else ""))
+    print("\n".join(result.lines(args.top)))
     if args.plot:
         print(f"wrote {args.plot}")
     return 0

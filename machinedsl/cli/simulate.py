@@ -6,17 +6,17 @@ import argparse
 import sys
 import textwrap
 
-from machinedsl.io import atomic_write, check_writable
-from machinedsl.language import load_machine
-from machinedsl.measure.simulate import PLAN_REGISTRY, PlanOptions, simulate_csv
+from machinedsl import api
+from machinedsl.io import check_writable
 
 ORDER = 40
 
 def _plans_help() -> str:
     """The plans' help, one entry of the registry each (a new plan shows here by itself)."""
-    width = max(len(name) for name in PLAN_REGISTRY) + 2
+    plans = api.plans()
+    width = max(len(name) for name in plans) + 2
     out = ["plans:"]
-    for plan in PLAN_REGISTRY.values():
+    for plan in plans.values():
         lines = textwrap.wrap(plan.help, 100 - width - 2)
         out.append(f"  {plan.name:<{width}}{lines[0]}")
         out += [" " * (width + 2) + line for line in lines[1:]]
@@ -43,7 +43,7 @@ def register(sub) -> None:
                                    "is the file's values), with instrument offsets and Gaussian noise.",
                        epilog=_plans_help() + "\n\n" + EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", metavar="FILE.machine", help="the truth: a machine file with known values")
-    p.add_argument("--plan", required=True, choices=tuple(PLAN_REGISTRY), help="what to measure (see below)")
+    p.add_argument("--plan", required=True, choices=tuple(api.plans()), help="what to measure (see below)")
     p.add_argument("-o", "--output", required=True, metavar="DATA.csv", help="the CSV to write")
     p.add_argument("--noise", type=float, default=1.0, help="σ of the Gaussian noise, um (default 1.0)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same file")
@@ -59,12 +59,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     check_writable(args.output, args.force)
-    machine = load_machine(args.file)
-    options = PlanOptions(points=args.points, runs=args.runs, duration=args.duration, axis=args.axis,
-                          radius=args.radius, registered=args.registered)
-    text = simulate_csv(machine, args.plan, args.noise, args.seed, options, truth_name=args.file)
-    atomic_write(args.output, text, args.force)
-    n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
-    print(f"wrote {args.output}: {n} rows, plan {args.plan}, noise {args.noise:g} um, seed {args.seed}",
-          file=sys.stderr)
+    result = api.simulate(args.file, args.plan, args.noise, args.seed, points=args.points, runs=args.runs,
+                          duration=args.duration, axis=args.axis, radius=args.radius, registered=args.registered)
+    print(result.write(args.output, args.force), file=sys.stderr)
     return 0

@@ -162,3 +162,58 @@ def plot(result: Iso2302Result, path, axis: str, unit: str = "um", position_unit
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+#: the deviation column of an axis when none is named
+COMPONENT_OF_AXIS = {"X": "ex", "Y": "ey", "Z": "ez", "A": "ea", "B": "eb", "C": "ec"}
+
+
+def from_table(table, name: str, axis: str, component: str | None = None, run_column: str = "run") -> Iso2302Result:
+    """The statistics of one axis from a table of runs (``measure.table.Table`` with the axis column of targets, the
+    deviation column, optionally ``dir_<AXIS>`` (+1/-1; else inferred from the order of the targets within each
+    run), a run column and a ``line`` column). ``name`` names the data in messages."""
+    component = component or COMPONENT_OF_AXIS.get(axis.upper(), "ex")
+    at = f"{name}:{table.header_line}" if table.header_line else name
+    for column in (axis, component):
+        if column not in table.columns:
+            raise MachineDSLError(f"{at}: no column {column!r} (the header is {', '.join(table.header)})")
+    if run_column != "run" and run_column not in table.labels:
+        raise MachineDSLError(f"{at}: no run column {run_column!r}")
+    rows = _rows(table, axis, component, name)
+    runs = table.labels[run_column][rows] if run_column in table.labels else None
+    positions = table.columns[axis][rows]
+    dcol = f"dir_{axis}"
+    if dcol in table.columns:
+        directions = table.columns[dcol][rows]
+        bad = np.flatnonzero(~np.isin(directions, (-1.0, 1.0)))
+        if len(bad):
+            raise MachineDSLError(f"{name}:{table.file_lines[rows][bad[0]]}: column {dcol} must hold +1 or -1")
+    else:
+        directions = _named(name, infer_directions, positions, runs)
+    return _named(name, statistics, positions, table.columns[component][rows], directions)
+
+
+def _rows(table, axis: str, component: str, name: str) -> np.ndarray:
+    """The rows of one ISO 230-2 test: where the deviation is given (a file of several axes' lines, as
+    ``simulate --plan iso230-2`` writes, gives each line's own component) and, with a ``line`` column naming the
+    axis, that line's rows. Empty axis cells are refused."""
+    given = np.isfinite(table.columns[component])
+    lines = table.labels.get("line")
+    if lines is not None and np.any(given & (lines == axis)):
+        given &= lines == axis
+    rows = np.flatnonzero(given)
+    if not len(rows):
+        raise MachineDSLError(f"{name}: no row gives {component}")
+    empty = rows[~np.isfinite(table.columns[axis][rows])]
+    if len(empty):
+        raise MachineDSLError(f"{name}:{table.file_lines[empty[0]]}: column {axis}: empty cell — every row needs "
+                              "its target position")
+    return rows
+
+
+def _named(name: str, function, *args):
+    """``function(*args)``; a refusal of the data names the file it is about."""
+    try:
+        return function(*args)
+    except MachineDSLError as err:
+        raise MachineDSLError(f"{name}: {err}") from None

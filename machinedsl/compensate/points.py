@@ -221,19 +221,23 @@ def refuse_non_finite(source, table, inputs: Mapping[str, np.ndarray], commands:
                               "made for; nothing was written")
 
 
-def compensate_points_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
-                           mode: str = "position", model: str = "exact", force: bool = False,
-                           single_step: bool = False) -> str:
-    """Read intended positions from CSV ``source``, write corrected commands to ``output``; returns a summary.
+@dataclass(frozen=True)
+class CompensatedPoints:
+    """Corrected commands for a table of intended positions: the correction (arrays), the output CSV text (every
+    input column and comment kept, axis columns holding the corrected commands; in orientation mode a column
+    ``limited``) and the summary lines."""
 
-    The output keeps every input column and comment; axis columns hold the corrected commands. In
-    orientation mode a column ``limited`` (1/0) marks the poses where the damped solution limited the
-    correction."""
-    from machinedsl.io import atomic_write, check_writable
-    from machinedsl.measure.table import format_table, read_table
+    correction: Correction
+    text: str
+    summary: tuple[str, ...]
 
-    check_writable(output, force)
-    table = read_table(source)
+
+def compensate_points_table(machine: Machine, table, source: str, values: Mapping[str, float] | None = None,
+                            mode: str = "position", model: str = "exact", single_step: bool = False) -> CompensatedPoints:
+    """Corrected commands for the intended positions in ``table`` (a ``measure.table.Table``; ``source`` names it in
+    messages)."""
+    from machinedsl.measure.table import format_table
+
     allowed = set(machine.inputs) | {f"dir_{a}" for a in machine.axis_names} | {"t"}
     missing = [a for a in machine.axis_names if a not in table.columns]
     if missing:
@@ -255,7 +259,6 @@ def compensate_points_file(machine: Machine, source, output, values: Mapping[str
         f"# machinedsl compensate: corrected commands for machine {machine.name} ({mode}, {model} model); "
         f"axis columns in {machine.units.length} / {machine.units.angle}",
     ]
-    atomic_write(output, format_table(columns, header, comments), force)
     lines = [f"{table.n_rows} points, {mode} mode: position error max {result.before_um.max():.3f} um -> "
              f"{result.after_um.max():.2e} um ({result.iterations} iterations)"]
     if mode == "orientation":
@@ -265,5 +268,18 @@ def compensate_points_file(machine: Machine, source, output, values: Mapping[str
         if rows:
             lines.append(f"correction limited near a singular pose at {len(rows)} points (data rows "
                          f"{', '.join(rows[:20])}{', ...' if len(rows) > 20 else ''}); see column 'limited'")
-    lines.append(f"wrote {output}")
-    return "\n".join(lines)
+    return CompensatedPoints(result, format_table(columns, header, comments), tuple(lines))
+
+
+def compensate_points_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
+                           mode: str = "position", model: str = "exact", force: bool = False,
+                           single_step: bool = False) -> str:
+    """Read intended positions from CSV ``source``, write corrected commands to ``output``; returns a summary
+    (see :func:`compensate_points_table`)."""
+    from machinedsl.io import atomic_write, check_writable
+    from machinedsl.measure.table import read_table
+
+    check_writable(output, force)
+    done = compensate_points_table(machine, read_table(source), str(source), values, mode, model, single_step)
+    atomic_write(output, done.text, force)
+    return "\n".join(done.summary + (f"wrote {output}",))

@@ -109,17 +109,13 @@ def inverse_error_compensation(machine: Machine, targets: Mapping[str, np.ndarra
     return InverseErrorCompensation(target, programmed, commanded, before, after, iterations)
 
 
-def inverse_error_points_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
-                              force: bool = False) -> str:
-    """``compensate --points IN --inverse-errors``: eq. 11's commands for the targets in CSV ``source``.
+def inverse_error_points_table(machine: Machine, table, source: str, values: Mapping[str, float] | None = None):
+    """``compensate --points IN --inverse-errors``: eq. 11's commands for the targets in ``table`` (a
+    ``measure.table.Table``). Returns ``points.CompensatedPoints``-like (result, output CSV text, summary lines): the
+    output keeps every input column and comment; the axis columns hold the commanded positions θ'."""
+    from machinedsl.compensate.points import CompensatedPoints, refuse_non_finite
+    from machinedsl.measure.table import format_table
 
-    The output keeps every input column and comment; the axis columns hold the commanded positions θ'."""
-    from machinedsl.compensate.points import refuse_non_finite
-    from machinedsl.io import atomic_write, check_writable
-    from machinedsl.measure.table import format_table, read_table
-
-    check_writable(output, force)
-    table = read_table(source)
     missing = [a for a in machine.axis_names if a not in table.columns]
     if missing:
         raise MachineDSLError(f"{source}: no column for axis {', '.join(missing)} (the header is {', '.join(table.header)})")
@@ -135,8 +131,20 @@ def inverse_error_points_file(machine: Machine, source, output, values: Mapping[
     comments = list(table.comments) + [
         f"# machinedsl compensate: commands by inverse error matrices (seed 001 eq. 11) for machine {machine.name}; "
         f"axis columns in {machine.units.length} / {machine.units.angle}"]
-    atomic_write(output, format_table(columns, list(table.header), comments), force)
     before = np.linalg.norm(result.error_before[:, :3], axis=-1).max()
     after = np.linalg.norm(result.error_after[:, :3], axis=-1).max()
-    return (f"{table.n_rows} targets, inverse error matrices (eq. 11): position error max {before:.3f} um -> "
-            f"{after:.3f} um ({result.iterations} Newton iterations)\nwrote {output}")
+    summary = (f"{table.n_rows} targets, inverse error matrices (eq. 11): position error max {before:.3f} um -> "
+               f"{after:.3f} um ({result.iterations} Newton iterations)",)
+    return CompensatedPoints(result, format_table(columns, list(table.header), comments), summary)
+
+
+def inverse_error_points_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
+                              force: bool = False) -> str:
+    """``compensate --points IN --inverse-errors`` from CSV ``source`` into ``output``; returns the summary."""
+    from machinedsl.io import atomic_write, check_writable
+    from machinedsl.measure.table import read_table
+
+    check_writable(output, force)
+    done = inverse_error_points_table(machine, read_table(source), str(source), values)
+    atomic_write(output, done.text, force)
+    return "\n".join(done.summary + (f"wrote {output}",))

@@ -106,3 +106,38 @@ def with_values(machine: Machine, values: Mapping[str, float]) -> Machine:
         terms[t] = dataclasses.replace(stmt, models=tuple(models))
         statements[b] = dataclasses.replace(block, terms=tuple(terms))
     return build(dataclasses.replace(node, statements=tuple(statements)), machine.path, machine.source)
+
+
+def statements_of(items) -> tuple[ast.Statement, ...]:
+    """Statements from what a user holds: syntax nodes, text (``"errors { EXX += backlash }"``, parsed), a
+    candidate of ``diagnose`` (its ``statement``), a scored one (its ``candidate``), or several of these."""
+    from machinedsl.language.parse import parse_statements
+
+    out: list[ast.Statement] = []
+    for item in items:
+        if isinstance(item, str):
+            out += parse_statements(item)
+        elif isinstance(item, (list, tuple)):
+            out += statements_of(item)
+        elif hasattr(item, "candidate") and hasattr(item.candidate, "statement"):
+            out.append(item.candidate.statement)
+        elif hasattr(item, "statement"):
+            out.append(item.statement)
+        else:
+            out.append(item)
+    return tuple(out)
+
+
+def extend_located(machine: Machine, items) -> Machine:
+    """``extend(machine, statements_of(items))`` (``Machine.extend``); a problem of an added statement, which has no
+    place in the machine's file, is said without a file position instead of at line 0."""
+    from machinedsl.errors import MachineFileError
+
+    try:
+        return extend(machine, statements_of(items))
+    except MachineFileError as err:
+        if not any(d.location is not None and d.location.line == 0 for d in err.diagnostics):
+            raise
+        raise MachineFileError([dataclasses.replace(d, location=None, source_line=None)
+                                if d.location is not None and d.location.line == 0 else d
+                                for d in err.diagnostics]) from None

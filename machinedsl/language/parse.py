@@ -130,3 +130,39 @@ def parse_ast(text: str, path: str = "<string>") -> MachineNode:
                                            f"at most {MAX_DEPTH} levels; split it into params",
                                            lines[line - 1] if 0 < line <= len(lines) else None)])
     return ToAst().transform(tree)
+
+
+def parse_statements(text: str, path: str = "<statement>") -> tuple:
+    """The statements of ``text`` (what may stand between a machine's braces, e.g. ``errors { EXX += backlash }``)
+    as syntax nodes placed nowhere (``ast.NOWHERE``), like the nodes of a structural edit. A syntax error is a
+    MachineFileError located in ``text`` (``path:LINE:COL``)."""
+    import dataclasses
+
+    from machinedsl.language import ast
+
+    wrapped = "machine _ {\n" + text + "\n}\n"
+    try:
+        node = parse_ast(wrapped, path)
+    except MachineFileError as err:
+        lines = source_lines(text)
+
+        def moved(d: Diagnostic) -> Diagnostic:
+            if d.location is None:
+                return d
+            line = min(max(d.location.line - 1, 1), max(len(lines), 1))
+            return dataclasses.replace(d, location=dataclasses.replace(d.location, line=line),
+                                       source_line=lines[line - 1] if lines else None)
+
+        raise MachineFileError([moved(d) for d in err.diagnostics]) from None
+
+    def nowhere(value):
+        if isinstance(value, ast.Pos):
+            return ast.NOWHERE
+        if isinstance(value, tuple):
+            return tuple(nowhere(v) for v in value)
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            return dataclasses.replace(value, **{f.name: nowhere(getattr(value, f.name)) for f in dataclasses.fields(value)
+                                                  if f.init})
+        return value
+
+    return nowhere(node.statements)

@@ -328,7 +328,16 @@ class Table:
 def read_table(path: str | Path, label_columns: tuple[str, ...] = (), empty: bool = False) -> Table:
     """Read a numeric CSV at ``path``; columns named in ``label_columns`` are text; ``empty``: an empty number cell is NaN
     (else refused). Every error is ``FILE:LINE[:COL]: ...``."""
-    table = read_raw(path)
+    return table_of(read_raw(path), label_columns, empty)
+
+
+def parse_table(text: str, name: str, label_columns: tuple[str, ...] = (), empty: bool = False) -> Table:
+    """As :func:`read_table`, from CSV text (messages name ``name``)."""
+    return table_of(split_table(decode(text, name), name), label_columns, empty)
+
+
+def table_of(table: RawTable, label_columns: tuple[str, ...] = (), empty: bool = False) -> Table:
+    """The numbers and texts of a split CSV (see :func:`read_table`)."""
     check_header(table)
     header = table.columns
     numbers, words = read_columns(table, {k: empty for k, c in enumerate(header) if c not in label_columns},
@@ -353,3 +362,31 @@ def _format_number(value: float, digits: int) -> str:
     if float(value).is_integer() and abs(value) < 1e15:
         return str(int(value))
     return f"{value:.{digits}f}".rstrip("0").rstrip(".")
+
+
+def table_from_columns(columns, name: str, label_columns: tuple[str, ...] = (), empty: bool = False) -> Table:
+    """A :class:`Table` from in-memory columns (``{name: sequence}``), checked as a file's cells are: numbers finite
+    and at most :data:`HUGE` in magnitude, NaN only where ``empty`` allows it; a message names ``name``, the row
+    (1-based, also ``file_lines``) and the column."""
+    header = tuple(str(c) for c in columns)
+    lengths = {len(v) for v in columns.values()}
+    if len(lengths) > 1:
+        raise MachineDSLError(f"{name}: the columns have different lengths ({', '.join(map(str, sorted(lengths)))})")
+    n = lengths.pop() if lengths else 0
+    numbers: dict[str, np.ndarray] = {}
+    labels: dict[str, np.ndarray] = {}
+    for key, column in zip(header, columns.values()):
+        if key in label_columns:
+            labels[key] = np.array(["" if v is None else str(v).strip() for v in column], dtype=object)
+            continue
+        try:
+            values = np.asarray(column, dtype=float).reshape(n)
+        except (TypeError, ValueError):
+            raise MachineDSLError(f"{name}: column {key}: not numbers") from None
+        bad = np.flatnonzero(np.isinf(values) | (np.abs(np.nan_to_num(values)) > HUGE) | (np.isnan(values) & (not empty)))
+        if len(bad):
+            r = int(bad[0])
+            what = "empty (NaN)" if np.isnan(values[r]) else f"{values[r]!r} is not a finite number of at most {HUGE:g}"
+            raise MachineDSLError(f"{name}: row {r + 1}, column {key}: {what}")
+        numbers[key] = values
+    return Table(numbers, header, (), labels, np.arange(1, n + 1), 0)

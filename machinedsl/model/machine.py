@@ -160,6 +160,16 @@ class Machine:
     path: str = field(default="<string>", compare=False)
     syntax: object = field(default=None, repr=False, compare=False)
 
+    # ---- structural edits -----------------------------------------------------------------
+    def extend(self, *statements) -> Machine:
+        """This machine with ``statements`` added after its last statement, validated again — what pasting them
+        before the closing ``}`` gives, without text being parsed again. A statement is text (``"errors { EXX +=
+        backlash }"``), a candidate effect of ``machinedsl.diagnose`` (``report.missing[0]``), or a syntax node
+        (``machinedsl.language.edit``). Errors are MachineFileError / MachineDSLError, as for a file."""
+        from machinedsl.language.edit import extend_located  # the language builds machines: asked for here
+
+        return extend_located(self, statements)
+
     # ---- the tree -------------------------------------------------------------------------
     @cached_property
     def _joint_by_body(self) -> dict[str, Joint]:

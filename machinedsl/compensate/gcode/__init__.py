@@ -80,8 +80,10 @@ def _lines(text: str):
 
 def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,
                           tol_um: float = 0.5, model: str = "exact", force: bool = False, mode: str = "position",
-                          start: Mapping[str, float] | None = None, g28: Mapping[str, float] | None = None) -> str:
-    """Rewrite the program in ``source`` into ``output``; returns a one-paragraph summary."""
+                          start: Mapping[str, float] | None = None, g28: Mapping[str, float] | None = None,
+                          summary: dict | None = None) -> str:
+    """Rewrite the program in ``source`` into ``output``; returns a one-paragraph summary (``summary``, if given,
+    receives the numbers: moves, segments, largest_correction_um)."""
 
     from machinedsl.io import atomic_write, check_writable, read_text
 
@@ -89,7 +91,7 @@ def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str,
         raise MachineDSLError("the tolerance must be positive (um)")
     check_writable(output, force)
     text = read_text(source, "G-code program")
-    summary: dict = {}
+    summary = {} if summary is None else summary
     atomic_write(output, _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28), text, str(source),
                                  summary), force)
     return (f"{summary['moves']} moves -> {summary['segments']} straight moves within {tol_um:g} um "

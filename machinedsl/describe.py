@@ -1,0 +1,109 @@
+"""What ``machinedsl check`` says about a machine: its tree (bodies, joints, the side of each axis) and error terms."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from machinedsl.kinematics.chain import constant_in_workpiece
+from machinedsl.model import Joint, JointKind, Machine
+from machinedsl.model.iso import describe, split_iso_name
+
+
+def _number(expr) -> str:
+    try:
+        value = float(expr)
+        return f"{value:g}"
+    except TypeError:
+        return str(expr)
+
+
+def joint_summary(machine: Machine, joint: Joint) -> str:
+    parts = [joint.kind]
+    if joint.is_axis:
+        word = "along" if joint.is_linear else "about"
+        direction = ", ".join(_number(c) for c in joint.direction)
+        parts = [f"{joint.kind} {joint.axis} {word} ({direction})"]
+        if joint.range:
+            unit = machine.units.position_unit(joint.kind)
+            parts.append(f"range {joint.range[0]:g} .. {joint.range[1]:g} {unit}")
+    if any(c != 0 for c in joint.at):
+        parts.append("at (" + ", ".join(_number(c) for c in joint.at) + ")")
+    if joint.turn:
+        parts.append("turn " + ", ".join(f"{a} {_number(v)}" for a, v in joint.turn))
+    return ", ".join(parts)
+
+
+def tree_lines(machine: Machine) -> list[str]:
+    lines: list[str] = []
+
+    def walk(body: str, prefix: str, last: bool, root: bool) -> None:
+        joint = machine.joint(body)
+        side = machine.side(body)
+        branch = "" if root else ("└─ " if last else "├─ ")
+        label = f"{prefix}{branch}{body}"
+        note = f"[{side} side]" if joint.is_axis else ""
+        lines.append(f"  {label:<28} {joint_summary(machine, joint):<58} {note}".rstrip())
+        kids = machine.children(body)
+        for i, child in enumerate(kids):
+            walk(child.body, prefix + ("" if root else ("   " if last else "│  ")), i == len(kids) - 1, False)
+
+    walk(machine.base, "", True, True)
+    return lines
+
+
+def offset_note(machine: Machine, term) -> str:
+    """What a translation of a linear axis, or along a rotary axis's own direction, is (DESIGN.md §2): on a machine
+    tool's table it is a constant offset of tool relative to workpiece; on a mid-chain robot joint the axes above
+    turn it, so it is a physical, observable offset of the placements the joint carries."""
+    if term.placement or not machine.is_placement_offset(term.name):
+        return ""
+    direction = tuple(1.0 if c == term.component else 0.0 for c in "XYZ")
+    if constant_in_workpiece(machine, term.axis, direction):
+        return ("  (a constant offset of tool relative to workpiece: seen only by a registered instrument, "
+                "aliased with every other such offset)")
+    return (f"  (moves what {term.axis} carries along its axis, turned by the axes above it: a physical offset, "
+            "observable; aliased with the location errors of the axes and placements it carries)")
+
+
+def term_lines(machine: Machine) -> list[str]:
+    lines = []
+    sites = machine.axis_names + machine.placement_bodies
+    for term in machine.terms:
+        iso = split_iso_name(term.name, sites)
+        kind = JointKind.FIXED if term.placement else machine.axis(term.axis).kind
+        models = " + ".join(u.text or u.model for u in term.models)
+        n = sum(u.basis.n_params for u in term.models)
+        known = sum(u.basis.n_params for u in term.models if u.values is not None)
+        side = machine.axis_side(term.axis)
+        counts = f"{n} param{'s' if n != 1 else ''}" + (f" ({known} known)" if known else "")
+        where = "placement" if term.placement else "axis"
+        flag = "" if side.acts else f"  (no effect: {where} on {side} chain)"
+        flag = flag or offset_note(machine, term)
+        lines.append(f"  {term.name:<7} {describe(term.name, iso, kind):<36} {models:<40} {counts}{flag}")
+    return lines
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """A valid machine, described: ``lines()`` is what ``machinedsl check`` prints (``path``: the file's name there)."""
+
+    machine: Machine
+
+    def lines(self, path: str | None = None) -> list[str]:
+        machine = self.machine
+        out = [f"{machine.name}: {machine.title}" if machine.title else machine.name,
+               f"  file:   {path or machine.path}", f"  units:  {machine.units.line()}"]
+        if machine.params:
+            out.append("  params: " + ", ".join(f"{p.name} = {p.value:g}" for p in machine.params))
+        out += [f"  inputs: {', '.join(machine.inputs)}", "", "tree (tool relative to workpiece):"]
+        out += tree_lines(machine)
+        n_params = len(machine.parameters)
+        n_known = sum(p.known for p in machine.parameters)
+        out += ["", f"error terms: {len(machine.terms)} terms, {n_params} parameters ({n_params - n_known} to fit, "
+                    f"{n_known} known)"]
+        out += term_lines(machine) or ["  (none)"]
+        out += ["", "OK: no problems found."]
+        return out
+
+    def _repr_markdown_(self) -> str:
+        return "```\n" + "\n".join(self.lines()) + "\n```"
