@@ -298,9 +298,11 @@ class DiagnoseReport(_Notebook):
                    tuple((s.candidate.term, s.candidate.model, s.candidate.kind, s.candidate.snippet, s.p_value,
                           s.delta_bic, s.rms_after) for s in d.missing))]
         groups = data.get("groups")
-        if groups:
-            keys = [k for k in groups[0] if isinstance(groups[0][k], (str, int, float)) or groups[0][k] is None]
-            tables.append(("groups", tuple(keys), tuple(tuple(g.get(k) for k in keys) for g in groups)))
+        if groups:  # candidates these data cannot tell apart, named by the simplest reading
+            keys = list(dict.fromkeys(k for g in groups for k in g))
+            tables.append(("groups (effects these data cannot tell apart)", tuple(keys),
+                           tuple(tuple(", ".join(map(str, v)) if isinstance(v, (list, tuple)) else v
+                                       for v in (g.get(k) for k in keys)) for g in groups)))
         others = [s for s in d.candidates if not s.significant][:8]
         if others:
             tables.append(("best of the other candidates (not significant)", ("candidate", "p", "dBIC", "rms after (um)"),
