@@ -11,13 +11,15 @@ import re
 import numpy as np
 import pytest
 import reference as ref
+from identify_helpers import reference_errors
+from test_gen_common import scaled_values
 
 from machinedsl.kinematics.exact import ExactModel
 from machinedsl.language import extend, load_machine, parse_machine
 from machinedsl.language.edit import errors_block, term_statement
 from machinedsl.resources import machine_path
 
-CASES = {"vmc3": ref.vmc3, "trt_gear5": ref.trt_gear5, "kr5": ref.kr5}
+CASES = {"vmc3": ref.vmc3, "trt_gear5": ref.trt_gear5, "ca_head5": ref.ca_head5, "kr5": ref.kr5}
 
 
 def _random_rows(machine: ref.Machine, n: int, seed: int) -> list[dict[str, float]]:
@@ -50,6 +52,9 @@ def _geometry_only(name: str) -> str:
     ("trt_gear5", "EY0C", ref.Small(ey=12.0), "C"),   # rotary offset on the workpiece side
     ("trt_gear5", "EB0A", ref.Small(eb=40.0), "A"),
     ("trt_gear5", "ECC", ref.Small(ec=25.0), "C"),    # rotary motion error
+    ("ca_head5", "EA0A", ref.Small(ea=30.0), "A"),    # the swivel's zero, on the tool side
+    ("ca_head5", "EB0C", ref.Small(eb=-25.0), "C"),   # tool-side rotary axis tilted
+    ("ca_head5", "EYC", ref.Small(ey=9.0), "C"),      # tool-side rotary motion error
     ("kr5", "EA0A3", ref.Small(ea=300.0), "A3"),      # mid-chain robot joint (file units mm/deg)
     ("kr5", "EZ0A4", ref.Small(ez=150.0), "A4"),
 ])
@@ -68,3 +73,18 @@ def test_single_errors_follow_the_functional_convention(name, term, small, axis)
               else ref.Errors(location={axis: small}))
     expected = ref.errors_at(reference, rows, errors)
     np.testing.assert_allclose(package, expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["ca_head5", "kr5", "vmc3"])  # trt_gear5's splines are not written out
+def test_every_term_of_the_shipped_file_agrees_with_the_package(name):
+    """All terms of the shipped file at once, turned into plain functions by ``reference_errors`` (what the
+    hidden-effect and LinuxCNC tests measure with): random values within 50 µm / µrad per term, kr5 its own."""
+    m = load_machine(machine_path(name))
+    reference = CASES[name]()
+    values = {} if name == "kr5" else scaled_values(m, np.random.default_rng(15))
+    units = {"length_um": 1000.0, "tilt_urad": np.pi / 180 * 1e6} if name == "kr5" else {}  # kr5: mm and deg
+    rows = _random_rows(reference, 10, 4)
+    inputs = {a: np.array([r[a] for r in rows]) for a in reference.axes}
+    expected = ref.errors_at(reference, rows, reference_errors(m, reference, values, **units))
+    assert np.abs(expected).max() > 10  # the terms act
+    np.testing.assert_allclose(ExactModel(m).error(inputs, values or None), expected, rtol=1e-9, atol=1e-6)
