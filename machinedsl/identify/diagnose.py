@@ -25,18 +25,20 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import sympy as sp
 from scipy import stats
 
 from machinedsl.identify.candidates import Candidate, library, periodogram_candidates
 from machinedsl.identify.fit import FitResult, finite, fit_problem
 from machinedsl.identify.groups import KIND_RANK, SAME_EFFECT, choose, mutual
 from machinedsl.identify.problem import Problem
-from machinedsl.identify.screening import CandidateColumns, ModelSpan, Screen
+from machinedsl.identify.screening import CandidateColumns, ModelSpan, Screen, candidate_expressions
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.language import extend
 from machinedsl.language.edit import errors_block, term_statement
 from machinedsl.measure import Measurements
 from machinedsl.model import Machine
+from machinedsl.terms.base import DIRECTION, TIME
 from machinedsl.terms.call import ModelCall
 
 ALPHA = 0.01
@@ -279,11 +281,16 @@ def _unseen_reason(problem, candidate) -> str:
     """A candidate that is zero at every measured point: the plain cause."""
     inputs, rows, axis = problem.meas.inputs, problem.obs.row, candidate.axis
     direction = f"dir_{axis}"
-    if "backlash" in candidate.model and (direction not in inputs or np.ptp(inputs[direction][rows]) == 0):
+    basis = candidate_expressions(problem, candidate)  # what the model says it is: of direction, time, periodic
+
+    def uses(*what) -> bool:
+        return any(f.has(*what) for f in basis)
+
+    if uses(DIRECTION) and (direction not in inputs or np.ptp(inputs[direction][rows]) == 0):
         return f"every point of {axis} was approached from one direction: a reversal error cannot show"
-    if any(word in candidate.model for word in ("drift", "thermal")) and ("t" not in inputs or np.ptp(inputs["t"][rows]) == 0):
+    if uses(TIME) and ("t" not in inputs or np.ptp(inputs["t"][rows]) == 0):
         return "the data hold no time (no t column, or t never changed): growth with time cannot show"
-    if any(word in candidate.model for word in ("fourier", "sines")):
+    if uses(sp.sin, sp.cos):
         return (f"the measured positions of {axis} all sit at the same phase of this cycle (their spacing is a "
                 "multiple of its period): these data cannot see it")
     labels = set(str(label) for label in problem.obs.label)

@@ -79,7 +79,7 @@ def linear_basis(expression: sp.Expr, n_params: int) -> tuple[sp.Expr, ...]:
     return tuple(expression.xreplace({q: sp.Integer(int(q == p)) for q in params}) for p in params)
 
 
-def _candidate_expressions(problem: Problem, cand: Candidate) -> tuple[sp.Expr, ...]:
+def candidate_expressions(problem: Problem, cand: Candidate) -> tuple[sp.Expr, ...]:
     """A candidate's basis functions in the placeholders ``Q``, ``DIRECTION``, ``TIME`` of its axis, less those
     its term already fits (``EXX += legendre(4)`` on ``legendre(3)`` adds P4 only)."""
     machine = problem.machine
@@ -186,7 +186,7 @@ class CandidateColumns:
         exprs, kept, self.skipped = [], [], []
         for cand in cands:
             try:
-                exprs.append(_candidate_expressions(problem, cand))
+                exprs.append(candidate_expressions(problem, cand))
                 kept.append(cand)
             except (ValueError, KeyError, TypeError) as err:
                 self.skipped.append(f"candidate {cand.label} skipped: {err}")
@@ -292,7 +292,7 @@ class CandidateColumns:
     def columns(self, j: int) -> np.ndarray:
         """(n_obs, k_j): one candidate's columns."""
         cand = self.candidates[j]
-        exprs = list(_candidate_expressions(self.problem, cand))
+        exprs = list(candidate_expressions(self.problem, cand))
         parts = compile_groups(exprs, [Q, DIRECTION, TIME], _gains_from_cse)
         per_row = self._per_row(parts, len(exprs), cand.axis)
         return self.term_columns[:, [self.term_of[j]]] * per_row.T[self.problem.obs.row]

@@ -90,6 +90,17 @@ def initial_counts(paths: Paths, pcs: Pieces, tol_um: float, units: ProgramUnits
     return n0
 
 
+@dataclass(frozen=True)
+class _Segments:
+    """Straight segments between nodes: piece ``p``, path parameters ``a``..``b``, node indices ``ia``..``ib``."""
+
+    p: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    ia: np.ndarray
+    ib: np.ndarray
+
+
 def subdivide(paths: Paths, pcs: Pieces, model: NodeModel, tol_um: float, units: ProgramUnits,
               previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Nodes:
     """The corrected nodes of every piece of a block (see module docstring).
@@ -97,6 +108,14 @@ def subdivide(paths: Paths, pcs: Pieces, model: NodeModel, tol_um: float, units:
     ``previous`` is (intended, directions, corrected) of the last node before the block: a piece that starts
     where the one before it ended, in the same directions, shares that node. Raises ``MoveError``."""
     n0 = initial_counts(paths, pcs, tol_um, units)
+    q, segments, largest = _first_nodes(paths, pcs, model, n0, previous)
+    return _halved(paths, pcs, model, tol_um, q, segments, largest, len(n0))
+
+
+def _first_nodes(paths: Paths, pcs: Pieces, model: NodeModel, n0: np.ndarray,
+                 previous: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> tuple[np.ndarray, _Segments, float]:
+    """The corrected nodes at ``n0`` even steps of every piece (a piece's first node shared with the end of the
+    one before where they meet in the same directions), their segments and the largest linear correction."""
     piece = np.repeat(np.arange(len(n0)), n0 + 1)
     first = np.concatenate([[0], np.cumsum(n0 + 1)[:-1]])
     k = np.arange(len(piece)) - first[piece]
@@ -119,15 +138,19 @@ def subdivide(paths: Paths, pcs: Pieces, model: NodeModel, tol_um: float, units:
     own = np.flatnonzero((index == np.arange(len(piece))) & np.isnan(q[:, 0]))
     q[own] = _corrected(model, q0[own], dirs[own], pcs.move[piece[own]])
     q[first[shared]] = q[prev_end[shared]]
-    largest = _largest(q[own], q0[own], model.linear)
-    # segments: piece, parameters a..b, node indices ia..ib
     last = np.ones(len(piece), dtype=bool)
     last[first + n0] = False
-    seg_p, seg_a, seg_b = piece[last], s[last], s[np.flatnonzero(last) + 1]
-    seg_ia, seg_ib = index[last], index[np.flatnonzero(last) + 1]
-    nodes_q = q
+    segments = _Segments(piece[last], s[last], s[np.flatnonzero(last) + 1], index[last],
+                         index[np.flatnonzero(last) + 1])
+    return q, segments, _largest(q[own], q0[own], model.linear)
+
+
+def _halved(paths: Paths, pcs: Pieces, model: NodeModel, tol_um: float, nodes_q: np.ndarray, seg: _Segments,
+            largest: float, n_pieces: int) -> Nodes:
+    """Segments halved, with a corrected node in the middle, until each is within ``0.6 · tol_um`` of the path."""
     done: list[tuple[np.ndarray, ...]] = []
     done_count = np.zeros(len(paths.start), dtype=int)
+    seg_p, seg_a, seg_b, seg_ia, seg_ib = seg.p, seg.a, seg.b, seg.ia, seg.ib
     while len(seg_p):
         moves = pcs.move[seg_p]
         counts = done_count + np.bincount(moves, minlength=len(done_count))
@@ -152,7 +175,7 @@ def subdivide(paths: Paths, pcs: Pieces, model: NodeModel, tol_um: float, units:
         seg_p = np.concatenate([seg_p[bad], seg_p[bad]])
         seg_a, seg_b = np.concatenate([seg_a[bad], mid]), np.concatenate([mid, seg_b[bad]])
         seg_ia, seg_ib = np.concatenate([seg_ia[bad], im]), np.concatenate([im, seg_ib[bad]])
-    return Nodes(nodes_q, *_per_piece(done, len(n0)), largest)
+    return Nodes(nodes_q, *_per_piece(done, n_pieces), largest)
 
 
 def _corrected(model: NodeModel, q0: np.ndarray, dirs: np.ndarray, moves: np.ndarray) -> np.ndarray:
