@@ -88,7 +88,10 @@ def main() -> None:
     print(f"fit (linear, first order):      {t_fit:.2f} s   (goal < 2 s)  rms {result.rms_after:.3f} um, "
           f"rank {result.identifiability['rank']}/{n_free}")
     if os.environ.get("PROFILE"):
-        pstats.Stats(prof).sort_stats("cumtime").print_stats(25)
+        stats = pstats.Stats(prof).sort_stats(os.environ.get("SORT", "cumtime"))
+        stats.print_stats(25)
+        if os.environ.get("CALLERS"):
+            stats.print_callers(os.environ["CALLERS"])
     if os.environ.get("STOP"):
         return
     t = time.perf_counter()

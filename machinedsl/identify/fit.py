@@ -223,12 +223,12 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
             if prior is None:
                 x = x + dx
             else:
-                shrunk, weights, scale = prior
+                shrunk, weights, scale, grams = prior
                 x = x + shrunk.x
-                first_residual = r0 - a[:, sel.kept] @ shrunk.x[sel.kept]
+                first_residual = r0 - kept_product(a, sel.kept, shrunk.x[sel.kept])
                 if exact:
                     x, exact, shrunk, note = _exact_prior_refinement(problem, a, sel, x, first_residual, weights,
-                                                                     scale, shrunk)
+                                                                     scale, shrunk, grams)
                     notes += [note] if note else []
     if exact and len(sel.kept) and shrunk is None:
         x, exact, note = _exact_refinement(problem, a, sel, x, first_residual)
@@ -288,7 +288,8 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
 def _prediction(problem: Problem, cov: np.ndarray, x: np.ndarray) -> uncertainty.PredictionUncertainty:
     """Standard uncertainty of the predicted position error at the measured poses and over the axis-range box."""
     values = problem.values(x)
-    measured = uncertainty.position_uncertainty(problem.first_order, problem.free, cov, problem.inputs, values)
+    measured = uncertainty.position_uncertainty(problem.first_order, problem.free, cov, problem.inputs, values,
+                                                problem.pose_basis(x))
     box = uncertainty.position_uncertainty(problem.first_order, problem.free, cov,
                                            shrinkage.box_inputs(problem.machine, problem.inputs), values)
     return uncertainty.summary(measured, box)
@@ -363,8 +364,9 @@ def _combination(names: list[str], held: int, group: list[tuple[int, float]]) ->
 
 
 def _prior(problem: Problem, a: np.ndarray, sel: linear.Selection, r0: np.ndarray, r_ls: np.ndarray
-           ) -> tuple[shrinkage.Shrinkage, np.ndarray, np.ndarray] | None:
-    """The posterior-mean solve of a linear model (module ``shrinkage``), its weights and physical scales; None when
+           ) -> tuple[shrinkage.Shrinkage, np.ndarray, np.ndarray, GroupGrams] | None:
+    """The posterior-mean solve of a linear model (module ``shrinkage``), its weights, physical scales and the
+    design's Gram matrices per noise group; None when
     the data leave no degrees of freedom to estimate their noise from."""
     kept, obs = sel.kept, problem.obs
     if not len(kept):
@@ -381,17 +383,18 @@ def _prior(problem: Problem, a: np.ndarray, sel: linear.Selection, r0: np.ndarra
     ceiling = _rms(y[position]) if position.any() else _rms(y)
     residual, effective, shrunk = r_ls, float(len(kept)), None
     given = problem.given_sigma
+    grams = GroupGrams(problem, a, kept)
     for _ in range(NOISE_ITERATIONS):
         weights = 1.0 / np.where(np.isfinite(given), given, _group_sigma(residual, group, n_groups, obs, effective,
                                                                          y)[group])
-        s, vt, g = _weighted_factor(a, kept, weights, r0, scale)
+        s, vt, g = _weighted_factor(a, kept, weights, r0, scale, grams)
         d = (vt @ g) / np.where(s > 0, s, 1.0)
         tau = shrinkage.estimate_tau(s, d, ceiling)
         dz, cov_k, f = shrinkage.solve(s, vt, g, np.zeros(len(kept)), tau, scale)
         effective = float(f.sum())
-        residual = r0 - a[:, kept] @ dz
         shrunk = _embed(dz, cov_k, f, s, vt, tau, kept, scale, a.shape[1])
-    return shrunk, weights, scale
+        residual = r0 - kept_product(a, kept, dz)
+    return shrunk, weights, scale, grams
 
 
 def _embed(dx_k, cov_k, f, s, vt, tau, kept, scale, p) -> shrinkage.Shrinkage:
@@ -421,18 +424,71 @@ def _group_sigma(residual: np.ndarray, group: np.ndarray, n_groups: int, obs, ef
     return np.maximum(out, max(floor, 1e-300))
 
 
+def kept_product(a: np.ndarray, kept: np.ndarray, z: np.ndarray, block: int = 8192) -> np.ndarray:
+    """a[:, kept] @ z without an (n, |kept|) copy of the design: tall problems (which go through the Gram matrix)
+    as one product with z put in at ``kept`` (zeros elsewhere), others in blocks of rows (the same numbers as the
+    copy's)."""
+    if linear.is_large(a.shape[0], len(kept)):
+        full = np.zeros(a.shape[1])
+        full[kept] = z
+        return a @ full
+    out = np.empty(a.shape[0])
+    for lo in range(0, a.shape[0], block):
+        out[lo:lo + block] = a[lo:lo + block][:, kept] @ z
+    return out
+
+
+class GroupGrams:
+    """Aᵀ_g A_g of the kept design columns per noise group g, computed once (tall problems only): the weighted Gram
+    matrix of each noise iteration is then Σ_g w_g² Aᵀ_g A_g when the weights are constant within each group (no
+    given σ per row), not a pass over the design again."""
+
+    def __init__(self, problem: Problem, a: np.ndarray, kept: np.ndarray):
+        self.problem, self.a, self.kept = problem, a, kept
+        self.group = problem.noise_groups
+        self._grams: list[np.ndarray] | None = None
+
+    def weighted(self, weights: np.ndarray) -> np.ndarray | None:
+        """(|kept|, |kept|) (W A)ᵀ (W A) for per-group constant ``weights``; None when they vary within a group."""
+        group = self.group
+        _, first = np.unique(group, return_index=True)
+        w_group = weights[first]
+        if not np.array_equal(weights, w_group[group]):
+            return None
+        return sum(w**2 * gram for w, gram in zip(w_group, self.grams()))
+
+    def grams(self) -> list[np.ndarray]:
+        if self._grams is None:
+            kept, group = self.kept, self.group
+            n_groups = int(group.max()) + 1 if len(group) else 0
+            if n_groups == 1 and self.problem.has_gram:
+                self._grams = [self.problem.gram(self.problem.initial())[np.ix_(kept, kept)]]
+            else:
+                self._grams = [_blocked_gram(self.a, kept, np.flatnonzero(group == k)) for k in range(n_groups)]
+        return self._grams
+
+
+def _blocked_gram(a: np.ndarray, kept: np.ndarray, rows: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """Σ over ``rows`` of (w·a_kept)ᵀ(w·a_kept), in blocks of rows (small temporaries)."""
+    gram = np.zeros((len(kept), len(kept)))
+    for lo in range(0, len(rows), 8192):
+        idx = rows[lo:lo + 8192]
+        block = a[idx][:, kept] if weights is None else a[idx][:, kept] * weights[idx, None]
+        gram += block.T @ block
+    return gram
+
+
 def _weighted_factor(a: np.ndarray, kept: np.ndarray, weights: np.ndarray, r: np.ndarray,
-                     scale: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """S, Vᵀ of B = W·A_kept·C⁻¹ and g = Bᵀ W r (tall problems through the Gram matrix, in blocks)."""
+                     scale: np.ndarray, grams: GroupGrams | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """S, Vᵀ of B = W·A_kept·C⁻¹ and g = Bᵀ W r (tall problems through the Gram matrix: per group from ``grams``
+    when the weights allow, else in blocks)."""
     w2r = weights**2 * r
     g = (w2r @ a)[kept] / scale
     if linear.is_large(a.shape[0], len(kept)):
-        gram = np.zeros((len(kept), len(kept)))
-        for lo in range(0, a.shape[0], 8192):
-            block = a[lo:lo + 8192][:, kept] * weights[lo:lo + 8192, None]
-            gram += block.T @ block
-        gram /= np.outer(scale, scale)
-        _, s, vt = shrinkage.factor(None, gram)
+        gram = grams.weighted(weights) if grams is not None else None
+        if gram is None:
+            gram = _blocked_gram(a, kept, np.arange(a.shape[0]), weights)
+        _, s, vt = shrinkage.factor(None, gram / np.outer(scale, scale))
     else:
         _, s, vt = shrinkage.factor(a[:, kept] * weights[:, None] / scale)
     return s, vt, g
@@ -440,7 +496,8 @@ def _weighted_factor(a: np.ndarray, kept: np.ndarray, weights: np.ndarray, r: np
 
 def _exact_prior_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection, x: np.ndarray,
                             first_residual: np.ndarray, weights: np.ndarray, scale: np.ndarray,
-                            shrunk: shrinkage.Shrinkage) -> tuple[np.ndarray, bool, shrinkage.Shrinkage, str]:
+                            shrunk: shrinkage.Shrinkage, grams: GroupGrams | None = None
+                            ) -> tuple[np.ndarray, bool, shrinkage.Shrinkage, str]:
     """Gauss–Newton on ‖W r_exact‖² + ‖C x‖²/τ² with the first-order Jacobian, each step kept only if it lowers it."""
     kept, tau = sel.kept, shrunk.tau
     prior = 1.0 / tau**2 if tau > 0 else 0.0
@@ -453,7 +510,7 @@ def _exact_prior_refinement(problem: Problem, a: np.ndarray, sel: linear.Selecti
     obj_first = objective(x, r_first)
     r = problem.residual(x, exact=True)
     obj = objective(x, r)
-    s, vt, _ = _weighted_factor(a, kept, weights, r, scale)
+    s, vt, _ = _weighted_factor(a, kept, weights, r, scale, grams)
     for _ in range(EXACT_ITERATIONS):
         g = ((weights**2 * r) @ a)[kept] / scale
         dz, cov_k, f = shrinkage.solve(s, vt, g, scale * x[kept], tau, scale)

@@ -42,6 +42,7 @@ class Problem:
             self.first_order = Context(self.machine).first_order()
         self._linear_design: tuple[np.ndarray, np.ndarray] | None = None
         self._linear_gram: np.ndarray | None = None
+        self._linear_basis: np.ndarray | None = None
         #: the files, one instrument each; ``meas`` becomes their rows end to end (``concatenate``)
         self.parts: tuple[Measurements, ...] = tuple(self.meas) if isinstance(self.meas, (list, tuple)) else (self.meas,)
         self.meas = concatenate(self.parts, self.machine)
@@ -178,6 +179,16 @@ class Problem:
         """(n_obs, K): w · column_k at each observation's row, for every term k (one per term, not per parameter)."""
         return self.obs.design(self.first_order.columns(self.inputs))
 
+    def pose_basis(self, x: np.ndarray) -> np.ndarray:
+        """(n_rows, n_free): ∂(term value)/∂(free parameter) at each measured pose (file's units); a linear model's
+        is the same whatever ``x`` and is kept (the design and the prediction uncertainty share it)."""
+        if self._linear_basis is not None:
+            return self._linear_basis
+        basis = self.first_order.basis(self.inputs, self.values(x))[:, self.free]
+        if not self.nonlinear.any():
+            self._linear_basis = basis
+        return basis
+
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """(n_obs, n_free): ∂ prediction / ∂ free parameters, first order, offsets not projected.
 
@@ -187,7 +198,7 @@ class Problem:
         obs = self.obs
         if not self.free:
             return np.zeros((obs.n, 0))
-        basis = self.first_order.basis(self.inputs, self.values(x))[:, self.free]
+        basis = self.pose_basis(x)
         term = self.first_order.term_index[self.free]
         cols = self.observed_columns
         out = np.empty((obs.n, len(self.free)))
@@ -237,6 +248,11 @@ class Problem:
                 self._linear_gram = a.T @ a
             return self._linear_gram
         return a.T @ a
+
+    @property
+    def has_gram(self) -> bool:
+        """Whether the Gram matrix of a linear design is already kept (``gram``)."""
+        return self._linear_gram is not None
 
     def moving(self, axis: str) -> np.ndarray:
         """(n_obs,) mask: observations on lines along which ``axis`` moves (all of them when there are no lines)."""

@@ -34,18 +34,24 @@ class PredictionUncertainty:
 
 
 def position_uncertainty(first_order: FirstOrderModel, free: list[int], cov: np.ndarray,
-                         inputs: Mapping[str, np.ndarray], values: Mapping[str, float]) -> np.ndarray:
-    """(n,) u = √trace(D_p Σ D_pᵀ) at each pose of ``inputs`` (µm); only parameters with a variance count."""
+                         inputs: Mapping[str, np.ndarray], values: Mapping[str, float],
+                         basis: np.ndarray | None = None) -> np.ndarray:
+    """(n,) u = √trace(D_p Σ D_pᵀ) at each pose of ``inputs`` (µm); only parameters with a variance count.
+
+    ``basis``: (n, len(free)) ``first_order.basis`` of the free parameters at these poses, if known."""
     active = np.flatnonzero(np.diag(cov) > 0)
     n = len(next(iter(inputs.values()))) if inputs else 0
     if not len(active) or not n:
         return np.zeros(n)
     sub = cov[np.ix_(active, active)]
     cols = [free[k] for k in active]
+    terms = first_order.term_index[cols]
     out = np.empty(n)
     for lo in range(0, n, BLOCK):
         block = {k: np.asarray(v)[lo:lo + BLOCK] for k, v in inputs.items()}
-        d = first_order.design_matrix(block, values)[:, :3][..., cols]  # (b, 3, k)
+        # the position rows of the design only (``FirstOrderModel.design_matrix``: term column times basis)
+        own = (basis[lo:lo + BLOCK][:, active] if basis is not None else first_order.basis(block, values)[:, cols])
+        d = first_order.columns(block)[:, :3, terms] * own[:, None, :]  # (b, 3, k)
         flat = d.reshape(-1, len(cols))
         # trace(D Σ Dᵀ) per pose as a row sum of (D Σ) ∘ D: one BLAS product (an einsum over three operands
         # without a contraction path is a plain loop: 10 s for 1e5 values and 200 parameters)

@@ -116,6 +116,19 @@ class Context:
                 out[..., i, k] = np.broadcast_to(np.asarray(raw[i][k], dtype=float), shape)
         return out
 
+    @cached_property
+    def _term_values_fn(self):
+        from machinedsl.kinematics.evaluate import compile_batch
+
+        args = list(self.argument_symbols) + list(self.parameter_symbols.values())
+        return compile_batch([self.term_values[t.name] for t in self.machine.terms], args)
+
+    def term_values_at(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
+        """(..., K): each term's value (file's error/tilt unit) at the inputs, ``machine.terms`` order; compiled once
+        per machine and shared by the first-order and the exact model."""
+        args, shape = self.arguments(inputs)
+        return self._term_values_fn(shape, *args, *self.parameter_vector(values))
+
     def first_order(self, frame: str = "workpiece") -> FirstOrderModel:
         """The compiled first-order model in ``frame``, made once per frame."""
         from machinedsl.kinematics.evaluate import FirstOrderModel

@@ -30,7 +30,7 @@ def compile_groups(exprs: list[sp.Expr], args: list[sp.Symbol], use_cse) -> list
             for idx, flag in zip(groups, (True, False)) if idx]
 
 
-def _compile(exprs: list[sp.Expr], args: list[sp.Symbol], cse: bool = True):
+def compile_batch(exprs: list[sp.Expr], args: list[sp.Symbol], cse: bool = True):
     """One numpy function for many expressions, sharing subexpressions (sympy cse).
 
     Piecewise expressions (splines) are compiled apart without cse: cse gains nothing on them and
@@ -67,12 +67,7 @@ class FirstOrderModel:
     def _columns(self):
         terms = [t.name for t in self.machine.terms]
         exprs = [self.derivation.columns[name][i] for name in terms for i in range(6)]
-        return _compile(exprs, self._args)
-
-    @cached_property
-    def _values(self):
-        values = self.derivation.term_values
-        return _compile([values[t.name] for t in self.machine.terms], self._args + self._psyms)
+        return compile_batch(exprs, self._args)
 
     @cached_property
     def _basis(self):
@@ -93,7 +88,7 @@ class FirstOrderModel:
                 value = use.basis.value(axis_symbol(use.variable), direction_symbol(use.variable), TIME_SYMBOL,
                                         tuple(syms[q.symbol] for q in own))
                 exprs.append(sp.diff(value, syms[p.symbol]))
-        return _compile(exprs, self._args + self._psyms)
+        return compile_batch(exprs, self._args + self._psyms)
 
     @cached_property
     def _term_index(self) -> np.ndarray:
@@ -111,8 +106,7 @@ class FirstOrderModel:
 
     def term_values(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
         """(..., K): each term's value (file's error/tilt unit) at the inputs."""
-        args, shape = self._prepare(inputs)
-        return self._values(shape, *args, *self.context.parameter_vector(values))
+        return self.context.term_values_at(inputs, values)
 
     def error(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
         """(..., 6): first-order error, µm and µrad."""

@@ -56,8 +56,6 @@ class ExactModel:
             place = placement_matrix(joint, f, as_written=True) if joint.kind is not JointKind.BASE else None
             if place is not None and place != sp.eye(4):
                 self._placement[joint.body] = [[_lambdify(e, params) for e in row] for row in place.tolist()]
-        args = list(self.context.argument_symbols) + list(self.context.parameter_symbols.values())
-        self._term_fn = {name: _lambdify(expr, args) for name, expr in self.context.term_values.items()}
 
     @cached_property
     def _length_per_um(self) -> float:
@@ -67,11 +65,10 @@ class ExactModel:
         return normalize_inputs(self.machine, inputs)
 
     def term_values(self, inputs: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None) -> dict:
-        """Each term's value at the inputs (file's error/tilt units), arrays of the inputs' shape."""
-        args, shape = self.context.arguments(inputs)
-        errs = self.context.parameter_vector(values)
-        return {name: np.broadcast_to(np.asarray(fn(*args, *errs), dtype=float), shape)
-                for name, fn in self._term_fn.items()}
+        """Each term's value at the inputs (file's error/tilt units), arrays of the inputs' shape (compiled once per
+        machine, ``Context.term_values_at``: the first-order model's own)."""
+        values_now = self.context.term_values_at(inputs, values)
+        return {t.name: values_now[..., k] for k, t in enumerate(self.machine.terms)}
 
     def _chain_pose(self, body: str, full, shape, insertions) -> np.ndarray:
         t = np.broadcast_to(np.eye(4), shape + (4, 4)).copy()
