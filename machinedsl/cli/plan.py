@@ -65,20 +65,18 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from machinedsl.identify.plan import plan
-    from machinedsl.measure import read_measurement_files
+    from machinedsl import api
     from machinedsl.measure.poses import poses_csv
     from machinedsl.measure.program import gcode_program
 
     check_writable(args.output, args.force)
     if args.gcode:
         check_writable(args.gcode, args.force)
-    noise = dict(args.noise)
     machine = load_machine(args.file)
-    data = read_measurement_files(args.data, machine) if args.data else []
-    for warning in (w for m in data for w in m.warnings):
+    data = api.read_measurements(list(args.data), machine) if args.data else None
+    for warning in (w for m in data or [] for w in m.warnings):
         print(f"warning: {warning}", file=sys.stderr)
-    result = plan(machine, data, args.max_tests, noise, args.target, args.seed)
+    result = api.plan(machine, data, args.max_tests, dict(args.noise), args.target, args.seed)
     if not result.tests:
         raise MachineDSLError("no standard test adds anything these data lack: nothing to plan")
     atomic_write(args.output, poses_csv(machine, result.chosen, ", ".join(t.name for t in result.chosen)), args.force)

@@ -6,17 +6,17 @@ import argparse
 import sys
 import textwrap
 
-from machinedsl.io import atomic_write, check_writable
-from machinedsl.language import load_machine
-from machinedsl.measure.simulate import PLAN_REGISTRY, PlanOptions, simulate_csv
+from machinedsl import api
+from machinedsl.io import check_writable
 
 ORDER = 40
 
 def _plans_help() -> str:
     """The plans' help, one entry of the registry each (a new plan shows here by itself)."""
-    width = max(len(name) for name in PLAN_REGISTRY) + 2
+    plans = api.plans()
+    width = max(len(name) for name in plans) + 2
     out = ["plans:"]
-    for plan in PLAN_REGISTRY.values():
+    for plan in plans.values():
         lines = textwrap.wrap(plan.help, 100 - width - 2)
         out.append(f"  {plan.name:<{width}}{lines[0]}")
         out += [" " * (width + 2) + line for line in lines[1:]]
@@ -45,7 +45,7 @@ def register(sub) -> None:
                        epilog=_plans_help() + "\n\n" + EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", metavar="FILE.machine", help="the truth: a machine file with known values")
     what = p.add_mutually_exclusive_group(required=True)
-    what.add_argument("--plan", choices=tuple(PLAN_REGISTRY), help="what to measure (see below)")
+    what.add_argument("--plan", choices=tuple(api.plans()), help="what to measure (see below)")
     what.add_argument("--poses", metavar="NEXT.csv", help="fill the value cells of a planned measurement file "
                       "(machinedsl plan -o NEXT.csv): each row's sigma column is its noise, --noise where none")
     p.add_argument("-o", "--output", required=True, metavar="DATA.csv", help="the CSV to write")
@@ -63,20 +63,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     check_writable(args.output, args.force)
-    machine = load_machine(args.file)
-    if args.poses:
-        from machinedsl.measure.poses import read_poses
-        from machinedsl.measure.simulate import fill_poses_csv
-
-        poses = read_poses(args.poses, machine)
-        atomic_write(args.output, fill_poses_csv(machine, poses, args.noise, args.seed, args.file), args.force)
-        print(f"wrote {args.output}: {poses.n_rows} rows, poses of {args.poses}, seed {args.seed}", file=sys.stderr)
-        return 0
-    options = PlanOptions(points=args.points, runs=args.runs, duration=args.duration, axis=args.axis,
-                          radius=args.radius, registered=args.registered)
-    text = simulate_csv(machine, args.plan, args.noise, args.seed, options, truth_name=args.file)
-    atomic_write(args.output, text, args.force)
-    n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
-    print(f"wrote {args.output}: {n} rows, plan {args.plan}, noise {args.noise:g} um, seed {args.seed}",
-          file=sys.stderr)
+    result = api.simulate(args.file, args.plan, args.noise, args.seed, points=args.points, runs=args.runs,
+                          duration=args.duration, axis=args.axis, radius=args.radius, registered=args.registered,
+                          poses=args.poses)
+    print(result.write(args.output, args.force), file=sys.stderr)
     return 0
