@@ -8,7 +8,6 @@ import sys
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.io import atomic_write, check_writable
-from machinedsl.language import load_machine
 
 ORDER = 43
 
@@ -66,26 +65,22 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from machinedsl import api
-    from machinedsl.measure.poses import poses_csv
-    from machinedsl.measure.program import gcode_program
 
     check_writable(args.output, args.force)
     if args.gcode:
         check_writable(args.gcode, args.force)
-    machine = load_machine(args.file)
+    machine = api.load(args.file)
     data = api.read_measurements(list(args.data), machine) if args.data else None
     for warning in (w for m in data or [] for w in m.warnings):
         print(f"warning: {warning}", file=sys.stderr)
     result = api.plan(machine, data, args.max_tests, dict(args.noise), args.target, args.seed)
     if not result.tests:
         raise MachineDSLError("no standard test adds anything these data lack: nothing to plan")
-    atomic_write(args.output, poses_csv(machine, result.chosen, ", ".join(t.name for t in result.chosen)), args.force)
+    gcode = result.gcode_text(args.feed, args.dwell) if args.gcode else None  # refused before anything is written
+    atomic_write(args.output, result.poses_text(), args.force)
     written = [args.output]
-    if args.gcode:
-        from machinedsl.measure.catalogue import joined_inputs
-
-        atomic_write(args.gcode, gcode_program(machine, joined_inputs(machine, result.chosen), args.feed, args.dwell,
-                                               f"{len(result.tests)} tests for {machine.name}"), args.force)
+    if gcode is not None:
+        atomic_write(args.gcode, gcode, args.force)
         written.append(args.gcode)
     if args.json:
         out = result.to_dict()

@@ -98,6 +98,22 @@ class PlanResult:
     groups_after: tuple[GroupState, ...]
     goals_met: bool
     n_catalogue: int
+    planned: Machine | None = field(default=None, repr=False)  # the machine the tests are laid out for
+
+    def poses_text(self) -> str:
+        """NEXT.csv: the chosen tests' poses, value cells empty (:mod:`machinedsl.measure.poses`)."""
+        from machinedsl.measure.poses import poses_csv
+
+        return poses_csv(self.planned, self.chosen, ", ".join(t.name for t in self.chosen))
+
+    def gcode_text(self, feed: float = 500.0, dwell: float = 2.0) -> str:
+        """A G-code program through the poses (:mod:`machinedsl.measure.program`); ``feed`` length units/min,
+        ``dwell`` s."""
+        from machinedsl.measure.catalogue import joined_inputs
+        from machinedsl.measure.program import gcode_program
+
+        return gcode_program(self.planned, joined_inputs(self.planned, self.chosen), feed, dwell,
+                             f"{len(self.tests)} tests for {self.machine}")
 
     @property
     def rows(self) -> int:
@@ -255,7 +271,7 @@ def plan(machine: Machine, data: list[Measurements] | tuple[Measurements, ...] =
         {symbols[k]: _why(full, k, symbols) for k in structural},
         tuple(s for s in unidentified), tuple(s for s in unidentified if s not in symbols
                                               or symbols.index(s) not in ident.kept),
-        groups_before, groups_after, score[0] >= n_goals, len(tests))
+        groups_before, groups_after, score[0] >= n_goals, len(tests), planned)
 
 
 def separating_tests(diagnosis, seed: int = 0, candidates: dict[str, Candidate] | None = None) -> dict[str, str]:
