@@ -275,3 +275,33 @@ def test_cli_imports_no_computation_beyond_the_api():
         # and no numpy/sympy reached some other way (importlib, an alias)
         for pattern in (r"\bnp\.", r"\bsp\.", r"import_module\(\s*['\"](numpy|sympy|scipy)"):
             assert not re.search(pattern, text), f"{path.name}: {pattern}"
+
+
+# --- Machine.extend -----------------------------------------------------------------------------------------------
+
+def test_extend_takes_text_a_candidate_or_a_node_and_is_the_pasted_file(files):
+    from machinedsl.identify.fitted_file import append_statement
+    from machinedsl.language import parse_machine
+
+    model = machinedsl.load(files["model"])
+    d = machinedsl.diagnose(model, files["train"])
+    pasted = parse_machine(append_statement(m3_text(), d.snippets[0]), "pasted.machine")
+    by_candidate = model.extend(d.missing[0])
+    by_text = model.extend(d.snippets[0])
+    by_node = model.extend(d.missing[0].candidate.statement)
+    assert by_candidate == by_text == by_node == pasted  # equality is the meaning: terms, models, tree
+    assert [t.name for t in by_text.terms][-1] == "EC0X" and len(model.terms) + 1 == len(by_text.terms)
+    two = model.extend("errors { EXX += backlash }", "errors X { ECX = poly(1) }")
+    assert [u.model for u in two.term("EXX").models] == ["legendre", "backlash"] and "ECX" in [t.name for t in two.terms]
+
+
+def test_extend_refuses_with_the_messages_of_a_file(files):
+    model = machinedsl.load(files["model"])
+    with pytest.raises(MachineFileError) as syntax:
+        model.extend("errors { EXX +=  }")
+    assert str(syntax.value).startswith("<statement>:1:18: unexpected '}'")
+    assert syntax.value.format().splitlines()[1].strip() == "errors { EXX +=  }"
+    with pytest.raises(MachineFileError, match=r"^unknown model 'legendary' — did you mean 'legendre'"):
+        model.extend("errors { EYX += legendary(2) }")
+    with pytest.raises(MachineFileError, match="'EQQ' is not an ISO 230 error name"):
+        model.extend("errors { EQQ = const }")

@@ -257,9 +257,9 @@ def measurements_from_columns(columns, machine: Machine, name: str = "<columns>"
                               registered: bool = False, instrument: str | None = None) -> Measurements:
     """Measurements from in-memory columns (``{name: sequence}``, one entry per row, the names and meanings of a
     file's columns), checked as a file is. An empty cell is NaN (where a file may leave it empty); ``line``,
-    ``run``, ``station`` hold ids of any kind. ``units`` says what a ``# units:`` line would (``"length m,
-    error mm"``), ``registered`` and ``instrument`` (a body) what ``# registered: yes`` and ``# instrument: on
-    BODY`` would. A message names ``name``, the row (1-based) and the column."""
+    ``run``, ``station`` hold ids of any kind (None or NaN: no id). ``units`` says what a ``# units:`` line would
+    (``"length m, error mm"``), ``registered`` and ``instrument`` (a body) what ``# registered: yes`` and
+    ``# instrument: on BODY`` would. A message names ``name``, the row (1-based) and the column."""
     names = tuple(str(c) for c in columns)
     for k, text in enumerate(names):
         if text in names[:k]:
@@ -348,7 +348,7 @@ class _Cells:
         numeric: dict[str, np.ndarray] = {}
         for column, data in columns.items():
             if column in LABELS:
-                labels[column] = np.array(["" if v is None else str(v).strip() for v in data], dtype=object)
+                labels[column] = np.array(["" if v is None or v != v else str(v).strip() for v in data], dtype=object)
                 continue
             try:
                 values = np.asarray(data, dtype=float).reshape(n)

@@ -377,7 +377,7 @@ def table_from_columns(columns, name: str, label_columns: tuple[str, ...] = (), 
     labels: dict[str, np.ndarray] = {}
     for key, column in zip(header, columns.values()):
         if key in label_columns:
-            labels[key] = np.array(["" if v is None else str(v).strip() for v in column], dtype=object)
+            labels[key] = np.array(["" if v is None or v != v else str(v).strip() for v in column], dtype=object)
             continue
         try:
             values = np.asarray(column, dtype=float).reshape(n)
