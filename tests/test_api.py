@@ -305,3 +305,30 @@ def test_extend_refuses_with_the_messages_of_a_file(files):
         model.extend("errors { EYX += legendary(2) }")
     with pytest.raises(MachineFileError, match="'EQQ' is not an ISO 230 error name"):
         model.extend("errors { EQQ = const }")
+
+
+# --- compensation: in memory and through the command, the same output ---------------------------------------------
+
+def test_compensation_in_memory_is_what_the_command_writes(files, tmp_path):
+    fitted = tmp_path / "m3.fitted.machine"
+    assert main(["fit", str(files["model"]), str(files["train"]), "-o", str(fitted)]) == 0
+    points = {"Y": [0.0, 100.0, -200.0], "X": [0.0, -200.0, 350.0], "Z": [0.0, -100.0, -300.0]}
+    csv_in = tmp_path / "points.csv"
+    csv_in.write_text("Y,X,Z\n" + "\n".join(",".join(f"{points[a][k]:g}" for a in "YXZ") for k in range(3)) + "\n")
+    out = tmp_path / "commands.csv"
+    assert main(["compensate", str(fitted), "--points", str(csv_in), "-o", str(out)]) == 0
+    result = machinedsl.compensate_points(fitted, points)
+    assert result.text == out.read_text()
+    assert result.before_um.max() > 5.0 and result.after_um.max() < 1e-3  # the fitted errors, corrected away
+    assert set(result.commands) == {"Y", "X", "Z"} and not np.allclose(result.commands["X"], points["X"])
+    program = "G90 G21\nG0 X0 Y0 Z0\nG1 X200 Y100 Z-50 F500\nG1 X-300 Y-200 Z-250\nM2\n"
+    nc_in, nc_out = tmp_path / "part.ngc", tmp_path / "part_comp.ngc"
+    nc_in.write_text(program)
+    assert main(["compensate", str(fitted), "--gcode", str(nc_in), "-o", str(nc_out), "--tol", "0.5"]) == 0
+    in_memory = machinedsl.compensate_gcode(fitted, program, tol=0.5)
+    assert in_memory.text == nc_out.read_text()
+    streamed = machinedsl.compensate_gcode(fitted, nc_in, tol=0.5, output=tmp_path / "again.ngc")
+    assert streamed.text is None and (tmp_path / "again.ngc").read_text() == in_memory.text
+    assert streamed.moves == in_memory.moves == 3 and in_memory.segments >= 3
+    with pytest.raises(MachineDSLError, match="have no value"):
+        machinedsl.compensate_points(files["model"], points)  # the model's parameters are not fitted
