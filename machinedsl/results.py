@@ -15,6 +15,7 @@ import html
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -104,8 +105,8 @@ class _Notebook:
 class FitReport(_Notebook):
     """What ``machinedsl.fit`` found (``machinedsl fit --json`` is ``to_dict()``).
 
-    ``machine``: the fitted machine (the model with every fitted value known; held parameters at 0);
-    ``model``: the machine that was fitted. ``symbols``, ``values``, ``std``, ``units``, ``status``: one entry per
+    ``model``: the machine that was fitted; ``machine`` (made when first asked for): the fitted machine, the model
+    with every fitted value known (held parameters at 0). ``symbols``, ``values``, ``std``, ``units``, ``status``: one entry per
     free parameter, values and 1σ standard errors in the parameter's own unit (``units``: µm, µrad, µm/mm, ...; std
     NaN where the data give none), status fitted | aliased | not observable | not determined. ``rms_before`` /
     ``rms_after``: µm, RMS of the measured values against the nominal machine / the fit (instrument offsets
@@ -113,7 +114,6 @@ class FitReport(_Notebook):
     the fit. ``held_out``: the evaluation of the fitted machine on ``test`` data, if given (train files first).
     """
 
-    machine: Machine = field(repr=False)
     model: Machine = field(repr=False)
     symbols: tuple[str, ...]
     values: np.ndarray
@@ -129,13 +129,18 @@ class FitReport(_Notebook):
     held_out: Evaluation | None = field(default=None, repr=False)
     original: str | None = field(default=None, repr=False)
 
-    @staticmethod
-    def of(result: FitResult, held_out: Evaluation | None = None, original: str | None = None) -> FitReport:
+    @cached_property
+    def machine(self) -> Machine:
+        """The fitted machine: the model with every fitted value known (held parameters at 0)."""
         from machinedsl.language import with_values
 
+        return with_values(self.model, self.detail.values()) if self.detail.parameters else self.model
+
+    @staticmethod
+    def of(result: FitResult, held_out: Evaluation | None = None, original: str | None = None) -> FitReport:
         params = result.parameters
         return FitReport(
-            with_values(result.machine, result.values()) if params else result.machine, result.machine,
+            result.machine,
             tuple(r.parameter.symbol for r in params), np.array([r.value for r in params], dtype=float),
             np.array([np.nan if r.std is None else r.std for r in params], dtype=float),
             tuple(r.parameter.unit for r in params), tuple(r.status for r in params),
