@@ -332,3 +332,25 @@ def test_compensation_in_memory_is_what_the_command_writes(files, tmp_path):
     assert streamed.moves == in_memory.moves == 3 and in_memory.segments >= 3
     with pytest.raises(MachineDSLError, match="have no value"):
         machinedsl.compensate_points(files["model"], points)  # the model's parameters are not fitted
+
+
+# --- gen and simulate: the files the command writes are the result's ----------------------------------------------
+
+def test_gen_and_simulate_give_what_the_commands_write(tmp_path):
+    vmc3 = MACHINES / "vmc3.machine"
+    assert main(["gen", str(vmc3), "--target", "c", "--runtime-params", "-o", str(tmp_path / "c")]) == 0
+    code = machinedsl.gen(vmc3, "c", runtime_params=True)
+    assert sorted(code.files) == sorted(p.name for p in (tmp_path / "c").iterdir())
+    assert all(code.files[name] == (tmp_path / "c" / name).read_text() for name in code.files)
+    with pytest.raises(MachineDSLError, match="target c takes the options .*runtime_params"):
+        machinedsl.gen(vmc3, "c", runtime=True)
+    with pytest.raises(MachineDSLError, match="unknown target 'cobol'"):
+        machinedsl.gen(vmc3, "cobol")
+    truth = machinedsl.load(vmc3).extend("errors { EXX += backlash [4] }")
+    truth_file = tmp_path / "truth.machine"
+    truth_file.write_text(vmc3.read_text().rstrip()[:-1] + "    errors { EXX += backlash [4] }\n}\n")
+    assert truth == machinedsl.load(truth_file)
+    assert main(["simulate", str(truth_file), "--plan", "grid", "--points", "3", "--seed", "4", "-o",
+                 str(tmp_path / "grid.csv")]) == 0
+    sim = machinedsl.simulate(truth_file, "grid", seed=4, points=3)
+    assert sim.text == (tmp_path / "grid.csv").read_text() and sim.n_rows == 27
