@@ -64,3 +64,10 @@ def test_the_example_notebook_runs_headless(tmp_path):
     plain, _, _ = _outputs(cells["gen"])
     assert "tour_error.py" in plain
     assert (tmp_path / "gen" / "python" / "tour_error.py").is_file()
+
+
+def test_the_api_docstring_examples_run():
+    import machinedsl.api
+
+    result = doctest.testmod(machinedsl.api, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0 and result.attempted >= 2
