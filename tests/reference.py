@@ -97,12 +97,19 @@ class Small:
 Motion = Callable[[float, float, float], Small]
 
 
+#: a motion error that depends on every axis's position (a robot joint's deflection under the arm's weight)
+Coupled = Callable[[Mapping[str, float]], Small]
+
+
 @dataclass(frozen=True)
 class Errors:
-    """Errors by axis: constant location errors and motion errors as functions of (q, direction, t)."""
+    """Errors by axis: constant location errors and motion errors as functions of (q, direction, t); ``coupled``:
+    motion errors of an axis as functions of all axis positions (deg/mm by name), acting where its motion errors act
+    (composed after them)."""
 
     location: Mapping[str, Small] = field(default_factory=dict)
     motion: Mapping[str, Motion] = field(default_factory=dict)
+    coupled: Mapping[str, Coupled] = field(default_factory=dict)
 
 
 NO_ERRORS = Errors()
@@ -161,6 +168,8 @@ def _chain(joints, q: Mapping[str, float], errors: Errors, direction: Mapping[st
         mot = errors.motion.get(joint.axis)
         lm = loc.matrix() if loc is not None else np.eye(4)
         em = mot(value, d, t).matrix() if mot is not None else np.eye(4)
+        if joint.axis in errors.coupled:
+            em = em @ errors.coupled[joint.axis](q).matrix()
         if inverse:
             lm, em = np.linalg.inv(lm), np.linalg.inv(em)
         u = np.asarray(joint.u, dtype=float)
@@ -242,6 +251,64 @@ def kr5() -> Machine:
         ranges={"A1": (-170, 170), "A2": (-190, 45), "A3": (-120, 156), "A4": (-185, 185), "A5": (-120, 120),
                 "A6": (-350, 350)},
     )
+
+
+def arm5() -> Machine:
+    """A five-joint arm with a tilted wrist (written out here, no shipped file; the machine text is ``ARM5`` in
+    tests/test_diagnose_robot.py): a turntable A1 about the vertical, shoulder A2 and elbow A3 about parallel
+    horizontal axes, a forearm roll A4 along the forearm, and a wrist A5 tilted 60° from A4 (as on arms with
+    angled wrists), the tool 150 mm out of A5."""
+    return Machine(
+        tool=(
+            rotary("A1", (0, 0, 1), at=(0, 0, 300)),
+            rotary("A2", (0, 0, 1), at=(100, 0, 150), turns=[("x", 90)]),
+            rotary("A3", (0, 0, 1), at=(500, 0, 0)),
+            rotary("A4", (0, 0, 1), at=(80, 0, 0), turns=[("y", 90)]),
+            rotary("A5", (0, 0, 1), at=(0, 0, 400), turns=[("x", 60)]),
+            fixed(at=(0, 40, 150)),
+        ),
+        ranges={"A1": (-170, 170), "A2": (-20, 160), "A3": (-150, 150), "A4": (-180, 180), "A5": (-120, 120)},
+    )
+
+
+def gravity_moments(machine: Machine, q: Mapping[str, float], masses: Mapping[int, tuple[float, float]],
+                    payload: float = 0.0) -> dict[str, float]:
+    """The static gravity moment about each joint's own axis (mass units × mm) of the nominal arm at ``q``: the
+    body after joint k holds a point mass ``masses[k] = (m, f)`` at the fraction f of the way from joint k's axis
+    origin to the next joint's (or the tool point), ``payload`` at the tool point; gravity along −z of the base.
+    Written out from the frames of the chain: M_j = u_j · Σ_{k ≥ j} m_k (c_k − o_j) × g."""
+    g = np.array([0.0, 0.0, -1.0])
+    origins, axes, total = [], [], np.eye(4)
+    for joint in machine.tool:
+        total = total @ joint.placement
+        if joint.axis is not None:
+            origins.append(total[:3, 3].copy())
+            axes.append(total[:3, :3] @ np.asarray(joint.u, dtype=float))
+            total = total @ rot(joint.u, np.radians(float(q[joint.axis])))
+    tip = total[:3, 3]
+    ends = origins[1:] + [tip]
+    points = [(m, origins[k] + f * (ends[k] - origins[k])) for k, (m, f) in masses.items()] + [(payload, tip)]
+    names = [j.axis for j in machine.tool if j.axis is not None]
+    out = {}
+    for j, name in enumerate(names):
+        beyond = [(m, c) for (k, (m, _)), (_, c) in zip(list(masses.items()) + [(len(names), (payload, 1.0))], points)
+                  if k >= j]
+        out[name] = float(axes[j] @ sum(m * np.cross(c - origins[j], g) for m, c in beyond))
+    return out
+
+
+def uniform_rods(machine: Machine) -> dict[int, tuple[float, float]]:
+    """``gravity_moments``'s masses for an arm of uniform rods: the body after joint k weighs its length (mm, from
+    joint k's axis origin to the next's or the tool point) at its midpoint."""
+    zero = {a: 0.0 for a in machine.axes}
+    origins, total = [], np.eye(4)
+    for joint in machine.tool:
+        total = total @ joint.placement
+        if joint.axis is not None:
+            origins.append(total[:3, 3].copy())
+            total = total @ rot(joint.u, np.radians(zero[joint.axis]))
+    ends = origins[1:] + [total[:3, 3]]
+    return {k: (float(np.linalg.norm(e - o)), 0.5) for k, (o, e) in enumerate(zip(origins, ends))}
 
 
 # --- measurement files -------------------------------------------------------------------------------------------

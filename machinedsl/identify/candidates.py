@@ -6,10 +6,12 @@ Every candidate is one statement a user can paste before the machine's closing b
 - every ISO 230-1/-7 term of every axis that the model lacks — motion errors, and the location
   errors that mean something (DESIGN.md §2): the orientations of a linear axis; the two positions
   across a rotary axis, its two tilts and its zero offset. Never a translation of a linear axis or
-  along a rotary axis's own direction (those only move the tool or workpiece placement);
+  along a rotary axis's own direction (those only move the tool or workpiece placement), except on an arm;
 - backlash on each axis's positioning;
 - drift and thermal growth on each linear axis's positioning (when the data have time);
 - cyclic errors of each linear axis over a range of periods (lead-screw pitches, fractions of the stroke);
+- on a serial arm (``candidates_robot``): link lengths along the joints' own axes after the first, and each
+  joint's deflection under the gravity moment of the links beyond it;
 - higher orders of the polynomial models already in the model (``EXX += legendre(4, first=4)`` on
   ``legendre(3)``: the next order alone, so nothing added duplicates what is there).
 
@@ -23,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from machinedsl.identify.candidates_robot import robot_proposals
 from machinedsl.language import ast
 from machinedsl.language.edit import call_text, errors_block, statement_text, term_statement
 from machinedsl.model import Joint, Machine
@@ -177,6 +180,7 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
         found = [p for model in models.values() for p in model.candidates(context)]
         found.sort(key=lambda p: LISTING.index(p.kind) if p.kind in LISTING else len(LISTING))
         out += [_candidate(machine, p) for p in found]
+    out += [_candidate(machine, p) for p in robot_proposals(machine)]  # serial arms: link lengths, gravity
     for term in machine.terms:
         if term.placement:  # a fixed placement's constant error has no shape to grow
             continue

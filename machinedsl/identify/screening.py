@@ -31,7 +31,9 @@ import sympy as sp
 
 from machinedsl.identify.candidates import Candidate, axis_info
 from machinedsl.identify.problem import Problem
+from machinedsl.kinematics.chain import axis_symbol
 from machinedsl.kinematics.evaluate import compile_groups
+from machinedsl.language.expressions import axis_expression
 from machinedsl.terms import DIRECTION, TIME, Q, available_models, param_symbol
 
 #: a direction of a candidate (columns scaled to norm 1) shorter than this outside the model is aliased
@@ -85,7 +87,11 @@ def _candidate_expressions(problem: Problem, cand: Candidate) -> tuple[sp.Expr, 
     machine = problem.machine
     call = cand.call
     info = axis_info(machine, machine.axis(cand.axis), cand.component)
-    exprs = basis_expressions(call.name, call.args, tuple(sorted(call.kwargs)), info)
+    args = call.args
+    if available_models()[call.name].axis_expressions:  # syntax nodes of axis expressions (basis)
+        params = {p.name: p.value for p in machine.params}
+        args = tuple(axis_expression(a, params, machine.axis_names, machine.units.angle_to_rad) for a in args)
+    exprs = basis_expressions(call.name, args, tuple(sorted(call.kwargs)), info)
     present = set() if cand.new_term else _fitted_functions(machine.term(cand.term), cand.axis)
     return tuple(e for e in exprs if e not in present)
 
@@ -206,7 +212,7 @@ class CandidateColumns:
                             or self.candidates[j].axis != self.candidates[members[0]].axis):
                 flat = [e for i in members for e in exprs[i]]
                 yield _Batch(tuple(members), int(self.starts[members[0]]), width, self.candidates[members[0]].axis,
-                             tuple(compile_groups(flat, [Q, DIRECTION, TIME], _gains_from_cse)))
+                             tuple(compile_groups(flat, self._placeholders, _gains_from_cse)))
                 members = []
             if j < len(exprs):
                 members.append(j)
@@ -215,16 +221,26 @@ class CandidateColumns:
     def width(self) -> int:
         return int(self.starts[-1])
 
-    def _inputs(self, axis: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(position, approach direction, time) of every row, for the placeholders of an axis's models."""
-        inputs, n = self.problem.meas.inputs, self.problem.meas.n_rows
-        return inputs[axis], inputs.get(f"dir_{axis}", np.ones(n)), inputs.get("t", np.zeros(n))
+    @property
+    def _placeholders(self) -> list[sp.Symbol]:
+        """The inputs of the compiled basis functions: ``Q``, ``DIRECTION``, ``TIME`` of the candidate's axis, then
+        every axis position by its own symbol (a model of several axes, ``basis(cos(A2 + A3))``)."""
+        return [Q, DIRECTION, TIME, *(axis_symbol(a) for a in self.problem.machine.axis_names)]
 
-    def _sweep(self, axis: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``SWEEP`` points across the measured span of the axis (and of time), both approach directions."""
-        q, _, t = self._inputs(axis)
+    def _inputs(self, axis: str) -> tuple[np.ndarray, ...]:
+        """(position, approach direction, time) of every row, for the placeholders of an axis's models, then every
+        axis's position."""
+        inputs, n = self.problem.meas.inputs, self.problem.meas.n_rows
+        return (inputs[axis], inputs.get(f"dir_{axis}", np.ones(n)), inputs.get("t", np.zeros(n)),
+                *(inputs[a] for a in self.problem.machine.axis_names))
+
+    def _sweep(self, axis: str) -> tuple[np.ndarray, ...]:
+        """``SWEEP`` points across the measured span of the axis (and of time, and of every axis), both approach
+        directions."""
+        q, _, t, *others = self._inputs(axis)
         direction = np.where(np.arange(SWEEP) % 2 == 0, 1.0, -1.0)
-        return np.linspace(q.min(), q.max(), SWEEP), direction, np.linspace(t.min(), t.max(), SWEEP)
+        return (np.linspace(q.min(), q.max(), SWEEP), direction, np.linspace(t.min(), t.max(), SWEEP),
+                *(np.linspace(o.min(), o.max(), SWEEP) for o in others))
 
     def _per_row(self, parts, width: int, axis: str) -> np.ndarray:
         """(width, n_rows): the basis functions of ``parts`` at every row; those that are zero at every row but
@@ -293,7 +309,7 @@ class CandidateColumns:
         """(n_obs, k_j): one candidate's columns."""
         cand = self.candidates[j]
         exprs = list(_candidate_expressions(self.problem, cand))
-        parts = compile_groups(exprs, [Q, DIRECTION, TIME], _gains_from_cse)
+        parts = compile_groups(exprs, self._placeholders, _gains_from_cse)
         per_row = self._per_row(parts, len(exprs), cand.axis)
         return self.term_columns[:, [self.term_of[j]]] * per_row.T[self.problem.obs.row]
 

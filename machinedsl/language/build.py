@@ -14,7 +14,14 @@ import sympy as sp
 
 from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.language import ast
-from machinedsl.language.expressions import MAX_VALUE, ExpressionError, checked_value, to_float, to_sympy
+from machinedsl.language.expressions import (
+    MAX_VALUE,
+    ExpressionError,
+    axis_expression,
+    checked_value,
+    to_float,
+    to_sympy,
+)
 from machinedsl.language.format import model_text
 from machinedsl.measure.columns import reserved_reason
 from machinedsl.model import ErrorTerm, Joint, Machine, ModelUse, Param, Units
@@ -55,6 +62,14 @@ class _Builder:
     def value(self, expr: ast.Expr, names: dict) -> float | None:
         try:
             return to_float(expr, names)
+        except ExpressionError as err:
+            self.error(err.node.pos, err.message, err.hint)
+            return None
+
+    def of_axes(self, expr: ast.Expr, names: dict, axes: tuple[str, ...], units: Units) -> sp.Expr | None:
+        """A model argument that is an expression of the axis positions (see ``axis_expression``)."""
+        try:
+            return axis_expression(expr, names, axes, units.angle_to_rad)
         except ExpressionError as err:
             self.error(err.node.pos, err.message, err.hint)
             return None
@@ -393,7 +408,7 @@ class _Builder:
         if name not in models:
             self.error(node.name.pos, f"unknown model '{name}'", _suggest(name, models))
             return None
-        args: list[float] = []
+        args: list = []
         kwargs: dict[str, float] = {}
         variable = own
         ok = True
@@ -403,6 +418,11 @@ class _Builder:
                     self.error(arg.pos, "a positional argument after a keyword argument",
                                "put positional arguments first")
                     ok = False
+                if models[name].axis_expressions:
+                    value = self.of_axes(arg.expr, numbers, tuple(axes), units)
+                    ok = ok and value is not None
+                    args.append(value if value is not None else sp.Integer(0))
+                    continue
                 value = self.value(arg.expr, numbers)
                 ok = ok and value is not None
                 args.append(value if value is not None else 0.0)

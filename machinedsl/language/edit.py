@@ -42,7 +42,7 @@ def number(value: float, full: bool = False) -> ast.Expr:
 
 def call_node(call: ModelCall, values: Iterable[float] | None = None) -> ast.ModelNode:
     """The syntax node of a model call (with known ``values`` if given)."""
-    args = tuple(ast.Arg(None, number(a), ast.NOWHERE) for a in call.args)
+    args = tuple(ast.Arg(None, a if isinstance(a, ast.Expr) else number(a), ast.NOWHERE) for a in call.args)
     args += tuple(ast.Arg(_name(k), number(v), ast.NOWHERE) for k, v in call.kwargs)
     vals = tuple(number(v, full=True) for v in values) if values is not None else None
     return ast.ModelNode(_name(call.name), args, vals, ast.NOWHERE)

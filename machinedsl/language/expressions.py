@@ -39,13 +39,21 @@ def _checked(value: sp.Expr, node: Expr) -> sp.Expr:
     return value
 
 
-def to_sympy(expr: Expr, names: Mapping[str, sp.Expr]) -> sp.Expr:
-    """Exact value of ``expr``; ``names`` maps param names to a number or a symbol."""
+def to_sympy(expr: Expr, names: Mapping[str, sp.Expr], functions: Mapping[str, object] = FUNCTIONS) -> sp.Expr:
+    """Exact value of ``expr``; ``names`` maps param names to a number or a symbol, ``functions`` the function
+    names a call may use (by default ``sqrt`` and ``abs``; a model's axis expressions add ``trig_functions``)."""
     if isinstance(expr, Num):
         return _number(expr)
     if isinstance(expr, Ref):
         return _reference(expr, names)
-    return _checked(_operation(expr, names), expr)
+    return _checked(_operation(expr, names, functions), expr)
+
+
+def trig_functions(angle_to_rad: sp.Expr) -> dict[str, object]:
+    """``sqrt``, ``abs`` and ``sin``, ``cos``, ``tan`` of an angle in the file's angle unit (``angle_to_rad``: rad
+    per unit, pi/180 for degrees), as an axis expression of a model writes them (``cos(A2 + A3)``)."""
+    return {**FUNCTIONS, "sin": lambda x: sp.sin(x * angle_to_rad), "cos": lambda x: sp.cos(x * angle_to_rad),
+            "tan": lambda x: sp.tan(x * angle_to_rad)}
 
 
 def _number(expr: Num) -> sp.Expr:
@@ -66,15 +74,15 @@ def _reference(expr: Ref, names: dict[str, sp.Expr]) -> sp.Expr:
     raise ExpressionError(f"unknown name '{expr.name}'", f"params defined so far: {known}", expr)
 
 
-def _operation(expr: Expr, names: dict[str, sp.Expr]) -> sp.Expr:
+def _operation(expr: Expr, names: dict[str, sp.Expr], functions: Mapping[str, object]) -> sp.Expr:
     if isinstance(expr, Neg):
-        return -to_sympy(expr.operand, names)
+        return -to_sympy(expr.operand, names, functions)
     if isinstance(expr, Call):
-        if expr.func not in FUNCTIONS:
-            raise ExpressionError(f"unknown function '{expr.func}'", f"use {', '.join(FUNCTIONS)}", expr)
-        return FUNCTIONS[expr.func](to_sympy(expr.arg, names))
+        if expr.func not in functions:
+            raise ExpressionError(f"unknown function '{expr.func}'", f"use {', '.join(functions)}", expr)
+        return functions[expr.func](to_sympy(expr.arg, names, functions))
     if isinstance(expr, BinOp):
-        left, right = to_sympy(expr.left, names), to_sympy(expr.right, names)
+        left, right = to_sympy(expr.left, names, functions), to_sympy(expr.right, names, functions)
         if expr.op == "+":
             return left + right
         if expr.op == "-":
@@ -136,3 +144,14 @@ def checked_value(number: float, node: Expr) -> float:
         raise ExpressionError(f"value {number:.6g} is beyond what any machine quantity can be",
                               f"values stay within ±{MAX_VALUE:g} in the file's units", node)
     return number
+
+
+def axis_expression(expr: Expr, params: Mapping[str, float | sp.Basic], axes: tuple[str, ...],
+                    angle_to_rad: sp.Expr) -> sp.Expr:
+    """An expression of the machine's axis positions, as a model that takes them writes it (``cos(A2 + A3)``):
+    each axis name stands for its position in the file's units (a real symbol of that name, as the derivation
+    names axis positions), params for their values, and ``sin``/``cos``/``tan`` take angles in the file's angle
+    unit (``angle_to_rad`` rad per unit). Exact; ExpressionError as for any expression."""
+    names = {name: (v if isinstance(v, sp.Basic) else sp.Float(v)) for name, v in params.items()}
+    names.update({a: sp.Symbol(a, real=True) for a in axes})
+    return to_sympy(expr, names, trig_functions(angle_to_rad))

@@ -110,6 +110,9 @@ class TermModel:
     meaning: str = ""
     #: keyword arguments the model accepts (besides ``of``, which every model takes)
     keywords: tuple[str, ...] = ()
+    #: True: the positional arguments are expressions of the axis positions (``basis(cos(A2), cos(A2 + A3))``),
+    #: handed to ``bind`` as sympy expressions in the axes' real symbols, not as numbers
+    axis_expressions: bool = False
 
     def bind(self, args: tuple[float, ...], kwargs: dict[str, float], axis: AxisInfo) -> Basis:
         raise NotImplementedError  # pragma: no cover - abstract

@@ -12,10 +12,13 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class ModelCall:
-    """A model ``name`` with positional ``args`` and keyword arguments ``kwargs`` (numbers, in file units)."""
+    """A model ``name`` with positional ``args`` and keyword arguments ``kwargs`` (numbers, in file units).
+
+    A model that takes expressions of the axes (``TermModel.axis_expressions``: ``basis``) has syntax nodes
+    (``machinedsl.language.ast`` expressions) as its positional ``args``."""
 
     name: str
-    args: tuple[float, ...] = ()
+    args: tuple = ()
     kwargs: tuple[tuple[str, float], ...] = ()
 
     def keyword(self, key: str) -> float | None:

@@ -1,0 +1,60 @@
+"""``basis(f1, f2, ...)``: a linear combination, with fitted coefficients, of expressions of several axes.
+
+An error that one axis's position cannot describe — the sag of a robot's shoulder under the weight of the arm,
+driven by A2 and A3 together — is a term ``EBA2 = basis(cos(A2), cos(A2 + A3))``: its value is
+``c1 (cos A2 − 1) + c2 (cos(A2 + A3) − 1)``. Each argument is an expression of the machine's axis positions (in the
+file's units) and params, with ``+ - * / ^``, ``sqrt``, ``abs`` and ``sin``, ``cos``, ``tan`` of angles in the file's
+angle unit. Like every fitted model it vanishes at the reference: each function less its value with every axis at 0,
+so constants stay in location errors.
+
+Everything about the model is here: its parameters (one coefficient per function, in the term's unit per unit of
+the function), that it is linear, which functions a code target must print (those the arguments use, read off the
+bound expression), and that its arguments are axis expressions (``axis_expressions``: the language evaluates them
+with the axes as symbols and hands them over as sympy expressions). It proposes nothing by itself; diagnose's robot
+candidates (``machinedsl.identify.candidates_robot``) propose it with the gravity moment of an arm.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from machinedsl.terms.base import AxisInfo, Basis, ModelArgumentError, TermModel, param_symbol
+
+#: the most functions one basis may combine
+MAX_FUNCTIONS = 64
+
+
+class BasisModel(TermModel):
+    name = "basis"
+    signature = "basis(f1[, f2, ...])"
+    summary = "linear combination of expressions of several axes (gravity sag, couplings), zero with every axis at 0"
+    meaning = ("basis(f1, ..., fn) [c1..cn] = sum c_k (f_k - f_k(0)), f_k expressions of the axis positions "
+               "(file units; sin, cos, tan of angles in the file's angle unit), f_k(0) its value with every axis at 0")
+    axis_expressions = True
+
+    def bind(self, args: tuple[sp.Expr, ...], kwargs: dict[str, float], axis: AxisInfo) -> Basis:
+        """``args``: the functions as sympy expressions in the axes' real symbols (numbers are refused: a constant
+        is a location error's business)."""
+        if not args:
+            raise ModelArgumentError("basis needs at least one function of the axes", f"write {self.signature}, "
+                                     "e.g. basis(cos(A2), cos(A2 + A3))")
+        if len(args) > MAX_FUNCTIONS:
+            raise ModelArgumentError(f"basis takes at most {MAX_FUNCTIONS} functions, got {len(args)}",
+                                     "split it over several terms")
+        self.expect((), kwargs, 0)
+        shifted = []
+        for k, f in enumerate(args, start=1):
+            f = sp.sympify(f)
+            if not f.free_symbols:
+                raise ModelArgumentError(f"basis: function {k} depends on no axis",
+                                         "each function is an expression of axis positions, e.g. cos(A2)")
+            g = f - f.xreplace({s: sp.Integer(0) for s in f.free_symbols})
+            if g == 0:
+                raise ModelArgumentError(f"basis: function {k} is a constant", "give a function that changes with "
+                                         "the axes")
+            shifted.append(g)
+        expr = sp.Add(*[param_symbol(i) * g for i, g in enumerate(shifted)])
+        names = tuple(f"c{k}" for k in range(1, len(args) + 1))
+        axes = sorted({s.name for f in shifted for s in f.free_symbols})
+        return Basis(self.name, names, (axis.term_unit,) * len(names), expr,
+                     description=f"sum_k c_k (f_k - f_k(0)) of {', '.join(axes)}")
