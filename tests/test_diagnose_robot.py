@@ -148,3 +148,15 @@ def test_gravity_candidate_is_the_moment_of_uniform_rods_of_the_nominal_arm():
             assert 0.8 < np.abs(ours).max() <= 1.0 + 1e-5, joint
         # no moment about a vertical turntable's axis, nor about the flange's own axis
         assert "A1" not in moments and ("A6" not in moments if "A6" in machine.axis_names else True)
+
+
+def test_control_arm_without_hidden_effect_is_consistent_with_noise():
+    noise = 5.0
+    model = parse_machine(ARM5, "arm5.machine")
+    arm = ref.arm5()
+    meas = _measure(arm, model, _poses(arm, 300, 1), ref.Errors(location={"A2": ref.Small(ec=40.0)}), noise, 2,
+                    "arm5.csv")
+    out = diagnose(model, meas).to_json()
+    assert out["verdict"] == "consistent with noise" and out["missing"] == [], out["missing"][:2]
+    robot = [c for c in out["candidates"] if c["kind"] == "gravity" or c["term"] in ("EZ0A2", "EZ0A3", "EZ0A4")]
+    assert len(robot) >= 4 and not any(c["significant"] for c in robot)

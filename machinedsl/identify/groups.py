@@ -28,7 +28,8 @@ KIND_RANK = {"squareness": 0, "location error": 0, "backlash": 1, "motion error"
 def order(candidate: Candidate) -> float:
     """The order of a candidate's model: its first argument when that is a count (``poly(2)``: 2), else 0."""
     args = candidate.call.args
-    return float(args[0]) if args and float(args[0]).is_integer() else 0.0
+    count = args[0] if args and isinstance(args[0], (int, float)) else None  # basis: expressions, no order
+    return float(count) if count is not None and float(count).is_integer() else 0.0
 
 
 def simplicity(candidate: Candidate, dof: int) -> tuple[int, int, float]:
