@@ -17,7 +17,7 @@ A machine is a serial arm here when all its axes are rotary, carry the tool, and
 
 from __future__ import annotations
 
-from functools import cache
+from functools import lru_cache
 
 import numpy as np
 import sympy as sp
@@ -86,44 +86,139 @@ def gravity_moments(machine: Machine) -> dict[str, ast.Expr]:
     return dict(_gravity_moments(machine))
 
 
-@cache
+@lru_cache(maxsize=16)
 def _gravity_moments(machine: Machine) -> tuple[tuple[str, ast.Expr], ...]:
-    from machinedsl.kinematics.chain import Chains, axis_symbol
+    from machinedsl.kinematics.chain import axis_symbol
 
-    chains = Chains(machine)
     chain = serial_axes(machine)
-    origins, directions = [], []
-    for axis in chain:
-        pose = Chains.relative((), chains.insertion(axis, location=True))
-        origins.append(pose[:3, 3])
-        directions.append(pose[:3, :3] * sp.Matrix(machine.axis(axis).direction))
-    tip = Chains.relative((), chains.tool)[:3, 3]
-    ends = origins[1:] + [tip]
-    zero = {axis_symbol(a): 0 for a in chain}
-    lengths = [float(sp.sqrt(sum(c**2 for c in (e - o).xreplace(zero)))) for o, e in zip(origins, ends)]
-    gravity = sp.Matrix([0, 0, -1])
+    n = len(chain)
     f = machine.units.angle_to_rad
+    frames = _frames(machine, chain)
+    origins = [[m[i][3] for i in range(3)] for m in frames[:-1]]
+    directions = [[_sum([_scaled(m[i][c], float(u)) for c, u in enumerate(machine.axis(a).direction)])
+                   for i in range(3)] for m, a in zip(frames[:-1], chain)]
+    ends = origins[1:] + [[frames[-1][i][3] for i in range(3)]]
+    lengths = [_length_at_zero(o, e, n) for o, e in zip(origins, ends)]
     half_turn = float(sp.pi / f)
     ranges = np.array([machine.axis(a).range or (-half_turn, half_turn) for a in chain], dtype=float)
-    grid = np.random.default_rng(0).uniform(ranges[:, 0], ranges[:, 1], (SAMPLES, len(chain)))
-    symbols = [axis_symbol(a) for a in chain]
+    angles = np.random.default_rng(0).uniform(ranges[:, 0], ranges[:, 1], (SAMPLES, n)) * float(f)
+    trig_values = np.hstack([np.sin(angles), np.cos(angles)])
+    trig = [sp.sin(axis_symbol(a) * f) for a in chain] + [sp.cos(axis_symbol(a) * f) for a in chain]
     scale = sum(lengths) ** 2
     out = []
     for j, axis in enumerate(chain):
-        moment = sp.Integer(0)
-        for k in range(j, len(chain)):
-            centre = (origins[k] + ends[k]) / 2 - origins[j]
-            moment += lengths[k] * directions[j].dot(centre.cross(gravity))
-        # sin² = 1 − cos² of every angle, expanded: the Pythagorean pairs of the joints before j cancel (a
-        # moment about a horizontal axis does not depend on the turntable's angle)
-        moment = sp.expand(sp.expand(moment).xreplace(
-            {sp.sin(axis_symbol(a) * f) ** 2: 1 - sp.cos(axis_symbol(a) * f) ** 2 for a in chain}))
-        values = sp.lambdify(symbols, moment, "numpy")(*grid.T) if moment.free_symbols else np.array([float(moment)])
-        largest = float(np.max(np.abs(np.broadcast_to(values, (len(grid),)))))
-        if largest <= NO_MOMENT * scale or not moment.free_symbols:
+        parts = []
+        for k in range(j, n):
+            r = [_sum([_scaled(origins[k][i], 0.5), _scaled(ends[k][i], 0.5), _scaled(origins[j][i], -1.0)])
+                 for i in range(3)]
+            # u_j · (r × g) with g = (0, 0, −1): u_y r_x − u_x r_y
+            parts += [_scaled(_product(directions[j][1], r[0]), lengths[k]),
+                      _scaled(_product(directions[j][0], r[1]), -lengths[k])]
+        terms = _pythagorean(_sum(parts).items(), n)
+        if not terms:
             continue
-        out.append((axis, expression_node(_rounded(moment / largest), f)))
+        values = sum(c * np.prod(trig_values ** np.array(e), axis=1) for e, c in terms.items())
+        largest = float(np.max(np.abs(values)))
+        if largest <= NO_MOMENT * scale:
+            continue
+        expr = sp.Add(*[sp.Float(c / largest) * sp.Mul(*[t**k for t, k in zip(trig, e)]) for e, c in terms.items()])
+        out.append((axis, expression_node(_rounded(expr), f)))
     return tuple(out)
+
+
+#: a polynomial in (sin q_1..q_n, cos q_1..q_n): {exponents: coefficient}
+Poly = dict
+
+
+def _sum(polys: list[Poly]) -> Poly:
+    out: Poly = {}
+    for p in polys:
+        for e, c in p.items():
+            out[e] = out.get(e, 0.0) + c
+    return out
+
+
+def _scaled(p: Poly, factor: float) -> Poly:
+    return {e: c * factor for e, c in p.items()} if factor else {}
+
+
+def _product(a: Poly, b: Poly) -> Poly:
+    out: Poly = {}
+    for ea, ca in a.items():
+        for eb, cb in b.items():
+            e = tuple(x + y for x, y in zip(ea, eb))
+            out[e] = out.get(e, 0.0) + ca * cb
+    return out
+
+
+def _length_at_zero(o: list[Poly], e: list[Poly], n: int) -> float:
+    """|e − o| with every angle at 0 (sin 0 = 0, cos 0 = 1)."""
+    def at_zero(p: Poly) -> float:
+        return sum(c for ex, c in p.items() if not any(ex[:n]))
+
+    return float(np.sqrt(sum((at_zero(e[i]) - at_zero(o[i])) ** 2 for i in range(3))))
+
+
+def _frames(machine: Machine, chain: tuple[str, ...]) -> list[list[list[Poly]]]:
+    """The pose in the base frame of each joint's location-error frame (after its placement, before its motion)
+    and, last, of the tool: 4×4 nested lists of polynomials in (sin q_1..q_n, cos q_1..q_n), float coefficients
+    (sparse products: many times faster than sympy's expand of the trigonometric chain, 5.5 s for 7 joints)."""
+    from machinedsl.kinematics.chain import placement_matrix
+
+    n = len(chain)
+    zero = (0,) * (2 * n)
+    params = {sp.Symbol(p.name, real=True): p.value for p in machine.params}
+
+    def const(m) -> list[list[Poly]]:
+        return [[{zero: v} if (v := float(sp.sympify(m[i, c]).xreplace(params))) else {} for c in range(4)]
+                for i in range(4)]
+
+    def product(a, b):
+        return [[_sum([_product(a[i][k], b[k][c]) for k in range(4)]) for c in range(4)] for i in range(4)]
+
+    def rotation(u, k: int):
+        """I + sin q · K + (1 − cos q) · K², K the cross-product matrix of u."""
+        sin, cos = [0] * (2 * n), [0] * (2 * n)
+        sin[k], cos[n + k] = 1, 1
+        cross = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]], dtype=float)
+        square = cross @ cross
+        m = [[{zero: 1.0} if i == c else {} for c in range(4)] for i in range(4)]
+        for i in range(3):
+            for c in range(3):
+                m[i][c] = {e: v for e, v in _sum([m[i][c], {tuple(sin): cross[i, c]},
+                                                  {zero: square[i, c], tuple(cos): -square[i, c]}]).items() if v}
+        return m
+
+    total = const(sp.eye(4))
+    frames = []
+    for joint in machine.chain_to(machine.tool):
+        if joint.kind.value != "base":
+            total = product(total, const(placement_matrix(joint, machine.units.angle_to_rad)))
+        if joint.is_axis:
+            frames.append(total)
+            total = product(total, rotation([float(c) for c in joint.direction], chain.index(joint.axis)))
+    return frames + [total]
+
+
+def _pythagorean(terms, n: int) -> dict[tuple[int, ...], float]:
+    """A polynomial in (sin q_1..q_n, cos q_1..q_n), as {exponents: coefficient}, with every sin² written 1 − cos²
+    and the terms that cancel to rounding (below 1e-12 of the largest) dropped: the moment about a horizontal axis
+    no longer depends on the turntable's angle."""
+    out: dict[tuple[int, ...], float] = {}
+    todo = [(tuple(e), float(c)) for e, c in terms]
+    while todo:
+        e, c = todo.pop()
+        i = next((i for i in range(n) if e[i] >= 2), None)
+        if i is None:
+            out[e] = out.get(e, 0.0) + c
+            continue
+        lower = list(e)
+        lower[i] -= 2
+        todo.append((tuple(lower), c))
+        lower[n + i] += 2
+        todo.append((tuple(lower), -c))
+    big = max((abs(c) for c in out.values()), default=0.0)
+    return {e: c for e, c in out.items() if abs(c) > 1e-12 * big}
 
 
 def _rounded(expr: sp.Expr) -> sp.Expr:

@@ -21,8 +21,8 @@ from machinedsl.identify.candidates import Candidate
 #: fraction of each other two candidates explain above which they are one effect on these data
 SAME_EFFECT = 0.98
 #: the simpler physical reading first (the order of :func:`simplicity`)
-KIND_RANK = {"squareness": 0, "location error": 0, "backlash": 1, "motion error": 2, "cyclic": 3, "higher order": 4,
-             "thermal": 5, "drift": 6}
+KIND_RANK = {"squareness": 0, "location error": 0, "backlash": 1, "motion error": 2, "gravity": 2, "cyclic": 3,
+             "higher order": 4, "thermal": 5, "drift": 6}
 
 
 def order(candidate: Candidate) -> float:
