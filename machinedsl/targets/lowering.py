@@ -49,6 +49,7 @@ from machinedsl.kinematics.derive import (
     tidy,
 )
 from machinedsl.model import Machine
+from machinedsl.targets.operations import operation_count
 from machinedsl.targets.options import CodeOptions
 
 TEMP_PREFIX = "_t"
@@ -258,12 +259,35 @@ def _compensated_command(machine: Machine, error: Sequence[sp.Expr], values: Map
     stages.update({f"_q1_{a}": axis_symbol(a) - first[k] for k, a in enumerate(plan.axes)})
     moved = {axis_symbol(a): sp.Symbol(f"_q1_{a}", real=True) for a in plan.axes}
     moved_terms = {term_symbol(name): sp.Symbol(f"_q1_{name}", real=True) for name in values}
-    stages.update({f"_q1_{name}": value.xreplace(moved) for name, value in values.items()})
+    stages.update({f"_q1_{name}": _renamed(value, moved) if value.has(sp.Piecewise) else value.xreplace(moved)
+                   for name, value in values.items()})
     second = gain * e_pos.xreplace({**moved, **moved_terms})
     out = list(axes)
     for k, c in enumerate(cols):
         out[c] = axes[c] - second[k]
     return stages, tuple(out)
+
+
+def _renamed(expr: sp.Basic, symbols: Mapping[sp.Symbol, sp.Symbol], done: dict | None = None) -> sp.Basic:
+    """``expr`` with symbols replaced by other, new symbols, the tree kept as it is (sums and products are not
+    evaluated again): ``xreplace`` would re-flatten every product of a spline's piecewise cubic (a second or more
+    on a five-axis machine) to get the same terms back, as no new symbol can combine with an old one."""
+    done = {} if done is None else done
+    if expr in symbols:
+        return symbols[expr]
+    if not expr.args:
+        return expr
+    hit = done.get(expr)
+    if hit is None:
+        args = tuple(_renamed(a, symbols, done) for a in expr.args)
+        if args == expr.args:
+            hit = expr
+        elif isinstance(expr, (sp.Add, sp.Mul, sp.Pow)):
+            hit = expr.func(*args, evaluate=False)
+        else:
+            hit = expr.func(*args)
+        done[expr] = hit
+    return hit
 
 
 def _to_degree_trig(expr: sp.Expr, rad_per_deg: sp.Expr) -> sp.Expr:
@@ -320,8 +344,8 @@ def lower_function(name: str, outputs: Mapping[str, sp.Expr], inputs: Sequence[s
 
 
 def _function(name: str, inputs: Sequence[str], temporaries: Sequence[Statement], outputs: Sequence[Statement]) -> IRFunction:
-    operations = sum(sp.count_ops(s.expr) for s in tuple(temporaries) + tuple(outputs))
-    return IRFunction(name, tuple(inputs), tuple(temporaries), tuple(outputs), int(operations))
+    operations = operation_count(s.expr for s in tuple(temporaries) + tuple(outputs))
+    return IRFunction(name, tuple(inputs), tuple(temporaries), tuple(outputs), operations)
 
 
 def _needed(temporaries: Sequence[Statement], outputs: Sequence[Statement]) -> tuple[Statement, ...]:

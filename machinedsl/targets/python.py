@@ -29,13 +29,18 @@ def released(function: IRFunction) -> list[list[str]]:
     return [sorted(names) for names in out]
 
 
-def print_function(function: IRFunction, runtime: tuple[str, ...]) -> Printed:
+def print_function(function: IRFunction, runtime: tuple[str, ...], printed: dict | None = None) -> Printed:
     """Statements ``name = expr`` (numpy), runtime parameters unpacked from ``params`` first; each temporary is
-    deleted after its last use."""
+    deleted after its last use. ``printed`` (expression -> text) may be shared between the functions of a
+    module: the same statement (a spline term's value in error() and compensate()) is printed once."""
     printer = NumpyPrinter()
+    printed = {} if printed is None else printed
     lines = [f"{p} = params[{runtime.index(p)}]" for p in reads(function, runtime)]
     for st, done in zip(function.statements, released(function)):
-        lines.append(f"{st.name} = {printer.doprint(st.expr)}")
+        text = printed.get(st.expr)
+        if text is None:
+            text = printed[st.expr] = printer.doprint(st.expr)
+        lines.append(f"{st.name} = {text}")
         if done:
             lines.append(f"del {', '.join(done)}")
     return Printed(function.name, reads(function, function.inputs), tuple(lines), function.operations)
@@ -60,11 +65,12 @@ class PythonTarget(CodeTarget):
         low = self.lowered(machine, options)
         runtime = low.runtime_params
         ctx = self.context(machine, options, low)
+        printed: dict = {}
         ctx.update(
             banner=self.banner(machine, "# ", escape=python_comment),
-            error=print_function(low.error, runtime),
-            nominal=print_function(low.nominal, ()),
-            compensate=print_function(low.compensate, runtime),
+            error=print_function(low.error, runtime, printed),
+            nominal=print_function(low.nominal, (), printed),
+            compensate=print_function(low.compensate, runtime, printed),
             signature=signature(machine, low.input_defaults, bool(runtime)),
             nominal_signature=signature(machine, low.input_defaults, bool(runtime), with_params=False),
             defaults=[float_literal(v) for v in low.param_defaults],
