@@ -275,3 +275,82 @@ def test_cli_imports_no_computation_beyond_the_api():
         # and no numpy/sympy reached some other way (importlib, an alias)
         for pattern in (r"\bnp\.", r"\bsp\.", r"import_module\(\s*['\"](numpy|sympy|scipy)"):
             assert not re.search(pattern, text), f"{path.name}: {pattern}"
+
+
+# --- Machine.extend -----------------------------------------------------------------------------------------------
+
+def test_extend_takes_text_a_candidate_or_a_node_and_is_the_pasted_file(files):
+    from machinedsl.identify.fitted_file import append_statement
+    from machinedsl.language import parse_machine
+
+    model = machinedsl.load(files["model"])
+    d = machinedsl.diagnose(model, files["train"])
+    pasted = parse_machine(append_statement(m3_text(), d.snippets[0]), "pasted.machine")
+    by_candidate = model.extend(d.missing[0])
+    by_text = model.extend(d.snippets[0])
+    by_node = model.extend(d.missing[0].candidate.statement)
+    assert by_candidate == by_text == by_node == pasted  # equality is the meaning: terms, models, tree
+    assert [t.name for t in by_text.terms][-1] == "EC0X" and len(model.terms) + 1 == len(by_text.terms)
+    two = model.extend("errors { EXX += backlash }", "errors X { ECX = poly(1) }")
+    assert [u.model for u in two.term("EXX").models] == ["legendre", "backlash"] and "ECX" in [t.name for t in two.terms]
+
+
+def test_extend_refuses_with_the_messages_of_a_file(files):
+    model = machinedsl.load(files["model"])
+    with pytest.raises(MachineFileError) as syntax:
+        model.extend("errors { EXX +=  }")
+    assert str(syntax.value).startswith("<statement>:1:18: unexpected '}'")
+    assert syntax.value.format().splitlines()[1].strip() == "errors { EXX +=  }"
+    with pytest.raises(MachineFileError, match=r"^unknown model 'legendary' — did you mean 'legendre'"):
+        model.extend("errors { EYX += legendary(2) }")
+    with pytest.raises(MachineFileError, match="'EQQ' is not an ISO 230 error name"):
+        model.extend("errors { EQQ = const }")
+
+
+# --- compensation: in memory and through the command, the same output ---------------------------------------------
+
+def test_compensation_in_memory_is_what_the_command_writes(files, tmp_path):
+    fitted = tmp_path / "m3.fitted.machine"
+    assert main(["fit", str(files["model"]), str(files["train"]), "-o", str(fitted)]) == 0
+    points = {"Y": [0.0, 100.0, -200.0], "X": [0.0, -200.0, 350.0], "Z": [0.0, -100.0, -300.0]}
+    csv_in = tmp_path / "points.csv"
+    csv_in.write_text("Y,X,Z\n" + "\n".join(",".join(f"{points[a][k]:g}" for a in "YXZ") for k in range(3)) + "\n")
+    out = tmp_path / "commands.csv"
+    assert main(["compensate", str(fitted), "--points", str(csv_in), "-o", str(out)]) == 0
+    result = machinedsl.compensate_points(fitted, points)
+    assert result.text == out.read_text()
+    assert result.before_um.max() > 5.0 and result.after_um.max() < 1e-3  # the fitted errors, corrected away
+    assert set(result.commands) == {"Y", "X", "Z"} and not np.allclose(result.commands["X"], points["X"])
+    program = "G90 G21\nG0 X0 Y0 Z0\nG1 X200 Y100 Z-50 F500\nG1 X-300 Y-200 Z-250\nM2\n"
+    nc_in, nc_out = tmp_path / "part.ngc", tmp_path / "part_comp.ngc"
+    nc_in.write_text(program)
+    assert main(["compensate", str(fitted), "--gcode", str(nc_in), "-o", str(nc_out), "--tol", "0.5"]) == 0
+    in_memory = machinedsl.compensate_gcode(fitted, program, tol=0.5)
+    assert in_memory.text == nc_out.read_text()
+    streamed = machinedsl.compensate_gcode(fitted, nc_in, tol=0.5, output=tmp_path / "again.ngc")
+    assert streamed.text is None and (tmp_path / "again.ngc").read_text() == in_memory.text
+    assert streamed.moves == in_memory.moves == 3 and in_memory.segments >= 3
+    with pytest.raises(MachineDSLError, match="have no value"):
+        machinedsl.compensate_points(files["model"], points)  # the model's parameters are not fitted
+
+
+# --- gen and simulate: the files the command writes are the result's ----------------------------------------------
+
+def test_gen_and_simulate_give_what_the_commands_write(tmp_path):
+    vmc3 = MACHINES / "vmc3.machine"
+    assert main(["gen", str(vmc3), "--target", "c", "--runtime-params", "-o", str(tmp_path / "c")]) == 0
+    code = machinedsl.gen(vmc3, "c", runtime_params=True)
+    assert sorted(code.files) == sorted(p.name for p in (tmp_path / "c").iterdir())
+    assert all(code.files[name] == (tmp_path / "c" / name).read_text() for name in code.files)
+    with pytest.raises(MachineDSLError, match="target c takes the options .*runtime_params"):
+        machinedsl.gen(vmc3, "c", runtime=True)
+    with pytest.raises(MachineDSLError, match="unknown target 'cobol'"):
+        machinedsl.gen(vmc3, "cobol")
+    truth = machinedsl.load(vmc3).extend("errors { EXX += backlash [4] }")
+    truth_file = tmp_path / "truth.machine"
+    truth_file.write_text(vmc3.read_text().rstrip()[:-1] + "    errors { EXX += backlash [4] }\n}\n")
+    assert truth == machinedsl.load(truth_file)
+    assert main(["simulate", str(truth_file), "--plan", "grid", "--points", "3", "--seed", "4", "-o",
+                 str(tmp_path / "grid.csv")]) == 0
+    sim = machinedsl.simulate(truth_file, "grid", seed=4, points=3)
+    assert sim.text == (tmp_path / "grid.csv").read_text() and sim.n_rows == 27
