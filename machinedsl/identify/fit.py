@@ -201,55 +201,104 @@ def _is_frequency(problem: Problem, kept: np.ndarray) -> np.ndarray:
     return np.array([frequency(params[k]) for k in kept], dtype=bool)
 
 
+@dataclass(frozen=True)
+class Solution:
+    """What the solve leaves for the report: the values, the fitted set, the prior's solve (None without one),
+    the residual if still first order (None: evaluate it), whether the exact residual is to be reported, notes."""
+
+    x: np.ndarray
+    sel: linear.Selection
+    raw_norms: np.ndarray  # of the design at the start values (the identifiability's scale)
+    shrunk: shrinkage.Shrinkage | None
+    first_residual: np.ndarray | None
+    exact: bool
+    notes: tuple[str, ...]
+
+
 def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
     """Fit the free parameters of ``problem`` (see the module docstring)."""
-    machine, obs = problem.machine, problem.obs
-    params = problem.free_parameters
-    n_free = len(params)
+    return report(problem, solve(problem, exact))
+
+
+def solve(problem: Problem, exact: bool = True) -> Solution:
+    """The fitted values: linear least squares with the prior (or the nonlinear fit), then refinement against the
+    exact chain when ``exact``."""
     x = problem.initial()
     a, raw_norms = problem.design(x)
     sel = linear.select(a, raw_norms, priority(problem), problem.gram(x) if linear.is_large(*a.shape) else None)
     first_residual = None
     shrunk: shrinkage.Shrinkage | None = None
     notes: list[str] = []
-    if n_free:
-        if problem.nonlinear.any():
-            x = _nonlinear_fit(problem, sel, x)
+    if len(problem.free) and problem.nonlinear.any():
+        x = _nonlinear_fit(problem, sel, x)
+    elif len(problem.free):
+        r0 = problem.obs.project(problem.y - problem.start_prediction())  # the first-order residual at x
+        dx = linear.solve(a, r0, sel)
+        first_residual = r0 - a @ dx  # linear model: the first-order residual without re-evaluating it
+        prior = _prior(problem, a, sel, r0, first_residual)
+        if prior is None:
+            x = x + dx
         else:
-            r0 = problem.residual(x, exact=False)
-            dx = linear.solve(a, r0, sel)
-            first_residual = r0 - a @ dx  # linear model: the first-order residual without re-evaluating it
-            prior = _prior(problem, a, sel, r0, first_residual)
-            if prior is None:
-                x = x + dx
-            else:
-                shrunk, weights, scale, grams = prior
-                x = x + shrunk.x
-                first_residual = r0 - kept_product(a, sel.kept, shrunk.x[sel.kept])
-                if exact:
-                    x, exact, shrunk, note = _exact_prior_refinement(problem, a, sel, x, first_residual, weights,
-                                                                     scale, shrunk, grams)
-                    notes += [note] if note else []
+            shrunk, weights, scale, grams = prior
+            x = x + shrunk.x
+            first_residual = r0 - kept_product(a, sel.kept, shrunk.x[sel.kept])
+            if exact:
+                x, exact, shrunk, note = _exact_prior_refinement(problem, a, sel, x, first_residual, weights,
+                                                                 scale, shrunk, grams)
+                notes += [note] if note else []
     if exact and len(sel.kept) and shrunk is None:
         x, exact, note = _exact_refinement(problem, a, sel, x, first_residual)
         notes += [note] if note else []
-    residual = first_residual if (not exact and first_residual is not None) else problem.residual(x, exact=exact)
-    a_final = problem.design(x)[0] if problem.nonlinear.any() else a
-    n_obs = obs.n
-    dof = n_obs - obs.n_nuisance - len(sel.kept)
+    return Solution(x, sel, raw_norms, shrunk, first_residual, exact, tuple(notes))
+
+
+def report(problem: Problem, solution: Solution) -> FitResult:
+    """The fit's result at ``solution``: residual, noise, covariance, identifiability, warnings, uncertainty."""
+    obs, params = problem.obs, problem.free_parameters
+    x, sel, shrunk, exact = solution.x, solution.sel, solution.shrunk, solution.exact
+    residual = (solution.first_residual if (not exact and solution.first_residual is not None)
+                else problem.residual(x, exact=exact))
+    a_final, raw_norms = problem.design(x)[0], solution.raw_norms
+    dof = obs.n - obs.n_nuisance - len(sel.kept)
     rss = float(residual @ residual)
     sigma = float(np.sqrt(rss / dof)) if dof > 0 else float("nan")
     final = linear.select(a_final, raw_norms, [int(k) for k in sel.kept] +
                           [int(k) for k in sel.held]) if len(sel.kept) and problem.nonlinear.any() else sel
-    cov = linear.covariance(final, sigma**2 if dof > 0 else np.nan, n_free) if shrunk is None else shrunk.cov
+    cov = linear.covariance(final, sigma**2 if dof > 0 else np.nan, len(params)) if shrunk is None else shrunk.cov
     placement = "instrument placement" if any(g.station >= 0 for g in obs.groups) else ""
     results, warnings = _parameter_results(params, x, cov, sel, shrunk, placement)
-    warnings += notes
-    weak, pairs = linear.weak_and_correlated(final, n_free)
-    names = [p.symbol for p in params]
+    warnings += list(solution.notes)
+    ident = _identifiability(problem, sel, final, shrunk)
+    if final.condition > 1e6 and np.isfinite(final.condition):
+        warnings.append(f"ill-conditioned fit: condition number {final.condition:.3g} of the column-scaled design "
+                        "matrix — some parameters are nearly aliased (see identifiability.weak)")
+    for name in ident["weak"]:
+        warnings.append(f"{name}: weakly determined by these data (variance inflation > {linear.WEAK_VIF:g})")
+    warnings += extrapolation_warnings(problem, sel)
+    remainder = first_order_remainder(problem, x)
+    ident["first_order_remainder_um"] = remainder
+    if len(params) and not problem.nonlinear.any() and dof > 0 and remainder > max(sigma, 1e-9):
+        warnings.append(f"the fitted values are too large for the first-order model: it differs from the exact chain "
+                        f"by up to {remainder:.3g} um over the axis ranges (more than the noise, {sigma:.3g} um)")
+    if dof <= 0:
+        warnings.append(f"not enough data to judge ({obs.n} values for {len(sel.kept)} parameters and "
+                        f"{obs.n_nuisance} instrument offsets): noise and standard errors unknown")
+    prediction = _prediction(problem, cov, x) if dof > 0 and np.all(np.isfinite(cov)) else None
+    return FitResult(problem.machine, problem, x, tuple(results), residual, _rms(problem.y_projected),
+                     _rms(residual), problem.meas.n_values, dof, sigma, ident,
+                     tuple(_goodness(problem, residual, sel)), tuple(problem.meas.warnings) + tuple(warnings),
+                     tuple(int(k) for k in sel.kept), prediction, cov)
+
+
+def _identifiability(problem: Problem, sel: linear.Selection, final: linear.Selection,
+                     shrunk: shrinkage.Shrinkage | None) -> dict:
+    """The ``identifiability`` report: rank, condition, aliased / unobservable / weak / correlated parameters and,
+    with the prior, its size and the directions the data determine."""
+    names = [p.symbol for p in problem.free_parameters]
+    weak, pairs = linear.weak_and_correlated(final, len(names))
     ident = {
         "rank": int(len(sel.kept)),
-        "n_params": n_free,
+        "n_params": len(names),
         "condition": final.condition if np.isfinite(final.condition) else None,
         "aliased": [[names[h]] + [names[k] for k, _ in sel.aliases.get(int(h), [])] for h in sel.held]
         + [[names[u]] for u in sel.unobservable],
@@ -264,25 +313,7 @@ def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
         ident["directions"] = [{"determined": d.determined, "filter": d.filter, "std_um": d.std_um,
                                 "dominant": [[names[int(sel.kept[k])], c] for k, c in d.dominant]}
                                for d in shrunk.directions]
-    if final.condition > 1e6 and np.isfinite(final.condition):
-        warnings.append(f"ill-conditioned fit: condition number {final.condition:.3g} of the column-scaled design "
-                        "matrix — some parameters are nearly aliased (see identifiability.weak)")
-    for name in ident["weak"]:
-        warnings.append(f"{name}: weakly determined by these data (variance inflation > {linear.WEAK_VIF:g})")
-    warnings += extrapolation_warnings(problem, sel)
-    remainder = first_order_remainder(problem, x)
-    ident["first_order_remainder_um"] = remainder
-    if n_free and not problem.nonlinear.any() and dof > 0 and remainder > max(sigma, 1e-9):
-        warnings.append(f"the fitted values are too large for the first-order model: it differs from the exact chain "
-                        f"by up to {remainder:.3g} um over the axis ranges (more than the noise, {sigma:.3g} um)")
-    if dof <= 0:
-        warnings.append(f"not enough data to judge ({n_obs} values for {len(sel.kept)} parameters and "
-                        f"{obs.n_nuisance} instrument offsets): noise and standard errors unknown")
-    prediction = _prediction(problem, cov, x) if dof > 0 and np.all(np.isfinite(cov)) else None
-    return FitResult(machine, problem, x, tuple(results), residual, _rms(problem.y_projected), _rms(residual),
-                     problem.meas.n_values, dof, sigma, ident, tuple(_goodness(problem, residual, sel)),
-                     tuple(problem.meas.warnings) + tuple(warnings), tuple(int(k) for k in sel.kept), prediction,
-                     cov)
+    return ident
 
 
 def _prediction(problem: Problem, cov: np.ndarray, x: np.ndarray) -> uncertainty.PredictionUncertainty:
@@ -619,15 +650,15 @@ def fit(machine: Machine, meas: Measurements | list[Measurements], exact: bool =
     points; after each fit they move by the nuisance values the fit left (δθ, δt per station), and the machine is
     fitted again, until the placements change by less than 1e-9 (rad, length unit)."""
     problem = Problem(machine, meas, first_order)
-    result = fit_problem(problem, exact=exact)
+    solution = solve(problem, exact=exact)
     if any(part.has_points and not part.registered for part in problem.parts):
         for _ in range(PLACEMENT_ITERATIONS):
-            moved, change = _moved_placements(result.problem, result.x)
+            moved, change = _moved_placements(problem, solution.x)
             problem = problem.moved(moved)
-            result = fit_problem(problem, exact=exact)
+            solution = solve(problem, exact=exact)
             if change < 1e-9:
                 break
-    return result
+    return report(problem, solution)
 
 
 def _placement_steps(problem: Problem, x: np.ndarray) -> list[tuple[NuisanceGroup, np.ndarray]]:

@@ -43,6 +43,7 @@ class Problem:
         self._linear_design: tuple[np.ndarray, np.ndarray] | None = None
         self._linear_gram: np.ndarray | None = None
         self._linear_basis: np.ndarray | None = None
+        self._start_prediction: np.ndarray | None = None
         #: the files, one instrument each; ``meas`` becomes their rows end to end (``concatenate``)
         self.parts: tuple[Measurements, ...] = tuple(self.meas) if isinstance(self.meas, (list, tuple)) else (self.meas,)
         self.meas = concatenate(self.parts, self.machine)
@@ -140,8 +141,22 @@ class Problem:
         return self.exact_model if self.exact_model is not None else self.first_order.context.exact
 
     def moved(self, placements: list[Placement]) -> Problem:
-        """The same problem with other instrument placements (the models are shared, not rebuilt)."""
-        return Problem(self.machine, list(self.parts), self.first_order, placements, self.exact)
+        """The same problem with other instrument placements (the models are shared, not rebuilt).
+
+        Only the measured values move with the placements: the observations' rows and weights and the placement
+        columns (at the nominal points) stay, so a linear design, its Gram matrix and basis are shared too."""
+        out = Problem(self.machine, list(self.parts), self.first_order, placements, self.exact)
+        if self._linear_design is not None and _same_design(self.obs, out.obs):
+            out._linear_design, out._linear_gram, out._linear_basis = (self._linear_design, self._linear_gram,
+                                                                       self._linear_basis)
+            out._start_prediction = self._start_prediction
+        return out
+
+    def start_prediction(self) -> np.ndarray:
+        """The first-order predicted observations at ``initial()`` (kept: they do not depend on the placements)."""
+        if self._start_prediction is None:
+            self._start_prediction = self.predict(self.initial(), exact=False)
+        return self._start_prediction
 
     @cached_property
     def y(self) -> np.ndarray:
@@ -276,6 +291,13 @@ class Problem:
 
     def residual(self, x: np.ndarray, exact: bool = True) -> np.ndarray:
         return self.obs.project(self.y - self.predict(x, exact))
+
+
+def _same_design(a: Observations, b: Observations) -> bool:
+    """Whether two sets of observations have the same design: rows, weights and nuisance columns (values aside)."""
+    return (np.array_equal(a.row, b.row) and np.array_equal(a.weight, b.weight) and len(a.groups) == len(b.groups)
+            and all(np.array_equal(g.index, h.index) and np.array_equal(g.basis, h.basis)
+                    for g, h in zip(a.groups, b.groups)))
 
 
 def _check_instrument(machine: Machine, meas: Measurements) -> None:
