@@ -14,7 +14,14 @@ import sympy as sp
 
 from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.language import ast
-from machinedsl.language.expressions import MAX_VALUE, ExpressionError, checked_value, to_float, to_sympy
+from machinedsl.language.expressions import (
+    MAX_VALUE,
+    ExpressionError,
+    axis_expression,
+    checked_value,
+    to_float,
+    to_sympy,
+)
 from machinedsl.language.format import model_text
 from machinedsl.measure.columns import reserved_reason
 from machinedsl.model import ErrorTerm, Joint, Machine, ModelUse, Param, Units
@@ -55,6 +62,14 @@ class _Builder:
     def value(self, expr: ast.Expr, names: dict) -> float | None:
         try:
             return to_float(expr, names)
+        except ExpressionError as err:
+            self.error(err.node.pos, err.message, err.hint)
+            return None
+
+    def of_axes(self, expr: ast.Expr, names: dict, axes: tuple[str, ...], units: Units) -> sp.Expr | None:
+        """A model argument that is an expression of the axis positions (see ``axis_expression``)."""
+        try:
+            return axis_expression(expr, names, axes, units.angle_to_rad)
         except ExpressionError as err:
             self.error(err.node.pos, err.message, err.hint)
             return None
@@ -379,7 +394,7 @@ class _Builder:
         if name not in models:
             self.error(node.name.pos, f"unknown model '{name}'", _suggest(name, models))
             return None
-        arguments = self.arguments(node, axes, own, numbers)
+        arguments = self.arguments(node, axes, own, numbers, units if models[name].axis_expressions else None)
         if arguments is None:
             return None
         args, kwargs, variable = arguments
@@ -415,11 +430,12 @@ class _Builder:
         return ModelUse("const", basis, site, None if value is None else (value,), text, self.where(node.pos),
                         origin=origin)
 
-    def arguments(self, node, axes: dict[str, Joint], own: Joint,
-                  numbers) -> tuple[list[float], dict[str, float], Joint] | None:
+    def arguments(self, node, axes: dict[str, Joint], own: Joint, numbers,
+                  of_axes: Units | None = None) -> tuple[list, dict[str, float], Joint] | None:
         """A model call's positional and keyword arguments (numbers) and the axis it is a function of (``of=``,
-        else the term's own); None, with errors recorded, if any is wrong."""
-        args: list[float] = []
+        else the term's own); None, with errors recorded, if any is wrong. With ``of_axes`` (the file's units) the
+        positional arguments are expressions of the axis positions (``TermModel.axis_expressions``), as sympy."""
+        args: list = []
         kwargs: dict[str, float] = {}
         variable = own
         ok = True
@@ -429,6 +445,11 @@ class _Builder:
                     self.error(arg.pos, "a positional argument after a keyword argument",
                                "put positional arguments first")
                     ok = False
+                if of_axes is not None:
+                    value = self.of_axes(arg.expr, numbers, tuple(axes), of_axes)
+                    ok = ok and value is not None
+                    args.append(value if value is not None else sp.Integer(0))
+                    continue
                 value = self.value(arg.expr, numbers)
                 ok = ok and value is not None
                 args.append(value if value is not None else 0.0)

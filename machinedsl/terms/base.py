@@ -118,6 +118,9 @@ class TermModel:
     meaning: str = ""
     #: keyword arguments the model accepts (besides ``of``, which every model takes)
     keywords: tuple[str, ...] = ()
+    #: True: the positional arguments are expressions of the axis positions (``basis(cos(A2), cos(A2 + A3))``),
+    #: handed to ``bind`` as sympy expressions in the axes' real symbols, not as numbers
+    axis_expressions: bool = False
     #: functions of the model's value that a target language may lack, each written in more elementary ones
     #: (``{"tanh": lambda x: 1 - 2 / (sp.exp(2 * x) + 1)}``); a target that cannot print one uses this
     definitions: ClassVar[Mapping[str, Callable[..., sp.Expr]]] = MappingProxyType({})
