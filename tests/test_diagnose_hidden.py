@@ -13,6 +13,7 @@ import re
 import numpy as np
 import pytest
 
+from machinedsl.identify.candidates import library
 from machinedsl.identify.diagnose import diagnose
 from machinedsl.identify.fit import fit
 from machinedsl.language import extend
@@ -104,7 +105,8 @@ def test_control_without_hidden_effect_is_consistent_with_noise():
     out = diagnose(model, meas).to_json()
     assert out["verdict"] == "consistent with noise"
     assert out["missing"] == []
-    assert len(out["candidates"]) > 30 and not any(c["significant"] for c in out["candidates"])
+    # periods are estimated, not listed: on a regular 5-point grid no cycle is searched, the rest are all tried
+    assert len(out["candidates"]) > 15 and not any(c["significant"] for c in out["candidates"])
 
 
 def test_control_on_line_data_is_consistent_with_noise():
@@ -121,7 +123,7 @@ def test_cyclic_error_on_a_regular_grid_is_reported_aliased_not_absent():
     # period 200 mm, tracker grid every 200 mm along X: the cycle is sampled at the same phase everywhere
     model = machine_from(m3_text())
     meas = _m3("grid", _cycle(3.0, 1.0, 200.0), points=5)(model)
-    out = diagnose(model, meas).to_json()
+    out = diagnose(model, meas, candidates=library(model, periods=(200.0,))).to_json()
     aliased = {(a["term"], a["model"]): a for a in out["aliased"]}
     assert ("EXX", "fourier(1, period=200)") in aliased
     assert "cannot see" in aliased[("EXX", "fourier(1, period=200)")]["reason"]

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from machinedsl.identify.candidates import library
+from machinedsl.identify.candidates import Candidate, library
 from machinedsl.identify.fitted_file import text_with_values
 from machinedsl.language import extend, parse_machine, with_values
 from machinedsl.language.edit import errors_block, statement_text, term_statement
+from machinedsl.terms import available_models
 from machinedsl.terms.call import ModelCall
 from tests.conftest import MACHINES, SHIPPED
 from tests.identify_helpers import m3_text, random_values
@@ -22,7 +23,10 @@ def add_snippet(text: str, snippet: str) -> str:
 def test_every_candidate_pasted_or_added_structurally_gives_the_same_machine():
     text = m3_text()
     model = parse_machine(text)
-    cands = library(model, duration=3600.0)
+    cands = library(model, duration=3600.0, periods=(20.0, 13.7))
+    # what diagnose estimates from data: each estimating model at a value of 4 significant digits, as it shows it
+    cands += [Candidate("EXX", "X", "X", False, m.at(1834.0), m.estimated_kind, "estimated", False, 40)
+              for m in available_models().values() if m.estimates]
     assert {c.kind for c in cands} >= {"motion error", "squareness", "backlash", "thermal", "drift", "cyclic",
                                        "higher order"}
     for c in cands:

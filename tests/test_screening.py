@@ -27,7 +27,9 @@ def _setup(plan: str = "grid", **options):
     meas, _ = simulate(truth, model, plan, noise=1.0, seed=1, **options)
     result = fit(model, meas, exact=False)
     problem = result.problem
-    cands = library(model, 0.0)
+    # listed cycle lengths (diagnose estimates its own; listed ones exercise the screen on many cyclic columns)
+    cands = library(model, 0.0, periods=(1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10, 12, 12.5, 16, 20, 25, 32, 40, 50, 64, 80,
+                                         100, 125, 160, 200))
     aug = augmented(model, cands)
     term_columns = problem.obs.design(FirstOrderModel(aug).columns(problem.inputs))
     source = CandidateColumns(problem, term_columns, {t.name: k for k, t in enumerate(aug.terms)}, cands)
@@ -137,7 +139,7 @@ def test_linear_basis_is_the_value_at_unit_parameters(name, args, kwargs):
 def test_a_cycle_sampled_at_its_zeros_is_unseen_not_a_noise_direction():
     # grid along Z every 87.5 mm: a 2.5 mm cycle is sin(70πk) there, zero but for rounding (~1e-13)
     result, source = _setup("grid", points=5)
-    out = diagnose(result.machine, result.problem.meas, result=result).to_json()
+    out = diagnose(result.machine, result.problem.meas, result=result, candidates=list(source.candidates)).to_json()
     reasons = {(a["term"], a["model"]): a["reason"] for a in out["aliased"]}
     assert "cannot see" in reasons[("EZZ", "fourier(1, period=2.5)")]
     assert not any(c["term"] == "EZZ" and c["model"] == "fourier(1, period=2.5)" for c in out["candidates"])

@@ -9,7 +9,9 @@ Every candidate is one statement a user can paste before the machine's closing b
   along a rotary axis's own direction (those only move the tool or workpiece placement);
 - backlash on each axis's positioning;
 - drift and thermal growth on each linear axis's positioning (when the data have time);
-- cyclic errors of each linear axis over a range of periods (lead-screw pitches, fractions of the stroke);
+- cyclic errors of each linear axis at periods a caller lists (``library(..., periods=...)``); by default none:
+  ``diagnose`` estimates the period, and thermal and drift time constants, from the data
+  (:mod:`machinedsl.identify.continuous`);
 - higher orders of the polynomial models already in the model (``EXX += legendre(4, first=4)`` on
   ``legendre(3)``: the next order alone, so nothing added duplicates what is there).
 
@@ -21,17 +23,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from machinedsl.language import ast
 from machinedsl.language.edit import call_text, errors_block, statement_text, term_statement
 from machinedsl.model import Joint, Machine
 from machinedsl.model.iso import describe, split_iso_name
 from machinedsl.terms import AxisInfo, available_models
 from machinedsl.terms.call import ModelCall, Proposal
-
-#: lead-screw pitches and other cycle lengths tried, mm (converted to the file's length unit)
-PITCHES_MM = (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8, 10, 12, 12.5, 16, 20, 25, 32, 40, 50, 64, 80, 100, 125, 160, 200)
 
 
 @dataclass(frozen=True)
@@ -79,15 +76,14 @@ def _own(joint: Joint) -> int:
     return d.index(max(d))
 
 
+def own_component(joint: Joint) -> str:
+    """The component an axis moves in: X/Y/Z for a linear axis, A/B/C for a rotary one."""
+    return ("XYZ" if joint.is_linear else "ABC")[_own(joint)]
+
+
 def axis_info(machine: Machine, joint: Joint, component: str) -> AxisInfo:
     return AxisInfo(joint.axis, joint.kind, joint.range, machine.units.position_unit(joint.kind),
                     machine.units.term_unit(component in "XYZ"))
-
-
-def _length_mm(machine: Machine) -> float:
-    from machinedsl.model.units import FACTORS
-
-    return float(FACTORS["length"][machine.units.length])
 
 
 def _fmt(value: float) -> str:
@@ -116,7 +112,7 @@ class AxisContext:
     @property
     def own(self) -> str:
         """The component the axis moves in: X/Y/Z for a linear axis, A/B/C for a rotary one."""
-        return ("XYZ" if self.joint.is_linear else "ABC")[_own(self.joint)]
+        return own_component(self.joint)
 
     @property
     def positioning(self) -> str:
@@ -168,7 +164,7 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
     installed term model proposes for each axis (``TermModel.candidates``), then a higher order of each term's
     models (``TermModel.next_order``)."""
     models = available_models()
-    tried = periods if periods is not None else tuple(p / _length_mm(machine) for p in PITCHES_MM)
+    tried = periods if periods is not None else ()
     out: list[Candidate] = []
     for joint in machine.axes:
         if not machine.axis_side(joint.axis).acts:
@@ -200,69 +196,6 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
             seen.add(c.label)
             unique.append(c)
     return unique
-
-
-def periodogram_candidates(problem, residual, present: list[Candidate]) -> list[Candidate]:
-    """Per linear axis, the strongest period of the residuals of its own component along it (Lomb–Scargle), as a
-    cyclic candidate — unless a listed period lies within the periodogram's resolution of it already.
-
-    ``problem``: the fit's :class:`~machinedsl.identify.problem.Problem`; ``residual``: µm per observation.
-    """
-    machine, meas, obs = problem.machine, problem.meas, problem.obs
-    models = available_models()
-    cyclic = next((m for m in models.values() if m.cycle(1.0) is not None), None)  # the model of one cycle
-    if cyclic is None:
-        return []
-    out = []
-    listed = {(c.term, c.axis): [] for c in present}
-    for c in present:
-        period = models[c.call.name].period_of(c.call) if c.call.name in models else None
-        if period is not None:
-            listed[(c.term, c.axis)].append(period)
-    for joint in machine.axes:
-        if not joint.is_linear or not joint.range or not machine.axis_side(joint.axis).acts:
-            continue
-        comp = "XYZ"[_own(joint)]
-        term = f"E{comp}{joint.axis}"
-        sel = problem.moving(joint.axis) & np.isin(obs.label, [f"e{comp.lower()}", "e"])
-        q, r = meas.inputs[joint.axis][obs.row[sel]], residual[sel]
-        span = float(np.ptp(q)) if len(q) else 0.0
-        p_min = max(PITCHES_MM[0] / _length_mm(machine), 2.5 * span / max(len(np.unique(q)) - 1, 1))
-        p_max = span / 1.5
-        if len(q) < 12 or p_min >= p_max:
-            continue
-        period, searched = _strongest_period(q, r, p_min, p_max, span)
-        near = [p for p in listed.get((term, joint.axis), []) if abs(1 / p - 1 / period) < 0.5 / span]
-        if near:
-            continue
-        out.append(Candidate(term, joint.axis, comp, False, cyclic.cycle(float(f"{period:.4g}")),
-                             "cyclic", f"a cyclic error of period {period:.4g} {machine.units.length} on {joint.axis}, "
-                             "the strongest in the residuals' periodogram: lead-screw pitch error, or an encoder/"
-                             "scale interpolation error", term not in {t.name for t in machine.terms}, searched))
-    return out
-
-
-def _strongest_period(q, r, p_min: float, p_max: float, span: float) -> tuple[float, int]:
-    """The period (file units) of the highest periodogram peak between ``p_min`` and ``p_max``, and how many
-    independent frequencies that search covered.
-
-    Few points (lines of targets): Lomb–Scargle on the points themselves. Many (a tracker's thousands): their
-    means in bins of ``p_min``/8 on a uniform grid, and the FFT of that (Lomb–Scargle would take seconds)."""
-    searched = max(int(span * (1 / p_min - 1 / p_max)), 1)
-    if len(q) <= 4000:
-        from scipy.signal import lombscargle
-
-        f = np.arange(1 / p_max, 1 / p_min, 1 / (4 * span))
-        power = lombscargle(q, r - r.mean(), 2 * np.pi * f, normalize=True)
-        return float(1 / f[int(np.argmax(power))]), searched
-    width = p_min / 8
-    which = np.minimum(((q - q.min()) / width).astype(int), int(span / width))
-    count = np.bincount(which)
-    means = np.divide(np.bincount(which, r - r.mean()), count, out=np.zeros(len(count)), where=count > 0)
-    spectrum = np.abs(np.fft.rfft(means, n=4 * len(means))) ** 2
-    f = np.fft.rfftfreq(4 * len(means), d=width)
-    inside = (f >= 1 / p_max) & (f <= 1 / p_min)
-    return float(1 / f[inside][int(np.argmax(spectrum[inside]))]), searched
 
 
 def _motion_cause(machine: Machine, term: str, axis: str, comp: str, own: str) -> str:

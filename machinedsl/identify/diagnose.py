@@ -22,13 +22,16 @@ final model's residual degrees of freedom.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import stats
 
-from machinedsl.identify.candidates import Candidate, library, periodogram_candidates
+from machinedsl.identify.candidates import Candidate, library
+from machinedsl.identify.continuous import estimated_candidates, family_terms
 from machinedsl.identify.fit import FitResult, finite, fit_problem
+from machinedsl.identify.heldout import K_FOLDS, HeldOut
+from machinedsl.identify.heldout import folds as fold_ids
 from machinedsl.identify.problem import Problem
 from machinedsl.identify.screening import CandidateColumns, ModelSpan, Screen
 from machinedsl.kinematics.evaluate import FirstOrderModel
@@ -61,13 +64,23 @@ class Scored:
     significant: bool = False
     aliases: tuple[str, ...] = ()
     step: int = 0
+    #: how it did on held-out folds (``HELD_OUT_BETTER``, ``TRAINING_ONLY``; "" when not checked) and the held-out
+    #: rms before and after adding it (µm)
+    heldout: str = ""
+    heldout_rms: tuple[float, float] | None = None
+    #: the screen's first-order prediction of ``rms_after`` (a proposal's ``rms_after`` is that of a refit)
+    predicted_rms_after: float | None = None
 
     def to_json(self) -> dict:
         c = self.candidate
         return {"term": c.term, "model": c.model, "snippet": c.snippet, "rms_after": self.rms_after,
                 "p_value": self.p_value, "delta_bic": self.delta_bic, "aliases": list(self.aliases),
                 "significant": self.significant, "kind": c.kind, "cause": c.cause, "dof": self.dof,
-                "effect_rms": self.effect_rms}
+                "effect_rms": self.effect_rms, "searched": c.searched, "heldout": self.heldout,
+                "heldout_rms_before": self.heldout_rms[0] if self.heldout_rms else None,
+                "heldout_rms_after": self.heldout_rms[1] if self.heldout_rms else None,
+                "predicted_rms_after": (self.predicted_rms_after if self.predicted_rms_after is not None
+                                        else self.rms_after)}
 
 
 @dataclass(frozen=True)
@@ -110,9 +123,11 @@ class Diagnosis:
                 "warnings": list(self.warnings)})
 
 
-def augmented(machine: Machine, cands: list[Candidate]) -> Machine:
-    """The machine with every new candidate term added as ``const`` (for its first-order columns)."""
-    new = sorted({c.term for c in cands if c.new_term})
+def augmented(machine: Machine, cands: list[Candidate], terms: tuple[str, ...] = ()) -> Machine:
+    """The machine with every new candidate term, and each of ``terms`` it lacks, added as ``const`` (for their
+    first-order columns)."""
+    have = {t.name for t in machine.terms}
+    new = sorted({c.term for c in cands if c.new_term} | {t for t in terms if t not in have})
     if not new:
         return machine
     return extend(machine, [errors_block([term_statement(t, "=", ModelCall("const"))]) for t in new])
@@ -177,68 +192,152 @@ def _where(problem: Problem, residual: np.ndarray) -> list[str]:
     return out
 
 
+@dataclass
+class _Search:
+    """The state of the forward selection: the screen of the candidates, the residual left (µm, outside offsets,
+    model and the effects chosen), its degrees of freedom, and the held-out design of the model so far."""
+
+    problem: Problem
+    source: CandidateColumns
+    screen: Screen
+    model: ModelSpan
+    r: np.ndarray
+    dof: int
+    result: FitResult
+    folds: int
+    heldout: HeldOut | None = None  # made when a first candidate is to be checked
+    chosen_bases: list[np.ndarray] = field(default_factory=list)
+
+    def held_out(self) -> HeldOut:
+        """The held-out design of the model so far (the fit's kept columns and the effects chosen)."""
+        if self.heldout is None:
+            kept, result = list(self.result.kept), self.result
+            a = self.problem.design(result.x)[0][:, kept]
+            self.heldout = HeldOut.of(a, result.residual + a @ result.x[kept], fold_ids(self.problem, self.folds))
+        return self.heldout
+
+    @property
+    def rss(self) -> float:
+        return float(self.r @ self.r)
+
+    def noise(self, repeats: tuple[float, int]) -> float:
+        """The noise that judges practical size: from repeated points when they have 10 dof, else the residual's."""
+        return repeats[0] if repeats[1] >= 10 else float(np.sqrt(self.rss / max(self.dof, 1)))
+
+    def candidate_columns(self, j: int) -> np.ndarray:
+        return self.problem.obs.project(self.source.columns(j), copy=False)
+
+    def add(self, j: int) -> tuple[str, ...]:
+        """Take candidate j into the model; the labels of the candidates it explains (> SAME_EFFECT)."""
+        self.screen.active.remove(j)
+        basis = self.screen.orthonormal(j, self.model, self.chosen_bases)
+        fraction = self.screen.remove(basis, self.r, self.model, self.chosen_bases)
+        self.chosen_bases.append(basis)
+        self.r = self.r - basis @ (basis.T @ self.r)
+        self.dof -= basis.shape[1]
+        return tuple(self.source.candidates[i].label for i, f in fraction.items() if f > SAME_EFFECT)
+
+
 def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = None,
-             candidates: list[Candidate] | None = None, progress=None) -> Diagnosis:
-    """Rank the candidate effects (see the module docstring)."""
+             candidates: list[Candidate] | None = None, progress=None, folds: int = K_FOLDS) -> Diagnosis:
+    """Rank the candidate effects (see the module docstring); ``folds``: k of the held-out check."""
     problem = Problem(machine, meas) if result is None else result.problem
-    meas = problem.meas  # several files: their rows end to end
     result = result or fit_problem(problem)
     if not result.enough_data:  # nothing to judge candidates against: say so, never "consistent with noise"
         return Diagnosis(result, result.rms_after, float("nan"), result.not_enough_data(), (), (), (),
                          (), tuple(result.warnings))
-    duration = float(np.ptp(meas.inputs["t"])) if "t" in meas.inputs else 0.0
-    cands = candidates if candidates is not None else library(machine, duration)
-    cands = cands + periodogram_candidates(problem, result.residual, cands)
-    obs = problem.obs
-    aug = augmented(machine, cands)
-    term_columns = obs.design(FirstOrderModel(aug).columns(problem.inputs))  # (n_obs, K)
-    source = CandidateColumns(problem, term_columns, {t.name: k for k, t in enumerate(aug.terms)}, cands)
-    model = ModelSpan.of(problem.design(result.x)[0], result.kept, problem.gram(result.x))
-    # the residual in the complement of offsets and model (the exact-chain residual is so only to first order)
-    r = model.remove(obs.project(result.residual))
-    n = obs.n
-    dof = result.dof
-    noise_rep, rep_dof = repeat_noise(problem, r)
-    screen = Screen.open(source, model, r, progress)
-    aliased = [AliasedCandidate(source.candidates[j], _alias_reason(screen, j, problem, source.candidates[j]))
-               for j in range(len(source.candidates)) if not screen.adds(j)]
-    m_tests = max(sum(source.candidates[j].searched for j in screen.active), 1)
-    missing: list[Scored] = []
-    final: dict[str, Scored] = {}
-    chosen_bases: list[np.ndarray] = []
-    rss = float(r @ r)
-    for step in range(1, MAX_STEPS + 1):
-        noise = noise_rep if rep_dof >= 10 else np.sqrt(rss / max(dof, 1))
-        scored = {j: _score(source.candidates[j], screen.explained(j), screen.adds(j), rss, dof, n, m_tests, noise)
-                  for j in screen.active}
-        final.update({s.candidate.label: s for s in scored.values()})
-        passing = [j for j, s in scored.items() if s.significant]
-        if not passing:
-            break
-        j_best = min(passing, key=lambda j: (round(scored[j].delta_bic, 3),
-                                             KIND_RANK.get(source.candidates[j].kind, 5), scored[j].p_value))
-        best = scored[j_best]
-        screen.active.remove(j_best)
-        basis = screen.orthonormal(j_best, model, chosen_bases)
-        fraction = screen.remove(basis, r, model, chosen_bases)
-        aliases = tuple(source.candidates[j].label for j, f in fraction.items() if f > SAME_EFFECT)
-        chosen = Scored(best.candidate, best.dof, best.rms_after, best.p_value, best.delta_bic, best.effect_rms,
-                        True, aliases, step)
-        missing.append(chosen)
-        final[best.candidate.label] = chosen
-        chosen_bases.append(basis)
-        r = r - basis @ (basis.T @ r)
-        rss = float(r @ r)
-        dof -= best.dof
-    noise_fit = float(np.sqrt(rss / max(dof, 1)))
-    noise_rep, rep_dof = repeat_noise(problem, r)
+    search, aliased = _open_search(problem, result, candidates, progress, folds)
+    missing, final = _select(search)
+    missing = _refit(machine, meas, missing)
+    noise_rep, rep_dof = repeat_noise(problem, search.r)
     if rep_dof >= 10:
         noise, source_text = noise_rep, f"repeated points ({rep_dof} dof)"
     else:
-        noise, source_text = noise_fit, f"residual of the fit{' and the missing effects' if missing else ''} ({dof} dof)"
+        noise = float(np.sqrt(search.rss / max(search.dof, 1)))
+        source_text = f"residual of the fit{' and the missing effects' if missing else ''} ({search.dof} dof)"
+    final.update({s.candidate.label: s for s in missing})
     ranked = sorted(final.values(), key=lambda s: (not s.significant, s.step if s.significant else 0, s.delta_bic))
     return Diagnosis(result, result.rms_after, noise, source_text, tuple(missing), tuple(ranked), tuple(aliased),
-                     tuple(_where(problem, result.residual)), tuple(result.warnings) + tuple(source.skipped))
+                     tuple(_where(problem, result.residual)), tuple(result.warnings) + tuple(search.source.skipped))
+
+
+def _open_search(problem: Problem, result: FitResult, candidates: list[Candidate] | None, progress,
+                 k: int) -> tuple[_Search, list[AliasedCandidate]]:
+    """The candidates (the library, or the caller's, and the estimated ones) screened against the fit's residual."""
+    machine, meas, obs = problem.machine, problem.meas, problem.obs
+    duration = float(np.ptp(meas.inputs["t"])) if "t" in meas.inputs else 0.0
+    cands = candidates if candidates is not None else library(machine, duration)
+    aug = augmented(machine, cands, tuple(family_terms(machine)))
+    term_columns = obs.design(FirstOrderModel(aug).columns(problem.inputs))  # (n_obs, K)
+    term_index = {t.name: i for i, t in enumerate(aug.terms)}
+    a = problem.design(result.x)[0]
+    model = ModelSpan.of(a, result.kept, problem.gram(result.x))
+    # the residual in the complement of offsets and model (the exact-chain residual is so only to first order)
+    r = model.remove(obs.project(result.residual))
+    cands = cands + estimated_candidates(problem, term_columns, term_index, model, r, cands)
+    source = CandidateColumns(problem, term_columns, term_index, cands)
+    screen = Screen.open(source, model, r, progress)
+    aliased = [AliasedCandidate(source.candidates[j], _alias_reason(screen, j, problem, source.candidates[j]))
+               for j in range(len(source.candidates)) if not screen.adds(j)]
+    return _Search(problem, source, screen, model, r, result.dof, result, k), aliased
+
+
+def _select(search: _Search) -> tuple[list[Scored], dict[str, Scored]]:
+    """Forward selection: the best significant candidate that also lowers the held-out error is added, the rest
+    re-scored, until none passes; one that lowers the training fit only is marked so and passed over."""
+    source, screen = search.source, search.screen
+    m_tests = max(sum(source.candidates[j].searched for j in screen.active), 1)
+    n = search.problem.obs.n
+    repeats = repeat_noise(search.problem, search.r)
+    missing: list[Scored] = []
+    final: dict[str, Scored] = {}
+    for step in range(1, MAX_STEPS + 1):
+        noise = search.noise(repeats)
+        scored = {j: _score(source.candidates[j], screen.explained(j), screen.adds(j), search.rss, search.dof, n,
+                            m_tests, noise) for j in screen.active}
+        final.update({s.candidate.label: s for s in scored.values()})
+        passing = sorted((j for j, s in scored.items() if s.significant),
+                         key=lambda j: (round(scored[j].delta_bic, 3), KIND_RANK.get(source.candidates[j].kind, 5),
+                                        scored[j].p_value))
+        chosen = None
+        before = search.held_out().rms() if passing else 0.0
+        for j in passing:
+            trial = search.held_out().with_columns(search.candidate_columns(j))
+            after = trial.rms()
+            if after < before:
+                chosen = (j, trial, after)
+                break
+            final[source.candidates[j].label] = replace(scored[j], significant=False, heldout=TRAINING_ONLY,
+                                                         heldout_rms=(before, after))
+            screen.active.remove(j)
+        if chosen is None:
+            break
+        j, trial, after = chosen
+        best = scored[j]
+        aliases = search.add(j)
+        search.heldout = trial
+        missing.append(replace(best, aliases=aliases, step=step, heldout=HELD_OUT_BETTER, heldout_rms=(before, after)))
+    return missing, final
+
+
+#: how a proposal did on the held-out folds
+HELD_OUT_BETTER = "lowers the held-out error"
+TRAINING_ONLY = "fits the training data only"
+#: the exact chain refits a proposal up to this many measured values (beyond: a first-order refit)
+EXACT_REFIT_VALUES = 20000
+
+
+def _refit(machine: Machine, meas, missing: list[Scored]) -> list[Scored]:
+    """Each proposal's ``rms_after`` from an actual refit of the model with it and the ones before it added
+    (through the exact chain; first order beyond ``EXACT_REFIT_VALUES``); the screen's value is kept as
+    ``predicted_rms_after``."""
+    out = []
+    for k, s in enumerate(missing):
+        grown = extend(machine, [m.candidate.statement for m in missing[:k + 1]])
+        problem = Problem(grown, meas)
+        refit = fit_problem(problem, exact=problem.obs.n <= EXACT_REFIT_VALUES)
+        out.append(replace(s, rms_after=refit.rms_after, predicted_rms_after=s.rms_after))
+    return out
 
 
 def _alias_reason(screen: Screen, j: int, problem, candidate) -> str:
@@ -267,7 +366,7 @@ def _unseen_reason(problem, candidate) -> str:
     if any(word in candidate.model for word in ("fourier", "sines")):
         return (f"the measured positions of {axis} all sit at the same phase of this cycle (their spacing is a "
                 "multiple of its period): these data cannot see it")
-    labels = set(str(label) for label in problem.obs.label)
+    labels = set(np.unique(problem.obs.label.astype(str)).tolist())
     measured = ", ".join(sorted(labels))
     c = {"A": "x", "B": "y", "C": "z"}.get(candidate.component, candidate.component.lower())
     if candidate.component in "XYZ" and f"e{c}" in labels:

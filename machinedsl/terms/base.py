@@ -11,7 +11,9 @@ frequencies), position-dependent or not (``Basis.position_dependent``), which fu
 Optional hooks make a model take part in ``diagnose`` like the built-ins do (nothing in the core names
 a model): ``candidates(context)`` lists what the model would add to one axis of a machine,
 ``next_order(calls, axis)`` proposes a higher order of a term that uses the model already, and
-``cycle(period)`` / ``period_of(call)`` make it the model of a cycle found in the residuals' periodogram.
+``cycle(period)`` / ``period_of(call)`` make it the model of a cycle found in the residuals' periodogram, and
+``estimates`` / ``at(value)`` / ``shape(value, q, t)`` let diagnose estimate one nonlinear argument (a period, a
+time constant) from the data instead of trying listed values.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
 import sympy as sp
 
 from machinedsl.terms.call import ModelCall, Proposal
@@ -127,6 +130,21 @@ class TermModel:
     def period_of(self, call: ModelCall) -> float | None:
         """The period of ``call`` if it is one cycle (as ``cycle`` makes it), else None."""
         return None
+
+    #: the one nonlinear argument diagnose estimates from the data for this model on a linear axis's positioning
+    #: ("period": over the measured positions; "tau": over the measured times), "" for none
+    estimates: str = ""
+    #: the kind of candidate an estimated call is (``cyclic``, ``thermal``, ``drift``)
+    estimated_kind: str = ""
+
+    def at(self, value: float) -> ModelCall:
+        """The call of this model with its estimated argument set to ``value`` (file units, s for a time)."""
+        raise NotImplementedError  # pragma: no cover - only for models that set ``estimates``
+
+    def shape(self, value: float, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """(k, n) the basis functions of ``at(value)`` at positions ``q`` and times ``t`` (numbers, as ``bind``
+        writes them; the profile over ``value`` evaluates them thousands of times, never through sympy)."""
+        raise NotImplementedError  # pragma: no cover - only for models that set ``estimates``
 
     def next_order(self, calls: Sequence[ModelCall], axis: AxisInfo) -> tuple[int, ModelCall] | None:
         """A higher order for a term that uses this model as ``calls`` (on the term's own axis): the index of the

@@ -179,6 +179,16 @@ class Fourier(TermModel):
     def period_of(self, call: ModelCall) -> float | None:
         return call.keyword("period") if call.name == self.name and call.args == (1.0,) else None
 
+    estimates = "period"
+    estimated_kind = "cyclic"
+
+    def at(self, value: float) -> ModelCall:
+        return self.cycle(value)
+
+    def shape(self, value: float, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+        phase = (2 * np.pi / value) * q
+        return np.stack([np.sin(phase), np.cos(phase) - 1.0])
+
     def candidates(self, context) -> list[Proposal]:
         """A rotary axis's missing motion errors, once per turn; on a linear axis's positioning, cycles of the
         lead-screw pitches and other lengths shorter than the stroke / 1.5."""
@@ -331,17 +341,22 @@ class Drift(TermModel):
                      description="a t")
 
     def candidates(self, context) -> list[Proposal]:
-        """On a linear axis's positioning, when the data span time: a linear drift, and one settling in a third
-        of the span."""
+        """On a linear axis's positioning, when the data span time: a linear drift (one that settles is estimated
+        from the data: ``estimates``)."""
         if not context.joint.is_linear or context.duration <= 0 or context.has(context.positioning, self.name):
             return []
         axis = context.joint.axis
-        tau = (("tau", context.number(context.duration / 3)),)
         return [Proposal(context.positioning, ModelCall(self.name), "drift",
-                         f"the reading along {axis} drifts in time: warm-up of the machine structure or of the set-up"),
-                Proposal(context.positioning, ModelCall(self.name, (), tau), "drift",
-                         f"the reading along {axis} settles in time: warm-up of the machine structure or of the "
-                         "set-up")]
+                         f"the reading along {axis} drifts in time: warm-up of the machine structure or of the set-up")]
+
+    estimates = "tau"
+    estimated_kind = "drift"
+
+    def at(self, value: float) -> ModelCall:
+        return ModelCall(self.name, (), (("tau", float(value)),))
+
+    def shape(self, value: float, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+        return (1.0 - np.exp(-t / value))[None, :]
 
 
 class Thermal(TermModel):
@@ -358,15 +373,15 @@ class Thermal(TermModel):
                      param_symbol(0) * Q * (1 - sp.exp(-TIME / tau)), uses_time=True,
                      description=f"a {axis.name} (1 - exp(-t/{kwargs['tau']:g} s))")
 
-    def candidates(self, context) -> list[Proposal]:
-        """On a linear axis's positioning, when the data span time: settling in a third of the span, and in all of it."""
-        if not context.joint.is_linear or context.duration <= 0 or context.has(context.positioning, self.name):
-            return []
-        axis = context.joint.axis
-        return [Proposal(context.positioning, ModelCall(self.name, (), (("tau", context.number(tau)),)), "thermal",
-                         f"{axis} positioning error grows with position and with time: thermal expansion of the {axis} "
-                         "drive (ball screw) as it warms up")
-                for tau in (context.duration / 3, context.duration)]
+    # no listed time constants: diagnose estimates tau from the data (``estimates``)
+    estimates = "tau"
+    estimated_kind = "thermal"
+
+    def at(self, value: float) -> ModelCall:
+        return ModelCall(self.name, (), (("tau", float(value)),))
+
+    def shape(self, value: float, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+        return (q * (1.0 - np.exp(-t / value)))[None, :]
 
 
 def _positive(value: float, model: TermModel) -> sp.Expr:

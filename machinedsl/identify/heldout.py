@@ -1,0 +1,66 @@
+"""Held-out check of a proposal: k-fold cross-validation over lines or stations (k = ``K_FOLDS``).
+
+A candidate that passes the score test lowers the training fit by construction; it is proposed only if it also
+lowers the error on data the fit did not see. Folds are whole stations, else whole lines, when the data have at
+least k of them (a held-out line keeps its own offsets, fitted on it alone: the offsets are projected out line by
+line), else rows (every component of a row in the same fold) by a fixed shuffle. Per fold the model's kept
+columns, the effects chosen so far and the candidate are fitted by least squares to the other folds, and the
+held-out residual is summed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from machinedsl.identify.problem import Problem
+
+K_FOLDS = 5
+
+
+def folds(problem: Problem, k: int = K_FOLDS) -> np.ndarray:
+    """(n_obs,) the fold of every observation."""
+    meas, obs = problem.meas, problem.obs
+    for ids in (meas.station, meas.line if meas.has_lines else None):
+        if ids is None:
+            continue
+        names, first, code = np.unique(ids.astype(str), return_index=True, return_inverse=True)
+        if len(names) >= k:
+            order = np.argsort(np.argsort(first))  # the lines in file order, dealt round the folds
+            return (order[code] % k)[obs.row]
+    by_row = np.random.default_rng(0).permutation(meas.n_rows) % k
+    return by_row[obs.row]
+
+
+@dataclass(frozen=True)
+class HeldOut:
+    """The design of the model (offsets projected out, columns scaled) and the data it fits; ``fold`` per value."""
+
+    x: np.ndarray  # (n_obs, p)
+    y: np.ndarray  # (n_obs,)
+    fold: np.ndarray
+
+    @classmethod
+    def of(cls, columns: np.ndarray, y: np.ndarray, fold: np.ndarray) -> HeldOut:
+        norms = np.linalg.norm(columns, axis=0)
+        return cls(columns / np.where(norms > 0, norms, 1.0), y, fold)
+
+    def with_columns(self, columns: np.ndarray) -> HeldOut:
+        """The same with more (offset-projected) columns."""
+        return HeldOut.of(np.hstack([self.x, columns]), self.y, self.fold)
+
+    def rms(self) -> float:
+        """RMS of the held-out residuals over all folds, µm."""
+        x, y = self.x, self.y
+        gram, rhs = x.T @ x, x.T @ y
+        sse = 0.0
+        for f in np.unique(self.fold):
+            s = self.fold == f
+            xf, yf = x[s], y[s]
+            lam, v = np.linalg.eigh(gram - xf.T @ xf)
+            keep = lam > 1e-10 * max(float(lam.max(initial=0.0)), 1e-300)
+            beta = v[:, keep] @ ((v[:, keep].T @ (rhs - xf.T @ yf)) / lam[keep])
+            e = yf - xf @ beta
+            sse += float(e @ e)
+        return float(np.sqrt(sse / max(len(y), 1)))
