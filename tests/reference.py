@@ -335,9 +335,11 @@ def line_rows(ranges: Mapping[str, tuple[float, float]], axis: str, component: s
 
 
 def measurement_csv(machine: Machine, rows: list[dict], errors: Errors, noise: float, seed: int,
-                    offset: float = 10.0, units: str = "units: length mm, angle deg, error um, tilt urad") -> str:
+                    offset: float = 10.0, units: str = "units: length mm, angle deg, error um, tilt urad",
+                    draw: Callable[[np.random.Generator, int], np.ndarray] | None = None) -> str:
     """The file a measurement of ``rows`` on ``machine`` with ``errors`` gives: the measured components (µm, µrad)
-    plus Gaussian noise (σ = ``noise``) and an instrument offset per line and component (σ = ``offset``)."""
+    plus Gaussian noise (σ = ``noise``) and an instrument offset per line and component (σ = ``offset``).
+    ``draw(rng, 1)``: another noise per cell instead of the Gaussian (heavy tails, outliers)."""
     rng = np.random.default_rng(seed)
     true = errors_at(machine, rows, errors)
     lines = list(dict.fromkeys(r["line"] for r in rows))
@@ -351,7 +353,8 @@ def measurement_csv(machine: Machine, rows: list[dict], errors: Errors, noise: f
         cells = {k: r.get(k, 1.0 if k.startswith("dir_") else 0.0) for k in inputs}
         for c in measured:
             k = COMPONENTS.index(c)
-            cells[c] = e[k] + offsets[r["line"]][k] + rng.normal(0.0, noise) if c in r["measure"] else None
+            wobble = (rng.normal(0.0, noise) if draw is None else float(draw(rng, 1)[0])) if c in r["measure"] else 0.0
+            cells[c] = e[k] + offsets[r["line"]][k] + wobble if c in r["measure"] else None
         out.append(cells)
     text = csv_text(inputs + measured, out, [units])
     header, *body = text.split("\n")[1:]

@@ -32,7 +32,7 @@ separation. Never below ``SHORTEST_MM``.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -181,8 +181,26 @@ def family_terms(machine) -> list[str]:
             if joint.is_linear and joint.range and machine.axis_side(joint.axis).acts]
 
 
+@dataclass(frozen=True)
+class Estimate:
+    """An estimated candidate and what found it, to find it again on part of the data (the held-out check)."""
+
+    candidate: Candidate
+    model: TermModel
+    profile: Profile
+    floor: float
+
+    def refound(self, train: np.ndarray) -> np.ndarray:
+        """(n_obs, k) the family's columns, offsets projected, at the value estimated again from the observations
+        ``train`` alone: the held-out folds must not have chosen the period (or τ) they are to judge."""
+        p = self.profile
+        found = _estimate(self.model, replace(p, w=p.w * train, r=p.r * train), self.floor)
+        value = found[0] if found is not None else float(self.candidate.call.keyword(self.model.estimates))
+        return p.problem.obs.project((self.model.shape(value, p.q, p.t) * p.w).T)
+
+
 def estimated_candidates(problem: Problem, term_columns: np.ndarray, term_index: dict[str, int], model: ModelSpan,
-                         r: np.ndarray, present: list[Candidate]) -> list[Candidate]:
+                         r: np.ndarray, present: list[Candidate]) -> list[Estimate]:
     """One candidate per estimating model and linear axis, at its estimated value (module docstring); a period
     within the resolution of one listed in ``present`` for the same term is left to that one."""
     machine, meas, obs = problem.machine, problem.meas, problem.obs
@@ -209,9 +227,10 @@ def estimated_candidates(problem: Problem, term_columns: np.ndarray, term_index:
                 continue
             value = float(f"{value:.4g}")
             unit = "s" if m.estimates == "tau" else machine.units.length
-            out.append(Candidate(term, axis, term[1], False, m.at(value), m.estimated_kind,
-                                 _cause(m.estimated_kind, axis, value, unit, searched),
-                                 all(t.name != term for t in machine.terms), searched))
+            cand = Candidate(term, axis, term[1], False, m.at(value), m.estimated_kind,
+                             _cause(m.estimated_kind, axis, value, unit, searched),
+                             all(t.name != term for t in machine.terms), searched)
+            out.append(Estimate(cand, m, profile, floor))
     return out
 
 

@@ -207,6 +207,12 @@ class _Search:
     folds: int
     heldout: HeldOut | None = None  # made when a first candidate is to be checked
     chosen_bases: list[np.ndarray] = field(default_factory=list)
+    estimates: dict = field(default_factory=dict)  # label -> continuous.Estimate
+
+    def heldout_rms(self, j: int) -> float:
+        """The held-out rms with candidate j added; an estimated one is estimated again on each training set."""
+        estimate = self.estimates.get(self.source.candidates[j].label)
+        return self.held_out().rms(estimate.refound if estimate is not None else self.candidate_columns(j))
 
     def held_out(self) -> HeldOut:
         """The held-out design of the model so far (the fit's kept columns and the effects chosen)."""
@@ -274,12 +280,14 @@ def _open_search(problem: Problem, result: FitResult, candidates: list[Candidate
     model = ModelSpan.of(a, result.kept, problem.gram(result.x))
     # the residual in the complement of offsets and model (the exact-chain residual is so only to first order)
     r = model.remove(obs.project(result.residual))
-    cands = cands + estimated_candidates(problem, term_columns, term_index, model, r, cands)
-    source = CandidateColumns(problem, term_columns, term_index, cands)
+    estimates = estimated_candidates(problem, term_columns, term_index, model, r, cands)
+    source = CandidateColumns(problem, term_columns, term_index, cands + [e.candidate for e in estimates])
     screen = Screen.open(source, model, r, progress)
     aliased = [AliasedCandidate(source.candidates[j], _alias_reason(screen, j, problem, source.candidates[j]))
                for j in range(len(source.candidates)) if not screen.adds(j)]
-    return _Search(problem, source, screen, model, r, result.dof, result, k), aliased
+    search = _Search(problem, source, screen, model, r, result.dof, result, k,
+                     estimates={e.candidate.label: e for e in estimates})
+    return search, aliased
 
 
 def _select(search: _Search) -> tuple[list[Scored], dict[str, Scored]]:
@@ -302,10 +310,9 @@ def _select(search: _Search) -> tuple[list[Scored], dict[str, Scored]]:
         chosen = None
         before = search.held_out().rms() if passing else 0.0
         for j in passing:
-            trial = search.held_out().with_columns(search.candidate_columns(j))
-            after = trial.rms()
+            after = search.heldout_rms(j)
             if after < before:
-                chosen = (j, trial, after)
+                chosen = (j, search.held_out().with_columns(search.candidate_columns(j)), after)
                 break
             final[source.candidates[j].label] = replace(scored[j], significant=False, heldout=TRAINING_ONLY,
                                                          heldout_rms=(before, after))

@@ -33,34 +33,55 @@ def folds(problem: Problem, k: int = K_FOLDS) -> np.ndarray:
     return by_row[obs.row]
 
 
-@dataclass(frozen=True)
+@dataclass
 class HeldOut:
-    """The design of the model (offsets projected out, columns scaled) and the data it fits; ``fold`` per value."""
+    """The design of the model (offsets projected out, columns scaled) and the data it fits; ``fold`` per value.
+    The Gram matrices of the whole and of each fold are computed once."""
 
     x: np.ndarray  # (n_obs, p)
     y: np.ndarray  # (n_obs,)
     fold: np.ndarray
+    _parts: list | None = None
 
     @classmethod
     def of(cls, columns: np.ndarray, y: np.ndarray, fold: np.ndarray) -> HeldOut:
-        norms = np.linalg.norm(columns, axis=0)
-        return cls(columns / np.where(norms > 0, norms, 1.0), y, fold)
+        return cls(_scaled(columns), y, fold)
 
     def with_columns(self, columns: np.ndarray) -> HeldOut:
         """The same with more (offset-projected) columns."""
-        return HeldOut.of(np.hstack([self.x, columns]), self.y, self.fold)
+        return HeldOut(np.hstack([self.x, _scaled(columns)]), self.y, self.fold)
 
-    def rms(self) -> float:
-        """RMS of the held-out residuals over all folds, µm."""
-        x, y = self.x, self.y
-        gram, rhs = x.T @ x, x.T @ y
+    def _fold_parts(self) -> list:
+        if self._parts is None:
+            x, y = self.x, self.y
+            whole = (x.T @ x, x.T @ y)
+            self._parts = [whole] + [(x[s].T @ x[s], x[s].T @ y[s], s)
+                                     for s in (self.fold == f for f in np.unique(self.fold))]
+        return self._parts
+
+    def rms(self, extra=None) -> float:
+        """RMS of the held-out residuals over all folds, µm. ``extra``: (n_obs, k) columns added to the model, or a
+        function of the training mask giving them (a candidate whose value is re-estimated on each training set)."""
+        (gram, rhs), *folds = self._fold_parts()
         sse = 0.0
-        for f in np.unique(self.fold):
-            s = self.fold == f
-            xf, yf = x[s], y[s]
-            lam, v = np.linalg.eigh(gram - xf.T @ xf)
+        for gram_f, rhs_f, s in folds:
+            c = extra(~s) if callable(extra) else extra
+            g, b = gram - gram_f, rhs - rhs_f
+            xf = self.x[s]
+            if c is not None:
+                c = _scaled(c)
+                xc, cf = self.x.T @ c, c[s]
+                g = np.block([[g, xc - xf.T @ cf], [(xc - xf.T @ cf).T, c.T @ c - cf.T @ cf]])
+                b = np.concatenate([b, c.T @ self.y - cf.T @ self.y[s]])
+                xf = np.hstack([xf, cf])
+            lam, v = np.linalg.eigh(g)
             keep = lam > 1e-10 * max(float(lam.max(initial=0.0)), 1e-300)
-            beta = v[:, keep] @ ((v[:, keep].T @ (rhs - xf.T @ yf)) / lam[keep])
-            e = yf - xf @ beta
+            beta = v[:, keep] @ ((v[:, keep].T @ b) / lam[keep])
+            e = self.y[s] - xf @ beta
             sse += float(e @ e)
-        return float(np.sqrt(sse / max(len(y), 1)))
+        return float(np.sqrt(sse / max(len(self.y), 1)))
+
+
+def _scaled(columns: np.ndarray) -> np.ndarray:
+    norms = np.linalg.norm(columns, axis=0)
+    return columns / np.where(norms > 0, norms, 1.0)
