@@ -90,6 +90,50 @@ def _candidate_expressions(problem: Problem, cand: Candidate) -> tuple[sp.Expr, 
     return tuple(e for e in exprs if e not in present)
 
 
+@dataclass(frozen=True)
+class NumericShape:
+    """A candidate's basis functions as its model computes them in numpy (``TermModel.shape``), for a call the model
+    makes from one estimated value (``TermModel.at``): no sympy binding or compilation for hundreds of cycles."""
+
+    model: object
+    value: float
+    width: int
+
+    def __len__(self) -> int:
+        return self.width
+
+    def __call__(self, q: np.ndarray, direction: np.ndarray, t: np.ndarray) -> np.ndarray:
+        return self.model.shape(self.value, q, t)
+
+
+def numeric_shape(machine, cand: Candidate) -> NumericShape | None:
+    """The numeric basis of ``cand`` when its model gives one and its term fits nothing of the same model already
+    (so nothing is to be left out of it), else None."""
+    model = available_models().get(cand.call.name)
+    if model is None or not model.estimates or cand.call.kwargs != ((model.estimates, cand.call.keyword(
+            model.estimates)),) or model.at(cand.call.keyword(model.estimates)) != cand.call:
+        return None
+    if not cand.new_term and any(u.model == model.name for u in machine.term(cand.term).models):
+        return None
+    value = float(cand.call.keyword(model.estimates))
+    return NumericShape(model, value, len(model.shape(value, np.zeros(1), np.zeros(1))))
+
+
+def _compiled(exprs: list) -> list:
+    """[(column indices, fn(q, dir, t))] for a list of a batch's candidates' bases: the numeric ones as they are,
+    the symbolic ones compiled together."""
+    parts, flat, where, at = [], [], [], 0
+    for e in exprs:
+        if isinstance(e, NumericShape):
+            parts.append((list(range(at, at + len(e))), e))
+        else:
+            flat += list(e)
+            where += list(range(at, at + len(e)))
+        at += len(e)
+    return [([where[i] for i in idx], fn) for idx, fn in compile_groups(flat, [Q, DIRECTION, TIME], _gains_from_cse)
+            ] + parts if flat else parts
+
+
 def _fitted_functions(term, axis: str) -> frozenset:
     """The basis functions of ``axis`` that a term's free linear models already fit."""
     return frozenset(f for use in term.models if use.variable == axis and use.values is None and use.basis.linear
@@ -186,7 +230,7 @@ class CandidateColumns:
         exprs, kept, self.skipped = [], [], []
         for cand in cands:
             try:
-                exprs.append(_candidate_expressions(problem, cand))
+                exprs.append(numeric_shape(problem.machine, cand) or _candidate_expressions(problem, cand))
                 kept.append(cand)
             except (ValueError, KeyError, TypeError) as err:
                 self.skipped.append(f"candidate {cand.label} skipped: {err}")
@@ -204,9 +248,8 @@ class CandidateColumns:
             width = int(self.starts[j] - self.starts[members[0]]) if members else 0
             if members and (j == len(exprs) or width + len(exprs[j]) > BATCH_COLUMNS
                             or self.candidates[j].axis != self.candidates[members[0]].axis):
-                flat = [e for i in members for e in exprs[i]]
                 yield _Batch(tuple(members), int(self.starts[members[0]]), width, self.candidates[members[0]].axis,
-                             tuple(compile_groups(flat, [Q, DIRECTION, TIME], _gains_from_cse)))
+                             tuple(_compiled([exprs[i] for i in members])))
                 members = []
             if j < len(exprs):
                 members.append(j)
@@ -292,9 +335,9 @@ class CandidateColumns:
     def columns(self, j: int) -> np.ndarray:
         """(n_obs, k_j): one candidate's columns."""
         cand = self.candidates[j]
-        exprs = list(_candidate_expressions(self.problem, cand))
-        parts = compile_groups(exprs, [Q, DIRECTION, TIME], _gains_from_cse)
-        per_row = self._per_row(parts, len(exprs), cand.axis)
+        numeric = numeric_shape(self.problem.machine, cand)
+        exprs = [numeric] if numeric is not None else [_candidate_expressions(self.problem, cand)]
+        per_row = self._per_row(_compiled(exprs), int(self.widths[j]), cand.axis)
         return self.term_columns[:, [self.term_of[j]]] * per_row.T[self.problem.obs.row]
 
 
