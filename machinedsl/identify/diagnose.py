@@ -30,6 +30,7 @@ from scipy import stats
 from machinedsl.identify.candidates import Candidate, library
 from machinedsl.identify.continuous import estimated_candidates, family_terms
 from machinedsl.identify.fit import FitResult, finite, fit_problem
+from machinedsl.identify.groups import KIND_RANK, SAME_EFFECT, choose, mutual
 from machinedsl.identify.heldout import K_FOLDS, HeldOut
 from machinedsl.identify.heldout import folds as fold_ids
 from machinedsl.identify.problem import Problem
@@ -44,11 +45,7 @@ from machinedsl.terms.call import ModelCall
 ALPHA = 0.01
 BIC_GATE = -10.0
 PRACTICAL = 0.1
-SAME_EFFECT = 0.98
 MAX_STEPS = 6
-#: between candidates that explain the data equally well, the simpler physical reading first
-KIND_RANK = {"squareness": 0, "location error": 0, "backlash": 1, "motion error": 2, "cyclic": 3, "higher order": 4,
-             "thermal": 5, "drift": 6}
 
 
 @dataclass(frozen=True)
@@ -71,16 +68,27 @@ class Scored:
     #: the screen's first-order prediction of ``rms_after`` (a proposal's ``rms_after`` is that of a refit)
     predicted_rms_after: float | None = None
 
+    #: the other candidates of its group (they and this one explain > 98 % of each other: see ``groups``), simplest
+    #: first, and the group's best ΔBIC
+    group: tuple[str, ...] = ()
+    group_delta_bic: float | None = None
+    #: the standard test that would tell the group apart (``machinedsl plan``), "" if none is known
+    separate_by: str = ""
+
+
     def to_json(self) -> dict:
         c = self.candidate
-        return {"term": c.term, "model": c.model, "snippet": c.snippet, "rms_after": self.rms_after,
-                "p_value": self.p_value, "delta_bic": self.delta_bic, "aliases": list(self.aliases),
-                "significant": self.significant, "kind": c.kind, "cause": c.cause, "dof": self.dof,
-                "effect_rms": self.effect_rms, "searched": c.searched, "heldout": self.heldout,
-                "heldout_rms_before": self.heldout_rms[0] if self.heldout_rms else None,
-                "heldout_rms_after": self.heldout_rms[1] if self.heldout_rms else None,
-                "predicted_rms_after": (self.predicted_rms_after if self.predicted_rms_after is not None
-                                        else self.rms_after)}
+        out = {"term": c.term, "model": c.model, "snippet": c.snippet, "rms_after": self.rms_after,
+               "p_value": self.p_value, "delta_bic": self.delta_bic, "aliases": list(self.aliases),
+               "significant": self.significant, "kind": c.kind, "cause": c.cause, "dof": self.dof,
+               "effect_rms": self.effect_rms, "searched": c.searched, "heldout": self.heldout,
+               "heldout_rms_before": self.heldout_rms[0] if self.heldout_rms else None,
+               "heldout_rms_after": self.heldout_rms[1] if self.heldout_rms else None,
+               "predicted_rms_after": (self.predicted_rms_after if self.predicted_rms_after is not None
+                                       else self.rms_after)}
+        if self.step:
+            out.update(group=list(self.group), group_delta_bic=self.group_delta_bic, separate_by=self.separate_by)
+        return out
 
 
 @dataclass(frozen=True)
@@ -120,7 +128,9 @@ class Diagnosis:
                 "missing": [s.to_json() for s in self.missing],
                 "candidates": [s.to_json() for s in self.candidates],
                 "aliased": [a.to_json() for a in self.aliased], "where": list(self.where),
-                "warnings": list(self.warnings)})
+                "warnings": list(self.warnings),
+                "groups": [{"name": s.candidate.label, "members": list(s.group), "delta_bic": s.group_delta_bic,
+                            "separate_by": s.separate_by} for s in self.missing]})
 
 
 def augmented(machine: Machine, cands: list[Candidate], terms: tuple[str, ...] = ()) -> Machine:
@@ -233,15 +243,17 @@ class _Search:
     def candidate_columns(self, j: int) -> np.ndarray:
         return self.problem.obs.project(self.source.columns(j), copy=False)
 
-    def add(self, j: int) -> tuple[str, ...]:
-        """Take candidate j into the model; the labels of the candidates it explains (> SAME_EFFECT)."""
+    def add(self, j: int) -> tuple[dict[int, int], dict[int, float]]:
+        """Take candidate j into the model. Returns the directions each active candidate added before, and the
+        fraction of them that j explains."""
         self.screen.active.remove(j)
+        dims = {i: self.screen.adds(i) for i in self.screen.active}
         basis = self.screen.orthonormal(j, self.model, self.chosen_bases)
         fraction = self.screen.remove(basis, self.r, self.model, self.chosen_bases)
         self.chosen_bases.append(basis)
         self.r = self.r - basis @ (basis.T @ self.r)
         self.dof -= basis.shape[1]
-        return tuple(self.source.candidates[i].label for i, f in fraction.items() if f > SAME_EFFECT)
+        return dims, fraction
 
 
 def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = None,
@@ -319,11 +331,25 @@ def _select(search: _Search) -> tuple[list[Scored], dict[str, Scored]]:
             screen.active.remove(j)
         if chosen is None:
             break
-        j, trial, after = chosen
-        best = scored[j]
-        aliases = search.add(j)
+        j_best, trial, after = chosen
+        dims, fraction = search.add(j_best)
         search.heldout = trial
-        missing.append(replace(best, aliases=aliases, step=step, heldout=HELD_OUT_BETTER, heldout_rms=(before, after)))
+        # the group that explains what j_best does, named by its simplest reading (its span goes through j_best's)
+        group = choose(j_best, source.candidates, {j: s.dof for j, s in scored.items()},
+                       {j: s.significant for j, s in scored.items()}, mutual(fraction, dims, scored[j_best].dof),
+                       {j: s.delta_bic for j, s in scored.items()})
+        best = scored[group.named]
+        if group.named in screen.active:
+            screen.active.remove(group.named)
+        aliases = tuple(source.candidates[j].label for j, f in [*fraction.items(), (j_best, 1.0)]
+                        if f > SAME_EFFECT and j != group.named)
+        held = (HELD_OUT_BETTER, (before, after))
+        missing.append(replace(best, significant=True, aliases=aliases, step=step, heldout=held[0], heldout_rms=held[1],
+                               group=tuple(source.candidates[j].label for j in group.members),
+                               group_delta_bic=scored[j_best].delta_bic))
+        if group.named != j_best:  # as good as the one named, listed with its group
+            final[source.candidates[j_best].label] = replace(scored[j_best], step=step, heldout=held[0],
+                                                             heldout_rms=held[1])
     return missing, final
 
 
