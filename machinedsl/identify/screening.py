@@ -79,7 +79,7 @@ def linear_basis(expression: sp.Expr, n_params: int) -> tuple[sp.Expr, ...]:
     return tuple(expression.xreplace({q: sp.Integer(int(q == p)) for q in params}) for p in params)
 
 
-def _candidate_expressions(problem: Problem, cand: Candidate) -> tuple[sp.Expr, ...]:
+def candidate_expressions(problem: Problem, cand: Candidate) -> tuple[sp.Expr, ...]:
     """A candidate's basis functions in the placeholders ``Q``, ``DIRECTION``, ``TIME`` of its axis, less those
     its term already fits (``EXX += legendre(4)`` on ``legendre(3)`` adds P4 only)."""
     machine = problem.machine
@@ -230,7 +230,7 @@ class CandidateColumns:
         exprs, kept, self.skipped = [], [], []
         for cand in cands:
             try:
-                exprs.append(numeric_shape(problem.machine, cand) or _candidate_expressions(problem, cand))
+                exprs.append(numeric_shape(problem.machine, cand) or candidate_expressions(problem, cand))
                 kept.append(cand)
             except (ValueError, KeyError, TypeError) as err:
                 self.skipped.append(f"candidate {cand.label} skipped: {err}")
@@ -336,7 +336,7 @@ class CandidateColumns:
         """(n_obs, k_j): one candidate's columns."""
         cand = self.candidates[j]
         numeric = numeric_shape(self.problem.machine, cand)
-        exprs = [numeric] if numeric is not None else [_candidate_expressions(self.problem, cand)]
+        exprs = [numeric] if numeric is not None else [candidate_expressions(self.problem, cand)]
         per_row = self._per_row(_compiled(exprs), int(self.widths[j]), cand.axis)
         return self.term_columns[:, [self.term_of[j]]] * per_row.T[self.problem.obs.row]
 
