@@ -103,8 +103,9 @@ def main() -> None:
     t = time.perf_counter()
     d = diagnose(model, meas, result=result, candidates=cands)
     t_diag = time.perf_counter() - t
+    estimated = sum("estimated" in s.candidate.cause for s in d.candidates)
     print(f"diagnose ({len(cands)} candidates):     {t_diag:.2f} s   (goal < 5 s)  verdict: {d.verdict}, "
-          f"{len(d.aliased)} aliased")
+          f"{len(d.aliased)} aliased, {estimated} estimated from the data (period, per linear axis)")
     result = fit(model, hidden, exact=False, first_order=first_order)
     t = time.perf_counter()
     d = diagnose(model, hidden, result=result, candidates=cands)

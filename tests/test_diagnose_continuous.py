@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from machinedsl.identify.diagnose import TRAINING_ONLY, diagnose
+from machinedsl.identify.diagnose_text import diagnosis_lines
 from machinedsl.identify.fit import fit
 from machinedsl.language import extend
 from machinedsl.measure import parse_measurements
@@ -108,7 +109,9 @@ def test_a_local_bump_is_localised_and_raises_no_spurious_cycle():
     errors = ref.Errors(base.location, dict(base.motion) | {
         "X": lambda q, d, t: base.motion["X"](q, d, t) + ref.Small(ez=bump(q))})
     meas = parse_measurements(ref.measurement_csv(M3_REFERENCE, rows, errors, 0.5, 2), model, "bump.csv")
-    out = diagnose(model, meas).to_json()
+    d = diagnose(model, meas)
+    out = d.to_json()
+    assert any(TRAINING_ONLY in line for line in diagnosis_lines(d, top=40))  # what the user reads
     # before: a cycle of Z (9.26 mm, p = 0.00026) was proposed after the shape of the bump's neighbourhood
     assert not any(m["kind"] == "cyclic" for m in out["missing"]), out["missing"]
     # the cycle that passes the score test on these data is refound on each training set, and fails held out

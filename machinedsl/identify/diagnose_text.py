@@ -18,8 +18,9 @@ def diagnosis_lines(d: Diagnosis, top: int = 8) -> list[str]:
         out.append("missing (best first; each passes p < 0.01 after Bonferroni, dBIC < -10, and size > 0.1 noise):")
         for k, s in enumerate(d.missing, start=1):
             c = s.candidate
+            held = (f"; held out {s.heldout_rms[0]:.3g} -> {s.heldout_rms[1]:.3g} um" if s.heldout_rms else "")
             out.append(f"  {k}. {c.label}  ({c.kind}; p = {s.p_value:.2g}, dBIC {s.delta_bic:.1f}, "
-                       f"predicted rms {s.rms_after:.3g} um)")
+                       f"rms after a refit {s.rms_after:.3g} um{held})")
             out.append(f"     add:   {c.snippet}")
             out.append(f"     cause: {c.cause}")
             if s.aliases:
@@ -34,8 +35,9 @@ def diagnosis_lines(d: Diagnosis, top: int = 8) -> list[str]:
         out.append("")
         out.append(f"best of the other {len(d.candidates) - len(d.missing)} candidates (not significant):")
         for s in others:
+            only = f"  {s.heldout} (held out {s.heldout_rms[0]:.3g} -> {s.heldout_rms[1]:.3g} um)" if s.heldout else ""
             out.append(f"  {s.candidate.label:<40} p = {s.p_value:<9.2g} dBIC {s.delta_bic:>8.1f}  "
-                       f"rms -> {s.rms_after:.3g} um")
+                       f"rms -> {s.rms_after:.3g} um{only}")
     if d.aliased:
         out.append("")
         out.append(f"aliased with the model or invisible in these data ({len(d.aliased)}), e.g.:")
