@@ -166,11 +166,17 @@ def correct(machine: Machine | Context, intended: Mapping[str, np.ndarray], valu
     # position through the linear axes — also the last word in orientation mode, so that the position is met
     # where the pose could not be; a machine without linear axes (a robot) uses all axes, position first
     final = linear or list(range(len(axes)))
+    # only the linear axes move from here on: where their Jacobian does not depend on them, one pseudo-inverse serves
+    # every step (the same numbers as computing it again)
+    fixed = bool(linear) and solver.context.linear_jacobian_is_fixed
+    gain = None
     for _ in range(0 if single_step else max_iter if (linear or mode == "orientation") else 0):
-        a = _scaled_jacobian(solver, inputs, scale)[..., :3, final]
         if linear:
-            z = -np.einsum("...ij,...j->...i", np.linalg.pinv(a), dp)
+            if gain is None or not fixed:
+                gain = np.linalg.pinv(_scaled_jacobian(solver, inputs, scale)[..., :3, final])
+            z = -np.einsum("...ij,...j->...i", gain, dp)
         else:
+            a = _scaled_jacobian(solver, inputs, scale)[..., :3, final]
             z, lim = _damped_solve(a, -dp, SIGMA0, False)
             limited |= lim
         _move(inputs, axes, final, z, scale)

@@ -99,6 +99,15 @@ class Context:
         """6 × n_axes nominal pose Jacobian (``derive.pose_jacobian``)."""
         return pose_jacobian(self.machine, self.chains)
 
+    @cached_property
+    def linear_jacobian_is_fixed(self) -> bool:
+        """Whether ∂(position)/∂(linear axes) is free of the linear axes' positions (so of prismatic joints): the
+        position Jacobian of the linear axes is then the same, to the bit, at every point that differs from
+        another only in the linear axes."""
+        linear = {axis_symbol(j.axis) for j in self.machine.axes if j.is_linear}
+        columns = [k for k, j in enumerate(self.machine.axes) if j.is_linear]
+        return not any(self.pose_jacobian[i, k].free_symbols & linear for i in range(3) for k in columns)
+
     # ---- compiled -----------------------------------------------------------------------------------
     @cached_property
     def _pose_jacobian_fn(self):

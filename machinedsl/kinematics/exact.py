@@ -31,6 +31,11 @@ def _lambdify(expr: sp.Expr, symbols: list[sp.Symbol]):
     return sp.lambdify(symbols, expr, modules="numpy")
 
 
+def _times(a: np.ndarray | None, b: np.ndarray) -> np.ndarray:
+    """a @ b, with None for the identity."""
+    return b if a is None else a @ b
+
+
 class ExactModel:
     """Numeric poses of tool relative to workpiece, nominal and with errors, for arrays of inputs.
 
@@ -71,7 +76,7 @@ class ExactModel:
         return {t.name: values_now[..., k] for k, t in enumerate(self.machine.terms)}
 
     def _chain_pose(self, body: str, full, shape, insertions) -> np.ndarray:
-        t = np.broadcast_to(np.eye(4), shape + (4, 4)).copy()
+        t = None  # the identity, until the first factor (taken as it is, not multiplied by I)
         f = float(self.machine.units.angle_to_rad)
         for joint in self.machine.chain_to(body):
             if joint.body in self._placement:
@@ -80,26 +85,28 @@ class ExactModel:
                 for i, row in enumerate(self._placement[joint.body]):
                     for k, fn in enumerate(row):
                         place[..., i, k] = fn(*args)
-                t = t @ place
+                t = _times(t, place)
             if not joint.is_axis:
                 placed = insertions.get((joint.body, True)) if joint.body not in self.machine.axis_names else None
                 if placed is not None:
-                    t = t @ placed
+                    t = _times(t, placed)
                 continue
             q = full[joint.axis]
             direction = np.array([float(c) for c in joint.direction])
             location = insertions.get((joint.axis, True))
             motion = insertions.get((joint.axis, False))
             if location is not None:
-                t = t @ location
+                t = _times(t, location)
             if joint.is_linear:
-                t = t @ np_translation(direction * q[..., None])
+                t = _times(t, np_translation(direction * q[..., None]))
                 if motion is not None:
-                    t = t @ motion
+                    t = _times(t, motion)
             else:
                 if motion is not None:
-                    t = t @ motion
-                t = t @ np_rotation(direction, q * f)
+                    t = _times(t, motion)
+                t = _times(t, np_rotation(direction, q * f))
+        if t is None or t.shape != shape + (4, 4):
+            return np.broadcast_to(np.eye(4) if t is None else t, shape + (4, 4)).copy()
         return t
 
     def poses(self, inputs: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None,

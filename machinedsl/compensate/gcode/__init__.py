@@ -30,8 +30,10 @@ move) → ``geometry`` (``Arc``, paths, pieces) → ``subdivide`` (corrected nod
 
 from __future__ import annotations
 
+import gc
 import re
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 
 from machinedsl.compensate.gcode.rewrite import Rewriter
 from machinedsl.errors import MachineDSLError
@@ -53,7 +55,23 @@ def compensate_program(machine: Machine, text: str, values: Mapping[str, float] 
         raise MachineDSLError("the tolerance must be positive (um)")
     summary: dict = {}
     chunks = _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28), text, path, summary)
-    return "".join(chunks), summary
+    with _cycles_not_collected():
+        out = "".join(chunks)
+    return out, summary
+
+
+@contextmanager
+def _cycles_not_collected() -> Iterator[None]:
+    """The cyclic garbage collector paused while a program is rewritten. The rewrite makes no reference cycles;
+    its many short-lived tokens and lines would otherwise trigger full collections over every object of the
+    process (sympy's included): 15 % of the time of a long program. Memory is still freed, by reference counting."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def _chunks(rewriter: Rewriter, text: str, path: str, summary: dict):
@@ -92,7 +110,8 @@ def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str,
     check_writable(output, force)
     text = read_text(source, "G-code program")
     summary = {} if summary is None else summary
-    atomic_write(output, _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28), text, str(source),
-                                 summary), force)
+    with _cycles_not_collected():
+        atomic_write(output, _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28), text, str(source),
+                                     summary), force)
     return (f"{summary['moves']} moves -> {summary['segments']} straight moves within {tol_um:g} um "
             f"(largest correction {summary['largest_correction_um']:.2f} um)\nwrote {output}")

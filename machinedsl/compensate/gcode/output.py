@@ -80,8 +80,13 @@ class Writer:
         return words
 
 
+_AXIS_SET = frozenset(GCODE_AXES)
+
+
 def first_line(tokens: list[Token], code: str, words: list[str], number: int) -> str:
     """The move's own line: its other words and comments verbatim, the motion code and the new axis words."""
+    if all(t.letter in _AXIS_SET for t in tokens):  # axis words only (blanks are no tokens): the common line
+        return " ".join([code, *words, f"(line {number})"])
     arc = any(t.kind == "word" and t.letter == "G" and round(t.value, 1) in (2.0, 3.0) for t in tokens)
     parts: list[str] = []
     tail = ""

@@ -25,6 +25,10 @@ _TOKEN = re.compile(
     r"|(?P<other>[^A-Za-z \t\r(;][^A-Za-z \t(;]*)"
 )
 _BLANKS = str.maketrans("", "", " \t")
+# a line of plain words (letter, number without blanks) each followed by one space or the end: most lines of a long
+# program; read by the fast path of ``tokenize`` into the same tokens as ``_TOKEN`` gives
+_PLAIN_LINE = re.compile(r"(?:[A-Za-z][+-]?(?:\d+\.?\d*|\.\d+)(?: |$))+")
+_PLAIN_WORD = re.compile(r"[A-Za-z]([+-]?(?:\d+\.?\d*|\.\d+))")
 _OWORD_FLOW = re.compile(r"^\s*o\s*(?:<[^>]*>|\d+)\s*(sub|endsub|call|do|while|endwhile|if|elseif|else|endif|repeat|"
                          r"endrepeat|return|break|continue)\b", re.IGNORECASE)
 
@@ -48,6 +52,9 @@ def gcode_error(path: str, line: int, column: int, message: str) -> MachineDSLEr
 
 def tokenize(text: str, path: str, line: int) -> list[Token]:
     """Tokens of one line (without its newline). Raises MachineDSLError for an unclosed or nested comment."""
+    if _PLAIN_LINE.fullmatch(text):
+        return [Token("word", m.group(), m.start() + 1, m.group()[0].upper(), float(m.group(1)))
+                for m in _PLAIN_WORD.finditer(text)]
     tokens: list[Token] = []
     for m in _TOKEN.finditer(text):
         kind = m.lastgroup
