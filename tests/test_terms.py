@@ -167,3 +167,23 @@ def test_builtin_next_order_adds_the_next_order_alone():
     calls = [ModelCall("legendre", (3.0,)), ModelCall("legendre", (5.0,), (("first", 5.0),))]
     assert legendre.next_order(calls, None) == (1, ModelCall("legendre", (6.0,), (("first", 6.0),)))
     assert available_models()["const"].next_order([ModelCall("const")], None) is None
+
+
+def test_spline_cardinal_pieces_are_scipys_natural_cubic_splines_to_the_bit():
+    """``cardinal_pieces`` does CubicSpline's arithmetic without importing scipy.interpolate: the same numbers, so
+    that the generated code of a machine with splines stays byte-identical (golden hashes)."""
+    from machinedsl.terms.builtin import cardinal_pieces
+
+    rng = np.random.default_rng(7)
+    knot_sets = [[-300.0, -250.0, -200.0, -150.0, -100.0, -50.0, 0.0, 50.0, 100.0, 150.0, 200.0, 250.0, 300.0],
+                 [0.0, 1.0, 3.0], list(np.linspace(-12.5, 487.3, 17))]
+    knot_sets += [sorted(set(np.round(np.cumsum(rng.uniform(0.1, 50, n)) - 200, int(d)).tolist()))
+                  for n, d in zip(rng.integers(3, 60, 60), rng.integers(0, 12, 60))]
+    for knots in knot_sets:
+        n = len(knots)
+        reference = np.empty((n - 1, n, 4))
+        for i in range(n):
+            reference[:, i, :] = CubicSpline(knots, np.eye(n)[i], bc_type="natural").c.T
+        pieces = cardinal_pieces(knots)
+        np.testing.assert_array_equal(pieces, reference)
+        assert np.array_equal(np.signbit(pieces), np.signbit(reference))

@@ -27,7 +27,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import RegularGridInterpolator
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
@@ -223,6 +222,8 @@ class FanucGrid(TableTarget):
                 return vectors(p)
 
             counts.append(choose_spacing(along, lo, hi, tol_file / len(linear), what=f"fanuc-grid {linear[c]}").n)
+        from scipy.interpolate import RegularGridInterpolator  # here: importing it costs every command start-up
+
         rng = np.random.default_rng(0)
         while True:
             grid = [np.linspace(lo, hi, n) for (lo, hi), n in zip(ranges, counts)]

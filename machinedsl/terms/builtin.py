@@ -15,7 +15,6 @@ from functools import cache
 
 import numpy as np
 import sympy as sp
-from scipy.interpolate import CubicSpline
 
 from machinedsl.terms.base import (
     DIRECTION,
@@ -278,14 +277,62 @@ def spline_knots(lo: float, hi: float, step: float | None, count: float | None, 
 
 
 def cardinal_pieces(knots: list[float]) -> np.ndarray:
-    """Coefficients of the natural cubic splines that are 1 at one knot and 0 at the others."""
-    n = len(knots)
-    out = np.empty((n - 1, n, 4))
-    for i in range(n):
-        values = np.zeros(n)
-        values[i] = 1.0
-        out[:, i, :] = CubicSpline(knots, values, bc_type="natural").c.T
-    return out
+    """Coefficients of the natural cubic splines that are 1 at one knot and 0 at the others: (n_intervals, n_knots,
+    4), highest power first, in (q - x_m) on interval m.
+
+    The arithmetic of scipy's ``CubicSpline(knots, values, bc_type="natural")`` (its tridiagonal system for the
+    slopes at the knots, solved as LAPACK's dgtsv solves it, then the Hermite coefficients): the same numbers to
+    the bit (tests/test_terms.py compares them), without importing scipy.interpolate, which took a third of the
+    start-up of every command reading a machine with a spline."""
+    x = np.asarray(knots, dtype=float)
+    n = len(x)
+    dx = np.diff(x)
+    y = np.eye(n)  # column i: the values of cardinal spline i at the knots
+    slope = np.diff(y, axis=0) / dx[:, None]
+    diagonal = np.concatenate([[2 * dx[0]], 2 * (dx[:-1] + dx[1:]), [2 * dx[-1]]])
+    upper = np.concatenate([[dx[0]], dx[:-1]])
+    lower = np.concatenate([dx[1:], [dx[-1]]])
+    b = np.empty((n, n))
+    b[1:-1] = 3 * (dx[1:, None] * slope[:-1] + dx[:-1, None] * slope[1:])
+    b[0] = -0.5 * 0.0 * dx[0] ** 2 + 3 * (y[1] - y[0])  # second derivative 0 at both ends
+    b[-1] = 0.5 * 0.0 * dx[-1] ** 2 + 3 * (y[-1] - y[-2])
+    s = _tridiagonal_solve(lower, diagonal, upper, b)
+    t = (s[:-1] + s[1:] - 2 * slope) / dx[:, None]
+    return np.stack([t / dx[:, None], (slope - s[:-1]) / dx[:, None] - t, s[:-1], y[:-1]], axis=-1)
+
+
+def _tridiagonal_solve(lower: np.ndarray, diagonal: np.ndarray, upper: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x with A x = b (every column of b), A tridiagonal: Gaussian elimination with partial pivoting, step by step
+    as LAPACK's dgtsv does it (the same operations in the same order)."""
+    n = len(diagonal)
+    dl, d, du = list(lower), list(diagonal), list(upper)
+    b = b.copy()
+    for i in range(n - 1):
+        if abs(d[i]) >= abs(dl[i]):
+            if d[i] == 0.0:
+                raise ValueError("spline knots give a singular system")  # pragma: no cover - knots are distinct
+            fact = dl[i] / d[i]
+            d[i + 1] = d[i + 1] - fact * du[i]
+            b[i + 1] = b[i + 1] - fact * b[i]
+            dl[i] = 0.0
+        else:  # interchange rows i and i + 1
+            fact = d[i] / dl[i]
+            d[i] = dl[i]
+            temp = d[i + 1]
+            d[i + 1] = du[i] - fact * temp
+            if i < n - 2:
+                dl[i] = du[i + 1]
+                du[i + 1] = -fact * dl[i]
+            du[i] = temp
+            row = b[i].copy()
+            b[i] = b[i + 1]
+            b[i + 1] = row - fact * b[i + 1]
+    x = np.empty_like(b)
+    x[n - 1] = b[n - 1] / d[n - 1]
+    x[n - 2] = (b[n - 2] - du[n - 2] * x[n - 1]) / d[n - 2]
+    for i in range(n - 3, -1, -1):
+        x[i] = (b[i] - du[i] * x[i + 1] - dl[i] * x[i + 2]) / d[i]
+    return x
 
 
 def _evaluate_cardinals(knots: list[float], pieces: np.ndarray, q: float) -> np.ndarray:
