@@ -1,10 +1,12 @@
 """Streaming G-code rewrite: time and peak RSS for a long program of short moves (prints numbers).
 
-Run: python benchmarks/gcode_stream.py [LINES]   (default 1,000,000)
+Run: python benchmarks/gcode_stream.py [LINES] [--baseline DIR]   (default 1,000,000 lines)
 
 Each measurement runs in a fresh Python process (peak RSS is that process's ru_maxrss). The baseline is the code
 before the streaming rewrite (commit f59a087, read from git into a temporary folder), on a smaller program in
-the same run, so the ratio is against today's machine load.
+the same run, so the ratio is against today's machine load. ``--baseline DIR``: a checkout of another commit
+(``git archive COMMIT | tar -x -C DIR``) rewrites the big program too, before and after this one's run, and the
+ratio of CPU times is printed.
 """
 
 from __future__ import annotations
@@ -61,7 +63,9 @@ def measure(folder: Path, module: str, function: str, source: Path) -> tuple[flo
 
 
 def main() -> None:
-    lines = int(sys.argv[1]) if len(sys.argv) > 1 else 1_000_000
+    args = [a for a in sys.argv[1:] if not a.startswith("--baseline")]
+    baseline = next((Path(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("--baseline=")), None)
+    lines = int(args[0]) if args else 1_000_000
     with tempfile.TemporaryDirectory() as tmp:
         folder = baseline_package(Path(tmp))
         small, big = Path(tmp) / "small.ngc", Path(tmp) / "big.ngc"
@@ -71,8 +75,20 @@ def main() -> None:
         t_new, c_new, rss_new, _ = measure(folder, "machinedsl.compensate.gcode", "compensate_gcode_file", small)
         print(f"{SMALL:>9,} lines: before {t_old:6.1f} s wall {c_old:6.1f} s CPU {rss_old:5.0f} MB   now {t_new:6.1f} s "
               f"wall {c_new:6.1f} s CPU {rss_new:5.0f} MB   speed-up x{t_old / t_new:.2f} wall, x{c_old / c_new:.2f} CPU")
+        runs = []
+        if baseline is not None:
+            runs.append(("baseline", measure(baseline.resolve(), "machinedsl.compensate.gcode", "compensate_gcode_file",
+                                             big)))
         t_big, c_big, rss_big, report = measure(folder, "machinedsl.compensate.gcode", "compensate_gcode_file", big)
         print(f"{lines:>9,} lines: now {t_big:6.1f} s wall, {c_big:6.1f} s CPU, peak RSS {rss_big:5.0f} MB ({report})")
+        if baseline is not None:
+            runs.append(("baseline", measure(baseline.resolve(), "machinedsl.compensate.gcode", "compensate_gcode_file",
+                                             big)))
+            t_b = sum(r[1][0] for r in runs) / 2
+            c_b = sum(r[1][1] for r in runs) / 2
+            rss_b = max(r[1][2] for r in runs)
+            print(f"{lines:>9,} lines: baseline {baseline} (mean of the runs before and after) {t_b:6.1f} s wall, "
+                  f"{c_b:6.1f} s CPU, peak RSS {rss_b:5.0f} MB: now x{c_b / c_big:.2f} CPU, x{t_b / t_big:.2f} wall")
         with open("/proc/loadavg") as f:
             print(f"load average during the run: {f.read().split()[:3]} on {os.cpu_count()} cores")
 
