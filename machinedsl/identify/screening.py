@@ -31,7 +31,9 @@ import sympy as sp
 
 from machinedsl.identify.candidates import Candidate, axis_info
 from machinedsl.identify.problem import Problem
+from machinedsl.kinematics.chain import axis_symbol
 from machinedsl.kinematics.evaluate import compile_groups
+from machinedsl.language.expressions import axis_expression
 from machinedsl.terms import DIRECTION, TIME, Q, available_models, param_symbol
 
 #: a direction of a candidate (columns scaled to norm 1) shorter than this outside the model is aliased
@@ -85,9 +87,57 @@ def candidate_expressions(problem: Problem, cand: Candidate) -> tuple[sp.Expr, .
     machine = problem.machine
     call = cand.call
     info = axis_info(machine, machine.axis(cand.axis), cand.component)
-    exprs = basis_expressions(call.name, call.args, tuple(sorted(call.kwargs)), info)
+    args = call.args
+    if available_models()[call.name].axis_expressions:  # syntax nodes of axis expressions (basis)
+        params = {p.name: p.value for p in machine.params}
+        args = tuple(axis_expression(a, params, machine.axis_names, machine.units.angle_to_rad) for a in args)
+    exprs = basis_expressions(call.name, args, tuple(sorted(call.kwargs)), info)
     present = set() if cand.new_term else _fitted_functions(machine.term(cand.term), cand.axis)
     return tuple(e for e in exprs if e not in present)
+
+
+@dataclass(frozen=True)
+class NumericShape:
+    """A candidate's basis functions as its model computes them in numpy (``TermModel.shape``), for a call the model
+    makes from one estimated value (``TermModel.at``): no sympy binding or compilation for hundreds of cycles."""
+
+    model: object
+    value: float
+    width: int
+
+    def __len__(self) -> int:
+        return self.width
+
+    def __call__(self, q: np.ndarray, direction: np.ndarray, t: np.ndarray, *axes: np.ndarray) -> np.ndarray:
+        return self.model.shape(self.value, q, t)
+
+
+def numeric_shape(machine, cand: Candidate) -> NumericShape | None:
+    """The numeric basis of ``cand`` when its model gives one and its term fits nothing of the same model already
+    (so nothing is to be left out of it), else None."""
+    model = available_models().get(cand.call.name)
+    if model is None or not model.estimates or cand.call.kwargs != ((model.estimates, cand.call.keyword(
+            model.estimates)),) or model.at(cand.call.keyword(model.estimates)) != cand.call:
+        return None
+    if not cand.new_term and any(u.model == model.name for u in machine.term(cand.term).models):
+        return None
+    value = float(cand.call.keyword(model.estimates))
+    return NumericShape(model, value, len(model.shape(value, np.zeros(1), np.zeros(1))))
+
+
+def _compiled(exprs: list, placeholders: list) -> list:
+    """[(column indices, fn(q, dir, t, *axes))] for a list of a batch's candidates' bases: the numeric ones as they
+    are, the symbolic ones compiled together over ``placeholders``."""
+    parts, flat, where, at = [], [], [], 0
+    for e in exprs:
+        if isinstance(e, NumericShape):
+            parts.append((list(range(at, at + len(e))), e))
+        else:
+            flat += list(e)
+            where += list(range(at, at + len(e)))
+        at += len(e)
+    return [([where[i] for i in idx], fn) for idx, fn in compile_groups(flat, placeholders, _gains_from_cse)
+            ] + parts if flat else parts
 
 
 def _fitted_functions(term, axis: str) -> frozenset:
@@ -186,7 +236,7 @@ class CandidateColumns:
         exprs, kept, self.skipped = [], [], []
         for cand in cands:
             try:
-                exprs.append(candidate_expressions(problem, cand))
+                exprs.append(numeric_shape(problem.machine, cand) or candidate_expressions(problem, cand))
                 kept.append(cand)
             except (ValueError, KeyError, TypeError) as err:
                 self.skipped.append(f"candidate {cand.label} skipped: {err}")
@@ -204,9 +254,8 @@ class CandidateColumns:
             width = int(self.starts[j] - self.starts[members[0]]) if members else 0
             if members and (j == len(exprs) or width + len(exprs[j]) > BATCH_COLUMNS
                             or self.candidates[j].axis != self.candidates[members[0]].axis):
-                flat = [e for i in members for e in exprs[i]]
                 yield _Batch(tuple(members), int(self.starts[members[0]]), width, self.candidates[members[0]].axis,
-                             tuple(compile_groups(flat, [Q, DIRECTION, TIME], _gains_from_cse)))
+                             tuple(_compiled([exprs[i] for i in members], self._placeholders)))
                 members = []
             if j < len(exprs):
                 members.append(j)
@@ -215,16 +264,26 @@ class CandidateColumns:
     def width(self) -> int:
         return int(self.starts[-1])
 
-    def _inputs(self, axis: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(position, approach direction, time) of every row, for the placeholders of an axis's models."""
-        inputs, n = self.problem.meas.inputs, self.problem.meas.n_rows
-        return inputs[axis], inputs.get(f"dir_{axis}", np.ones(n)), inputs.get("t", np.zeros(n))
+    @property
+    def _placeholders(self) -> list[sp.Symbol]:
+        """The inputs of the compiled basis functions: ``Q``, ``DIRECTION``, ``TIME`` of the candidate's axis, then
+        every axis position by its own symbol (a model of several axes, ``basis(cos(A2 + A3))``)."""
+        return [Q, DIRECTION, TIME, *(axis_symbol(a) for a in self.problem.machine.axis_names)]
 
-    def _sweep(self, axis: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``SWEEP`` points across the measured span of the axis (and of time), both approach directions."""
-        q, _, t = self._inputs(axis)
+    def _inputs(self, axis: str) -> tuple[np.ndarray, ...]:
+        """(position, approach direction, time) of every row, for the placeholders of an axis's models, then every
+        axis's position."""
+        inputs, n = self.problem.meas.inputs, self.problem.meas.n_rows
+        return (inputs[axis], inputs.get(f"dir_{axis}", np.ones(n)), inputs.get("t", np.zeros(n)),
+                *(inputs[a] for a in self.problem.machine.axis_names))
+
+    def _sweep(self, axis: str) -> tuple[np.ndarray, ...]:
+        """``SWEEP`` points across the measured span of the axis (and of time, and of every axis), both approach
+        directions."""
+        q, _, t, *others = self._inputs(axis)
         direction = np.where(np.arange(SWEEP) % 2 == 0, 1.0, -1.0)
-        return np.linspace(q.min(), q.max(), SWEEP), direction, np.linspace(t.min(), t.max(), SWEEP)
+        return (np.linspace(q.min(), q.max(), SWEEP), direction, np.linspace(t.min(), t.max(), SWEEP),
+                *(np.linspace(o.min(), o.max(), SWEEP) for o in others))
 
     def _per_row(self, parts, width: int, axis: str) -> np.ndarray:
         """(width, n_rows): the basis functions of ``parts`` at every row; those that are zero at every row but
@@ -292,9 +351,9 @@ class CandidateColumns:
     def columns(self, j: int) -> np.ndarray:
         """(n_obs, k_j): one candidate's columns."""
         cand = self.candidates[j]
-        exprs = list(candidate_expressions(self.problem, cand))
-        parts = compile_groups(exprs, [Q, DIRECTION, TIME], _gains_from_cse)
-        per_row = self._per_row(parts, len(exprs), cand.axis)
+        numeric = numeric_shape(self.problem.machine, cand)
+        exprs = [numeric] if numeric is not None else [candidate_expressions(self.problem, cand)]
+        per_row = self._per_row(_compiled(exprs, self._placeholders), int(self.widths[j]), cand.axis)
         return self.term_columns[:, [self.term_of[j]]] * per_row.T[self.problem.obs.row]
 
 
