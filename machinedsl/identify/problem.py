@@ -44,6 +44,7 @@ class Problem:
         self._linear_gram: np.ndarray | None = None
         self._linear_basis: np.ndarray | None = None
         self._start_prediction: np.ndarray | None = None
+        self._nominal_poses: np.ndarray | None = None
         #: the files, one instrument each; ``meas`` becomes their rows end to end (``concatenate``)
         self.parts: tuple[Measurements, ...] = tuple(self.meas) if isinstance(self.meas, (list, tuple)) else (self.meas,)
         self.meas = concatenate(self.parts, self.machine)
@@ -79,8 +80,7 @@ class Problem:
             _check_instrument(self.machine, part)
             stations = part.stations
             index = np.array([stations.index(s) for s in part.station.tolist()], dtype=int)
-            inputs = {k: v[start:start + part.n_rows] for k, v in self.inputs.items()}
-            nominal = self.exact.poses(inputs, errors=False)
+            nominal = self.nominal_poses()[start:start + part.n_rows]
             if given is not None:
                 mine = given[len(placements):len(placements) + len(stations)]
             elif part.registered:
@@ -150,7 +150,15 @@ class Problem:
             out._linear_design, out._linear_gram, out._linear_basis = (self._linear_design, self._linear_gram,
                                                                        self._linear_basis)
             out._start_prediction = self._start_prediction
+        out._nominal_poses = self._nominal_poses
         return out
+
+    def nominal_poses(self) -> np.ndarray:
+        """(n_rows, 4, 4) the nominal tool poses in the workpiece frame at the measured inputs (kept, and shared by
+        ``moved``: they depend on neither the placements nor the parameter values)."""
+        if self._nominal_poses is None:
+            self._nominal_poses = self.exact.poses(self.inputs, errors=False)
+        return self._nominal_poses
 
     def start_prediction(self) -> np.ndarray:
         """The first-order predicted observations at ``initial()`` (kept: they do not depend on the placements)."""
@@ -286,7 +294,8 @@ class Problem:
     def predict(self, x: np.ndarray, exact: bool = True) -> np.ndarray:
         """Predicted observations (offsets not included) at free values ``x``."""
         values = self.values(x)
-        errors = self.exact.error(self.inputs, values) if exact else self.first_order.error(self.inputs, values)
+        errors = (self.exact.error(self.inputs, values, nominal=self.nominal_poses()) if exact
+                  else self.first_order.error(self.inputs, values))
         return self.obs.predict(errors)
 
     def residual(self, x: np.ndarray, exact: bool = True) -> np.ndarray:

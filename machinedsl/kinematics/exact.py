@@ -137,9 +137,11 @@ class ExactModel:
         return out
 
     def error(self, inputs: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None,
-              rotation: str = "rotvec") -> np.ndarray:
-        """Exact volumetric error (..., 6): position µm and orientation µrad, workpiece frame (DESIGN.md §2)."""
-        nominal = self.poses(inputs, values, errors=False)
+              rotation: str = "rotvec", nominal: np.ndarray | None = None) -> np.ndarray:
+        """Exact volumetric error (..., 6): position µm and orientation µrad, workpiece frame (DESIGN.md §2).
+
+        ``nominal``: the nominal poses at ``inputs`` (``poses(inputs, errors=False)``), if the caller keeps them."""
+        nominal = self.poses(inputs, values, errors=False) if nominal is None else nominal
         actual = self.poses(inputs, values, errors=True, rotation=rotation)
         to_um = float(self.machine.units.length_to_um)
         position = (actual[..., :3, 3] - nominal[..., :3, 3]) * to_um
