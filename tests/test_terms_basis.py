@@ -78,6 +78,7 @@ def test_basis_declares_what_it_is():
     assert use.basis.expression.xreplace({s: 0 for s in use.basis.expression.free_symbols
                                           if s.name in JOINTS}) == 0
     assert {s.name for s in use.basis.expression.free_symbols} == {"p0", "p1", "A2", "A3"}
+    assert use.basis.axes == {"A2", "A3"} and not m.term("EC0A2").models[0].basis.axes
     # printed back as written, and read again to the same machine
     text = format_machine(_text(), "kr5b.machine")
     assert "= basis(cos(A2), cos(A2 + A3))" in text
@@ -127,3 +128,19 @@ def test_basis_fitted_and_generated_in_c_and_python_match_the_reference(tmp_path
     assert np.abs(expected[:, :3]).max() > 100
     assert np.abs(e_c - expected).max() < 1e-3
     assert np.abs(e_py - expected).max() < 1e-3
+
+
+def test_a_per_axis_table_never_holds_a_term_of_several_axes():
+    """A basis of X and Y cannot be tabulated along X with Y at 0 (the ISG per-axis tables): it is left out."""
+    from machinedsl.language import load_machine
+    from machinedsl.targets.tables_isg import tabulated_terms
+    from tests.conftest import MACHINES
+
+    text = (MACHINES / "vmc3.machine").read_text()
+    text = text[:text.rindex("}")] + "    errors X { EZX += basis(X * Y / 1000) }\n}\n"
+    m = parse_machine(text, "vmc3b.machine")
+    per_axis, _, skipped = tabulated_terms(m)
+    assert "EZX" in {t.name for t in skipped} and "EZX" not in {t.name for t in per_axis["X"]}
+    # without it, EZX is tabulated along X as before
+    per_axis, _, skipped = tabulated_terms(load_machine(MACHINES / "vmc3.machine"))
+    assert "EZX" in {t.name for t in per_axis["X"]}

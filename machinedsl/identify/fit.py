@@ -340,7 +340,8 @@ def extrapolation_warnings(problem: Problem, sel: linear.Selection) -> list[str]
     machine, meas = problem.machine, problem.meas
     params = problem.free_parameters
     uses = [machine.term(params[int(k)].term).models[params[int(k)].model_index] for k in sel.kept]
-    fitted_axes = {use.variable for use in uses if use.basis.position_dependent}
+    fitted_axes = {use.variable for use in uses if use.basis.position_dependent} | {a for use in uses
+                                                                                 for a in use.basis.axes}
     out = []
     for joint in machine.axes:
         if joint.axis not in fitted_axes or joint.range is None or joint.axis not in meas.inputs:

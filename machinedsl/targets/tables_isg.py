@@ -41,7 +41,7 @@ def tabulated_terms(machine: Machine) -> tuple[dict[str, list], list, list]:
                 location.append(term)
             else:
                 skipped.append(term)
-        elif all(use.variable == term.axis and not use.basis.uses_time for use in term.models):
+        elif all(use.variable == term.axis and not use.basis.uses_time and not use.basis.axes for use in term.models):
             per_axis[term.axis].append(term)
         else:
             skipped.append(term)

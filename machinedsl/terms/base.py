@@ -98,6 +98,14 @@ class Basis:
         return self.expression.has(Q)
 
     @property
+    def axes(self) -> frozenset[str]:
+        """The axes whose positions the value uses by their own names (``basis(cos(A2 + A3))``: A2, A3), besides the
+        placeholder ``Q`` of the model's variable; empty for a model of one axis."""
+        own = {Q, DIRECTION, TIME}
+        return frozenset(s.name for s in self.expression.free_symbols
+                         if s not in own and not (s.name[:1] == "p" and s.name[1:].isdigit()))
+
+    @property
     def functions(self) -> frozenset[str]:
         """The sympy functions the value uses (``sin``, ``exp``, ``Piecewise`` ...): what a code target must print."""
         return function_names(self.expression)
