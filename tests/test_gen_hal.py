@@ -149,15 +149,16 @@ def test_calibration_commit_is_atomic():
     for p in params:
         lines += [f"setp {inst}.{p.lower().replace('_', '-')} {changed[p]!r}", "loadusr -w sleep 0.02"]
         lines += [f"getp {inst}.{o}" for o in outs]
-    lines += [f"getp {inst}.load", f"setp {inst}.load 1", "loadusr -w sleep 0.1", "setp sampler.0.enable 0",
+    lines += [f"getp {inst}.load", f"setp {inst}.load 1", "loadusr -w sleep 0.05", "setp sampler.0.enable 0",
               f"getp {inst}.load", f"getp {inst}.commits"] + [f"getp {inst}.{o}" for o in outs]
-    lines += ["loadusr -w halsampler -n 150", "stop"]
     with rtapi_user.user_folder() as folder, rtapi_user.realtime_lock():
         write(render(m, "linuxcnc-hal", values=values), folder)
+        # every period sampled, however long the steps above took on a busy machine (the FIFO holds 4000)
+        (folder / "drain.sh").write_text('exec halsampler -n "$(halcmd getp sampler.0.curr-depth)"\n')
         built = subprocess.run(["halcompile", "--install", f"{m.name}_comp.comp"], cwd=folder, capture_output=True,
                                text=True)
         assert built.returncode == 0, built.stdout + built.stderr
-        result = _halrun(folder, lines)
+        result = _halrun(folder, lines + [f"loadusr -w sh {folder / 'drain.sh'}", "stop"])
     text = result.stdout
     getp = [line.strip() for line in text.splitlines() if line.strip() and len(line.split()) == 1]
     rows = np.array([[float(v) for v in line.split()] for line in text.splitlines() if len(line.split()) == len(outs)])
@@ -165,7 +166,7 @@ def test_calibration_commit_is_atomic():
     staged = np.array([float(v) for v in getp[:n * len(params)]]).reshape(len(params), n)
     load_before, load_after, commits = getp[n * len(params):n * len(params) + 3]
     committed = np.array([float(v) for v in getp[n * len(params) + 3:n * len(params) + 3 + n]])
-    assert len(rows) == 150, text[-3000:] + result.stderr[-3000:]
+    assert 100 < len(rows) < 4000, text[-3000:] + result.stderr[-3000:]
     # halsampler prints 6 decimals (1 nm), getp 4 (0.1 um); a mix is more than 1 um from both
     is_old = np.abs(rows - old).max(axis=1) < 2e-6
     is_new = np.abs(rows - new).max(axis=1) < 2e-6
