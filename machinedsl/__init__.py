@@ -25,6 +25,7 @@ from machinedsl.api import (
     iso230_2,
     load,
     models,
+    plan,
     plans,
     read_measurements,
     report,
@@ -40,5 +41,5 @@ __version__ = "0.1.0"
 
 __all__ = ["Machine", "MachineDSLError", "MachineFileError", "__version__", "check", "compensate_gcode",
            "compensate_points", "demo", "derive", "diagnose", "evaluate", "export_urdf", "fit", "fmt", "gen",
-           "identify_axis", "import_urdf", "iso230_2", "load", "load_machine", "models", "parse_machine", "plans",
+           "identify_axis", "import_urdf", "iso230_2", "load", "load_machine", "models", "parse_machine", "plan", "plans",
            "read_measurements", "report", "sensitivity", "simulate", "targets"]

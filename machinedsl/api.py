@@ -32,6 +32,7 @@ from machinedsl.model import Machine
 
 if TYPE_CHECKING:
     from machinedsl.describe import CheckReport
+    from machinedsl.identify.plan import PlanResult
     from machinedsl.measure import Measurements
     from machinedsl.results import (
         DeriveReport,
@@ -52,7 +53,7 @@ if TYPE_CHECKING:
     )
 
 __all__ = ["check", "compensate_gcode", "compensate_points", "demo", "derive", "diagnose", "evaluate", "export_urdf",
-           "fit", "fmt", "gen", "identify_axis", "import_urdf", "iso230_2", "load", "models", "plans",
+           "fit", "fmt", "gen", "identify_axis", "import_urdf", "iso230_2", "load", "models", "plan", "plans",
            "read_measurements", "report", "sensitivity", "simulate", "targets"]
 
 
@@ -251,20 +252,43 @@ def plans() -> dict:
 
 def simulate(machine: Machine | str | os.PathLike, plan: str = "grid", noise: float = 1.0, seed: int = 0, *,
              points: int | None = None, runs: int = 5, duration: float = 3600.0, axis: str | None = None,
-             radius: float | None = None, registered: bool = False) -> SimulateReport:
+             radius: float | None = None, registered: bool = False, poses: str | os.PathLike | None = None
+             ) -> SimulateReport:
     """Virtual measurements of a machine whose values are known (``machinedsl simulate``): the exact error chain,
     an unknown instrument offset per line and component (none if ``registered``), Gaussian noise of ``noise`` µm
-    (µrad for angles). ``plan``: grid, random, iso230-2, diagonals, circles, runs (``machinedsl simulate --help``)."""
+    (µrad for angles). ``plan``: grid, random, iso230-2, diagonals, circles, runs (``machinedsl simulate --help``);
+    ``poses``: instead, the path of a planned measurement file (``machinedsl plan``) whose value cells to fill (each
+    row's ``sigma`` its noise, ``noise`` where a row has none)."""
     from machinedsl.measure.simulate import PLAN_REGISTRY, PlanOptions, simulate_csv
     from machinedsl.results import SimulateReport
 
     machine = load(machine)
+    if poses is not None:  # a planned file (machinedsl plan -o NEXT.csv): its rows, value cells filled
+        from machinedsl.measure.poses import read_poses
+        from machinedsl.measure.simulate import fill_poses_csv
+
+        text = fill_poses_csv(machine, read_poses(poses, machine), noise, seed, machine.path)
+        n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
+        return SimulateReport(text, n, f"poses of {poses}", noise, seed)
     if plan not in PLAN_REGISTRY:
         raise MachineDSLError(f"unknown plan {plan!r} — one of {', '.join(PLAN_REGISTRY)}")
     options = PlanOptions(points=points, runs=runs, duration=duration, axis=axis, radius=radius, registered=registered)
     text = simulate_csv(machine, plan, noise, seed, options, truth_name=machine.path)
     n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
     return SimulateReport(text, n, plan, noise, seed)
+
+
+def plan(machine: Machine | str | os.PathLike, data: Any = None, max_tests: int = 8,
+         noise: Mapping[str, float] | None = None, target: float = 1.0, seed: int = 0) -> PlanResult:
+    """Which standard tests to measure next (``machinedsl plan``): without ``data``, the fewest that identify every
+    parameter with its effect's standard error within ``target`` µm; with data, those that tell apart the groups
+    diagnose finds and identify what the data leave aliased. ``noise``: σ (µm) by kind of test or test name.
+    See :class:`~machinedsl.identify.plan.PlanResult` (``to_dict()`` is ``--json``, ``chosen`` the tests)."""
+    from machinedsl.identify.plan import plan as plan_tests
+
+    machine = load(machine)
+    meas = read_measurements(data, machine) if data is not None else []
+    return plan_tests(machine, meas if isinstance(meas, list) else [meas], max_tests, dict(noise or {}), target, seed)
 
 
 # --- code and compensation ----------------------------------------------------------------------------------------

@@ -275,6 +275,12 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
     else:
         noise = float(np.sqrt(search.rss / max(search.dof, 1)))
         source_text = f"residual of the fit{' and the missing effects' if missing else ''} ({search.dof} dof)"
+    if any(s.group for s in missing):  # the standard tests that would tell each group apart (machinedsl plan)
+        from machinedsl.identify.plan import separating_tests
+
+        apart = separating_tests(Diagnosis(result, result.rms_after, noise, source_text, tuple(missing), (), ()),
+                                 candidates={c.label: c for c in search.source.candidates})
+        missing = [replace(s, separate_by=apart.get(s.candidate.label, "")) for s in missing]
     final.update({s.candidate.label: s for s in missing})
     ranked = sorted(final.values(), key=lambda s: (not s.significant, s.step if s.significant else 0, s.delta_bic))
     return Diagnosis(result, result.rms_after, noise, source_text, tuple(missing), tuple(ranked), tuple(aliased),

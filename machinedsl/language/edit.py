@@ -108,6 +108,25 @@ def with_values(machine: Machine, values: Mapping[str, float]) -> Machine:
     return build(dataclasses.replace(node, statements=tuple(statements)), machine.path, machine.source)
 
 
+def without_values(machine: Machine) -> Machine:
+    """``machine`` with every model's known values dropped, a bare number becoming ``const``: all its parameters free
+    (what a re-identification of a calibrated file fits)."""
+    def free(m):
+        if isinstance(m, ast.ConstNode):
+            return ast.ModelNode(ast.Name("const", m.pos), (), None, m.pos)
+        return dataclasses.replace(m, values=None)
+
+    node = _syntax(machine)
+    statements = list(node.statements)
+    for b, block in enumerate(statements):
+        if not isinstance(block, ast.ErrorsBlock):
+            continue
+        terms = [dataclasses.replace(stmt, models=tuple(map(free, stmt.models)))
+                 for stmt in block.terms]
+        statements[b] = dataclasses.replace(block, terms=tuple(terms))
+    return build(dataclasses.replace(node, statements=tuple(statements)), machine.path, machine.source)
+
+
 def statements_of(items) -> tuple[ast.Statement, ...]:
     """Statements from what a user holds: syntax nodes, text (``"errors { EXX += backlash }"``, parsed), a
     candidate of ``diagnose`` (its ``statement``), a scored one (its ``candidate``), or several of these."""
