@@ -354,3 +354,14 @@ def test_gen_and_simulate_give_what_the_commands_write(tmp_path):
                  str(tmp_path / "grid.csv")]) == 0
     sim = machinedsl.simulate(truth_file, "grid", seed=4, points=3)
     assert sim.text == (tmp_path / "grid.csv").read_text() and sim.n_rows == 27
+
+
+def test_plan_json_is_to_dict(files, capsys, tmp_path):
+    """``plan --json`` is the API's PlanResult.to_dict() plus the files it wrote; the poses file is poses_text().
+    (Without data: the grid file above already identifies everything, and plan then says there is nothing to plan.)"""
+    out = _json(capsys, "plan", str(files["model"]), "-o", str(tmp_path / "next.csv"), "--max-tests", "3", "--json")
+    result = machinedsl.plan(files["model"], max_tests=3)
+    assert out.pop("written") == [str(tmp_path / "next.csv")]
+    assert out == _plain(result.to_dict())
+    assert (tmp_path / "next.csv").read_text() == result.poses_text()
+    assert 0 < len(result.tests) <= 3
