@@ -401,7 +401,7 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
         compensate_gcode_file(machine, program, output, given, tol_um=tol, model=model, force=force, mode=mode,
                               start=start, g28=g28, summary=summary)
         return GcodeReport(None, summary["moves"], summary["segments"], summary["largest_correction_um"], tol,
-                           str(output))
+                           str(output), summary["beyond_range"], summary["beyond_range_count"])
     if isinstance(program, str) and ("\n" in program or "\r" in program):
         text, path = program, "<program>"
     else:
@@ -409,7 +409,8 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
 
         text, path = read_text(program, "G-code program"), str(program)
     out, summary = compensate_program(machine, text, given, tol, model, path, mode, start, g28)
-    return GcodeReport(out, summary["moves"], summary["segments"], summary["largest_correction_um"], tol)
+    return GcodeReport(out, summary["moves"], summary["segments"], summary["largest_correction_um"], tol, None,
+                       summary["beyond_range"], summary["beyond_range_count"])
 
 
 def iso230_2(data: Any, axis: str, component: str | None = None, run_column: str = "run", *,

@@ -644,6 +644,9 @@ class GcodeReport(_Notebook):
     largest_correction_um: float
     tol_um: float
     output: str | None = None
+    #: FILE:LINE messages of corrected commands beyond an axis range (the first 20), and how many there were
+    beyond_range: tuple[str, ...] = ()
+    beyond_range_count: int = 0
 
     def write(self, path, force: bool = False) -> str:
         from machinedsl.io import atomic_write
@@ -655,6 +658,11 @@ class GcodeReport(_Notebook):
         out = [f"{self.moves} moves -> {self.segments} straight moves within {self.tol_um:g} um "
                f"(largest correction {self.largest_correction_um:.2f} um)"]
         return out + ([f"wrote {self.output}"] if self.output else [])
+
+    def warnings(self) -> list[str]:
+        """The corrected commands beyond an axis range, one line each (the rest counted)."""
+        more = self.beyond_range_count - len(self.beyond_range)
+        return list(self.beyond_range) + ([f"... and {more} more beyond an axis range"] if more > 0 else [])
 
     def _shown(self) -> _Shown:
         return _Shown("compensated G-code", tuple(self.lines()), (), None, "")

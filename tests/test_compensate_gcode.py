@@ -419,3 +419,32 @@ def test_per_move_segment_cap_names_the_move(vmc3, monkeypatch):
     program = "G0 X0 Y0 Z-50\nG1 X1 F100\nG2 X1 Y0 I20 J0 (a full circle)\nG1 X2\n"
     with pytest.raises(MachineDSLError, match=r"^p\.ngc:3:4: this move would need more than 50 segments"):
         compensate_program(machine, program, values, path="p.ngc")
+
+
+def test_corrected_commands_beyond_an_axis_range_are_named(tmp_path, vmc3, capsys):
+    """A move to the end of an axis range may need a corrected command beyond it, which the controller's soft
+    limit would stop: every such (line, axis) of the written program is named, and nothing else."""
+    machine, values = vmc3
+    text = "G21 G90\nG0 X0 Y0 Z0\nG1 X400 Y250 F500\nG1 X-400 Y-250 Z-350\nG1 X0 Y0 Z-100\n"
+    new, summary = compensate_program(machine, text, values, path="p.ngc")
+    ranges = {a: machine.axis(a).range for a in machine.axis_names}
+    outside = set()
+    for line in new.splitlines():
+        source = re.search(r"\(line (\d+)\)", line)
+        for letter, value in re.findall(r"([XYZ])(-?[0-9.]+)", line.split("(")[0]):
+            lo, hi = ranges[letter]
+            if source and not lo <= float(value) <= hi:
+                outside.add((int(source.group(1)), letter))
+    named = {(int(m.group(1)), m.group(2)) for w in summary["beyond_range"]
+             for m in [re.match(r"p\.ngc:(\d+): the corrected ([XYZ]) ", w)]}
+    assert outside and named == outside, (named, outside)
+    assert summary["beyond_range_count"] == len(summary["beyond_range"])
+    import json
+
+    (tmp_path / "p.ngc").write_text(text)
+    (tmp_path / "v.json").write_text(json.dumps(values))
+    capsys.readouterr()
+    assert main(["compensate", str(MACHINES / "vmc3.machine"), "--gcode", str(tmp_path / "p.ngc"), "-o",
+                 str(tmp_path / "out.ngc"), "--values", str(tmp_path / "v.json")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: ") == len(outside) and "beyond the axis range -400 .. 400" in err

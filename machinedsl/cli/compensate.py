@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 ORDER = 60
 
@@ -84,6 +85,8 @@ def run(args) -> int:
         result = api.compensate_gcode(args.file, args.gcode, args.values, tol=args.tol, model=args.model,
                                       orientation=args.orientation, start=args.start, g28=args.g28,
                                       output=args.output, force=args.force)
+        for warning in result.warnings():
+            print(f"warning: {warning}", file=sys.stderr)
         print("\n".join(result.lines()))
         return 0
     check_writable(args.output, args.force)

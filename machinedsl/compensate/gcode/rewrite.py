@@ -23,6 +23,8 @@ from machinedsl.model import Machine
 BLOCK_MOVES = 2000
 #: lines per block at most (a long run of lines without moves)
 BLOCK_LINES = 20000
+#: corrected commands beyond an axis range named one by one, at most (the rest counted)
+RANGE_WARNINGS = 20
 
 
 class Rewriter:
@@ -53,7 +55,8 @@ class Rewriter:
         yield run.flush(block)
         if summary is not None:
             summary.update(moves=run.moves, segments=run.segments,
-                           largest_correction_um=run.largest / run.interpreter.units.length_per_mm * 1000.0)
+                           largest_correction_um=run.largest / run.interpreter.units.length_per_mm * 1000.0,
+                           beyond_range=tuple(run.beyond), beyond_range_count=run.beyond_count)
 
 
 class _Run:
@@ -70,6 +73,10 @@ class _Run:
         self.moves = 0
         self.segments = 0
         self.largest = 0.0
+        self.ranges = [(k, joint.axis, joint.range) for k, joint in enumerate(rewriter.machine.axes)
+                       if joint.range is not None]
+        self.beyond: list[str] = []
+        self.beyond_count = 0
 
     def flush(self, block: list[Line]) -> list[str]:
         """The output lines of one block."""
@@ -92,7 +99,37 @@ class _Run:
         self.previous = (paths.at(np.array([len(moves) - 1]), np.array([1.0]))[0], pcs.directions[-1], nodes.q[end])
         self.largest = max(self.largest, nodes.largest)
         self.moves += len(moves)
+        self._check_ranges(moves, pcs.move, nodes)
         return self._write(block, pcs.move, nodes)
+
+    def _check_ranges(self, moves: list, piece_move: np.ndarray, nodes: Nodes) -> None:
+        """Name the moves whose corrected commands leave an axis range (the file's ``range``): the controller's
+        soft limits would stop the program there. The program is not changed; the user decides. (A piece's first
+        node is where the machine already is, so only the nodes a move goes to count.)"""
+        if not self.ranges:
+            return
+        columns = [k for k, _, _ in self.ranges]
+        lo = np.array([r[0] for _, _, r in self.ranges])
+        hi = np.array([r[1] for _, _, r in self.ranges])
+        q = nodes.q[:, columns]
+        beyond = (q < lo - 1e-9) | (q > hi + 1e-9)
+        if not beyond.any():
+            return
+        machine = self.rewriter.machine
+        for p in range(len(nodes.offsets) - 1):
+            for node in nodes.order[nodes.offsets[p] + 1:nodes.offsets[p + 1]]:
+                for j in np.flatnonzero(beyond[node]):
+                    self.beyond_count += 1
+                    if len(self.beyond) >= RANGE_WARNINGS:
+                        continue
+                    k, name, _ = self.ranges[j]
+                    value = float(q[node, j])
+                    by = value - hi[j] if value > hi[j] else lo[j] - value
+                    unit = machine.units.length if machine.axes[k].is_linear else machine.units.angle
+                    line = moves[int(piece_move[p])].line
+                    self.beyond.append(f"{self.path}:{line}: the corrected {name} {value:.6g} lies {by:.3g} {unit} "
+                                       f"beyond the axis range {lo[j]:g} .. {hi[j]:g}: the controller's soft limit "
+                                       "may stop the program there")
 
     def _write(self, block: list[Line], piece_move: np.ndarray, nodes: Nodes) -> list[str]:
         out: list[str] = []
