@@ -20,7 +20,16 @@ import numpy as np
 from machinedsl.errors import MachineDSLError
 from machinedsl.io import read_bytes
 from machinedsl.measure.columns import DIRECTIONAL, LABELS, MEASURED, POINT, QUATERNION
-from machinedsl.measure.table import HUGE, RawTable, check_header, decode, read_columns, split_table
+from machinedsl.measure.table import (
+    RawTable,
+    check_header,
+    column_length,
+    column_numbers,
+    decode,
+    label_cells,
+    read_columns,
+    split_table,
+)
 from machinedsl.model import Machine
 from machinedsl.model.units import FACTORS, Units
 
@@ -340,28 +349,15 @@ class _Cells:
     def of_columns(columns: dict, name: str) -> _Cells:
         """In-memory columns: numbers checked as a file's cells are (finite, at most ``HUGE``; NaN only where a
         cell may be empty), ids as text."""
-        lengths = {len(v) for v in columns.values()}
-        if len(lengths) > 1:
-            raise MachineDSLError(f"{name}: the columns have different lengths ({', '.join(map(str, sorted(lengths)))})")
-        n = lengths.pop() if lengths else 0
+        n = column_length(columns, name)
         labels = {c: np.full(n, "", dtype=object) for c in LABELS}
         numeric: dict[str, np.ndarray] = {}
         for column, data in columns.items():
             if column in LABELS:
-                labels[column] = np.array(["" if v is None or v != v else str(v).strip() for v in data], dtype=object)
-                continue
-            try:
-                values = np.asarray(data, dtype=float).reshape(n)
-            except (TypeError, ValueError):
-                raise MachineDSLError(f"{name}: column {column}: not numbers") from None
-            bad = np.flatnonzero(np.isinf(values) | (np.abs(np.nan_to_num(values)) > HUGE)
-                                 | (np.isnan(values) & (column not in OPTIONAL)))
-            if len(bad):
-                r = int(bad[0])
-                what = "empty (NaN)" if np.isnan(values[r]) else f"{values[r]!r} is not a finite number of at most {HUGE:g}"
-                raise MachineDSLError(f"{name}: row {r + 1}, column {column}: {what} — {column} must be given on "
-                                      "every row as a finite number")
-            numeric[column] = values
+                labels[column] = label_cells(data)
+            else:
+                numeric[column] = column_numbers(data, n, name, column, column in OPTIONAL,
+                                                 f" — {column} must be given on every row as a finite number")
         return _Cells(name, tuple(columns), numeric, labels, np.arange(1, n + 1),
                       lambda r, c: f"{name}: row {r + 1}, column {c}")
 

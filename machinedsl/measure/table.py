@@ -364,29 +364,45 @@ def _format_number(value: float, digits: int) -> str:
     return f"{value:.{digits}f}".rstrip("0").rstrip(".")
 
 
+def column_length(columns, name: str) -> int:
+    """The common length of in-memory columns; different lengths are refused, naming ``name``."""
+    lengths = {len(v) for v in columns.values()}
+    if len(lengths) > 1:
+        raise MachineDSLError(f"{name}: the columns have different lengths ({', '.join(map(str, sorted(lengths)))})")
+    return lengths.pop() if lengths else 0
+
+
+def label_cells(column) -> np.ndarray:
+    """An in-memory label column as text cells ("" for None or NaN)."""
+    return np.array(["" if v is None or v != v else str(v).strip() for v in column], dtype=object)
+
+
+def column_numbers(column, n: int, name: str, key: str, empty: bool, hint: str = "") -> np.ndarray:
+    """An in-memory column of ``n`` numbers, checked as a file's cells are (finite, at most :data:`HUGE`; NaN only
+    where ``empty``); the message names ``name``, the 1-based row and the column ``key``, then ``hint``."""
+    try:
+        values = np.asarray(column, dtype=float).reshape(n)
+    except (TypeError, ValueError):
+        raise MachineDSLError(f"{name}: column {key}: not numbers") from None
+    bad = np.flatnonzero(np.isinf(values) | (np.abs(np.nan_to_num(values)) > HUGE) | (np.isnan(values) & (not empty)))
+    if len(bad):
+        r = int(bad[0])
+        what = "empty (NaN)" if np.isnan(values[r]) else f"{values[r]!r} is not a finite number of at most {HUGE:g}"
+        raise MachineDSLError(f"{name}: row {r + 1}, column {key}: {what}{hint}")
+    return values
+
+
 def table_from_columns(columns, name: str, label_columns: tuple[str, ...] = (), empty: bool = False) -> Table:
     """A :class:`Table` from in-memory columns (``{name: sequence}``), checked as a file's cells are: numbers finite
     and at most :data:`HUGE` in magnitude, NaN only where ``empty`` allows it; a message names ``name``, the row
     (1-based, also ``file_lines``) and the column."""
     header = tuple(str(c) for c in columns)
-    lengths = {len(v) for v in columns.values()}
-    if len(lengths) > 1:
-        raise MachineDSLError(f"{name}: the columns have different lengths ({', '.join(map(str, sorted(lengths)))})")
-    n = lengths.pop() if lengths else 0
+    n = column_length(columns, name)
     numbers: dict[str, np.ndarray] = {}
     labels: dict[str, np.ndarray] = {}
     for key, column in zip(header, columns.values()):
         if key in label_columns:
-            labels[key] = np.array(["" if v is None or v != v else str(v).strip() for v in column], dtype=object)
-            continue
-        try:
-            values = np.asarray(column, dtype=float).reshape(n)
-        except (TypeError, ValueError):
-            raise MachineDSLError(f"{name}: column {key}: not numbers") from None
-        bad = np.flatnonzero(np.isinf(values) | (np.abs(np.nan_to_num(values)) > HUGE) | (np.isnan(values) & (not empty)))
-        if len(bad):
-            r = int(bad[0])
-            what = "empty (NaN)" if np.isnan(values[r]) else f"{values[r]!r} is not a finite number of at most {HUGE:g}"
-            raise MachineDSLError(f"{name}: row {r + 1}, column {key}: {what}")
-        numbers[key] = values
+            labels[key] = label_cells(column)
+        else:
+            numbers[key] = column_numbers(column, n, name, key, empty)
     return Table(numbers, header, (), labels, np.arange(1, n + 1), 0)
