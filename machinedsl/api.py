@@ -269,7 +269,7 @@ def simulate(machine: Machine | str | os.PathLike, plan: str = "grid", noise: fl
 
         text = fill_poses_csv(machine, read_poses(poses, machine), noise, seed, machine.path)
         n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
-        return SimulateReport(text, n, f"poses of {poses}", noise, seed)
+        return SimulateReport(text, n, f"poses of {poses}", noise, seed, noise_per_row=True)
     if plan not in PLAN_REGISTRY:
         raise MachineDSLError(f"unknown plan {plan!r} — one of {', '.join(PLAN_REGISTRY)}")
     options = PlanOptions(points=points, runs=runs, duration=duration, axis=axis, radius=radius, registered=registered)

@@ -411,6 +411,15 @@ class SimulateReport(_Notebook):
     plan: str
     noise: float
     seed: int
+    #: the noise of each row is its ``sigma`` cell (a planned file's); ``noise`` only where a row gives none
+    noise_per_row: bool = False
+
+    @property
+    def noise_text(self) -> str:
+        """How the noise was drawn, in words (µm)."""
+        if self.noise_per_row:
+            return f"noise: each row's sigma ({self.noise:g} um where a row has none)"
+        return f"noise {self.noise:g} um"
 
     def measurements(self, machine):
         """The data read for ``machine`` (a model to fit), as ``read_measurements`` would."""
@@ -422,11 +431,11 @@ class SimulateReport(_Notebook):
         from machinedsl.io import atomic_write
 
         atomic_write(path, self.text, force)
-        return f"wrote {path}: {self.n_rows} rows, plan {self.plan}, noise {self.noise:g} um, seed {self.seed}"
+        return f"wrote {path}: {self.n_rows} rows, plan {self.plan}, {self.noise_text}, seed {self.seed}"
 
     def _shown(self) -> _Shown:
         head = tuple(line for line in self.text.splitlines()[:8])
-        return _Shown(f"simulated {self.plan}: {self.n_rows} rows, noise {self.noise:g} um, seed {self.seed}", head,
+        return _Shown(f"simulated {self.plan}: {self.n_rows} rows, {self.noise_text}, seed {self.seed}", head,
                       (), None, "")
 
 
