@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
 import sys
 
@@ -13,6 +12,7 @@ import pytest
 from machinedsl.language import load_machine
 from machinedsl.measure.poses import read_poses
 from machinedsl.measure.program import gcode_program
+from tests.conftest import require_tool
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
@@ -49,10 +49,7 @@ def test_gcode_sets_its_state_and_approaches_each_pose_from_its_direction():
 
 
 def test_gcode_runs_in_rs274(tmp_path):
-    if shutil.which("rs274") is None:
-        if __import__("os").environ.get("CI") == "true":
-            pytest.fail("rs274 (LinuxCNC) is missing")
-        pytest.skip("rs274 not installed")
+    require_tool("rs274")
     machine = load_machine("machines/vmc3.machine")
     inputs = {"X": np.array([0.0, 10.0, 5.0]), "Y": np.array([1.0, 2.0, 3.0]), "Z": np.full(3, -100.0),
               "dir_X": np.ones(3), "dir_Y": np.ones(3), "dir_Z": np.ones(3)}
