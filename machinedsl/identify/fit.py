@@ -213,6 +213,7 @@ class Solution:
     first_residual: np.ndarray | None
     exact: bool
     notes: tuple[str, ...]
+    residual: np.ndarray | None = None  # the exact residual at x when ``exact`` (None: evaluate it)
 
 
 def fit_problem(problem: Problem, exact: bool = True) -> FitResult:
@@ -224,9 +225,9 @@ def solve(problem: Problem, exact: bool = True) -> Solution:
     """The fitted values: linear least squares with the prior (or the nonlinear fit), then refinement against the
     exact chain when ``exact``."""
     x = problem.initial()
-    a, raw_norms = problem.design(x)
-    sel = linear.select(a, raw_norms, priority(problem), problem.gram(x) if linear.is_large(*a.shape) else None)
-    first_residual = None
+    a, raw_norms = problem.operator(x)
+    sel = linear.select(a, raw_norms, priority(problem), problem.gram(x) if linear.through_gram(a, a.shape[1]) else None)
+    first_residual = exact_residual = None
     shrunk: shrinkage.Shrinkage | None = None
     notes: list[str] = []
     if len(problem.free) and problem.nonlinear.any():
@@ -243,13 +244,13 @@ def solve(problem: Problem, exact: bool = True) -> Solution:
             x = x + shrunk.x
             first_residual = r0 - kept_product(a, sel.kept, shrunk.x[sel.kept])
             if exact:
-                x, exact, shrunk, note = _exact_prior_refinement(problem, a, sel, x, first_residual, weights,
-                                                                 scale, shrunk, grams)
+                x, exact, shrunk, note, exact_residual = _exact_prior_refinement(
+                    problem, a, sel, x, first_residual, weights, scale, shrunk, grams)
                 notes += [note] if note else []
     if exact and len(sel.kept) and shrunk is None:
-        x, exact, note = _exact_refinement(problem, a, sel, x, first_residual)
+        x, exact, note, exact_residual = _exact_refinement(problem, a, sel, x, first_residual)
         notes += [note] if note else []
-    return Solution(x, sel, raw_norms, shrunk, first_residual, exact, tuple(notes))
+    return Solution(x, sel, raw_norms, shrunk, first_residual, exact, tuple(notes), exact_residual if exact else None)
 
 
 def report(problem: Problem, solution: Solution) -> FitResult:
@@ -257,8 +258,9 @@ def report(problem: Problem, solution: Solution) -> FitResult:
     obs, params = problem.obs, problem.free_parameters
     x, sel, shrunk, exact = solution.x, solution.sel, solution.shrunk, solution.exact
     residual = (solution.first_residual if (not exact and solution.first_residual is not None)
+                else solution.residual if (exact and solution.residual is not None)
                 else problem.residual(x, exact=exact))
-    a_final, raw_norms = problem.design(x)[0], solution.raw_norms
+    a_final, raw_norms = problem.operator(x)[0], solution.raw_norms
     dof = obs.n - obs.n_nuisance - len(sel.kept)
     rss = float(residual @ residual)
     sigma = float(np.sqrt(rss / dof)) if dof > 0 else float("nan")
@@ -319,18 +321,18 @@ def _identifiability(problem: Problem, sel: linear.Selection, final: linear.Sele
 def _prediction(problem: Problem, cov: np.ndarray, x: np.ndarray) -> uncertainty.PredictionUncertainty:
     """Standard uncertainty of the predicted position error at the measured poses and over the axis-range box."""
     values = problem.values(x)
-    measured = uncertainty.position_uncertainty(problem.first_order, problem.free, cov, problem.inputs, values,
-                                                problem.pose_basis(x))
+    basis = None if problem.blocked else problem.pose_basis(x)  # blocked: the basis of each block of rows
+    measured = uncertainty.position_uncertainty(problem.first_order, problem.free, cov, problem.inputs, values, basis)
     box = uncertainty.position_uncertainty(problem.first_order, problem.free, cov,
                                            shrinkage.box_inputs(problem.machine, problem.inputs), values)
     return uncertainty.summary(measured, box)
 
 
 def _exact_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection, x: np.ndarray,
-                      first_residual: np.ndarray | None = None) -> tuple[np.ndarray, bool, str]:
+                      first_residual: np.ndarray | None = None) -> tuple[np.ndarray, bool, str, np.ndarray]:
     """Gauss–Newton against the exact chain, each step kept only if it lowers the residual.
 
-    Returns the values, whether the exact residual is to be reported, and a warning (or "").
+    Returns the values, whether the exact residual is to be reported, a warning (or "") and the exact residual.
     """
     first = problem.residual(x, exact=False) if first_residual is None else first_residual
     rss_first = float(first @ first)
@@ -350,8 +352,8 @@ def _exact_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection, x:
             break
     if rss > 1.5 * rss_first + 1e-18:
         return x, False, ("the exact error chain differs from the first-order model by more than the residual at these "
-                          "values (nearly aliased parameters with large values): residuals and values are first order")
-    return x, True, ""
+                          "values (nearly aliased parameters with large values): residuals and values are first order"), r
+    return x, True, "", r
 
 
 def first_order_remainder(problem: Problem, x: np.ndarray) -> float:
@@ -460,7 +462,7 @@ def kept_product(a: np.ndarray, kept: np.ndarray, z: np.ndarray, block: int = 81
     """a[:, kept] @ z without an (n, |kept|) copy of the design: tall problems (which go through the Gram matrix)
     as one product with z put in at ``kept`` (zeros elsewhere), others in blocks of rows (the same numbers as the
     copy's)."""
-    if linear.is_large(a.shape[0], len(kept)):
+    if linear.through_gram(a, len(kept)):
         full = np.zeros(a.shape[1])
         full[kept] = z
         return a @ full
@@ -479,21 +481,40 @@ class GroupGrams:
         self.problem, self.a, self.kept = problem, a, kept
         self.group = problem.noise_groups
         self._grams: list[np.ndarray] | None = None
+        self._products: tuple[np.ndarray, np.ndarray] | None = None
+
+    def group_weights(self, weights: np.ndarray) -> np.ndarray | None:
+        """The weight of each noise group, if ``weights`` are constant within each (else None)."""
+        group = self.group
+        if not len(group):
+            return None
+        _, first = np.unique(group, return_index=True)
+        w_group = weights[first]
+        return w_group if np.array_equal(weights, w_group[group]) else None
 
     def weighted(self, weights: np.ndarray) -> np.ndarray | None:
         """(|kept|, |kept|) (W A)ᵀ (W A) for per-group constant ``weights``; None when they vary within a group."""
-        group = self.group
-        _, first = np.unique(group, return_index=True)
-        w_group = weights[first]
-        if not np.array_equal(weights, w_group[group]):
+        w_group = self.group_weights(weights)
+        if w_group is None:
             return None
         return sum(w**2 * gram for w, gram in zip(w_group, self.grams()))
+
+    def products(self, r: np.ndarray) -> np.ndarray:
+        """(n_free, n_groups) a_gᵀ r_g per noise group g of a blocked design (kept for the last ``r``)."""
+        if self._products is None or self._products[0] is not r:
+            n_groups = int(self.group.max()) + 1
+            masked = np.zeros((len(r), n_groups))
+            masked[np.arange(len(r)), self.group] = r
+            self._products = (r, self.a.transpose_products(self.problem.obs.project(masked, copy=False)))
+        return self._products[1]
 
     def grams(self) -> list[np.ndarray]:
         if self._grams is None:
             kept, group = self.kept, self.group
             n_groups = int(group.max()) + 1 if len(group) else 0
-            if n_groups == 1 and self.problem.has_gram:
+            if not isinstance(self.a, np.ndarray):  # a blocked design: kept with it
+                self._grams = [gram[np.ix_(kept, kept)] for gram in self.a.noise_grams]
+            elif n_groups == 1 and self.problem.has_gram:
                 self._grams = [self.problem.gram(self.problem.initial())[np.ix_(kept, kept)]]
             else:
                 self._grams = [_blocked_gram(self.a, kept, np.flatnonzero(group == k)) for k in range(n_groups)]
@@ -510,15 +531,17 @@ def _blocked_gram(a: np.ndarray, kept: np.ndarray, rows: np.ndarray, weights: np
     return gram
 
 
-def _weighted_factor(a: np.ndarray, kept: np.ndarray, weights: np.ndarray, r: np.ndarray,
-                     scale: np.ndarray, grams: GroupGrams | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """S, Vᵀ of B = W·A_kept·C⁻¹ and g = Bᵀ W r (tall problems through the Gram matrix: per group from ``grams``
-    when the weights allow, else in blocks)."""
-    w2r = weights**2 * r
-    g = (w2r @ a)[kept] / scale
-    if linear.is_large(a.shape[0], len(kept)):
+def _weighted_factor(a: np.ndarray, kept: np.ndarray, weights: np.ndarray, r: np.ndarray | None,
+                     scale: np.ndarray, grams: GroupGrams | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """S, Vᵀ of B = W·A_kept·C⁻¹ and g = Bᵀ W r (None without ``r``; tall problems through the Gram matrix: per
+    group from ``grams`` when the weights allow, else in blocks)."""
+    g = None if r is None else _weighted_product(a, weights, r, grams)[kept] / scale
+    if linear.through_gram(a, len(kept)):
         gram = grams.weighted(weights) if grams is not None else None
-        if gram is None:
+        if gram is None and not isinstance(a, np.ndarray):
+            gram = a.weighted_gram(weights)[np.ix_(kept, kept)]
+        elif gram is None:
             gram = _blocked_gram(a, kept, np.arange(a.shape[0]), weights)
         _, s, vt = shrinkage.factor(None, gram / np.outer(scale, scale))
     else:
@@ -526,11 +549,23 @@ def _weighted_factor(a: np.ndarray, kept: np.ndarray, weights: np.ndarray, r: np
     return s, vt, g
 
 
+def _weighted_product(a, weights: np.ndarray, r: np.ndarray, grams: GroupGrams | None) -> np.ndarray:
+    """(W² r)ᵀ a; a blocked design with weights constant per noise group: Σ_g w_g² (a_gᵀ r_g), those products
+    kept in ``grams`` for the same ``r`` (one pass for all the noise iterations)."""
+    if isinstance(a, np.ndarray) or grams is None:
+        return (weights**2 * r) @ a
+    w_group = grams.group_weights(weights)
+    if w_group is None:
+        return (weights**2 * r) @ a
+    return grams.products(r) @ w_group**2
+
+
 def _exact_prior_refinement(problem: Problem, a: np.ndarray, sel: linear.Selection, x: np.ndarray,
                             first_residual: np.ndarray, weights: np.ndarray, scale: np.ndarray,
                             shrunk: shrinkage.Shrinkage, grams: GroupGrams | None = None
-                            ) -> tuple[np.ndarray, bool, shrinkage.Shrinkage, str]:
-    """Gauss–Newton on ‖W r_exact‖² + ‖C x‖²/τ² with the first-order Jacobian, each step kept only if it lowers it."""
+                            ) -> tuple[np.ndarray, bool, shrinkage.Shrinkage, str, np.ndarray]:
+    """Gauss–Newton on ‖W r_exact‖² + ‖C x‖²/τ² with the first-order Jacobian, each step kept only if it lowers it
+    (and the exact residual at the values returned)."""
     kept, tau = sel.kept, shrunk.tau
     prior = 1.0 / tau**2 if tau > 0 else 0.0
 
@@ -542,7 +577,7 @@ def _exact_prior_refinement(problem: Problem, a: np.ndarray, sel: linear.Selecti
     obj_first = objective(x, r_first)
     r = problem.residual(x, exact=True)
     obj = objective(x, r)
-    s, vt, _ = _weighted_factor(a, kept, weights, r, scale, grams)
+    s, vt, _ = _weighted_factor(a, kept, weights, None, scale, grams)
     for _ in range(EXACT_ITERATIONS):
         g = ((weights**2 * r) @ a)[kept] / scale
         dz, cov_k, f = shrinkage.solve(s, vt, g, scale * x[kept], tau, scale)
@@ -557,8 +592,8 @@ def _exact_prior_refinement(problem: Problem, a: np.ndarray, sel: linear.Selecti
             break
     if obj > 1.5 * obj_first + 1e-18:
         return x, False, shrunk, ("the exact error chain differs from the first-order model by more than the "
-                                  "residual at these values: residuals and values are first order")
-    return x, True, shrunk, ""
+                                  "residual at these values: residuals and values are first order"), r
+    return x, True, shrunk, "", r
 
 
 def _parameter_results(params: list[Parameter], x: np.ndarray, cov: np.ndarray, sel: linear.Selection,
@@ -735,7 +770,7 @@ def placement_report(result: FitResult) -> list[dict]:
     if not steps:
         return []
     to_um = float(problem.machine.units.length_to_um)
-    jac = problem.jacobian(result.x)
+    jac = None if problem.blocked else problem.jacobian(result.x)
     resid = result.residual
     group = problem.noise_groups
     sigma = np.ones(int(group.max()) + 1 if len(group) else 1)
@@ -747,7 +782,8 @@ def placement_report(result: FitResult) -> list[dict]:
     for g, step in steps:
         n_w = g.raw * weights[g.index, None]
         info_inv = np.linalg.pinv(g.raw.T @ n_w)
-        gain = info_inv @ (n_w.T @ jac[g.index])
+        rows = jac[g.index] if jac is not None else problem.design_rows(result.x, g.index)
+        gain = info_inv @ (n_w.T @ rows)
         known = result.covariance is not None and np.all(np.isfinite(result.covariance))
         cov = info_inv + (gain @ result.covariance @ gain.T if known else 0.0)
         placement = problem.placements[g.station].moved(-step[3:] * 1e-6, -step[:3] / to_um)

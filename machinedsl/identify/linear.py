@@ -44,7 +44,7 @@ def select(a: np.ndarray, raw_norms: np.ndarray, priority: list[int], gram: np.n
            aliases: bool = True) -> Selection:
     """Decide the fitted set from a projected design matrix ``a`` (n × P), in ``priority`` order (``gram``: aᵀa,
     if known; ``aliases=False``: the held ones' alias coefficients are not worked out)."""
-    large = is_large(*a.shape)
+    large = through_gram(a, a.shape[1])
     if large and gram is None:
         gram = a.T @ a  # tall problems: everything from the Gram matrix, no scaled copy of a
     norms = np.sqrt(np.clip(np.diag(gram), 0.0, None)) if large else column_norms(a)
@@ -94,6 +94,12 @@ def is_large(n: int, p: int) -> bool:
     return n * p * p > 2e8
 
 
+def through_gram(a, p: int) -> bool:
+    """Whether design ``a`` (n × P, ``p`` of its columns in use) goes through its Gram matrix: tall arrays
+    (``is_large``), and a design that is no array (``identify.blocked``: only products and Gram matrices kept)."""
+    return not isinstance(a, np.ndarray) or is_large(a.shape[0], p)
+
+
 def r_factor(scaled: np.ndarray) -> np.ndarray:
     """A square factor R with RᵀR = AᵀA: R of a QR (small problems), or from the eigen-decomposition of the
     Gram matrix (large ones; rank decisions then resolve singular values down to ~1e-7 only)."""
@@ -114,14 +120,17 @@ def solve(a: np.ndarray, y: np.ndarray, sel: Selection) -> np.ndarray:
     """Least-squares values of the kept columns (in parameter units), the others zero."""
     x = np.zeros(a.shape[1])
     if len(sel.kept):
-        if is_large(len(y), len(sel.kept)) and sel.r.shape[0] == len(sel.kept):
+        if through_gram(a, len(sel.kept)) and sel.r.shape[0] == len(sel.kept):
             # semi-normal equations with the selection's R (RᵀR = AᵀA of the scaled kept columns) + one refinement,
             # through products with the whole matrix (no copy of its kept columns)
+            # (a design that is no array: the refinement's product from its Gram matrix, not another two passes)
             s = sel.scale[sel.kept]
-            z = scipy.linalg.cho_solve((sel.r, False), (y @ a)[sel.kept] / s)
+            aty = y @ a
+            z = scipy.linalg.cho_solve((sel.r, False), aty[sel.kept] / s)
             full = np.zeros(a.shape[1])
             full[sel.kept] = z / s
-            z += scipy.linalg.cho_solve((sel.r, False), ((y - a @ full) @ a)[sel.kept] / s)
+            again = (y - a @ full) @ a if isinstance(a, np.ndarray) else aty - a.gram @ full
+            z += scipy.linalg.cho_solve((sel.r, False), again[sel.kept] / s)
             x[sel.kept] = z / s
             return x
         scaled = a[:, sel.kept] / sel.scale[sel.kept]

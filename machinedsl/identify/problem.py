@@ -12,6 +12,7 @@ from functools import cached_property
 import numpy as np
 
 from machinedsl.errors import MachineDSLError
+from machinedsl.identify import blocked as blocked_design
 from machinedsl.identify.linear import column_norms
 from machinedsl.kinematics.context import Context
 from machinedsl.kinematics.evaluate import FirstOrderModel
@@ -43,6 +44,7 @@ class Problem:
         self._linear_design: tuple[np.ndarray, np.ndarray] | None = None
         self._linear_gram: np.ndarray | None = None
         self._linear_basis: np.ndarray | None = None
+        self._blocked: blocked_design.BlockedDesign | None = None
         self._start_prediction: np.ndarray | None = None
         self._nominal_poses: np.ndarray | None = None
         #: the files, one instrument each; ``meas`` becomes their rows end to end (``concatenate``)
@@ -150,8 +152,39 @@ class Problem:
             out._linear_design, out._linear_gram, out._linear_basis = (self._linear_design, self._linear_gram,
                                                                        self._linear_basis)
             out._start_prediction = self._start_prediction
+        if self._blocked is not None and _same_design(self.obs, out.obs):
+            out._blocked, out._start_prediction = self._blocked, self._start_prediction
+            out.row_blocks = self._blocked.blocks
         out._nominal_poses = self._nominal_poses
         return out
+
+    @cached_property
+    def blocked(self) -> bool:
+        """Whether the fit evaluates the design in blocks of rows (module ``blocked``): a linear model whose design
+        would exceed ``blocked.DESIGN_BUDGET``. Predictions then go in blocks of rows too."""
+        return (bool(self.free) and not self.nonlinear.any()
+                and blocked_design.over_budget(self.obs.n, len(self.free)))
+
+    @cached_property
+    def row_blocks(self) -> blocked_design.RowBlocks:
+        return blocked_design.RowBlocks.of(self.obs, self.meas.n_rows)
+
+    def operator(self, x: np.ndarray) -> tuple[np.ndarray | blocked_design.BlockedDesign, np.ndarray]:
+        """The fit's projected design and its raw column norms: ``design(x)``, or for a ``blocked`` problem the
+        :class:`~machinedsl.identify.blocked.BlockedDesign` (kept; the same whatever ``x``)."""
+        if not self.blocked:
+            return self.design(x)
+        if self._blocked is None:
+            self._blocked = blocked_design.blocked_design(self.obs, self.row_blocks, self.first_order, self.inputs,
+                                                          self.free, self.noise_groups)
+        return self._blocked, self._blocked.raw_norms
+
+    def design_rows(self, x: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """(len(index), n_free) rows of ``jacobian(x)`` for observations ``index`` (a blocked problem: from those
+        rows of the measurements only)."""
+        if not self.blocked:
+            return self.jacobian(x)[index]
+        return self.operator(x)[0].rows(index)
 
     def nominal_poses(self) -> np.ndarray:
         """(n_rows, 4, 4) the nominal tool poses in the workpiece frame at the measured inputs (kept, and shared by
@@ -264,7 +297,9 @@ class Problem:
         return group
 
     def gram(self, x: np.ndarray) -> np.ndarray:
-        """aᵀa of ``design(x)`` (kept with it for a linear model)."""
+        """aᵀa of ``design(x)`` (kept with it for a linear model; a ``blocked`` problem's from its blocks)."""
+        if self.blocked:
+            return self.operator(x)[0].gram
         a = self.design(x)[0]
         if self._linear_design is not None:
             if self._linear_gram is None:
@@ -294,9 +329,19 @@ class Problem:
     def predict(self, x: np.ndarray, exact: bool = True) -> np.ndarray:
         """Predicted observations (offsets not included) at free values ``x``."""
         values = self.values(x)
+        if self.blocked:
+            return self.row_blocks.observed(lambda lo, hi: self._errors(values, exact, lo, hi))
         errors = (self.exact.error(self.inputs, values, nominal=self.nominal_poses()) if exact
                   else self.first_order.error(self.inputs, values))
         return self.obs.predict(errors)
+
+    def _errors(self, values: dict[str, float], exact: bool, lo: int, hi: int) -> np.ndarray:
+        """(hi − lo, 6) errors of rows lo..hi (µm, µrad); the nominal poses from those kept, else computed."""
+        part = {k: v[lo:hi] for k, v in self.inputs.items()}
+        if not exact:
+            return self.first_order.error(part, values)
+        nominal = self._nominal_poses[lo:hi] if self._nominal_poses is not None else None
+        return self.exact.error(part, values, nominal=nominal)
 
     def residual(self, x: np.ndarray, exact: bool = True) -> np.ndarray:
         return self.obs.project(self.y - self.predict(x, exact))

@@ -77,8 +77,11 @@ class Observations:
         ``per_row``: (n_block_rows, 6, ...). A component observation takes its row's entry directly; a reading
         along u the weighted sum (no (n_obs, 6, P) temporary).
         """
+        return self.pick_local(per_row, index, self.row[index] - first_row)
+
+    def pick_local(self, per_row: np.ndarray, index: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """``pick`` with each observation's place in ``per_row`` given (``rows``, one per observation of ``index``)."""
         w = self.weight[index]
-        rows = self.row[index] - first_row
         comp = np.argmax(np.abs(w), axis=1)
         unit = np.abs(w[np.arange(len(index)), comp]) == 1.0
         unit &= np.count_nonzero(w, axis=1) == 1
