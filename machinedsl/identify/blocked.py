@@ -112,7 +112,7 @@ class BlockedDesign:
 
         def errors(lo, hi):
             part = _slice(self.inputs, lo, hi)
-            values = (self.first_order.basis(part)[:, self.free] * x) @ to_terms
+            values = np.einsum("bp,pk->bk", self.first_order.basis(part)[:, self.free] * x, to_terms)
             return np.einsum("bik,bk->bi", self.first_order.columns(part), values)
 
         return self.obs.project(self.blocks.observed(errors), copy=False)
@@ -183,7 +183,7 @@ def _projected(rows: np.ndarray, idx: np.ndarray, design) -> np.ndarray:
     groups = design.obs.groups
     for g in np.unique(gid[gid >= 0]):
         sel = np.flatnonzero(gid == g)
-        out[sel] -= groups[g].basis[design.position[idx[sel]]] @ design.offsets[g]
+        out[sel] -= np.einsum("ik,kj->ij", groups[g].basis[design.position[idx[sel]]], design.offsets[g])
     return out
 
 
@@ -204,7 +204,7 @@ def blocked_design(obs: Observations, blocks: RowBlocks, first_order: FirstOrder
         gid = group_of[idx]
         for g in np.unique(gid[gid >= 0]):
             sel = np.flatnonzero(gid == g)
-            offsets[g] += obs.groups[g].basis[position[idx[sel]]].T @ rows[sel]
+            offsets[g] += np.einsum("ik,ij->kj", obs.groups[g].basis[position[idx[sel]]], rows[sel])
     n_groups = int(noise_group.max()) + 1 if len(noise_group) else 0
     grams = [np.zeros((p, p)) for _ in range(n_groups)]
     design = BlockedDesign(blocks, first_order, inputs, free_idx, noise_group, group_of, position, tuple(offsets),

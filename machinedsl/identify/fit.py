@@ -240,9 +240,8 @@ def solve(problem: Problem, exact: bool = True) -> Solution:
         if prior is None:
             x = x + dx
         else:
-            shrunk, weights, scale, grams = prior
+            shrunk, weights, scale, grams, first_residual = prior  # the residual r0 − a·shrunk.x, from its last step
             x = x + shrunk.x
-            first_residual = r0 - kept_product(a, sel.kept, shrunk.x[sel.kept])
             if exact:
                 x, exact, shrunk, note, exact_residual = _exact_prior_refinement(
                     problem, a, sel, x, first_residual, weights, scale, shrunk, grams)
@@ -398,9 +397,9 @@ def _combination(names: list[str], held: int, group: list[tuple[int, float]]) ->
 
 
 def _prior(problem: Problem, a: np.ndarray, sel: linear.Selection, r0: np.ndarray, r_ls: np.ndarray
-           ) -> tuple[shrinkage.Shrinkage, np.ndarray, np.ndarray, GroupGrams] | None:
-    """The posterior-mean solve of a linear model (module ``shrinkage``), its weights, physical scales and the
-    design's Gram matrices per noise group; None when
+           ) -> tuple[shrinkage.Shrinkage, np.ndarray, np.ndarray, GroupGrams, np.ndarray] | None:
+    """The posterior-mean solve of a linear model (module ``shrinkage``), its weights, physical scales, the
+    design's Gram matrices per noise group and the first-order residual at its values; None when
     the data leave no degrees of freedom to estimate their noise from."""
     kept, obs = sel.kept, problem.obs
     if not len(kept):
@@ -428,7 +427,7 @@ def _prior(problem: Problem, a: np.ndarray, sel: linear.Selection, r0: np.ndarra
         effective = float(f.sum())
         shrunk = _embed(dz, cov_k, f, s, vt, tau, kept, scale, a.shape[1])
         residual = r0 - kept_product(a, kept, dz)
-    return shrunk, weights, scale, grams
+    return shrunk, weights, scale, grams, residual
 
 
 def _embed(dx_k, cov_k, f, s, vt, tau, kept, scale, p) -> shrinkage.Shrinkage:

@@ -152,32 +152,25 @@ def observations(meas: Measurements, resolved: Resolved | None = None) -> Observ
         raise MachineDSLError(f"{meas.path}: measured points (x, y, z) need the machine's nominal poses: fit them "
                               "through machinedsl.identify (Problem)")
     measured = resolved.values if resolved is not None else meas.values
-    rows, weights, values, labels, keys = [], [], [], [], []
     n = meas.n_rows
-    for k, col in enumerate(MEASURED):
-        given = np.flatnonzero(np.isfinite(measured[:, k]))
-        if not len(given):
-            continue
-        w = np.zeros((len(given), 6))
-        w[:, k] = 1.0
-        rows.append(given)
-        weights.append(w)
-        values.append(measured[given, k])
-        labels.append(np.full(len(given), col, dtype=object))
-        keys.append(col)
-    given = np.flatnonzero(np.isfinite(meas.e))
-    if len(given):
-        w = np.zeros((len(given), 6))
-        w[:, :3] = meas.u[given]
-        rows.append(given)
-        weights.append(w)
-        values.append(meas.e[given])
-        labels.append(np.full(len(given), "e", dtype=object))
-        keys.append("e")
+    # (rows, component k or -1 for a reading along u, label) of each kind measured, in order
+    kinds = [(np.flatnonzero(np.isfinite(measured[:, k])), k, col) for k, col in enumerate(MEASURED)]
+    kinds = [kind for kind in kinds + [(np.flatnonzero(np.isfinite(meas.e)), -1, "e")] if len(kind[0])]
+    rows = [given for given, _, _ in kinds]
+    keys = [col for _, _, col in kinds]
     row = np.concatenate(rows) if rows else np.zeros(0, dtype=int)
-    weight = np.concatenate(weights) if weights else np.zeros((0, 6))
-    value = np.concatenate(values) if values else np.zeros(0)
-    label = np.concatenate(labels) if labels else np.zeros(0, dtype=object)
+    value = (np.concatenate([measured[given, k] if k >= 0 else meas.e[given] for given, k, _ in kinds]) if kinds
+             else np.zeros(0))
+    weight = np.zeros((len(row), 6))  # filled in place: no per-kind copies of an (n_obs, 6) array
+    label = np.empty(len(row), dtype=object)  # one str object per kind, not one per observation
+    start = 0
+    for given, k, col in kinds:
+        if k >= 0:
+            weight[start:start + len(given), k] = 1.0
+        else:
+            weight[start:start + len(given), :3] = meas.u[given]
+        label[start:start + len(given)] = col
+        start += len(given)
     groups: list[NuisanceGroup] = []
     if resolved is not None:
         if not meas.registered and n:
