@@ -8,6 +8,10 @@ not this process's). With ``--baseline DIR`` (a checkout of the code before, e.g
 ``--baseline-rows`` rows (default 500,000: the dense baseline needs about 4 KB per row), and the printed outputs are
 compared line by line.
 
+OpenBLAS busy-waits badly when its threads compete for few cores (a fit of 2,000,000 rows took 93 s wall with two
+threads and 50 s with one on the shared machine); unless OPENBLAS_NUM_THREADS is already set, the children get one
+thread (set it yourself to compare).
+
 Run: python benchmarks/fit_big.py [--rows N] [--baseline DIR] [--baseline-rows M] [--repeat K]
 """
 
@@ -33,6 +37,7 @@ def simulate(rows: int, path: Path) -> None:
 def fit(data: Path, out: Path, code: Path | None) -> tuple[float, float, float, list[str]]:
     """(wall s, cpu s, peak RSS MB, printed lines but the last) of one ``machinedsl fit`` child process."""
     env = dict(os.environ)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     if code is not None:
         env["PYTHONPATH"] = str(code)
     with tempfile.NamedTemporaryFile("r", suffix=".time") as timing:
@@ -58,7 +63,8 @@ def main() -> None:
     parser.add_argument("--baseline-rows", type=int, default=500_000)
     parser.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args()
-    print(f"load average {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores", flush=True)
+    threads = os.environ.get("OPENBLAS_NUM_THREADS", "1")
+    print(f"load average {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores, OPENBLAS_NUM_THREADS={threads}", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         data = tmp / f"big{args.rows}.csv"

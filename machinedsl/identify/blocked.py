@@ -48,7 +48,7 @@ class RowBlocks:
 
     @classmethod
     def of(cls, obs: Observations, n_rows: int) -> RowBlocks:
-        order = np.argsort(obs.row, kind="stable")
+        order = np.argsort(obs.row, kind="stable").astype(np.int32 if obs.n < 2**31 else np.int64)
         edges = np.arange(0, n_rows + BLOCK_ROWS, BLOCK_ROWS)
         return cls(obs, n_rows, order, np.searchsorted(obs.row[order], edges), BLOCK_ROWS)
 
@@ -193,7 +193,7 @@ def blocked_design(obs: Observations, blocks: RowBlocks, first_order: FirstOrder
     free_idx = np.asarray(free, dtype=int)
     p = len(free_idx)
     group_of = np.full(obs.n, -1, dtype=np.int32)
-    position = np.zeros(obs.n, dtype=np.int64)
+    position = np.zeros(obs.n, dtype=np.int32 if obs.n < 2**31 else np.int64)
     for k, g in enumerate(obs.groups):
         group_of[g.index] = k
         position[g.index] = np.arange(len(g.index))

@@ -344,7 +344,7 @@ class Problem:
         return self.exact.error(part, values, nominal=nominal)
 
     def residual(self, x: np.ndarray, exact: bool = True) -> np.ndarray:
-        return self.obs.project(self.y - self.predict(x, exact))
+        return self.obs.project(self.y - self.predict(x, exact), copy=False)
 
 
 def _same_design(a: Observations, b: Observations) -> bool:
