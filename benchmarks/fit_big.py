@@ -12,7 +12,7 @@ OpenBLAS busy-waits badly when its threads compete for few cores (a fit of 2,000
 threads and 50 s with one on the shared machine); unless OPENBLAS_NUM_THREADS is already set, the children get one
 thread (set it yourself to compare).
 
-Run: python benchmarks/fit_big.py [--rows N] [--baseline DIR] [--baseline-rows M] [--repeat K]
+Run: python benchmarks/fit_big.py [--rows N (0: none)] [--baseline DIR] [--baseline-rows M] [--repeat K]
 """
 
 from __future__ import annotations
@@ -68,8 +68,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         data = tmp / f"big{args.rows}.csv"
-        simulate(args.rows, data)
-        for _ in range(args.repeat):
+        for _ in range(args.repeat if args.rows else 0):  # --rows 0: the comparison with the baseline only
+            if not data.exists():
+                simulate(args.rows, data)
             report("now", args.rows, *fit(data, tmp / "now.machine", None)[:3])
         if args.baseline is None:
             return
@@ -77,7 +78,7 @@ def main() -> None:
         simulate(args.baseline_rows, small)
         for _ in range(args.repeat):
             *now, now_lines = fit(small, tmp / "now.machine", None)
-            *base, base_lines = fit(args.baseline, tmp / "base.machine", args.baseline)
+            *base, base_lines = fit(small, tmp / "base.machine", args.baseline)
             report("now", args.baseline_rows, *now)
             report("baseline", args.baseline_rows, *base)
             print(f"ratio (baseline / now): wall {base[0] / now[0]:.2f}, cpu {base[1] / now[1]:.2f}, "

@@ -28,6 +28,9 @@ from machinedsl.measure.observations import Observations
 DESIGN_BUDGET = 256 * 2**20
 #: measurement rows per block (a block's design rows: about 6 × BLOCK_ROWS × n_free float64)
 BLOCK_ROWS = 32768
+#: rows per product when a Gram matrix is summed: few enough that OpenBLAS keeps each on one thread (its threads
+#: busy-wait on a shared machine: one (98304 × 39) product took 2.4 s with two threads under load, 7 ms with one)
+GRAM_ROWS = 256
 
 
 def over_budget(n_obs: int, n_free: int) -> bool:
@@ -68,6 +71,15 @@ class RowBlocks:
             if len(idx):
                 out[idx] = np.einsum("ij,ij->i", self.obs.weight[idx], errors(lo, hi)[local])
         return out
+
+
+def _gram(rows: np.ndarray) -> np.ndarray:
+    """rowsᵀ rows, summed over pieces of ``GRAM_ROWS`` rows."""
+    out = np.zeros((rows.shape[1], rows.shape[1]))
+    for lo in range(0, len(rows), GRAM_ROWS):
+        part = rows[lo:lo + GRAM_ROWS]
+        out += part.T @ part
+    return out
 
 
 def _slice(inputs: Mapping[str, np.ndarray], lo: int, hi: int) -> dict[str, np.ndarray]:
@@ -140,8 +152,7 @@ class BlockedDesign:
         """(W P⊥A)ᵀ (W P⊥A) for per-observation ``weights`` (a pass over the rows)."""
         gram = np.zeros((len(self.free), len(self.free)))
         for idx, rows in self._design_blocks():
-            rows = _projected(rows, idx, self) * weights[idx, None]
-            gram += rows.T @ rows
+            gram += _gram(_projected(rows, idx, self) * weights[idx, None])
         return gram
 
     def rows(self, index: np.ndarray) -> np.ndarray:
@@ -213,8 +224,7 @@ def blocked_design(obs: Observations, blocks: RowBlocks, first_order: FirstOrder
         rows = _projected(rows, idx, design)
         ng = noise_group[idx]
         for k in np.unique(ng):
-            sel = rows[ng == k]
-            grams[k] += sel.T @ sel
+            grams[k] += _gram(rows[ng == k])
     total = sum(grams) if grams else np.zeros((p, p))
     return BlockedDesign(blocks, first_order, inputs, free_idx, noise_group, group_of, position, tuple(offsets),
                          total, tuple(grams), np.sqrt(squares))

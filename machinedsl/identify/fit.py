@@ -12,6 +12,11 @@
    noise-free data are recovered exactly, not to first order.
 5. Covariance σ² (JᵀJ)⁻¹ from the final Jacobian, σ² = RSS / dof.
 
+A linear problem whose design would exceed ``blocked.DESIGN_BUDGET`` (``Problem.blocked``) takes the same steps with
+a :class:`~machinedsl.identify.blocked.BlockedDesign` in place of the array: its Gram matrices and products by blocks
+of rows, the predictions in blocks too (the same values; no n_obs × n_free array). ``diagnose``, ``plan`` and the
+report's figures still form the dense design.
+
 Units: values in the parameters' units (``Parameter.unit``), residuals µm (µrad for angles).
 """
 
