@@ -48,8 +48,11 @@ class Measurements:
     quaternion (normalised; Hamilton, w first) of the tool frame in the instrument's frame — a vector v given in the
     tool frame is R(q)·v in the instrument's frame — NaN where a row has none.
     ``sigma``: (n,) standard uncertainty of each row's readings in µm (NaN where the file gives none).
-    ``line``, ``run``, ``station``: ids as text ("" where the file has no such column: one station).
+    ``line``, ``run``, ``station``: ids as text ("" where the file has no such column: one station), object arrays
+    whose rows share one str per distinct id (8 bytes a row).
     ``file_lines``: the line in the file of each row (for messages).
+    A field the file leaves out (points, quaternions, sigma, station; u and e without a ``e`` column) is a
+    read-only view of one NaN (one "") broadcast to its shape, which costs no memory per row.
     ``instrument``: the body the instrument is fixed to (``# instrument: on BODY``; default the workpiece body);
     ``instrument_line``: the file line of that comment (0 if the file has none). ``registered``: the
     instrument's placement is known (``# registered: yes``): no offsets and no placement are fitted.
@@ -78,9 +81,9 @@ class Measurements:
         n = len(self.file_lines)
         for name, shape in (("points", (n, 3)), ("quaternions", (n, 4)), ("sigma", (n,))):
             if getattr(self, name) is None:
-                object.__setattr__(self, name, np.full(shape, np.nan))
+                object.__setattr__(self, name, not_given(shape))
         if self.station is None:
-            object.__setattr__(self, "station", np.full(n, "", dtype=object))
+            object.__setattr__(self, "station", no_ids(n))
 
     @property
     def n_rows(self) -> int:
@@ -115,6 +118,16 @@ class Measurements:
         and three per measured orientation."""
         points = np.isfinite(self.points[:, 0]).sum() + np.isfinite(self.quaternions[:, 0]).sum()
         return int(np.isfinite(self.values).sum() + np.isfinite(self.e).sum() + 3 * points)
+
+
+def not_given(shape: tuple[int, ...]) -> np.ndarray:
+    """NaN in every entry of ``shape``: a read-only view of one NaN (no memory per row)."""
+    return np.broadcast_to(np.float64(np.nan), shape)
+
+
+def no_ids(n: int) -> np.ndarray:
+    """``n`` empty ids: a read-only view of one "" (no memory per row)."""
+    return np.broadcast_to(np.array("", dtype=object), (n,))
 
 
 def read_measurements(path: str | Path, machine: Machine) -> Measurements:
@@ -250,16 +263,20 @@ def _check_names(columns: tuple[str, ...], machine: Machine, name: str, line: in
 
 def parse_measurements(data: bytes | str, machine: Machine, name: str = "<data>") -> Measurements:
     """Parse measurement CSV text or bytes (see module docstring); raises MachineDSLError on bad input."""
-    text = decode(data, name, "measurement file")
-    if not text.strip():
+    table = split_table(decode(data, name, "measurement file"), name)
+    del data  # the text lives on in the table while its cells are read and checked, and no longer
+    if not table.header and not table.comments:
         raise MachineDSLError(f"{name}: the file is empty — a measurement file needs a header line "
                               f"({', '.join(machine.axis_names)}, ex, ey, ez, ...) and data rows")
-    table = split_table(text, name)
     header = _read_comments(table, machine)
     _check_columns(table, machine)
-    if not table.lines:
+    if not table.n_rows:
         raise MachineDSLError(f"{name}:{table.header[0].line}: no data rows after the header")
-    return _measurements(_Cells.read(table), header, machine)
+    cells = _Cells.read(table)
+    del table
+    _check_rows(cells, machine)
+    cells = cells.placeless()  # the text (held by the cells' places) is let go before the arrays are built
+    return _measurements(cells, header, machine)
 
 
 def measurements_from_columns(columns, machine: Machine, name: str = "<columns>", units: str | None = None,
@@ -287,13 +304,13 @@ def measurements_from_columns(columns, machine: Machine, name: str = "<columns>"
     cells = _Cells.of_columns({n: columns[c] for n, c in zip(names, columns)}, name)
     if not len(cells.file_lines):
         raise MachineDSLError(f"{name}: no rows")
+    _check_rows(cells, machine)
     return _measurements(cells, header, machine)
 
 
 def _measurements(cells: _Cells, header: _Header, machine: Machine) -> Measurements:
-    """The checked, unit-converted rows of one file (or in-memory table)."""
+    """The unit-converted rows of one file (or in-memory table), once checked (:func:`_check_rows`)."""
     name = cells.name
-    _check_rows(cells, machine)
     units = header.units or Units(length=machine.units.length, angle=machine.units.angle)
     numeric, n = cells.numeric, len(cells.file_lines)
     inputs = _inputs(numeric, machine, units)
@@ -301,10 +318,10 @@ def _measurements(cells: _Cells, header: _Header, machine: Machine) -> Measureme
     for k, col in enumerate(MEASURED):
         if col in numeric:
             factor = float(units.error_to_um if k < 3 else units.tilt_to_urad)
-            values[:, k] = numeric[col] * factor
-    u = np.full((n, 3), np.nan)
-    e = np.full(n, np.nan)
+            values[:, k] = numeric[col] if factor == 1 else numeric[col] * factor
+    u, e = not_given((n, 3)), not_given((n,))
     if "e" in numeric:
+        u, e = np.full((n, 3), np.nan), np.full(n, np.nan)
         raw = np.stack([numeric["ux"], numeric["uy"], numeric["uz"]], axis=1)
         given = np.isfinite(numeric["e"])
         u[given] = raw[given] / np.linalg.norm(raw[given], axis=1)[:, None]
@@ -340,30 +357,37 @@ class _Cells:
         columns = table.columns
         numbers, words = read_columns(table, {k: c in OPTIONAL for k, c in enumerate(columns) if c not in LABELS},
                                       tuple(k for k, c in enumerate(columns) if c in LABELS))
-        labels = {c: np.full(table.n_rows, "", dtype=object) for c in LABELS}
+        labels = {c: no_ids(table.n_rows) for c in LABELS}
         labels.update({columns[k]: v for k, v in words.items()})
         return _Cells(table.name, columns, {columns[k]: v for k, v in numbers.items()}, labels,
-                      np.array(table.row_lines, dtype=int), lambda r, c: table.where(r, columns.index(c)))
+                      np.asarray(table.row_lines, dtype=int), lambda r, c: table.where(r, columns.index(c)))
 
     @staticmethod
     def of_columns(columns: dict, name: str) -> _Cells:
         """In-memory columns: numbers checked as a file's cells are (finite, at most ``HUGE``; NaN only where a
         cell may be empty), ids as text."""
         n = column_length(columns, name)
-        labels = {c: np.full(n, "", dtype=object) for c in LABELS}
+        labels = {c: no_ids(n) for c in LABELS}
         numeric: dict[str, np.ndarray] = {}
         for column, data in columns.items():
             if column in LABELS:
                 labels[column] = label_cells(data)
             else:
-                numeric[column] = column_numbers(data, n, name, column, column in OPTIONAL,
-                                                 f" — {column} must be given on every row as a finite number")
+                numeric[column] = np.array(column_numbers(data, n, name, column, column in OPTIONAL,
+                                                          f" — {column} must be given on every row as a finite "
+                                                          "number"))  # a copy: the caller's array stays theirs
         return _Cells(name, tuple(columns), numeric, labels, np.arange(1, n + 1),
                       lambda r, c: f"{name}: row {r + 1}, column {c}")
 
     def at(self, r: int, column: str) -> str:
         """``FILE:LINE:COL`` of row ``r``'s cell in ``column``."""
         return self.locate(r, column)
+
+    def placeless(self) -> _Cells:
+        """The same cells, which no longer say where they are in the file (a message names the file and the row):
+        once checked, they need not keep the file's text."""
+        name, lines = self.name, self.file_lines
+        return replace(self, locate=lambda r, c: f"{name}:{lines[r]}")
 
 
 #: columns whose cells may be empty (a component not measured on that row)
@@ -454,7 +478,8 @@ def _inputs(numeric: dict[str, np.ndarray], machine: Machine, units: Units) -> d
     length = _length_factor(units, machine)
     angle = float(FACTORS["angle"][units.angle] / FACTORS["angle"][machine.units.angle])
     for joint in machine.axes:
-        out[joint.axis] = numeric[joint.axis] * (length if joint.is_linear else angle)
+        factor = length if joint.is_linear else angle
+        out[joint.axis] = numeric[joint.axis] if factor == 1 else numeric[joint.axis] * factor
     for col, values in numeric.items():
         if col.startswith("dir_") or col == "t" or col in machine.param_values:
             out[col] = values
@@ -484,6 +509,16 @@ PLAUSIBLE_RMS = (1e-3, 1e5)
 SMALL_SPAN = 0.01
 
 
+def _rms(columns: list[np.ndarray]) -> float | None:
+    """The rms of the finite entries of ``columns`` (None if there is none), a column at a time (no copy of all)."""
+    squares, count = 0.0, 0
+    for column in columns:
+        given = column[np.isfinite(column)]
+        squares += float(np.dot(given, given))
+        count += len(given)
+    return float(np.sqrt(squares / count)) if count else None
+
+
 def unit_warnings(inputs: dict[str, np.ndarray], values: np.ndarray, e: np.ndarray, points: np.ndarray | None,
                   machine: Machine, name: str) -> list[str]:
     """Warnings (``FILE: ...``) for data in an implausible unit, said before any result: deviations whose rms is
@@ -491,12 +526,11 @@ def unit_warnings(inputs: dict[str, np.ndarray], values: np.ndarray, e: np.ndarr
     stay within ±2π on a machine whose angles are degrees; measured points spanning under 1 % of the linear axes'
     motion. Each rule looks at every moving axis together: one axis moving a little is normal, all of them is not."""
     out = []
-    for kind, unit, cells in (("position", "um", np.concatenate([values[:, :3].ravel(), e])),
-                              ("tilt", "urad", values[:, 3:].ravel())):
-        given = cells[np.isfinite(cells)]
-        if not len(given):
+    for kind, unit, columns in (("position", "um", [values[:, 0], values[:, 1], values[:, 2], e]),
+                                ("tilt", "urad", [values[:, 3], values[:, 4], values[:, 5]])):
+        rms = _rms(columns)
+        if rms is None:
             continue
-        rms = float(np.sqrt(np.mean(given**2)))
         if not PLAUSIBLE_RMS[0] <= rms <= PLAUSIBLE_RMS[1]:
             size = "small" if rms < PLAUSIBLE_RMS[0] else "large"
             out.append(f"{name}: the measured {kind} deviations have rms {rms:.3g} {unit}, implausibly {size} — "

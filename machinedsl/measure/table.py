@@ -47,20 +47,36 @@ class Cell:
     column: int
 
 
+#: the characters of the file read at a time (a block ends at a line end): bounds the memory of its lines and cells
+BLOCK_SIZE = 1 << 20
+
+
 @dataclass(frozen=True)
+class Block:
+    """A span ``start:stop`` of the file's text that ends at a line end (or the file's end), the number of its first
+    line and its data rows (indices of its lines)."""
+
+    start: int
+    stop: int
+    first_line: int
+    rows: range | tuple[int, ...]
+
+
+@dataclass(frozen=True, eq=False)
 class RawTable:
-    """A CSV split into its parts: the comment lines (line number, text), the located header cells, the data lines
-    (text) and the line number of each. Data lines are split into cells block by block (:func:`read_columns`),
-    and where a cell starts is worked out only for a message, so a large file costs neither an object per cell
-    nor all its cells at once."""
+    """A CSV split into its parts: the comment lines (line number, text), the located header cells, and the data
+    rows as blocks of the file's text (``source``: the checked bytes or text as given), with the line number of
+    each row. A block's lines are split into cells only when they are read (:func:`read_columns`) and where a cell
+    starts is worked out only for a message, so a large file costs neither an object per line or cell nor all its
+    cells at once: its text, and 8 bytes per row for the line numbers."""
 
     name: str
     comments: tuple[tuple[int, str], ...]
     header: tuple[Cell, ...]
-    lines: tuple[str, ...]
-    row_lines: tuple[int, ...] = ()
+    source: bytes | str = ""
+    blocks: tuple[Block, ...] = ()
     separator: str = ","
-    quoted: frozenset[int] = frozenset()
+    row_lines: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def decimal_comma(self) -> bool:
@@ -72,66 +88,153 @@ class RawTable:
 
     @property
     def n_rows(self) -> int:
-        return len(self.lines)
+        return len(self.row_lines)
 
     def at(self, cell: Cell) -> str:
         """``FILE:LINE:COL`` of a cell, the start of a message."""
         return f"{self.name}:{cell.line}:{cell.column}"
 
+    def line(self, r: int) -> str:
+        """The text of data row ``r`` (0-based)."""
+        counts = np.cumsum([0] + [len(b.rows) for b in self.blocks])
+        b = int(np.searchsorted(counts, r, side="right")) - 1
+        block = self.blocks[b]
+        return block_lines(self.source, block)[block.rows[r - int(counts[b])]]
+
     def cells(self, r: int) -> tuple[str, ...]:
-        """Data row ``r``'s cell texts (not stripped)."""
-        line = self.lines[r]
-        if '"' in line:
-            return tuple(c.text for c in _split_line(line, self.separator, self.name, self.row_lines[r]))
-        return tuple(line.split(self.separator))
+        """Data row ``r``'s cell texts (not stripped, unless quoted)."""
+        return _row_cells(self.line(r), self.separator, self.name, int(self.row_lines[r]))
 
     def cell(self, r: int, k: int) -> Cell:
         """Data row ``r``'s cell ``k`` (0-based), located."""
-        return _split_line(self.lines[r], self.separator, self.name, self.row_lines[r])[k]
+        return _split_line(self.line(r), self.separator, self.name, int(self.row_lines[r]))[k]
 
     def where(self, r: int, k: int) -> str:
         """``FILE:LINE:COL`` of data row ``r``'s cell ``k`` (0-based)."""
         return self.at(self.cell(r, k))
 
 
-def decode(data: bytes | str, name: str, what: str = "CSV file") -> str:
-    """The text of a CSV: UTF-8 decoded once (:func:`machinedsl.io.decode_text`), no NUL, line ends as ``\\n``."""
-    text = decode_text(data, name, what, nul=False) if isinstance(data, bytes) else data.lstrip("\ufeff")
-    if "\x00" in text:
-        decode_text(text.encode("utf-8"), name, what, nul=False)
-    return text.replace("\r\n", "\n").replace("\r", "\n")
+def decode(data: bytes | str, name: str, what: str = "CSV file") -> bytes | str:
+    """The text of a CSV, checked: bytes are UTF-8 (checked a block at a time; a bad byte is named by
+    :func:`machinedsl.io.decode_text`, by line and column) and kept as bytes, to be decoded a block at a time as
+    they are read; text loses a leading BOM. A NUL is refused. Line ends (CRLF, CR, LF) are read as they come."""
+    if isinstance(data, str):
+        text = data.lstrip("\ufeff")
+        if "\x00" in text:
+            decode_text(text.encode("utf-8"), name, what, nul=False)
+        return text
+    if b"\x00" in data or not (data.isascii() or _is_utf8(data)):
+        decode_text(data, name, what, nul=False)
+    return data
+
+
+def _is_utf8(data: bytes) -> bool:
+    """Whether ``data`` is UTF-8, decoded a block at a time (blocks end after an ASCII line end)."""
+    try:
+        for start, stop in _spans(data, 0):
+            data[start:stop].decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    return True
+
+
+def _spans(source: bytes | str, start: int):
+    """``(start, stop)`` of the blocks of ``source`` from ``start``: about :data:`BLOCK_SIZE` long, each ending just
+    after a line end (``\\n``, or a ``\\r`` not followed by ``\\n``) or at the end, so that no block splits a line,
+    a CRLF or a UTF-8 character."""
+    newline, cr = ("\n", "\r") if isinstance(source, str) else (b"\n", b"\r")
+    n = len(source)
+    while start < n:
+        size = BLOCK_SIZE
+        while True:
+            stop = min(start + size, n)
+            if stop == n:
+                break
+            cut = source.rfind(newline, start, stop)
+            if cut < 0:
+                cut = source.rfind(cr, start, stop - 1)
+            if cut >= 0:
+                stop = cut + 1
+                break
+            size *= 2
+        yield start, stop
+        start = stop
+
+
+def block_lines(source: bytes | str, block: Block) -> list[str]:
+    """The lines of ``block`` (decoded; CRLF and CR read as line ends)."""
+    return _text_lines(_block_text(source, block.start, block.stop))
+
+
+def _block_text(source: bytes | str, start: int, stop: int) -> str:
+    """``source[start:stop]`` as text, line ends as ``\\n``."""
+    piece = source[start:stop]
+    text = piece if isinstance(piece, str) else piece.decode("utf-8")
+    return text.replace("\r\n", "\n").replace("\r", "\n") if "\r" in text else text
+
+
+def _text_lines(text: str) -> list[str]:
+    """The lines of a block's text (which ends at a line end or the file's end)."""
+    lines = text.split("\n")
+    if text.endswith("\n"):
+        lines.pop()
+    return lines
 
 
 def read_raw(path: str | Path, what: str = "CSV file") -> RawTable:
-    """Read, decode and split the CSV at ``path``."""
+    """Read, check and split the CSV at ``path``."""
     return split_table(decode(read_bytes(path, what), str(path), what), str(path))
 
 
-def split_table(text: str, name: str) -> RawTable:
-    """Split decoded CSV text (see the module docstring); the header may be missing only if there is no data."""
+def split_table(source: bytes | str, name: str) -> RawTable:
+    """Split a checked CSV (see :func:`decode` and the module docstring), a block at a time; the header may be
+    missing only if there is no data."""
     comments: list[tuple[int, str]] = []
     header: tuple[Cell, ...] = ()
-    data: list[str] = []
-    lines: list[int] = []
-    quoted: list[int] = []
     separator = ","
-    for number, line_text in enumerate(text.split("\n"), start=1):
+    blocks: list[Block] = []
+    number = 1
+    start = 3 if isinstance(source, bytes) and source.startswith(b"\xef\xbb\xbf") else 0
+    for begin, stop in _spans(source, start):
+        text = _block_text(source, begin, stop)
+        lines = _text_lines(text)
+        rows, found, header, separator = _scan(text, lines, number, header, separator, name)
+        comments += found
+        blocks.append(Block(begin, stop, number, rows))
+        number += len(lines)
+    row_lines = [np.arange(b.first_line, b.first_line + len(b.rows)) if isinstance(b.rows, range)
+                 else b.first_line + np.array(b.rows, dtype=np.int64) for b in blocks if b.rows]
+    return RawTable(name, tuple(comments), header, source, tuple(b for b in blocks if b.rows), separator,
+                    np.concatenate(row_lines) if row_lines else np.zeros(0, dtype=np.int64))
+
+
+def _scan(text: str, lines: list[str], first: int, header: tuple[Cell, ...], separator: str, name: str
+          ) -> tuple[range | tuple[int, ...], list[tuple[int, str]], tuple[Cell, ...], str]:
+    """The data rows of a block (its ``text`` and ``lines``; first line number ``first``), its comments, and the header and
+    separator (found on the first line that is neither blank nor a comment). A quote not closed on its line is
+    refused here, in file order. A block of data rows only (the usual case) is checked without a loop per line."""
+    if header and "#" not in text and all(map(str.strip, lines)):
+        if '"' in text:
+            for i in (i for i, t in enumerate(lines) if '"' in t):
+                _split_line(lines[i], separator, name, first + i)
+        return range(len(lines)), [], header, separator
+    rows: list[int] = []
+    comments: list[tuple[int, str]] = []
+    for i, line_text in enumerate(lines):
         stripped = line_text.strip()
         if not stripped:
             continue
         if stripped[0] == "#":
-            comments.append((number, line_text))
+            comments.append((first + i, line_text))
             continue
         if not header:
-            separator = _separator(line_text, name, number)
-            header = _split_line(line_text, separator, name, number)
+            separator = _separator(line_text, name, first + i)
+            header = _split_line(line_text, separator, name, first + i)
             continue
         if '"' in line_text:
-            _split_line(line_text, separator, name, number)  # an unclosed quote is refused here, in file order
-            quoted.append(len(data))
-        data.append(line_text)
-        lines.append(number)
-    return RawTable(name, tuple(comments), header, tuple(data), tuple(lines), separator, frozenset(quoted))
+            _split_line(line_text, separator, name, first + i)
+        rows.append(i)
+    return tuple(rows), comments, header, separator
 
 
 def _separator(line_text: str, name: str, number: int) -> str:
@@ -188,98 +291,117 @@ def _split_line(line_text: str, separator: str, name: str, number: int) -> tuple
         i = end + 1
 
 
-def _cell_number(cell: Cell, table: RawTable, column: str) -> float:
-    """The cell as a float; not ASCII decimal, not finite or huge: a located MachineDSLError."""
+def _cell_number(cell: Cell, name: str, comma: bool, column: str) -> float:
+    """The cell as a float (``comma``: a decimal comma is read); not ASCII decimal, not finite or huge: a
+    located MachineDSLError."""
     text = cell.text
-    if table.decimal_comma and text.count(",") == 1 and "." not in text:
+    where = f"{name}:{cell.line}:{cell.column}"
+    if comma and text.count(",") == 1 and "." not in text:
         text = text.replace(",", ".")
     if not _NUMBER.fullmatch(text):
         if not text:
-            raise MachineDSLError(f"{table.at(cell)}: column {column}: empty cell — {column} must be given on every "
-                                  "row")
+            raise MachineDSLError(f"{where}: column {column}: empty cell — {column} must be given on every row")
         if text.lower() in _NOT_FINITE:
-            raise MachineDSLError(f"{table.at(cell)}: column {column}: {cell.text!r} is not a finite number (NaN "
-                                  "and inf are refused; leave a measured cell empty if it was not measured)")
-        raise MachineDSLError(f"{table.at(cell)}: column {column}: not a number: {cell.text!r}{_why(cell.text)}")
+            raise MachineDSLError(f"{where}: column {column}: {cell.text!r} is not a finite number (NaN and inf are "
+                                  "refused; leave a measured cell empty if it was not measured)")
+        raise MachineDSLError(f"{where}: column {column}: not a number: {cell.text!r}{_why(cell.text)}")
     value = float(text)
     if not np.isfinite(value) or abs(value) > HUGE:
-        raise MachineDSLError(f"{table.at(cell)}: column {column}: {cell.text!r} is implausibly large "
-                              f"(|value| > {HUGE:g})")
+        raise MachineDSLError(f"{where}: column {column}: {cell.text!r} is implausibly large (|value| > {HUGE:g})")
     return value
-
-
-#: data rows split at a time (bounds the memory of the cell texts)
-BLOCK = 8192
 
 
 def read_columns(table: RawTable, numeric: dict[int, bool], text: tuple[int, ...] = ()
                  ) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray]]:
     """The data columns: ``numeric`` maps a column index to whether an empty cell is allowed (NaN) there, ``text``
-    lists the indices of id columns (stripped text). Rows are split a block at a time; a short or long row, or a
-    bad number cell, is a located MachineDSLError."""
-    width = len(table.header)
-    parts: dict[int, list[np.ndarray]] = {k: [] for k in numeric}
-    words: dict[int, list[str]] = {k: [] for k in text}
-    for start in range(0, table.n_rows, BLOCK):
-        stop = min(start + BLOCK, table.n_rows)
-        flat = _flat_cells(table, start, stop)
+    lists the indices of id columns (stripped text; an object array whose rows share one str per distinct id).
+    Rows are split a block at a time into arrays made once; a short or long row, or a bad number cell, is a
+    located MachineDSLError."""
+    width, n = len(table.header), table.n_rows
+    numbers = {k: np.empty(n) for k in numeric}
+    codes = {k: np.empty(n, dtype=np.int32) for k in text}
+    ids: dict[int, dict[str, int]] = {k: {} for k in text}
+    row = 0
+    for block in table.blocks:
+        data = block_lines(table.source, block)
+        if len(data) != len(block.rows):
+            data = [data[i] for i in block.rows]
+        flat = _flat_cells(table, block, data)
+        stop = row + len(data)
         for k, empty in numeric.items():
-            parts[k].append(_numbers(flat[k::width], table, start, k, empty))
+            numbers[k][row:stop] = _numbers(flat[k::width], table, block, data, k, empty)
         for k in text:
-            words[k] += [w.strip() for w in flat[k::width]]
-    numbers = {k: np.concatenate(v) if v else np.zeros(0) for k, v in parts.items()}
-    return numbers, {k: np.array(v, dtype=object) for k, v in words.items()}
+            codes[k][row:stop] = _codes(flat[k::width], ids[k])
+        row = stop
+    return numbers, {k: _id_texts(ids[k], codes[k]) for k in text}
 
 
-def _flat_cells(table: RawTable, start: int, stop: int) -> list[str]:
-    """The cells of rows ``start`` to ``stop``, row after row, in one flat list (cell k of row r at
-    ``(r - start) * width + k``): one split of the block's text, no object per row. A short or long row is refused."""
+def _codes(cells: list[str], ids: dict[str, int]) -> np.ndarray:
+    """Each cell's number in ``ids`` (its distinct cell texts in order of appearance, added to as they come)."""
+    for cell in dict.fromkeys(cells):
+        ids.setdefault(cell, len(ids))
+    return np.fromiter(map(ids.__getitem__, cells), dtype=np.int32, count=len(cells))
+
+
+def _id_texts(ids: dict[str, int], codes: np.ndarray) -> np.ndarray:
+    """The stripped id of each row as an object array: one str per distinct id, shared by its rows."""
+    stripped = [c.strip() for c in ids]
+    distinct = {s: i for i, s in enumerate(dict.fromkeys(stripped))}
+    texts = np.empty(len(distinct), dtype=object)
+    texts[:] = list(distinct)
+    return texts[np.array([distinct[s] for s in stripped], dtype=np.int32)[codes]] if len(codes) else texts[:0]
+
+
+def _flat_cells(table: RawTable, block: Block, data: list[str]) -> list[str]:
+    """The cells of a block's data rows ``data``, row after row, in one flat list (cell k of row i at
+    ``i * width + k``): one split of the block's text, no object per row. A short or long row is refused."""
     width = len(table.header)
     separator = table.separator
-    block = table.lines[start:stop]
-    if not any(start <= r < stop for r in table.quoted) and \
-            set(map(str.count, block, repeat(separator, len(block)))) == {width - 1}:
-        return "\n".join(block).replace(separator, "\n").split("\n")
-    flat = []
-    for r in range(start, stop):
-        row = table.cells(r)
+    joined = "\n".join(data)
+    if '"' not in joined and set(map(str.count, data, repeat(separator, len(data)))) == {width - 1}:
+        return joined.replace(separator, "\n").split("\n")
+    flat: list[str] = []
+    for i, line_text in enumerate(data):
+        row = _row_cells(line_text, separator, table.name, block.first_line + block.rows[i])
         if len(row) != width:
             word = "short" if len(row) < width else "long"
-            raise MachineDSLError(f"{table.name}:{table.row_lines[r]}: {word} row: {len(row)} cells, the header has "
-                                  f"{width} ({', '.join(table.columns)})")
+            raise MachineDSLError(f"{table.name}:{block.first_line + block.rows[i]}: {word} row: {len(row)} cells, "
+                                  f"the header has {width} ({', '.join(table.columns)})")
         flat += row
     return flat
 
 
-def _numbers(cells: list[str], table: RawTable, start: int, k: int, empty: bool) -> np.ndarray:
-    """One column of a block of rows (from row ``start``) as floats. The column is checked as one text (only the
-    characters of ASCII decimal numbers) and converted by numpy, so a large file is read at C speed; a bad cell
-    is then found and refused with its place (:func:`_cell_number` says why)."""
-    column = table.columns[k]
+def _row_cells(line_text: str, separator: str, name: str, number: int) -> tuple[str, ...]:
+    """A data line's cell texts (not stripped, unless quoted)."""
+    if '"' in line_text:
+        return tuple(c.text for c in _split_line(line_text, separator, name, number))
+    return tuple(line_text.split(separator))
+
+
+def _numbers(cells: list[str], table: RawTable, block: Block, data: list[str], k: int, empty: bool) -> np.ndarray:
+    """Column ``k`` of a block's rows ``data`` as floats. The column is checked as one text (only the characters
+    of ASCII decimal numbers) and converted by numpy, so a large file is read at C speed; if that fails, each cell
+    is read alone (:func:`_cell_number`), so the first bad one is refused with its place and the reason."""
     joined = "\n".join(cells)
     if " " in joined or "\t" in joined:
         cells = [c.strip() for c in cells]
         joined = "\n".join(cells)
-    if table.decimal_comma:
+    if table.decimal_comma and "," in joined:
         joined = joined.replace(",", ".")
-    values = None
+        cells = joined.split("\n")
     if not _OTHER_CHARACTER.search(joined):
-        found = joined.split("\n")
         try:
-            values = np.array([p or "nan" for p in found] if empty else found, dtype=float)
+            values = np.array([p or "nan" for p in cells] if empty and not all(cells) else cells, dtype=float)
         except ValueError:
             values = None
-    if values is not None:
-        big = np.flatnonzero(np.abs(np.nan_to_num(values, nan=0.0)) > HUGE)
-        if not len(big):
+        if values is not None and not (np.abs(values) > HUGE).any():
             return values
-        bad = [int(big[0])]
-    else:
-        bad = range(len(cells))
-    for r in bad:
-        if not (empty and cells[r] == ""):
-            _cell_number(table.cell(start + r, k), table, column)
-    raise AssertionError("a cell failed the column's check but passes alone")  # pragma: no cover
+    column, comma = table.columns[k], table.decimal_comma
+    values = np.empty(len(data))
+    for i, line_text in enumerate(data):
+        cell = _split_line(line_text, table.separator, table.name, block.first_line + block.rows[i])[k]
+        values[i] = np.nan if empty and not cell.text else _cell_number(cell, table.name, comma, column)
+    return values
 
 
 def _why(text: str) -> str:
