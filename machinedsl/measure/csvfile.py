@@ -513,7 +513,8 @@ def _rms(columns: list[np.ndarray]) -> float | None:
     """The rms of the finite entries of ``columns`` (None if there is none), a column at a time (no copy of all)."""
     squares, count = 0.0, 0
     for column in columns:
-        given = column[np.isfinite(column)]
+        finite = np.isfinite(column)
+        given = column if finite.all() else column[finite]
         squares += float(np.dot(given, given))
         count += len(given)
     return float(np.sqrt(squares / count)) if count else None
