@@ -67,7 +67,8 @@ def _run(script: str, data: Path, tree: Path) -> tuple[float, float, float, floa
     """(wall s, CPU s, peak MB, resident after reading MB) of ``script`` on ``data``, importing from ``tree``."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     command = [sys.executable, "-c", script.replace("MEMORY", MEMORY), str(MACHINE), str(data)]
-    out = subprocess.run(command, capture_output=True, text=True, check=True, env=env).stdout.split()
+    # run in the tree: ``-c`` puts the working folder first on sys.path, before PYTHONPATH
+    out = subprocess.run(command, capture_output=True, text=True, check=True, env=env, cwd=tree).stdout.split()
     return float(out[0]), float(out[1]), float(out[2]), float(out[3])
 
 

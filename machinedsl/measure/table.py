@@ -15,6 +15,10 @@ Every CSV the tool reads (measurement files, point lists, ISO 230-2 runs, identi
   :data:`HUGE` in magnitude.
 
 Columns (COL) in messages are character columns, 1-based, where the cell starts.
+
+Memory: the text is read a block (about 1 MB, ending at a line end) at a time, each block's number columns
+checked and converted at once, so a file costs its bytes, 8 bytes a number cell, 8 bytes a row for its line and
+4 bytes an id cell while it is read; a cell is located (split out of its line again) only for a message.
 """
 
 from __future__ import annotations
@@ -100,10 +104,6 @@ class RawTable:
         b = int(np.searchsorted(counts, r, side="right")) - 1
         block = self.blocks[b]
         return block_lines(self.source, block)[block.rows[r - int(counts[b])]]
-
-    def cells(self, r: int) -> tuple[str, ...]:
-        """Data row ``r``'s cell texts (not stripped, unless quoted)."""
-        return _row_cells(self.line(r), self.separator, self.name, int(self.row_lines[r]))
 
     def cell(self, r: int, k: int) -> Cell:
         """Data row ``r``'s cell ``k`` (0-based), located."""
@@ -495,8 +495,12 @@ def column_length(columns, name: str) -> int:
 
 
 def label_cells(column) -> np.ndarray:
-    """An in-memory label column as text cells ("" for None or NaN)."""
-    return np.array(["" if v is None or v != v else str(v).strip() for v in column], dtype=object)
+    """An in-memory label column as text cells ("" for None or NaN), one str per distinct text, shared by its rows."""
+    shared: dict[str, str] = {}
+    texts = [shared.setdefault(t, t) for t in ("" if v is None or v != v else str(v).strip() for v in column)]
+    out = np.empty(len(texts), dtype=object)
+    out[:] = texts
+    return out
 
 
 def column_numbers(column, n: int, name: str, key: str, empty: bool, hint: str = "") -> np.ndarray:
