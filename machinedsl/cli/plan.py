@@ -23,10 +23,17 @@ aliased, and the fewest tests that tell them apart (whitened smallest singular v
 `machinedsl simulate TRUTH --poses NEXT.csv -o FILLED.csv`) and give the filled file to fit or
 diagnose beside the earlier ones.
 
+--gcode writes a program through the poses, each reached from its dir_<AXIS> after an overtravel of
+1 mm / 1 degree; a pose at (or within the overtravel of) the minimum of a range is planned with dir -1
+(arriving from inside, moving down), at the maximum with dir +1. `--poses NEXT.csv --gcode NEXT.ngc`
+writes the program for a planned file (an edited or earlier one) without planning; a pose whose approach
+would start outside its axis range is refused (FILE:LINE), never clamped.
+
 examples:
   machinedsl plan machines/trt_gear5.machine -o next.csv
   machinedsl plan model.machine ballbar.csv -o next.csv --gcode next.ngc --json
-  machinedsl plan model.machine --noise tracker-grid=10 --noise circle=1 --max-tests 4 -o next.csv"""
+  machinedsl plan model.machine --noise tracker-grid=10 --noise circle=1 --max-tests 4 -o next.csv
+  machinedsl plan machines/vmc3.machine --poses next.csv --gcode next.ngc"""
 
 
 def _noise(text: str) -> tuple[str, float]:
@@ -47,7 +54,9 @@ def register(sub) -> None:
                        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", metavar="FILE.machine")
     p.add_argument("data", metavar="DATA.csv", nargs="*", help="measurements so far (optional), one instrument each")
-    p.add_argument("-o", "--output", required=True, metavar="NEXT.csv", help="the planned poses, value cells empty")
+    p.add_argument("-o", "--output", metavar="NEXT.csv", help="the planned poses, value cells empty (required unless "
+                                                              "--poses)")
+    p.add_argument("--poses", metavar="NEXT.csv", help="do not plan: write --gcode for the poses of this planned file")
     p.add_argument("--max-tests", type=int, default=8, metavar="N", help="at most N tests (default 8)")
     p.add_argument("--noise", type=_noise, action="append", default=[], metavar="TEST=SIGMA",
                    help="σ of a kind of test (iso230-2, circle, diagonals, tracker-grid, r-test, random) or of one "
@@ -63,9 +72,36 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
+def _program_for_poses(args) -> int:
+    """``--poses NEXT.csv --gcode NEXT.ngc``: the program through a planned file's poses, refused (FILE:LINE) where
+    an approach would leave an axis range."""
+    from machinedsl import api
+    from machinedsl.measure.poses import read_poses
+    from machinedsl.measure.program import gcode_program
+
+    if not args.gcode or args.output or args.data:
+        raise MachineDSLError("plan --poses NEXT.csv takes --gcode NEXT.ngc and neither -o nor data files: it writes "
+                              "the program for poses already planned")
+    check_writable(args.gcode, args.force)
+    machine = api.load(args.file)
+    poses = read_poses(args.poses, machine)
+    text = gcode_program(machine, poses.inputs, args.feed, args.dwell, f"the poses of {args.poses}", poses.where)
+    atomic_write(args.gcode, text, args.force)
+    if args.json:
+        print(json.dumps({"poses": args.poses, "rows": poses.n_rows, "written": [args.gcode]}, indent=2))
+    else:
+        print(f"wrote {args.gcode} through the {poses.n_rows} poses of {args.poses}")
+    return 0
+
+
 def run(args) -> int:
     from machinedsl import api
 
+    if args.poses:
+        return _program_for_poses(args)
+    if not args.output:
+        raise MachineDSLError("plan needs -o NEXT.csv (or --poses NEXT.csv --gcode NEXT.ngc to write the program "
+                              "for poses already planned)")
     check_writable(args.output, args.force)
     if args.gcode:
         check_writable(args.gcode, args.force)
@@ -76,7 +112,7 @@ def run(args) -> int:
     result = api.plan(machine, data, args.max_tests, dict(args.noise), args.target, args.seed)
     if not result.tests:
         raise MachineDSLError("no standard test adds anything these data lack: nothing to plan")
-    gcode = result.gcode_text(args.feed, args.dwell) if args.gcode else None  # refused before anything is written
+    gcode = result.gcode_text(args.feed, args.dwell, args.output) if args.gcode else None  # refused before anything is written
     atomic_write(args.output, result.poses_text(), args.force)
     written = [args.output]
     if gcode is not None:

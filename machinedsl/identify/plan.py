@@ -106,14 +106,16 @@ class PlanResult:
 
         return poses_csv(self.planned, self.chosen, ", ".join(t.name for t in self.chosen))
 
-    def gcode_text(self, feed: float = 500.0, dwell: float = 2.0) -> str:
+    def gcode_text(self, feed: float = 500.0, dwell: float = 2.0, path: str = "NEXT.csv") -> str:
         """A G-code program through the poses (:mod:`machinedsl.measure.program`); ``feed`` length units/min,
-        ``dwell`` s."""
+        ``dwell`` s; a refusal names the row of ``path`` (the planned file as :meth:`poses_text` writes it)."""
         from machinedsl.measure.catalogue import joined_inputs
+        from machinedsl.measure.poses import FIRST_ROW_LINE
         from machinedsl.measure.program import gcode_program
 
+        where = [f"{path}:{FIRST_ROW_LINE + i}" for i in range(self.rows)]
         return gcode_program(self.planned, joined_inputs(self.planned, self.chosen), feed, dwell,
-                             f"{len(self.tests)} tests for {self.machine}")
+                             f"{len(self.tests)} tests for {self.machine}", where)
 
     @property
     def rows(self) -> int:

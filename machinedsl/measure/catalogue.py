@@ -32,6 +32,7 @@ import numpy as np
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.kinematics.exact import ExactModel
+from machinedsl.measure.approach import inside_directions, overtravel
 from machinedsl.measure.csvfile import Measurements
 from machinedsl.measure.simulate import (
     PlanOptions,
@@ -125,11 +126,23 @@ def _unit(d: np.ndarray) -> np.ndarray:
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
+def line_targets(machine: Machine, axis: str, rng: np.random.Generator) -> np.ndarray:
+    """The ISO 230-2 targets of ``axis``: irregular, with the end targets at least an approach overtravel inside the
+    range (ISO 230-2 practice: the overrun past an end target stays in the travel), so that both directions of the
+    bidirectional run are possible at every target. A stroke too short for that keeps the ends at 2 % of a step."""
+    lo, hi = _span(machine, axis)
+    targets = irregular_targets(lo, hi, LINE_TARGETS, rng)
+    margin = overtravel(machine, axis) if machine.axis(axis).range is not None else 0.0
+    if len(targets) > 2 and targets[1] - margin > lo + margin and targets[-2] + margin < hi - margin:
+        targets[0], targets[-1] = max(targets[0], lo + margin), min(targets[-1], hi - margin)
+    return targets
+
+
 def iso230_2_line(machine: Machine, exact: ExactModel, axis: str, held: Mapping[str, float],
                   rng: np.random.Generator) -> PlanRows:
-    """One bidirectional run of irregular targets along ``axis`` (the others at ``held``), read along the axis's
-    nominal direction of travel."""
-    targets = irregular_targets(*_span(machine, axis), LINE_TARGETS, rng)
+    """One bidirectional run of irregular targets along ``axis`` (:func:`line_targets`; the others at ``held``),
+    read along the axis's nominal direction of travel."""
+    targets = line_targets(machine, axis, rng)
     order = np.concatenate([targets, targets[::-1]])
     direction = np.concatenate([np.ones(len(targets)), -np.ones(len(targets))])
     n = len(order)
@@ -218,11 +231,17 @@ def _spheres(machine: Machine) -> list[np.ndarray]:
 
 
 def _component_rows(rows: PlanRows, machine: Machine) -> PlanRows:
-    """A plan's rows with approach directions for every axis (+1 where the plan gives none)."""
+    """A plan's rows with approach directions for every axis (+1 where the plan gives none), each one possible from
+    inside the axis range (:func:`~machinedsl.measure.approach.inside_directions`): a pose at, or within the
+    overtravel of, the minimum of a range arrives moving down onto it (dir −1), at the maximum moving up (dir +1) —
+    a tracker-grid or random pose, an axis held at an end, the first corner of a diagonal run, an R-test step at the
+    end of a rotary range. Where a test asks for both directions there (a bidirectional run), it keeps the possible
+    one. Axes without a range keep theirs."""
     n = len(rows.line)
     inputs = dict(rows.inputs)
     for a in machine.axis_names:
-        inputs.setdefault(f"dir_{a}", np.ones(n))
+        key = f"dir_{a}"
+        inputs[key] = inside_directions(machine, a, inputs[a], inputs.get(key, np.ones(n)))
     return PlanRows(inputs, rows.mask, rows.u, rows.line, rows.run, rows.directions)
 
 

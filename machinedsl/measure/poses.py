@@ -9,7 +9,7 @@ diagonal); a row without reads ``ex, ey, ez``. Once the value cells are filled i
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +31,10 @@ def _num(value: float) -> str:
 def header(machine: Machine) -> list[str]:
     axes = list(machine.axis_names)
     return axes + [f"dir_{a}" for a in axes] + ["run", "line", "sigma", "ex", "ey", "ez", "ux", "uy", "uz", "e"]
+
+
+#: the file line of a planned file's first row (two comment lines and the header come first)
+FIRST_ROW_LINE = 4
 
 
 def poses_csv(machine: Machine, tests: tuple[StandardTest, ...] | list[StandardTest], note: str = "") -> str:
@@ -56,8 +60,8 @@ def poses_csv(machine: Machine, tests: tuple[StandardTest, ...] | list[StandardT
 @dataclass(frozen=True)
 class Poses:
     """A planned measurement file read back: ``inputs`` (axes, ``dir_``), the unit vector of each row (NaN for rows
-    reading ex, ey, ez), line and run ids, σ per row (NaN where none is given), and the header and comments to write
-    the filled file with."""
+    reading ex, ey, ez), line and run ids, σ per row (NaN where none is given), the header and comments to write
+    the filled file with, and where each row is (``path``, its 1-based ``file_lines``)."""
 
     inputs: dict[str, np.ndarray]
     u: np.ndarray
@@ -66,10 +70,19 @@ class Poses:
     sigma: np.ndarray
     header: tuple[str, ...]
     comments: tuple[str, ...]
+    path: str = ""
+    file_lines: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
     def n_rows(self) -> int:
         return len(self.line)
+
+    @property
+    def where(self) -> tuple[str, ...]:
+        """``FILE:LINE`` of each row (``row N`` where the lines are not known)."""
+        if len(self.file_lines) != self.n_rows:
+            return tuple(f"{self.path or 'poses'}: row {i + 1}" for i in range(self.n_rows))
+        return tuple(f"{self.path}:{int(k)}" for k in self.file_lines)
 
 
 def read_poses(path: str | Path, machine: Machine) -> Poses:
@@ -100,4 +113,5 @@ def read_poses(path: str | Path, machine: Machine) -> Poses:
     sigma = table.columns.get("sigma", np.full(n, np.nan))
     line = table.labels.get("line", np.full(n, "", dtype=object))
     run = table.labels.get("run", np.full(n, "", dtype=object))
-    return Poses(inputs, u, line, run, sigma, table.header, table.comments)
+    return Poses(inputs, u, line, run, sigma, table.header, table.comments, str(path),
+                 np.asarray(table.file_lines, dtype=int))
