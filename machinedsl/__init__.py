@@ -27,6 +27,7 @@ from machinedsl.api import (
     models,
     plan,
     plans,
+    poses_gcode,
     read_measurements,
     report,
     sensitivity,
@@ -42,4 +43,4 @@ __version__ = "0.1.0"
 __all__ = ["Machine", "MachineDSLError", "MachineFileError", "__version__", "check", "compensate_gcode",
            "compensate_points", "demo", "derive", "diagnose", "evaluate", "export_urdf", "fit", "fmt", "gen",
            "identify_axis", "import_urdf", "iso230_2", "load", "load_machine", "models", "parse_machine", "plan", "plans",
-           "read_measurements", "report", "sensitivity", "simulate", "targets"]
+           "poses_gcode", "read_measurements", "report", "sensitivity", "simulate", "targets"]

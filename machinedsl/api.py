@@ -54,7 +54,7 @@ if TYPE_CHECKING:
 
 __all__ = ["check", "compensate_gcode", "compensate_points", "demo", "derive", "diagnose", "evaluate", "export_urdf",
            "fit", "fmt", "gen", "identify_axis", "import_urdf", "iso230_2", "load", "models", "plan", "plans",
-           "read_measurements", "report", "sensitivity", "simulate", "targets"]
+           "poses_gcode", "read_measurements", "report", "sensitivity", "simulate", "targets"]
 
 
 # --- inputs -------------------------------------------------------------------------------------------------------
@@ -289,6 +289,19 @@ def plan(machine: Machine | str | os.PathLike, data: Any = None, max_tests: int 
     machine = load(machine)
     meas = read_measurements(data, machine) if data is not None else []
     return plan_tests(machine, meas if isinstance(meas, list) else [meas], max_tests, dict(noise or {}), target, seed)
+
+
+def poses_gcode(machine: Machine | str | os.PathLike, poses: str | os.PathLike, feed: float = 500.0,
+                dwell: float = 2.0) -> str:
+    """The G-code program through the poses of a planned file (``machinedsl plan --poses NEXT.csv --gcode``), as
+    ``PlanResult.gcode_text`` writes it for a fresh plan: ``feed`` length units/min, ``dwell`` s. A pose whose
+    approach would start outside its axis range is refused with its ``FILE:LINE`` (never clamped)."""
+    from machinedsl.measure.poses import read_poses
+    from machinedsl.measure.program import gcode_program
+
+    machine = load(machine)
+    planned = read_poses(poses, machine)
+    return gcode_program(machine, planned.inputs, feed, dwell, f"the poses of {poses}", planned.where)
 
 
 # --- code and compensation ----------------------------------------------------------------------------------------

@@ -76,21 +76,17 @@ def _program_for_poses(args) -> int:
     """``--poses NEXT.csv --gcode NEXT.ngc``: the program through a planned file's poses, refused (FILE:LINE) where
     an approach would leave an axis range."""
     from machinedsl import api
-    from machinedsl.measure.poses import read_poses
-    from machinedsl.measure.program import gcode_program
 
     if not args.gcode or args.output or args.data:
         raise MachineDSLError("plan --poses NEXT.csv takes --gcode NEXT.ngc and neither -o nor data files: it writes "
                               "the program for poses already planned")
     check_writable(args.gcode, args.force)
-    machine = api.load(args.file)
-    poses = read_poses(args.poses, machine)
-    text = gcode_program(machine, poses.inputs, args.feed, args.dwell, f"the poses of {args.poses}", poses.where)
+    text = api.poses_gcode(args.file, args.poses, args.feed, args.dwell)
     atomic_write(args.gcode, text, args.force)
     if args.json:
-        print(json.dumps({"poses": args.poses, "rows": poses.n_rows, "written": [args.gcode]}, indent=2))
+        print(json.dumps({"poses": args.poses, "written": [args.gcode]}, indent=2))
     else:
-        print(f"wrote {args.gcode} through the {poses.n_rows} poses of {args.poses}")
+        print(f"wrote {args.gcode} through the poses of {args.poses}")
     return 0
 
 

@@ -17,6 +17,8 @@ with the same pieces as ``simulate``'s plans:
   test;
 - **random poses** (tracker, σ 5 µm): 100 poses of every axis over its range, four independent sets.
 
+Every pose's approach direction ``dir_<AXIS>`` is one the machine can take from inside its ranges
+(:mod:`machinedsl.measure.approach`: −1 at, or within the overtravel of, a range's minimum, +1 at its maximum).
 Readings along a direction u (lines, circles, diagonals) are rows with ``ux, uy, uz``; the others read ex, ey, ez.
 Each test is one measurement file of its own (its own offsets, its own noise). Units: the machine file's length and
 angle units for poses, µm for σ.
