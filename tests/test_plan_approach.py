@@ -148,6 +148,11 @@ def test_the_writer_refuses_instead_of_clamping():
     inputs["dir_X"] = np.array([1.0, 0.0])
     with pytest.raises(MachineDSLError, match=r"^pose 2: dir_X is 0"):
         gcode_program(machine, inputs, 500.0, 1.0)
+    inputs["dir_X"] = np.array([1.0, -1.0])
+    inputs["X"] = np.array([0.0, -400.5])
+    with pytest.raises(MachineDSLError, match=r"^pose 2: axis X at -400.5 mm is outside its range -400 .. 400"):
+        gcode_program(machine, inputs, 500.0, 1.0)
+    inputs["X"] = np.array([0.0, -400.0])
     # Z at its maximum (0) approached with +1 starts at -1: fine; with -1 it would start at +1
     inputs["dir_X"], inputs["dir_Z"] = np.array([1.0, -1.0]), np.array([1.0, -1.0])
     with pytest.raises(MachineDSLError, match=r"axis Z at 0 mm approached with dir_Z -1 would start at 1, outside"):

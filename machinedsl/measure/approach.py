@@ -35,7 +35,8 @@ def approach_start(machine: Machine, axis: str, target, direction) -> np.ndarray
 
 def outside_range(machine: Machine, axis: str, target, direction) -> np.ndarray:
     """True where the approach to ``target`` in ``direction`` would start outside the axis range (never for an axis
-    without a range). Positions within 1e-9 of the range's span of an end count as inside."""
+    without a range; ``direction`` 0: the target itself). Positions within 1e-9 of the range's span of an end count as
+    inside."""
     start = approach_start(machine, axis, target, direction)
     limits = machine.axis(axis).range
     if limits is None:

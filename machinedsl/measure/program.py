@@ -42,25 +42,30 @@ def _refusal(machine: Machine, axis: str, q: float, d: float, at: str, count: in
     """The one-line message for a pose of ``axis`` at ``q`` whose approach in ``d`` starts outside the range."""
     lo, hi = machine.axis(axis).range
     unit = machine.units.position_unit(machine.axis(axis).kind)
+    more = f" ({count} such poses in all)" if count > 1 else ""
+    if outside_range(machine, axis, q, 0.0):
+        return f"{at}: axis {axis} at {_g(q)} {unit} is outside its range {_g(lo)} .. {_g(hi)}; the program is not " \
+               f"written{more}"
     why = (f"from inside the range only dir_{axis} {-d:+g} reaches it (as plan writes it)"
            if not outside_range(machine, axis, q, -d) else
            f"the range is too short for an overtravel of {_g(overtravel(machine, axis))} either way")
-    more = f" ({count} such poses in all)" if count > 1 else ""
     return (f"{at}: axis {axis} at {_g(q)} {unit} approached with dir_{axis} {d:+g} would start at "
             f"{_g(float(approach_start(machine, axis, q, d)))}, outside its range {_g(lo)} .. {_g(hi)} — {why}; "
             f"the program is not written{more}")
 
 
 def check_approaches(machine: Machine, inputs: dict[str, np.ndarray], where: Sequence[str] | None = None) -> None:
-    """Refuse the first pose whose ``dir_<AXIS>`` is not ±1 or whose approach would start outside its axis range
-    (:mod:`machinedsl.measure.approach`). ``where``: each row's location (``FILE:LINE``); ``pose N`` without it."""
+    """Refuse the first pose whose ``dir_<AXIS>`` is not ±1, whose target lies outside its axis range or whose
+    approach would start outside it (:mod:`machinedsl.measure.approach`). ``where``: each row's location
+    (``FILE:LINE``); ``pose N`` without it."""
     n = len(inputs[machine.axis_names[0]])
     odd, out = np.zeros(n, dtype=bool), {}
     for a in machine.axis_names:
         d = _directions(machine, inputs, a, n)
         sign = (d == 1) | (d == -1)
         odd |= ~sign
-        out[a] = outside_range(machine, a, np.asarray(inputs[a], dtype=float), np.where(sign, d, 1.0))
+        q = np.asarray(inputs[a], dtype=float)
+        out[a] = outside_range(machine, a, q, np.where(sign, d, 1.0)) | outside_range(machine, a, q, 0.0)
     bad = odd | np.any(list(out.values()), axis=0)
     if not bad.any():
         return
