@@ -4,7 +4,8 @@ The blocked path (``identify.blocked``) is forced on small problems (``DESIGN_BU
 and compared with the dense one on the same data, for the first-order and the exact fit: values, standard errors,
 rms, σ, each file's noise, the placements and the written file, to 1e-9 relative. Data from tests/reference.py:
 the several-files problem (vmc3's geometry: tracker grid, laser lines with their offsets, ballbar readings along u,
-each with its own noise) and a tracker in an instrument frame (one placement per station) with laser lines.
+each with its own noise), a tracker in an instrument frame (one placement per station) with laser lines, and a
+tracker grid whose rows give their own σ (weights that vary within a group) with laser lines.
 """
 
 from __future__ import annotations
@@ -41,10 +42,23 @@ def _stations(rng) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _given_sigma(rng) -> str:
+    """A tracker grid whose rows give their own σ (3 or 7 µm, so the weights vary within its offsets' groups)."""
+    poses = [{"X": x, "Y": y, "Z": z} for x in np.linspace(-400, 400, 5) for y in np.linspace(-250, 250, 5)
+             for z in np.linspace(-350, 0, 4)]
+    sigma = np.where(np.arange(len(poses)) % 2, 3.0, 7.0)
+    e = ref.errors_at(ref.vmc3(), poses, ERRORS)[:, :3] + rng.normal(0, 1, (len(poses), 3)) * sigma[:, None]
+    lines = ["X,Y,Z,sigma,ex,ey,ez"]
+    for q, s, v in zip(poses, sigma, e):
+        lines.append(",".join(repr(float(c)) for c in [q["X"], q["Y"], q["Z"], s, *v]))
+    return "\n".join(lines) + "\n"
+
+
 def _files(machine, case: str):
     rng = np.random.default_rng(11)
     makers = {"offsets": (("tracker", _tracker), ("laser", _laser), ("ballbar", _ballbar)),
-              "stations": (("stations", _stations), ("laser", _laser))}[case]
+              "stations": (("stations", _stations), ("laser", _laser)),
+              "given sigma": (("tracker", _given_sigma), ("laser", _laser))}[case]
     return [parse_measurements(make(rng), machine, f"{name}.csv") for name, make in makers]
 
 
@@ -71,7 +85,7 @@ def _same_text(a: str, b: str):
 
 
 @pytest.mark.parametrize("exact", [False, True])
-@pytest.mark.parametrize("case", ["offsets", "stations"])
+@pytest.mark.parametrize("case", ["offsets", "stations", "given sigma"])
 def test_blocked_design_gives_the_dense_fit(case, exact, monkeypatch):
     machine = parse_machine(MODEL, "m3.machine")
     files = _files(machine, case)

@@ -152,7 +152,8 @@ class BlockedDesign:
         """(W P⊥A)ᵀ (W P⊥A) for per-observation ``weights`` (a pass over the rows)."""
         gram = np.zeros((len(self.free), len(self.free)))
         for idx, rows in self._design_blocks():
-            gram += _gram(_projected(rows, idx, self) * weights[idx, None])
+            rows = _projected(rows, idx, self.obs, self.group_of, self.position, self.offsets)
+            gram += _gram(rows * weights[idx, None])
         return gram
 
     def rows(self, index: np.ndarray) -> np.ndarray:
@@ -187,14 +188,15 @@ def design_blocks(blocks: RowBlocks, first_order: FirstOrderModel, inputs: Mappi
         yield idx, columns[:, term] * basis[local]
 
 
-def _projected(rows: np.ndarray, idx: np.ndarray, design) -> np.ndarray:
-    """Design rows a_i − b_i M_g of observations ``idx`` (their nuisance group's part removed)."""
+def _projected(rows: np.ndarray, idx: np.ndarray, obs: Observations, group_of: np.ndarray, position: np.ndarray,
+               offsets: tuple[np.ndarray, ...] | list[np.ndarray]) -> np.ndarray:
+    """Design rows a_i − b_i M_g of observations ``idx`` (their nuisance group's part removed; ``group_of``,
+    ``position``: each observation's group and place in it, ``offsets``: M_g = B_gᵀ A_g)."""
     out = rows.copy()
-    gid = design.group_of[idx]
-    groups = design.obs.groups
+    gid = group_of[idx]
     for g in np.unique(gid[gid >= 0]):
         sel = np.flatnonzero(gid == g)
-        out[sel] -= np.einsum("ik,kj->ij", groups[g].basis[design.position[idx[sel]]], design.offsets[g])
+        out[sel] -= np.einsum("ik,kj->ij", obs.groups[g].basis[position[idx[sel]]], offsets[g])
     return out
 
 
@@ -218,10 +220,8 @@ def blocked_design(obs: Observations, blocks: RowBlocks, first_order: FirstOrder
             offsets[g] += np.einsum("ik,ij->kj", obs.groups[g].basis[position[idx[sel]]], rows[sel])
     n_groups = int(noise_group.max()) + 1 if len(noise_group) else 0
     grams = [np.zeros((p, p)) for _ in range(n_groups)]
-    design = BlockedDesign(blocks, first_order, inputs, free_idx, noise_group, group_of, position, tuple(offsets),
-                           np.zeros((p, p)), (), np.sqrt(squares))
     for idx, rows in design_blocks(blocks, first_order, inputs, free_idx):
-        rows = _projected(rows, idx, design)
+        rows = _projected(rows, idx, obs, group_of, position, offsets)
         ng = noise_group[idx]
         for k in np.unique(ng):
             grams[k] += _gram(rows[ng == k])
