@@ -6,7 +6,9 @@ and piecewise models print; nothing is done to printed text afterwards.
 - ``CPrinter`` (C99CodePrinter): numbers as shortest round-trip literals (``F`` suffix and ``sinf`` with
   ``float32``), small integer powers as products, Piecewise as one-line ``?:``, π as a literal (C99 has no
   ``M_PI``).
-- ``NumpyPrinter`` (NumPyPrinter): the same numbers, vectorised Piecewise (numpy.select).
+- ``NumpyPrinter`` (NumPyPrinter): the same numbers, vectorised Piecewise (numpy.select); terms and factors in
+  sympy's order, found without most of sympy's sort keys (``SympyOrder``: the splines' piecewise cubics of
+  ``--runtime-params`` printed in half the time).
 - ``NgcPrinter`` (StrPrinter): rs274ngc expressions ``[a + b]``, ``NAME[x]`` calls of the functions the
   target gives it (its language's table), fixed-point numbers (the interpreter reads no exponents), ``#<name>``
   parameters.
@@ -24,12 +26,14 @@ from types import MappingProxyType
 
 import sympy as sp
 from sympy.codegen.ast import float32, real
+from sympy.core.mul import _keep_coeff
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.precedence import PRECEDENCE, precedence
 from sympy.printing.str import StrPrinter
 
 from machinedsl.targets.lowering import cosd, sind
+from machinedsl.targets.ordering import ordered_factors, ordered_terms
 
 MAX_PRODUCT_POWER = 6  # x**n for n up to this prints as a product
 CodePrinterLike = C99CodePrinter | NumPyPrinter
@@ -133,7 +137,53 @@ for _name in [n for n, v in vars(C99CodePrinter).items() if v is C99CodePrinter.
     setattr(CPrinter, _name, CPrinter._print_math_func)
 
 
-class NumpyPrinter(NumPyPrinter):
+class SympyOrder:
+    """Mixin for a sympy code printer: terms and factors in sympy's own order, found by
+    ``machinedsl.targets.ordering`` (class keys first, full sort keys only where they decide; the same text)."""
+
+    def _as_ordered_terms(self, expr, order=None):
+        if (order or self.order) is None:
+            return ordered_terms(expr)
+        return super()._as_ordered_terms(expr, order=order)
+
+    def _print_Mul(self, expr):
+        """sympy's ``CodePrinter._print_Mul`` (1.14), with the factors ordered by ``ordered_factors``."""
+        prec = precedence(expr)
+        c, e = expr.as_coeff_Mul()
+        sign = ""
+        if c < 0:
+            expr, sign = _keep_coeff(-c, e), "-"
+        a: list = []  # numerator
+        b: list = []  # denominator
+        pow_paren = []  # powers with exponent -1 of a product
+        args = ordered_factors(expr) if self.order not in ("old", "none") else sp.Mul.make_args(expr)
+        for item in args:
+            if item.is_commutative and item.is_Pow and item.exp.is_Rational and item.exp.is_negative:
+                if item.exp != -1:
+                    b.append(sp.Pow(item.base, -item.exp, evaluate=False))
+                else:
+                    if len(item.args[0].args) != 1 and isinstance(item.base, sp.Mul):  # sympy issue 14160
+                        pow_paren.append(item)
+                    b.append(sp.Pow(item.base, -item.exp))
+            else:
+                a.append(item)
+        a = a or [sp.S.One]
+        if len(a) == 1 and sign == "-":  # unary minus binds between products and powers
+            a_str = [self.parenthesize(a[0], 0.5 * (PRECEDENCE["Pow"] + PRECEDENCE["Mul"]))]
+        else:
+            a_str = [self.parenthesize(x, prec) for x in a]
+        b_str = [self.parenthesize(x, prec) for x in b]
+        for item in pow_paren:
+            if item.base in b:
+                b_str[b.index(item.base)] = f"({b_str[b.index(item.base)]})"
+        if not b:
+            return sign + "*".join(a_str)
+        if len(b) == 1:
+            return sign + "*".join(a_str) + "/" + b_str[0]
+        return sign + "*".join(a_str) + "/(" + "*".join(b_str) + ")"
+
+
+class NumpyPrinter(SympyOrder, NumPyPrinter):
     """numpy for the python target; ``names`` maps symbol names to Python expressions."""
 
     def __init__(self, names: Mapping[str, str] | None = None):
