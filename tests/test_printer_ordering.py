@@ -1,6 +1,7 @@
 """machinedsl.targets.ordering gives sympy's own order of terms and factors, and the numpy printer that uses it
-prints the same text as sympy's printer: on hand-made sums whose order hangs on each rule, and on every statement
-the python target prints for the shipped machines (with and without runtime parameters)."""
+(and looks up subexpressions it printed before) prints the same text as sympy's printer: on hand-made sums whose
+order hangs on each rule, and on every statement the python target prints for the shipped machines (with and
+without runtime parameters)."""
 
 from __future__ import annotations
 
@@ -60,7 +61,11 @@ def test_ordered_terms_finds_the_order_the_class_keys_leave_open():
 
 
 class SympysNumpyPrinter(NumpyPrinter):
-    """The numpy printer with sympy's own ordering of terms and factors (the reference)."""
+    """The numpy printer with sympy's own ordering of terms and factors, every subexpression printed anew (the
+    reference)."""
+
+    def _print(self, expr, **kwargs):
+        return NumPyPrinter._print(self, expr, **kwargs)
 
     def _as_ordered_terms(self, expr, order=None):
         return NumPyPrinter._as_ordered_terms(self, expr, order=order)

@@ -189,6 +189,21 @@ class NumpyPrinter(SympyOrder, NumPyPrinter):
     def __init__(self, names: Mapping[str, str] | None = None):
         super().__init__(settings={"fully_qualified_modules": True})
         self.names = dict(names or {})
+        self._printed: dict[sp.Basic, str] = {}
+
+    def doprint(self, expr, assign_to=None):
+        self._printed = {}  # subexpressions of this statement only
+        return super().doprint(expr, assign_to=assign_to)
+
+    def _print(self, expr, **kwargs):
+        """A compound subexpression printed before in the statement (a spline's ``(X + 300)**3``, in every one of
+        its cubics) is looked up: printing depends on nothing but the expression (sympy's ``==`` is structural)."""
+        if kwargs or not isinstance(expr, sp.Basic) or expr.is_Atom:
+            return super()._print(expr, **kwargs)
+        text = self._printed.get(expr)
+        if text is None:
+            text = self._printed[expr] = super()._print(expr)
+        return text
 
     def _print_Symbol(self, expr):
         return self.names.get(expr.name, expr.name)
