@@ -31,7 +31,7 @@ class Printed:
 
 def reads(function: IRFunction, names: tuple[str, ...]) -> tuple[str, ...]:
     """The names among ``names`` (inputs, runtime parameters) the function reads, in their order."""
-    used = {s.name for st in function.statements for s in st.expr.free_symbols}
+    used = {name for st in function.statements for name in st.names_read}
     return tuple(n for n in names if n in used)
 
 

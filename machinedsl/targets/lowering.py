@@ -32,6 +32,7 @@ from __future__ import annotations
 import heapq
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import sympy as sp
 
@@ -80,6 +81,12 @@ class Statement:
 
     name: str
     expr: sp.Expr
+
+    @cached_property
+    def names_read(self) -> frozenset[str]:
+        """The names of the symbols the right-hand side reads (found once: sympy walks the whole tree for
+        ``free_symbols`` every time, and a spline's statement has thousands of nodes)."""
+        return frozenset(s.name for s in self.expr.free_symbols)
 
 
 @dataclass(frozen=True)
@@ -316,7 +323,7 @@ def _prepare(expr: sp.Expr, degrees: bool) -> sp.Expr:
 def _ordered(statements: Sequence[Statement]) -> tuple[Statement, ...]:
     """Statements in an order where each reads only inputs and earlier statements (stable: earliest first)."""
     defined = {s.name for s in statements}
-    needs = {i: {x.name for x in s.expr.free_symbols} & defined for i, s in enumerate(statements)}
+    needs = {i: s.names_read & defined for i, s in enumerate(statements)}
     done: set[str] = set()
     out: list[Statement] = []
     ready = [i for i in range(len(statements)) if not needs[i]]
@@ -336,12 +343,14 @@ def _ordered(statements: Sequence[Statement]) -> tuple[Statement, ...]:
 
 
 def lower_function(name: str, outputs: Mapping[str, sp.Expr], inputs: Sequence[str], degrees: bool = False,
-                   stages: Mapping[str, sp.Expr] | None = None, whole: Sequence[str] = ()) -> IRFunction:
+                   stages: Mapping[str, sp.Expr] | None = None, whole: Sequence[str] = (),
+                   memo: dict[sp.Basic, int] | None = None) -> IRFunction:
     """Flatten, convert numbers, one CSE over all outputs (and stage values) together -> IRFunction.
 
     ``stages`` are named intermediate values the outputs may read as symbols; they become temporaries. The
     stages named in ``whole`` stay out of the CSE (statements as they are). Temporaries of the CSE are named
-    _t0, _t1, ...; everything is deterministic (canonical CSE order, stable topological order).
+    _t0, _t1, ...; everything is deterministic (canonical CSE order, stable topological order). ``memo``: operation
+    counts by node, shared between the functions of one machine (``operation_count``).
     """
     stages = dict(stages or {})
     kept = [Statement(n, _prepare(e, degrees)) for n, e in stages.items() if n in whole]
@@ -352,22 +361,23 @@ def lower_function(name: str, outputs: Mapping[str, sp.Expr], inputs: Sequence[s
     staged = kept + [Statement(n, e) for n, e in zip(stages, reduced[:k])]
     temporaries = _ordered(staged + [Statement(str(s), e) for s, e in replacements])
     outs = tuple(Statement(n, e) for n, e in zip(outputs, reduced[k:]))
-    return _function(name, inputs, _needed(temporaries, outs), outs)
+    return _function(name, inputs, _needed(temporaries, outs), outs, memo)
 
 
-def _function(name: str, inputs: Sequence[str], temporaries: Sequence[Statement], outputs: Sequence[Statement]) -> IRFunction:
-    operations = operation_count(s.expr for s in tuple(temporaries) + tuple(outputs))
+def _function(name: str, inputs: Sequence[str], temporaries: Sequence[Statement], outputs: Sequence[Statement],
+              memo: dict[sp.Basic, int] | None = None) -> IRFunction:
+    operations = operation_count((s.expr for s in tuple(temporaries) + tuple(outputs)), memo)
     return IRFunction(name, tuple(inputs), tuple(temporaries), tuple(outputs), operations)
 
 
 def _needed(temporaries: Sequence[Statement], outputs: Sequence[Statement]) -> tuple[Statement, ...]:
     """The temporaries some output reads, directly or through other temporaries (no unused variables)."""
-    wanted = {s.name for o in outputs for s in o.expr.free_symbols}
+    wanted = {name for o in outputs for name in o.names_read}
     keep = []
     for st in reversed(temporaries):
         if st.name in wanted:
             keep.append(st)
-            wanted |= {s.name for s in st.expr.free_symbols}
+            wanted |= st.names_read
     return tuple(reversed(keep))
 
 
@@ -459,12 +469,13 @@ def lower(machine: Machine, options: CodeOptions, degrees: bool = False, functio
     # splines with runtime parameters are piecewise cubics in symbols: the CSE spends seconds on them and gains
     # little (their branches share nothing with the rest), so their terms' values are written whole
     whole = [n for n, e in {**exprs.values, **exprs.stages}.items() if runtime and e.has(sp.Piecewise)]
+    memo: dict[sp.Basic, int] = {}  # error() and compensate() share the terms' values
     error = lower_function("error", dict(zip(COMPONENT_NAMES, exprs.error)), inputs, degrees, stages=exprs.values,
-                           whole=whole)
+                           whole=whole, memo=memo)
     position = dict(zip(("nominal_x", "nominal_y", "nominal_z"), exprs.nominal))
-    nominal = lower_function("nominal_position", position, machine.inputs, degrees)
+    nominal = lower_function("nominal_position", position, machine.inputs, degrees, memo=memo)
     compensate = lower_function("compensate", dict(zip([f"cmd_{a}" for a in machine.axis_names], exprs.command)), inputs, degrees,
-                                stages=exprs.stages, whole=whole)
+                                stages=exprs.stages, whole=whole, memo=memo)
     return Lowered(machine, tuple(machine.inputs), input_defaults(machine), runtime, defaults,
                    error, nominal, compensate, exprs.plan)
 

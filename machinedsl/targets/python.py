@@ -20,9 +20,9 @@ def released(function: IRFunction) -> list[list[str]]:
     temporaries = {st.name for st in function.temporaries}
     last: dict[str, int] = {}
     for i, st in enumerate(function.statements):
-        for symbol in st.expr.free_symbols:
-            if symbol.name in temporaries:
-                last[symbol.name] = i
+        for name in st.names_read:
+            if name in temporaries:
+                last[name] = i
     out: list[list[str]] = [[] for _ in function.statements]
     for name, i in last.items():
         out[i].append(name)
