@@ -8,11 +8,12 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 from conftest import MACHINES, SHIPPED
+from sympy.core.mul import _keep_coeff
 from sympy.printing.numpy import NumPyPrinter
 
 from machinedsl.language import load_machine
 from machinedsl.targets import available_targets
-from machinedsl.targets.ordering import ordered_factors, ordered_terms
+from machinedsl.targets.ordering import negated_factors, ordered_factors, ordered_terms
 from machinedsl.targets.printers import NumpyPrinter
 
 x, y, z = sp.symbols("x y z", real=True)
@@ -58,6 +59,17 @@ def test_ordered_terms_finds_the_order_the_class_keys_leave_open():
     first, second = x + 1, x + 2
     for expr in (first * y + second, second * y + first, first**2 + second * first + second**2):
         assert ordered_terms(expr) == expr.as_ordered_terms()
+
+
+NEGATED = [x, (X + 300) ** 3, (X - 50) ** 2, sp.sin(A), sp.sqrt(x), sp.exp(x), 2**x, 1 / (x + 1), x * y, x + 1,
+           sp.Piecewise((x, x < 0), (y, True)), sp.sqrt(2)]
+
+
+@pytest.mark.parametrize("rest", NEGATED, ids=str)
+@pytest.mark.parametrize("coeff", [sp.Float("-2.5e-6"), sp.Float(-1.0), sp.Integer(-3), sp.Rational(-1, 2)], ids=str)
+def test_negated_factors_are_those_of_the_positive_product(coeff, rest):
+    assert negated_factors(coeff, rest) == ordered_factors(_keep_coeff(-coeff, rest))
+    assert negated_factors(coeff, rest) == _keep_coeff(-coeff, rest).as_ordered_factors()
 
 
 class SympysNumpyPrinter(NumpyPrinter):

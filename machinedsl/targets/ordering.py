@@ -17,6 +17,7 @@ from itertools import groupby
 
 import sympy as sp
 from sympy.core.exprtools import decompose_power
+from sympy.core.mul import _keep_coeff
 from sympy.core.sorting import default_sort_key
 
 
@@ -48,6 +49,20 @@ def ordered_factors(expr: sp.Expr) -> list[sp.Expr]:
         return [expr]
     commuting, others = expr.args_cnc()
     return sorted_by_sort_key(commuting) + others
+
+
+def _single(factor: sp.Expr) -> bool:
+    """A factor a float multiplies without changing it: a symbol, a function, a power of something not a number."""
+    return bool(factor.is_Symbol or factor.is_Function or (factor.is_Pow and not factor.base.is_Number))
+
+
+def negated_factors(coeff: sp.Expr, rest: sp.Expr) -> list[sp.Expr]:
+    """``ordered_factors(_keep_coeff(-coeff, rest))``: the factors a code printer writes after the minus sign of
+    ``coeff * rest`` (``coeff < 0``). A negative float times one plain factor (every term of a spline's cubic) is
+    ``[-coeff, rest]`` in sort-key order, without building the product and its assumptions."""
+    if coeff.is_Float and _single(rest):
+        return sorted_by_sort_key([-coeff, rest])
+    return ordered_factors(_keep_coeff(-coeff, rest))
 
 
 def _monomial(term: sp.Expr) -> dict[sp.Expr, int] | None:
@@ -115,4 +130,4 @@ def ordered_terms(expr: sp.Expr) -> list[sp.Expr]:
     return [terms[i] for i in _lex_order(monomials, buckets, list(range(len(terms))), 0)]
 
 
-__all__ = ["head_key", "ordered_factors", "ordered_terms", "sorted_by_sort_key"]
+__all__ = ["head_key", "negated_factors", "ordered_factors", "ordered_terms", "sorted_by_sort_key"]

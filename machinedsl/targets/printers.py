@@ -33,7 +33,7 @@ from sympy.printing.precedence import PRECEDENCE, precedence
 from sympy.printing.str import StrPrinter
 
 from machinedsl.targets.lowering import cosd, sind
-from machinedsl.targets.ordering import ordered_factors, ordered_terms
+from machinedsl.targets.ordering import negated_factors, ordered_factors, ordered_terms
 
 MAX_PRODUCT_POWER = 6  # x**n for n up to this prints as a product
 CodePrinterLike = C99CodePrinter | NumPyPrinter
@@ -150,13 +150,14 @@ class SympyOrder:
         """sympy's ``CodePrinter._print_Mul`` (1.14), with the factors ordered by ``ordered_factors``."""
         prec = precedence(expr)
         c, e = expr.as_coeff_Mul()
-        sign = ""
-        if c < 0:
-            expr, sign = _keep_coeff(-c, e), "-"
+        sign = "-" if c < 0 else ""
+        if self.order in ("old", "none"):
+            args = sp.Mul.make_args(_keep_coeff(-c, e) if sign else expr)
+        else:  # the factors of the positive product, ordered without building it where that is plain
+            args = negated_factors(c, e) if sign else ordered_factors(expr)
         a: list = []  # numerator
         b: list = []  # denominator
         pow_paren = []  # powers with exponent -1 of a product
-        args = ordered_factors(expr) if self.order not in ("old", "none") else sp.Mul.make_args(expr)
         for item in args:
             if item.is_commutative and item.is_Pow and item.exp.is_Rational and item.exp.is_negative:
                 if item.exp != -1:
