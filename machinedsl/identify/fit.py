@@ -376,7 +376,9 @@ def extrapolation_warnings(problem: Problem, sel: linear.Selection) -> list[str]
     model extrapolates outside the measured span (compensation there is a guess)."""
     machine, meas = problem.machine, problem.meas
     params = problem.free_parameters
-    uses = [machine.term(params[int(k)].term).models[params[int(k)].model_index] for k in sel.kept]
+    # one entry per model use (its parameters share it; ``basis.axes`` walks the expression)
+    uses = list({id(use): use for use in (machine.term(params[int(k)].term).models[params[int(k)].model_index]
+                                          for k in sel.kept)}.values())
     fitted_axes = {use.variable for use in uses if use.basis.position_dependent} | {a for use in uses
                                                                                  for a in use.basis.axes}
     out = []
@@ -688,17 +690,49 @@ def fit(machine: Machine, meas: Measurements | list[Measurements], exact: bool =
 
     A points file in an instrument frame: the placements start from the closed-form rigid fit on the nominal
     points; after each fit they move by the nuisance values the fit left (δθ, δt per station), and the machine is
-    fitted again, until the placements change by less than 1e-9 (rad, length unit)."""
+    fitted again, until a step is settled (``_settled``: below 1e-9 rad and length unit, or below
+    ``PLACEMENT_TOLERANCE`` of each placement unknown's standard error from the noise); the fit after that step is
+    the result."""
     problem = Problem(machine, meas, first_order)
     solution = solve(problem, exact=exact)
     if any(part.has_points and not part.registered for part in problem.parts):
         for _ in range(PLACEMENT_ITERATIONS):
-            moved, change = _moved_placements(problem, solution.x)
+            steps = _placement_steps(problem, solution.x)
+            moved, change = _moved_placements(problem, steps)
+            settled = change < 1e-9 or _settled(steps, _solution_residual(solution))
             problem = problem.moved(moved)
             solution = solve(problem, exact=exact)
-            if change < 1e-9:
+            if settled:
                 break
     return report(problem, solution)
+
+
+#: a placement step below this fraction of each placement unknown's standard error (its own noise) ends the refits
+PLACEMENT_TOLERANCE = 1e-3
+
+
+def _settled(steps: list[tuple[NuisanceGroup, np.ndarray]], residual: np.ndarray | None) -> bool:
+    """Whether every station's step (µm, µrad) is below ``PLACEMENT_TOLERANCE`` of its unknowns' standard errors
+    σ_g·√diag((NᵀN)⁻¹) (N the station's placement columns, σ_g the rms of the projected residual over its
+    observations). The refits converge quadratically (a step of k standard errors leaves one of about k² times a
+    small factor: here 226 → 2e-4 → the rounding floor), so the fit after such a step moves the placements, and the
+    machine values with them, by far less than 1e-3 of their standard errors. False without a residual (nonlinear
+    fits: the absolute tolerance alone) or with noise-free data (σ_g = 0)."""
+    if residual is None:
+        return False
+    for g, step in steps:
+        sigma = float(np.sqrt(np.mean(residual[g.index] ** 2))) if len(g.index) else 0.0
+        std = sigma * np.sqrt(np.clip(np.diag(np.linalg.pinv(g.raw.T @ g.raw)), 0.0, None))
+        if not np.all(np.abs(step) < PLACEMENT_TOLERANCE * std):
+            return False
+    return True
+
+
+def _solution_residual(solution: Solution) -> np.ndarray | None:
+    """The projected residual a solve left (exact or first order, as reported), if it kept one."""
+    if solution.exact and solution.residual is not None:
+        return solution.residual
+    return solution.first_residual if not solution.exact else None
 
 
 def _placement_steps(problem: Problem, x: np.ndarray) -> list[tuple[NuisanceGroup, np.ndarray]]:
@@ -714,7 +748,7 @@ def settled_placements(problem: Problem, x: np.ndarray) -> Problem:
     """``problem`` with its instrument placements moved until the machine at ``x`` leaves none of their error
     (``evaluate``: the nuisances of a points file fitted exactly, the machine not at all)."""
     for _ in range(PLACEMENT_ITERATIONS):
-        moved, change = _moved_placements(problem, x)
+        moved, change = _moved_placements(problem, _placement_steps(problem, x))
         if not moved:
             break
         problem = problem.moved(moved)
@@ -723,9 +757,9 @@ def settled_placements(problem: Problem, x: np.ndarray) -> Problem:
     return problem
 
 
-def _moved_placements(problem: Problem, x: np.ndarray):
+def _moved_placements(problem: Problem, steps: list[tuple[NuisanceGroup, np.ndarray]]):
+    """The placements moved back by ``steps`` (``_placement_steps``) and the largest change (rad, length unit)."""
     to_um = float(problem.machine.units.length_to_um)
-    steps = _placement_steps(problem, x)
     if not steps:
         return None, 0.0
     placements = list(problem.placements)
