@@ -59,8 +59,7 @@ class Observations:
                 else:
                     view -= g.basis @ (g.basis.T @ view)
             else:
-                part = out[g.index]
-                out[g.index] = part - g.basis @ (g.basis.T @ part)
+                _remove_span(out, g.index, g.basis)
         return out
 
     def predict(self, errors6: np.ndarray) -> np.ndarray:
@@ -90,6 +89,28 @@ class Observations:
         if (~unit).any():
             out[~unit] = np.einsum("ij,ij...->i...", w[~unit], per_row[rows[~unit]])
         return out
+
+
+def _runs(index: np.ndarray) -> list[tuple[int, int]]:
+    """``index`` (increasing) as runs of consecutive entries: [(start, stop)] in ``index`` positions."""
+    breaks = np.flatnonzero(np.diff(index) != 1) + 1
+    edges = np.concatenate([[0], breaks, [len(index)]])
+    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def _remove_span(out: np.ndarray, index: np.ndarray, basis: np.ndarray) -> None:
+    """out[index] −= basis · (basisᵀ · out[index]), in place. An increasing index of few runs (the observations
+    of a station: one run per measured component) is updated run by run, with no (len(index), ...) copy written
+    back through the index; the numbers are the same."""
+    part = np.take(out, index, axis=0)
+    coefficients = basis.T @ part
+    runs = _runs(index) if len(index) > 1 and np.all(np.diff(index) > 0) else []
+    if not runs or len(runs) > 64:
+        out[index] = part - basis @ coefficients
+        return
+    del part
+    for a, b in runs:
+        out[index[a]:index[a] + b - a] -= basis[a:b] @ coefficients
 
 
 def _raw_columns(g: NuisanceGroup, obs: Observations) -> np.ndarray:
