@@ -740,7 +740,7 @@ def _placement_steps(problem: Problem, x: np.ndarray) -> list[tuple[NuisanceGrou
     groups = [g for g in problem.obs.groups if g.station >= 0]
     if not groups:
         return []
-    r = problem.y - problem.predict(x, exact=True)
+    r = problem.y - problem.predict(x, exact=True, terms=problem.term_values(x))
     return [(g, np.linalg.lstsq(g.raw, r[g.index], rcond=None)[0]) for g in groups]
 
 

@@ -47,6 +47,7 @@ class Problem:
         self._blocked: blocked_design.BlockedDesign | None = None
         self._start_prediction: np.ndarray | None = None
         self._nominal_poses: np.ndarray | None = None
+        self._start_terms: np.ndarray | None = None
         #: the files, one instrument each; ``meas`` becomes their rows end to end (``concatenate``)
         self.parts: tuple[Measurements, ...] = tuple(self.meas) if isinstance(self.meas, (list, tuple)) else (self.meas,)
         self.meas = concatenate(self.parts, self.machine)
@@ -155,7 +156,7 @@ class Problem:
         if self._blocked is not None and _same_design(self.obs, out.obs):
             out._blocked, out._start_prediction = self._blocked, self._start_prediction
             out.row_blocks = self._blocked.blocks
-        out._nominal_poses = self._nominal_poses
+        out._nominal_poses, out._start_terms = self._nominal_poses, self._start_terms
         return out
 
     @cached_property
@@ -195,9 +196,30 @@ class Problem:
 
     def start_prediction(self) -> np.ndarray:
         """The first-order predicted observations at ``initial()`` (kept: they do not depend on the placements)."""
-        if self._start_prediction is None:
+        if self._start_prediction is None and self.blocked:
             self._start_prediction = self.predict(self.initial(), exact=False)
+        elif self._start_prediction is None:
+            errors = self.first_order.error(self.inputs, self.values(self.initial()), self.start_terms())
+            self._start_prediction = self.obs.predict(errors)
         return self._start_prediction
+
+    def start_terms(self) -> np.ndarray:
+        """(n_rows, K) each term's value at the measured poses at ``initial()`` (kept, shared by ``moved``)."""
+        if self._start_terms is None:
+            self._start_terms = self.first_order.term_values(self.inputs, self.values(self.initial()))
+        return self._start_terms
+
+    def term_values(self, x: np.ndarray) -> np.ndarray | None:
+        """(n_rows, K) each term's value at the measured poses for free values ``x`` (file's error/tilt units), from
+        what is kept: for a linear model, the values at ``initial()`` (zero: the known parameters' part) plus
+        Σ_p basis_p · x_p over each term's free parameters (``pose_basis``). None for a nonlinear or ``blocked``
+        problem (no kept basis): evaluate them."""
+        if self.blocked or self.nonlinear.any() or not self.free:
+            return None
+        basis = self.pose_basis(x)
+        incidence = np.zeros((len(self.free), len(self.machine.terms)))
+        incidence[np.arange(len(self.free)), self.first_order.term_index[self.free]] = x
+        return self.start_terms() + basis @ incidence
 
     @cached_property
     def y(self) -> np.ndarray:
@@ -326,13 +348,14 @@ class Problem:
                 mask |= sel
         return mask
 
-    def predict(self, x: np.ndarray, exact: bool = True) -> np.ndarray:
-        """Predicted observations (offsets not included) at free values ``x``."""
+    def predict(self, x: np.ndarray, exact: bool = True, terms: np.ndarray | None = None) -> np.ndarray:
+        """Predicted observations (offsets not included) at free values ``x``; ``terms``: the terms' values at the
+        measured poses (``term_values(x)``), if the caller has them."""
         values = self.values(x)
         if self.blocked:
             return self.row_blocks.observed(lambda lo, hi: self._errors(values, exact, lo, hi))
-        errors = (self.exact.error(self.inputs, values, nominal=self.nominal_poses()) if exact
-                  else self.first_order.error(self.inputs, values))
+        errors = (self.exact.error(self.inputs, values, nominal=self.nominal_poses(), term_values=terms) if exact
+                  else self.first_order.error(self.inputs, values, terms))
         return self.obs.predict(errors)
 
     def _errors(self, values: dict[str, float], exact: bool, lo: int, hi: int) -> np.ndarray:

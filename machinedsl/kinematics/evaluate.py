@@ -108,9 +108,12 @@ class FirstOrderModel:
         """(..., K): each term's value (file's error/tilt unit) at the inputs."""
         return self.context.term_values_at(inputs, values)
 
-    def error(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None) -> np.ndarray:
-        """(..., 6): first-order error, µm and µrad."""
-        return np.einsum("...ik,...k->...i", self.columns(inputs), self.term_values(inputs, values))
+    def error(self, inputs: Mapping[str, object], values: Mapping[str, float] | None = None,
+              term_values: np.ndarray | None = None) -> np.ndarray:
+        """(..., 6): first-order error, µm and µrad; ``term_values``: (..., K) the terms' values at ``inputs``
+        (``term_values``), if the caller has them."""
+        values_now = self.term_values(inputs, values) if term_values is None else term_values
+        return np.einsum("...ik,...k->...i", self.columns(inputs), values_now)
 
     @property
     def term_index(self) -> np.ndarray:

@@ -110,19 +110,22 @@ class ExactModel:
         return t
 
     def poses(self, inputs: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None,
-              errors: bool = True, rotation: str = "rotvec", invert_errors: bool = False) -> np.ndarray:
+              errors: bool = True, rotation: str = "rotvec", invert_errors: bool = False,
+              term_values: np.ndarray | None = None) -> np.ndarray:
         """T_wt (..., 4, 4): the tool's pose in the workpiece frame, with the errors or nominal.
 
-        ``invert_errors`` puts every error transform in as its inverse (seed 001 eq. 11's T_modified)."""
+        ``invert_errors`` puts every error transform in as its inverse (seed 001 eq. 11's T_modified).
+        ``term_values``: (..., K) each term's value at ``inputs`` (``term_values``' numbers, ``machine.terms``
+        order), if the caller has them; else they are evaluated from ``values``."""
         full, shape = self._inputs(inputs)
-        insertions = self._insertions(inputs, values, shape, rotation) if errors else {}
+        insertions = self._insertions(inputs, values, shape, rotation, term_values) if errors else {}
         if invert_errors:
             insertions = {key: np_inverse(s) for key, s in insertions.items()}
         tool = self._chain_pose(self.machine.tool, full, shape, insertions)
         work = self._chain_pose(self.machine.workpiece, full, shape, insertions)
         return np_inverse(work) @ tool
 
-    def _insertions(self, inputs, values, shape, rotation: str) -> dict:
+    def _insertions(self, inputs, values, shape, rotation: str, term_values: np.ndarray | None = None) -> dict:
         units = self.machine.units
         to_length = float(units.error_to_um) * self._length_per_um  # term error unit -> file length unit
         to_rad = float(units.tilt_to_urad) * 1e-6
@@ -130,7 +133,8 @@ class ExactModel:
         for term in self.machine.terms:
             key = (term.axis, term.is_location)
             small.setdefault(key, np.zeros(shape + (6,)))
-        values_now = self.term_values(inputs, values)
+        values_now = (self.term_values(inputs, values) if term_values is None else
+                      {t.name: term_values[..., k] for k, t in enumerate(self.machine.terms)})
         for term in self.machine.terms:
             scale = to_length if term.translational else to_rad
             small[(term.axis, term.is_location)][..., term.index] += values_now[term.name] * scale
@@ -144,12 +148,14 @@ class ExactModel:
         return out
 
     def error(self, inputs: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None,
-              rotation: str = "rotvec", nominal: np.ndarray | None = None) -> np.ndarray:
+              rotation: str = "rotvec", nominal: np.ndarray | None = None,
+              term_values: np.ndarray | None = None) -> np.ndarray:
         """Exact volumetric error (..., 6): position µm and orientation µrad, workpiece frame (DESIGN.md §2).
 
-        ``nominal``: the nominal poses at ``inputs`` (``poses(inputs, errors=False)``), if the caller keeps them."""
+        ``nominal``: the nominal poses at ``inputs`` (``poses(inputs, errors=False)``), if the caller keeps them;
+        ``term_values``: (..., K) the terms' values there (``poses``), if the caller has them."""
         nominal = self.poses(inputs, values, errors=False) if nominal is None else nominal
-        actual = self.poses(inputs, values, errors=True, rotation=rotation)
+        actual = self.poses(inputs, values, errors=True, rotation=rotation, term_values=term_values)
         to_um = float(self.machine.units.length_to_um)
         position = (actual[..., :3, 3] - nominal[..., :3, 3]) * to_um
         relative = actual[..., :3, :3] @ np.swapaxes(nominal[..., :3, :3], -1, -2)
