@@ -282,7 +282,11 @@ class Problem:
         out = np.empty((obs.n, len(self.free)))
         for lo in range(0, obs.n, BLOCK):
             hi = min(lo + BLOCK, obs.n)
-            np.multiply(basis[obs.row[lo:hi]], cols[lo:hi][:, term], out=out[lo:hi])
+            rows = obs.row[lo:hi]
+            # consecutive rows (a component's observations of a points file) are a slice of the basis, not a copy
+            consecutive = rows[-1] - rows[0] == hi - lo - 1 and np.all(np.diff(rows) == 1)
+            np.take(cols[lo:hi], term, axis=1, out=out[lo:hi])
+            out[lo:hi] *= basis[rows[0]:rows[-1] + 1] if consecutive else basis[rows]
         return out
 
     def design(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
