@@ -5,7 +5,7 @@ from the package's exact model, a few µm) are written in four instrument frames
 metres away, turned about z, tilted by a fraction of a milliradian), 1 µm noise per coordinate, with a
 ``station`` column and ``# instrument: on part``; 8334 poses per station, 3 values each: 100 008 values.
 ``fit`` fits the machine and one placement per station (the placements moved and refitted until they settle).
-Goal (issue 13): ≤ 3 s. Prints the fit's seconds (reading the CSV apart), the load average beside it.
+Goal (issue 13): ≤ 3 s. Prints the fit's seconds, wall and CPU (reading the CSV apart), the load average beside it.
 
 Run: OPENBLAS_NUM_THREADS=1 python benchmarks/fit_stations.py   (PROFILE=1 for a profile)
 """
@@ -83,12 +83,12 @@ def main() -> None:
     if os.environ.get("PROFILE"):
         prof.enable()
     load = os.getloadavg()[0]
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     result = fit(model, meas, exact=False, first_order=first_order)
-    t_fit = time.perf_counter() - t
+    t_fit, cpu_fit = time.perf_counter() - t, time.process_time() - cpu
     prof.disable()
     print(f"fit, {meas.n_values} values, {len(STATIONS)} stations, {n_free} parameters (linear, first order): "
-          f"{t_fit:.2f} s (goal <= 3 s; load average {load:.2f}) rms {result.rms_after:.3f} um, "
+          f"{t_fit:.2f} s ({cpu_fit:.2f} s CPU; goal <= 3 s; load average {load:.2f}) rms {result.rms_after:.3f} um, "
           f"rank {result.identifiability['rank']}/{n_free}")
     if os.environ.get("PROFILE"):
         pstats.Stats(prof).sort_stats(os.environ.get("SORT", "cumtime")).print_stats(25)

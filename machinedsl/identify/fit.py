@@ -714,10 +714,14 @@ PLACEMENT_TOLERANCE = 1e-3
 def _settled(steps: list[tuple[NuisanceGroup, np.ndarray]], residual: np.ndarray | None) -> bool:
     """Whether every station's step (µm, µrad) is below ``PLACEMENT_TOLERANCE`` of its unknowns' standard errors
     σ_g·√diag((NᵀN)⁻¹) (N the station's placement columns, σ_g the rms of the projected residual over its
-    observations). The refits converge quadratically (a step of k standard errors leaves one of about k² times a
-    small factor: here 226 → 2e-4 → the rounding floor), so the fit after such a step moves the placements, and the
-    machine values with them, by far less than 1e-3 of their standard errors. False without a residual (nonlinear
-    fits: the absolute tolerance alone) or with noise-free data (σ_g = 0)."""
+    observations: the placement's own noise, the machine parameters' share apart).
+
+    What it guarantees: the refits stop only after a step below 1e-3 of the standard error of every placement
+    unknown. As the refits contract (quadratically: a step of k standard errors leaves one of about c·k², c small;
+    on the four-station benchmark 226 → 2e-4 → the rounding floor), the step they leave is smaller still, and the
+    reported placements and values are within a small fraction of their standard errors of the settled ones (on
+    that benchmark ~1e-10 of the values' size, against refits to 1e-9). False without a residual (a nonlinear fit:
+    the absolute tolerance alone) or with noise-free data (σ_g = 0, std 0)."""
     if residual is None:
         return False
     for g, step in steps:
