@@ -149,6 +149,7 @@ class Problem:
         Only the measured values move with the placements: the observations' rows and weights and the placement
         columns (at the nominal points) stay, so a linear design, its Gram matrix and basis are shared too."""
         out = Problem(self.machine, list(self.parts), self.first_order, placements, self.exact)
+        out._nominal_poses, out._start_terms = self._nominal_poses, self._start_terms  # before ``out.obs`` needs them
         if self._linear_design is not None and _same_design(self.obs, out.obs):
             out._linear_design, out._linear_gram, out._linear_basis = (self._linear_design, self._linear_gram,
                                                                        self._linear_basis)
@@ -156,7 +157,6 @@ class Problem:
         if self._blocked is not None and _same_design(self.obs, out.obs):
             out._blocked, out._start_prediction = self._blocked, self._start_prediction
             out.row_blocks = self._blocked.blocks
-        out._nominal_poses, out._start_terms = self._nominal_poses, self._start_terms
         return out
 
     @cached_property
