@@ -172,3 +172,22 @@ def test_iso230_2_lines_keep_both_directions_at_every_target(name):
         for target in np.unique(q):
             assert set(d[q == target]) == {1.0, -1.0}, (test.name, target)
         assert q.min() - OVERTRAVEL >= lo - 1e-9 and q.max() + OVERTRAVEL <= hi + 1e-9, test.name
+
+
+def test_a_hostile_poses_path_adds_no_line_to_the_program(tmp_path):
+    """The program's heading names the poses file: a name holding a newline, parentheses and a move stays in one
+    comment (rs274 reads the program and moves only to the two poses)."""
+    from machinedsl import api
+
+    folder = tmp_path / "x)\nG0 X399 Y249 Z0\n(y"
+    folder.mkdir()
+    poses = _next_csv(folder / "next.csv", [(0.0, 0.0, -100.0, 1), (10.0, 0.0, -100.0, 1)])
+    text = api.poses_gcode(MACHINES / "vmc3.machine", poses)
+    assert not any(line.startswith("G0") or line.startswith("(y") for line in text.splitlines())
+    assert "X399" not in "".join(line for line in text.splitlines() if not line.startswith(";"))
+    require_tool("rs274")
+    ngc = tmp_path / "hostile.ngc"
+    ngc.write_text(text)
+    done = subprocess.run(["rs274", "-g", str(ngc)], capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert len(arrivals(done.stdout)) == 2, done.stdout[-2000:]
+    assert "399" not in done.stdout

@@ -22,6 +22,7 @@ import numpy as np
 from machinedsl.errors import MachineDSLError
 from machinedsl.measure.approach import approach_start, outside_range, overtravel
 from machinedsl.model import Machine
+from machinedsl.targets.escape import ngc_comment
 
 LETTERS = ("X", "Y", "Z", "A", "B", "C", "U", "V", "W")
 
@@ -96,7 +97,9 @@ def gcode_program(machine: Machine, inputs: dict[str, np.ndarray], feed: float, 
         raise MachineDSLError("--gcode: the machine file's lengths are in m; G-code takes mm or in")
     check_approaches(machine, inputs, where)
     axes = list(machine.axis_names)
-    out = ["%", f"(machinedsl plan: {title or machine.name}; {len(inputs[axes[0]])} poses, dwell {dwell:g} s each)",
+    # the title may hold a user's file path: written through the rs274ngc comment rule, never raw
+    heading = f"machinedsl plan: {title or machine.name}; {len(inputs[axes[0]])} poses, dwell {dwell:g} s each"
+    out = ["%", "; " + ngc_comment(heading),
            "(axis words are machine-axis positions: clear work offsets first; the first move starts from wherever "
            "the machine is: clear the path)",
            f"{units} G90 G17 G94 G40 G49 G80", "M5 M9", f"F{feed:g}"]
