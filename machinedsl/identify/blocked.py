@@ -82,7 +82,8 @@ def _gram(rows: np.ndarray) -> np.ndarray:
     return out
 
 
-def _slice(inputs: Mapping[str, np.ndarray], lo: int, hi: int) -> dict[str, np.ndarray]:
+def rows_of(inputs: Mapping[str, np.ndarray], lo: int, hi: int) -> dict[str, np.ndarray]:
+    """The inputs of measurement rows lo..hi (views)."""
     return {k: v[lo:hi] for k, v in inputs.items()}
 
 
@@ -118,14 +119,12 @@ class BlockedDesign:
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         """(n_obs,) (P⊥A) x."""
-        term = self.first_order.term_index[self.free]
-        to_terms = np.zeros((len(self.free), len(self.first_order.machine.terms)))
-        to_terms[np.arange(len(self.free)), term] = 1.0
+        first_order = self.first_order
 
         def errors(lo, hi):
-            part = _slice(self.inputs, lo, hi)
-            values = np.einsum("bp,pk->bk", self.first_order.basis(part)[:, self.free] * x, to_terms)
-            return np.einsum("bik,bk->bi", self.first_order.columns(part), values)
+            part = rows_of(self.inputs, lo, hi)
+            terms = first_order.free_term_values(first_order.basis(part)[:, self.free], self.free, x)
+            return first_order.error(part, term_values=terms)
 
         return self.obs.project(self.blocks.observed(errors), copy=False)
 
@@ -140,7 +139,7 @@ class BlockedDesign:
         weight = self.obs.weight
         out = np.zeros((len(self.free),) + v.shape[1:])
         for lo, hi, idx, local in self.blocks.blocks():
-            part = _slice(self.inputs, lo, hi)
+            part = rows_of(self.inputs, lo, hi)
             seen = np.zeros((hi - lo, 6) + v.shape[1:])
             np.add.at(seen, local, weight[idx].reshape(weight[idx].shape + (1,) * (v.ndim - 1)) * v[idx][:, None])
             per_term = np.einsum("bi...,bik->bk...", seen, self.first_order.columns(part))
@@ -182,7 +181,7 @@ def design_blocks(blocks: RowBlocks, first_order: FirstOrderModel, inputs: Mappi
             idx, local = idx[keep], local[keep]
         if not len(idx):
             continue
-        part = _slice(inputs, lo, hi)
+        part = rows_of(inputs, lo, hi)
         columns = blocks.obs.pick_local(first_order.columns(part), idx, local)  # (b, K)
         basis = first_order.basis(part)[:, free]
         yield idx, columns[:, term] * basis[local]

@@ -38,6 +38,8 @@ from machinedsl.model import Machine, Parameter
 EXACT_ITERATIONS = 6
 #: refits with moved instrument placements (points files)
 PLACEMENT_ITERATIONS = 4
+#: a placement step below this fraction of each placement unknown's standard error (its own noise) ends the refits
+PLACEMENT_TOLERANCE = 1e-3
 #: fit → noise per group → weights, repeated (variance components)
 NOISE_ITERATIONS = 3
 
@@ -261,9 +263,9 @@ def report(problem: Problem, solution: Solution) -> FitResult:
     """The fit's result at ``solution``: residual, noise, covariance, identifiability, warnings, uncertainty."""
     obs, params = problem.obs, problem.free_parameters
     x, sel, shrunk, exact = solution.x, solution.sel, solution.shrunk, solution.exact
-    residual = (solution.first_residual if (not exact and solution.first_residual is not None)
-                else solution.residual if (exact and solution.residual is not None)
-                else problem.residual(x, exact=exact))
+    residual = _solution_residual(solution)
+    if residual is None:
+        residual = problem.residual(x, exact=exact)
     a_final, raw_norms = problem.operator(x)[0], solution.raw_norms
     dof = obs.n - obs.n_nuisance - len(sel.kept)
     rss = float(residual @ residual)
@@ -705,10 +707,6 @@ def fit(machine: Machine, meas: Measurements | list[Measurements], exact: bool =
             if settled:
                 break
     return report(problem, solution)
-
-
-#: a placement step below this fraction of each placement unknown's standard error (its own noise) ends the refits
-PLACEMENT_TOLERANCE = 1e-3
 
 
 def _settled(steps: list[tuple[NuisanceGroup, np.ndarray]], residual: np.ndarray | None) -> bool:

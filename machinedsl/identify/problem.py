@@ -216,10 +216,7 @@ class Problem:
         problem (no kept basis): evaluate them."""
         if self.blocked or self.nonlinear.any() or not self.free:
             return None
-        basis = self.pose_basis(x)
-        incidence = np.zeros((len(self.free), len(self.machine.terms)))
-        incidence[np.arange(len(self.free)), self.first_order.term_index[self.free]] = x
-        return self.start_terms() + basis @ incidence
+        return self.start_terms() + self.first_order.free_term_values(self.pose_basis(x), self.free, x)
 
     @cached_property
     def y(self) -> np.ndarray:
@@ -364,7 +361,7 @@ class Problem:
 
     def _errors(self, values: dict[str, float], exact: bool, lo: int, hi: int) -> np.ndarray:
         """(hi − lo, 6) errors of rows lo..hi (µm, µrad); the nominal poses from those kept, else computed."""
-        part = {k: v[lo:hi] for k, v in self.inputs.items()}
+        part = blocked_design.rows_of(self.inputs, lo, hi)
         if not exact:
             return self.first_order.error(part, values)
         nominal = self._nominal_poses[lo:hi] if self._nominal_poses is not None else None

@@ -115,6 +115,13 @@ class FirstOrderModel:
         values_now = self.term_values(inputs, values) if term_values is None else term_values
         return np.einsum("...ik,...k->...i", self.columns(inputs), values_now)
 
+    def free_term_values(self, basis: np.ndarray, free, x: np.ndarray) -> np.ndarray:
+        """(..., K): the terms' values that the parameters ``free`` (indices in ``machine.parameters``) at ``x`` add,
+        Σ_p basis_p · x_p into each parameter's term; ``basis``: (..., len(free)) their basis at the inputs."""
+        incidence = np.zeros((len(free), len(self.machine.terms)))
+        incidence[np.arange(len(free)), self.term_index[free]] = x
+        return basis @ incidence
+
     @property
     def term_index(self) -> np.ndarray:
         """(P,): for each parameter of ``machine.parameters``, the index of its term in ``machine.terms``."""
