@@ -99,10 +99,14 @@ class PoseSolver:
         return np.array([self.to_um if j.is_linear else self.angle_to_rad * 1e6 for j in self.machine.axes])
 
 
-def _residual(solver: PoseSolver, target: np.ndarray, inputs: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Position (µm) and orientation (µrad) residual of the actual pose against ``target`` poses."""
+def _residual(solver: PoseSolver, target: np.ndarray, inputs: dict,
+              orientation: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """Position (µm) and orientation (µrad; None unless ``orientation``) residual of the actual pose against
+    ``target`` poses."""
     pose = solver.actual(inputs)
     dp = (pose[..., :3, 3] - target[..., :3, 3]) * solver.to_um
+    if not orientation:
+        return dp, None
     dw = np_rotvec(pose[..., :3, :3] @ np.swapaxes(target[..., :3, :3], -1, -2)) * 1e6
     return dp, dw
 
@@ -125,11 +129,13 @@ def _damped_solve(a: np.ndarray, r: np.ndarray, sigma0: float, first: bool) -> t
 
 def correct(machine: Machine | Context, intended: Mapping[str, np.ndarray], values: Mapping[str, float] | None = None,
             mode: str = "position", model: str = "exact", tol_um: float = 1e-6, max_iter: int = 50,
-            solver: PoseSolver | None = None, single_step: bool = False) -> Correction:
+            solver: PoseSolver | None = None, single_step: bool = False, report: bool = True) -> Correction:
     """Corrected commands for the intended axis commands ``intended`` (by input name; see module docstring).
 
     ``single_step`` (orientation mode): one Jacobian pseudo-inverse step q' = q − J⁺ e, seed 000 eq. 35's
-    compensation dosage, without the iteration and the final position refinement."""
+    compensation dosage, without the iteration and the final position refinement. ``report=False``: the commands
+    only, the same numbers without the errors that are only reported (position mode: the orientation errors and the
+    errors at the corrected commands are not evaluated, NaN)."""
     if mode not in MODES:
         raise MachineDSLError(f"unknown mode {mode!r}: use one of {', '.join(MODES)}")
     solver = solver or PoseSolver(machine, values, model)
@@ -144,8 +150,10 @@ def correct(machine: Machine | Context, intended: Mapping[str, np.ndarray], valu
         raise MachineDSLError(f"machine {machine.name} has no linear axes to correct the position with; "
                               "use --orientation (all axes)")
     spin_free = mode == "orientation" and len(axes) < 6
-    dp, dw = _residual(solver, target, inputs)
-    before_um, before_urad = np.linalg.norm(dp, axis=-1), _orientation_norm(dw, target, spin_free)
+    orientation = report or mode == "orientation"
+    dp, dw = _residual(solver, target, inputs, orientation)
+    before_um = np.linalg.norm(dp, axis=-1)
+    before_urad = _orientation_norm(dw, target, spin_free) if orientation else np.full(shape, np.nan)
     limited = np.zeros(shape, dtype=bool)
     iterations = 0
     if mode == "orientation":
@@ -173,20 +181,35 @@ def correct(machine: Machine | Context, intended: Mapping[str, np.ndarray], valu
     for _ in range(0 if single_step else max_iter if (linear or mode == "orientation") else 0):
         if linear:
             if gain is None or not fixed:
-                gain = np.linalg.pinv(_scaled_jacobian(solver, inputs, scale)[..., :3, final])
+                gain = _pinv(_scaled_jacobian(solver, inputs, scale)[..., :3, final])
             z = -np.einsum("...ij,...j->...i", gain, dp)
         else:
             a = _scaled_jacobian(solver, inputs, scale)[..., :3, final]
             z, lim = _damped_solve(a, -dp, SIGMA0, False)
             limited |= lim
         _move(inputs, axes, final, z, scale)
-        dp, dw = _residual(solver, target, inputs)
         iterations += 1
-        if np.max(np.abs(z), initial=0.0) < tol_um:
+        converged = np.max(np.abs(z), initial=0.0) < tol_um
+        if converged and not report:
+            break  # the errors there would only be reported
+        dp, dw = _residual(solver, target, inputs, orientation)
+        if converged:
             break
     commands = {a: inputs[a] for a in axes}
+    if not report:
+        nan = np.full(shape, np.nan)
+        return Correction(commands, before_um, nan, before_urad, nan, limited, iterations, mode)
     return Correction(commands, before_um, np.linalg.norm(dp, axis=-1), before_urad,
                       _orientation_norm(dw, target, spin_free), limited, iterations, mode)
+
+
+def _pinv(a: np.ndarray) -> np.ndarray:
+    """Pseudo-inverses of the matrices ``a`` (..., m, n); one where they are all the same matrix (the linear axes of a
+    machine whose rotary axes do not move, or that has none: the same numbers, computed once)."""
+    flat = a.reshape(-1, *a.shape[-2:])
+    if len(flat) > 1 and np.array_equal(flat, np.broadcast_to(flat[:1], flat.shape)):
+        return np.broadcast_to(np.linalg.pinv(flat[:1]).reshape(a.shape[-2:][::-1]), a.shape[:-2] + a.shape[-2:][::-1])
+    return np.linalg.pinv(a)
 
 
 def _scaled_jacobian(solver: PoseSolver, inputs: dict, scale: np.ndarray) -> np.ndarray:

@@ -66,6 +66,19 @@ class ExactModel:
     def _length_per_um(self) -> float:
         return 1.0 / float(self.machine.units.length_to_um)
 
+    @cached_property
+    def _scales(self) -> tuple[float, float, float]:
+        """Radians per file angle unit; file length units per term error unit; radians per term tilt unit (the
+        units' sympy factors as floats, once)."""
+        units = self.machine.units
+        return (float(units.angle_to_rad), float(units.error_to_um) * self._length_per_um,
+                float(units.tilt_to_urad) * 1e-6)
+
+    @cached_property
+    def _directions(self) -> dict[str, np.ndarray]:
+        """Each axis's direction of motion as floats."""
+        return {j.axis: np.array([float(c) for c in j.direction]) for j in self.machine.joints if j.is_axis}
+
     def _inputs(self, inputs: Mapping[str, np.ndarray]) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
         return normalize_inputs(self.machine, inputs)
 
@@ -77,7 +90,7 @@ class ExactModel:
 
     def _chain_pose(self, body: str, full, shape, insertions) -> np.ndarray:
         t = None  # the identity, until the first factor (taken as it is, not multiplied by I)
-        f = float(self.machine.units.angle_to_rad)
+        f = self._scales[0]
         for joint in self.machine.chain_to(body):
             if joint.body in self._placement:
                 args = [full[p] for p in self._param_names]
@@ -92,7 +105,7 @@ class ExactModel:
                     t = _times(t, placed)
                 continue
             q = full[joint.axis]
-            direction = np.array([float(c) for c in joint.direction])
+            direction = self._directions[joint.axis]
             location = insertions.get((joint.axis, True))
             motion = insertions.get((joint.axis, False))
             if location is not None:
@@ -126,9 +139,7 @@ class ExactModel:
         return np_inverse(work) @ tool
 
     def _insertions(self, inputs, values, shape, rotation: str, term_values: np.ndarray | None = None) -> dict:
-        units = self.machine.units
-        to_length = float(units.error_to_um) * self._length_per_um  # term error unit -> file length unit
-        to_rad = float(units.tilt_to_urad) * 1e-6
+        _, to_length, to_rad = self._scales  # term error unit -> file length unit; tilt unit -> rad
         small: dict[tuple[str, bool], np.ndarray] = {}
         for term in self.machine.terms:
             key = (term.axis, term.is_location)
@@ -140,8 +151,8 @@ class ExactModel:
             small[(term.axis, term.is_location)][..., term.index] += values_now[term.name] * scale
         out = {}
         for key, v in small.items():
-            rot = np_rotvec_matrix(v[..., 3:]) if rotation == "rotvec" else np_xyz_matrix(v[..., 3:])
-            s = np_translation(v[..., :3]) @ rot
+            s = np_rotvec_matrix(v[..., 3:]) if rotation == "rotvec" else np_xyz_matrix(v[..., 3:])
+            s[..., :3, 3] = v[..., :3]  # Tr(δ)·Rot(ε): the rotation with δ as its translation
             if self.machine.axis_side(key[0]) is Side.WORKPIECE:
                 s = np_inverse(s)
             out[key] = s

@@ -84,10 +84,21 @@ def np_rotvec_matrix(w: np.ndarray) -> np.ndarray:
     # sin(θ)/θ and (1 - cos θ)/θ² with their series where θ is tiny
     a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(safe) / safe)
     b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
-    k = np_skew(w)
-    r = np.eye(3) + a[..., None, None] * k + b[..., None, None] * (k @ k)
-    out = np.broadcast_to(np.eye(4), w.shape[:-1] + (4, 4)).copy()
-    out[..., :3, :3] = r
+    # R = I + a·K + b·K², K the skew matrix of w and K² = w·wᵀ − |w|²·I, entry by entry (no 3 × 3 products)
+    x, y, z = w[..., 0], w[..., 1], w[..., 2]
+    ax, ay, az = a * x, a * y, a * z
+    bxy, bxz, byz = b * (x * y), b * (x * z), b * (y * z)
+    out = np.zeros(w.shape[:-1] + (4, 4))
+    out[..., 0, 0] = 1.0 - b * (y * y + z * z)
+    out[..., 0, 1] = bxy - az
+    out[..., 0, 2] = bxz + ay
+    out[..., 1, 0] = bxy + az
+    out[..., 1, 1] = 1.0 - b * (x * x + z * z)
+    out[..., 1, 2] = byz - ax
+    out[..., 2, 0] = bxz - ay
+    out[..., 2, 1] = byz + ax
+    out[..., 2, 2] = 1.0 - b * (x * x + y * y)
+    out[..., 3, 3] = 1.0
     return out
 
 

@@ -51,6 +51,7 @@ class Canon:
 
     def __init__(self, out, lib, parameters):
         self.out = out
+        self.write = out.write
         self.lib = lib
         self.parameter_file = parameters
         self.seq = -1
@@ -59,14 +60,15 @@ class Canon:
         self.out.write("\t".join(map(str, fields)) + "\n")
 
     def next_line(self, state):
-        self.seq = state.sequence_number
-        self._emit("N", self.seq, state.distance_mode)
+        self.seq = seq = state.sequence_number
+        self.write(f"N\t{seq}\t{state.distance_mode}\n")
 
-    def straight_traverse(self, *p):
-        self._emit("T", *map(repr, p))
+    # the moves, one per line of the program mostly: written without a call more
+    def straight_traverse(self, x, y, z, a, b, c, u, v, w):
+        self.write(f"T\t{x!r}\t{y!r}\t{z!r}\t{a!r}\t{b!r}\t{c!r}\t{u!r}\t{v!r}\t{w!r}\n")
 
-    def straight_feed(self, *p):
-        self._emit("F", *map(repr, p))
+    def straight_feed(self, x, y, z, a, b, c, u, v, w):
+        self.write(f"F\t{x!r}\t{y!r}\t{z!r}\t{a!r}\t{b!r}\t{c!r}\t{u!r}\t{v!r}\t{w!r}\n")
 
     def arc_feed(self, *p):
         self._emit("A", *map(repr, p))
@@ -124,7 +126,8 @@ def main():
     lib = tool_memory(sys.argv[3] if len(sys.argv) > 3 else "")
     import gcode
 
-    out = sys.stdout
+    # written in blocks, whatever PYTHONUNBUFFERED says: a system call per event costs more than the event
+    out = open(sys.stdout.fileno(), "w", buffering=1 << 16, closefd=False)
     canon = Canon(out, lib, parameters)
     try:
         result, seq = gcode.parse(program, canon, "G21", sys.argv[4] if len(sys.argv) > 4 else "")

@@ -20,6 +20,7 @@ them (or ``--start``): the first lines' axis letters are read from the source.
 
 from __future__ import annotations
 
+import fcntl
 import math
 import os
 import re
@@ -42,6 +43,11 @@ SCRIPT = Path(__file__).with_name("canon_stream.py")
 #: canonical planes of arc_feed: the in-plane axes (first, second) and the normal axis, GCODE_AXES indices
 ARC_PLANES = {1: (0, 1, 2), 2: (1, 2, 0), 3: (2, 0, 1)}
 _LINEAR = (0, 1, 2, 6, 7, 8)  # x y z u v w of a canonical position
+_TO_MM = tuple(25.4 if i in _LINEAR else 1.0 for i in range(9))  # canonical unit (inch, degree) -> mm, degree
+#: bytes each interpreter may write ahead of the reader (Linux's limit for a pipe without privileges): some
+#: thousand moves, more than a block of the rewrite, so neither waits for the other while the rewriter computes
+PIPE_BYTES = 1 << 20
+STDOUT = "/dev/stdout"
 _CALL = re.compile(r"^\s*\d+ N\S*\s+(\w+)\((.*)\)")
 _AXIS_LETTER = re.compile(r"(?<![A-Za-z#<_])([XYZABCUVWxyzabcuvw])\s*[-+.\d#\[]")
 _COMMENT = re.compile(r"\([^)]*\)|;.*")
@@ -104,6 +110,9 @@ class Front:
         self.inputs = inputs
         self.units = ProgramUnits.of(machine)
         self.columns = [GCODE_AXES.index(a) for a in self.units.axes]  # machine axis k -> canonical index
+        # (canonical index, file units per mm or degree) of each machine axis, and the canonical axes it has not
+        self.to_file = [(i, self.units.to_file(k, 1.0, False)) for k, i in enumerate(self.columns)]
+        self.foreign = [i for i in range(9) if i not in self.columns]
         self.start = dict(start or {})
 
     def _error(self, line: int, message: str) -> MachineDSLError:
@@ -139,15 +148,28 @@ class Front:
                                            f"G53 G0 {init}" if init else ""],
                                           stdout=subprocess.PIPE, stderr=err1, text=True, cwd=cwd, env=env_module,
                                           bufsize=1 << 16)
-                rs274 = subprocess.Popen(["rs274", *(tools or ["-t", str(empty)]), "-v", str(params2), "-g", program],
+                # its output file is its standard output: rs274 writes that one unbuffered (a system call per word),
+                # a file it opens in blocks
+                rs274 = subprocess.Popen(["rs274", *(tools or ["-t", str(empty)]), "-v", str(params2), "-g", program,
+                                          *([STDOUT] if os.path.exists(STDOUT) else [])],
                                          stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=err2, text=True,
                                          cwd=cwd, env=env_rs274, bufsize=1 << 16)
+                for process in (module, rs274):
+                    _widen(process.stdout)
                 try:
                     yield from _Merge(self, text, module.stdout, rs274.stdout, Path(tmp)).lines()
                 finally:
                     for process in (module, rs274):
                         process.kill()
                         process.wait()
+
+
+def _widen(pipe) -> None:
+    """Let the writer of ``pipe`` run ``PIPE_BYTES`` ahead (where the system allows; else its default, 64 KiB)."""
+    try:
+        fcntl.fcntl(pipe.fileno(), fcntl.F_SETPIPE_SZ, PIPE_BYTES)
+    except (AttributeError, OSError):  # not Linux, or over the user's limit of pipe memory: only slower
+        pass
 
 
 class _Merge:
@@ -225,11 +247,7 @@ class _Merge:
         if self.rotation != 0.0:
             raise self.front._error(self.seq, f"an XY rotation of {self.rotation:g} deg (G10 L2 R) is not "
                                               "supported by compensate")
-        out = []
-        for i in range(9):
-            v = p[i] + self.g92[i] + self.g5x[i] + self.tool[i]
-            out.append(v * 25.4 if i in _LINEAR else v)
-        return out
+        return [(v + g92 + g5x + tool) * mm for v, g92, g5x, tool, mm in zip(p, self.g92, self.g5x, self.tool, _TO_MM)]
 
     # --- the lines -----------------------------------------------------------------------------------------------
 
@@ -349,14 +367,14 @@ class _Merge:
         else:
             p = [float(v) for v in fields[1:10]]
         end_mm = self._machine_mm(p)
-        changed = [abs(p[i] - self.interp[i]) > 1e-12 for i in range(9)]
-        for i, c in enumerate(changed):
-            if c and GCODE_AXES[i] not in units.axes:
+        changed = [abs(v - before) > 1e-12 for v, before in zip(p, self.interp)]
+        for i in front.foreign:
+            if changed[i]:
                 raise front._error(self.seq, f"the program moves axis {GCODE_AXES[i]}: machine "
                                              f"{front.machine.name} has no such axis (its axes: "
                                              f"{', '.join(units.axes)})")
         self.interp = p
-        end = [units.to_file(k, end_mm[i], False) for k, i in enumerate(front.columns)]
+        end = [end_mm[i] * per for i, per in front.to_file]
         start = self.position
         rapid = fields[0] == "T"
         if not all(self.known):

@@ -67,7 +67,8 @@ class NodeModel:
 
     def correct(self, q0: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """Corrected commands (N, n_axes) of intended commands ``q0``; rows that did not converge are non-finite."""
-        result = correct(self.machine, self.inputs(q0, directions), self.values, mode=self.mode, solver=self.solver)
+        result = correct(self.machine, self.inputs(q0, directions), self.values, mode=self.mode, solver=self.solver,
+                         report=False)
         return np.stack([result.commands[a] for a in self.axes], axis=-1)
 
     def deviation_um(self, q: np.ndarray, intended: np.ndarray, directions: np.ndarray) -> np.ndarray:
