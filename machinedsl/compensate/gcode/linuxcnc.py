@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import fcntl
 import math
+import operator
 import os
 import re
 import shutil
@@ -113,6 +114,7 @@ class Front:
         # (canonical index, file units per mm or degree) of each machine axis, and the canonical axes it has not
         self.to_file = [(i, self.units.to_file(k, 1.0, False)) for k, i in enumerate(self.columns)]
         self.foreign = [i for i in range(9) if i not in self.columns]
+        self.foreign_of = operator.itemgetter(*self.foreign) if self.foreign else lambda p: ()
         self.start = dict(start or {})
 
     def _error(self, line: int, message: str) -> MachineDSLError:
@@ -365,14 +367,15 @@ class _Merge:
             centre = [0.0] * 9
             centre[i1], centre[i2] = c1, c2
         else:
-            p = [float(v) for v in fields[1:10]]
+            p = list(map(float, fields[1:10]))
         end_mm = self._machine_mm(p)
-        changed = [abs(v - before) > 1e-12 for v, before in zip(p, self.interp)]
-        for i in front.foreign:
-            if changed[i]:
-                raise front._error(self.seq, f"the program moves axis {GCODE_AXES[i]}: machine "
-                                             f"{front.machine.name} has no such axis (its axes: "
-                                             f"{', '.join(units.axes)})")
+        interp = self.interp
+        if front.foreign_of(p) != front.foreign_of(interp):  # (exactly the same: the common case, checked at once)
+            for i in front.foreign:
+                if abs(p[i] - interp[i]) > 1e-12:
+                    raise front._error(self.seq, f"the program moves axis {GCODE_AXES[i]}: machine "
+                                                 f"{front.machine.name} has no such axis (its axes: "
+                                                 f"{', '.join(units.axes)})")
         self.interp = p
         end = [end_mm[i] * per for i, per in front.to_file]
         start = self.position
@@ -384,7 +387,7 @@ class _Merge:
                 raise front._error(self.seq, "G91 increments from a position the program has not given (give it "
                                              "absolutely first, or --start)")
             for k, i in enumerate(front.columns):
-                if changed[i] or units.axes[k] in letters:
+                if abs(p[i] - interp[i]) > 1e-12 or units.axes[k] in letters:
                     self.known[k] = True
             unknown = [a for a, known in zip(units.axes, self.known) if not known]
             if unknown:

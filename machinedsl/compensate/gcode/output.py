@@ -72,16 +72,21 @@ class Writer:
         ``force`` are written even where they do not change."""
         words = []
         decimals = self.decimals[self.inch]
+        emitted = self.emitted
+        incremental = self.incremental
+        axes = self.units.axes
         for k in self.order:
             t = ticks[k]
-            before = self.emitted[k]
+            before = emitted[k]
             if t == before and k not in force:
                 continue
-            if before is None and self.incremental:
-                raise AssertionError("an increment from an unknown position")  # the interpreter refuses it first
-            value = t - before if self.incremental else t
-            words.append(f"{self.units.axes[k]}{fixed(value, decimals[k])}")
-            self.emitted[k] = t
+            if incremental:
+                if before is None:
+                    raise AssertionError("an increment from an unknown position")  # the interpreter refuses it first
+                words.append(axes[k] + fixed(t - before, decimals[k]))
+            else:
+                words.append(axes[k] + fixed(t, decimals[k]))
+            emitted[k] = t
             self.emitted_file[k] = q[k]
         return words
 
@@ -117,9 +122,17 @@ def first_line(tokens: list[Token], code: str, words: list[str], number: int) ->
     return " ".join(parts)
 
 
+_POWERS = [10**d for d in range(16)]
+_WITH_FRACTION = ["%s%d." + f"%0{d}d" for d in range(16)]  # sign, whole units, the fraction's digits
+
+
 def fixed(ticks: int, decimals: int) -> str:
-    """An integer number of 10^-decimals units as a decimal string without float rounding."""
-    sign = "-" if ticks < 0 else ""
-    digits = str(abs(ticks)).rjust(decimals + 1, "0")
-    whole, frac = digits[:-decimals], digits[-decimals:].rstrip("0")
-    return f"{sign}{whole}.{frac}" if frac else f"{sign}{whole}"
+    """An integer number of 10^-decimals units as a decimal string without float rounding (no trailing zeros)."""
+    sign = ""
+    if ticks < 0:
+        ticks = -ticks
+        sign = "-"
+    whole, fraction = divmod(ticks, _POWERS[decimals])
+    if fraction:
+        return (_WITH_FRACTION[decimals] % (sign, whole, fraction)).rstrip("0")
+    return f"{sign}{whole}"

@@ -26,6 +26,7 @@ BLOCK_MOVES = 2000
 BLOCK_LINES = 20000
 #: the longest line LinuxCNC's interpreter reads ("Command too long" beyond)
 LINE_LIMIT = 255
+_NONE: frozenset[int] = frozenset()
 
 
 class Rewriter:
@@ -167,6 +168,8 @@ class _Run:
         n_moves = sum(line.move is not None for line in block)
         bounds = np.searchsorted(piece_move, np.arange(n_moves + 1)).tolist()
         index = 0
+        order, offsets = nodes.order, nodes.offsets
+        axis_words = self.writer.axis_words
         for line in block:
             self.writer.follow(line)
             move = line.move
@@ -175,7 +178,7 @@ class _Run:
                 continue
             code = "G0" if move.rapid else "G1"
             tokens = move.tokens
-            stops = [tk for tk in tokens if tk.letter == "M" and tk.value in STOP_M]
+            stops = [tk for tk in tokens if tk.letter == "M" and tk.value in STOP_M] if tokens else None
             if stops:  # the controller stops after the line's motion: after the last segment
                 tokens = [tk for tk in tokens if tk not in stops]
             t = ticks[line.inch]
@@ -185,17 +188,17 @@ class _Run:
             for p in range(bounds[index], last + 1):
                 if p in covered and move.offsets_incremental:
                     continue  # written by the arcs of the run it belongs to
-                piece_nodes = nodes.order[nodes.offsets[p]:nodes.offsets[p + 1]]
+                piece_nodes = order[offsets[p]:offsets[p + 1]]
                 if p in arcs and move.offsets_incremental:
                     piece_nodes = piece_nodes[:1]  # where it starts; then its arcs
                     run = arcs[p]
+                final = len(piece_nodes) - 1 if p == last else -1
                 for k, node in enumerate(piece_nodes):
                     # a piece's first node repeats where the machine is: it moves only if the approach directions
                     # changed (backlash take-up), or to the corrected start; a rapid from an unknown start has none
                     if k == 0 and not move.from_known:
                         continue
-                    end = p == last and k == len(piece_nodes) - 1
-                    words = self.writer.axis_words(t[node], q[node], programmed if end else frozenset())
+                    words = axis_words(t[node], q[node], programmed if k == final else _NONE)
                     if not words:
                         continue
                     if first:
