@@ -42,6 +42,7 @@ if TYPE_CHECKING:
         GenReport,
         IdentifyAxisReport,
         Iso2302Report,
+        Iso2303Report,
         ModelsReport,
         PlanResult,
         PointsReport,
@@ -53,8 +54,8 @@ if TYPE_CHECKING:
     )
 
 __all__ = ["check", "compensate_gcode", "compensate_points", "demo", "derive", "diagnose", "evaluate", "export_urdf",
-           "extend", "fit", "fmt", "gen", "identify_axis", "import_urdf", "iso230_2", "load", "models", "plan", "plans",
-           "poses_gcode", "read_measurements", "report", "sensitivity", "simulate", "targets"]
+           "extend", "fit", "fmt", "gen", "identify_axis", "import_urdf", "iso230_2", "iso230_3", "load", "models", "plan",
+           "plans", "poses_gcode", "read_measurements", "report", "sensitivity", "simulate", "targets"]
 
 
 # --- inputs -------------------------------------------------------------------------------------------------------
@@ -453,6 +454,26 @@ def iso230_2(data: Any, axis: str, component: str | None = None, run_column: str
             raise MachineDSLError(f"tolerance {key!r}: give one of {', '.join(by_name)}")
     decisions = tuple(decide(by_name[k], float(v)) for k, v in limits.items())
     return Iso2302Report.of(result, axis, component, instrument, found, decisions)
+
+
+def iso230_3(data: Any, machine: Machine | str | os.PathLike | None = None, *,
+             columns: Sequence[str] | None = None) -> Iso2303Report:
+    """ISO 230-3:2020 figures of a thermal test file (``machinedsl iso230-3``; docs/thermal.md): ``data`` a path, CSV
+    text or columns with the time ``t`` (s), the measured directions (ex ey ez µm, ea eb ec µrad, converted from the
+    file's ``# units:`` line), the pose columns and the temperature columns. Per pose and direction the drift over the
+    test (range, largest drift, drift at the end), the ETVE (largest range of each direction) and the least-squares
+    slope (per K) and correlation against each temperature.
+
+    Which columns are temperatures: ``machine``'s sensors when given; else the file's ``# sensor: NAME ["label"]
+    [unit degC|K]`` lines; else the columns named ``T_*``. A disagreement is refused at its line."""
+    from machinedsl.compensate.iso230_3 import from_table, units_of
+    from machinedsl.model.columns import LABELS
+    from machinedsl.results import Iso2303Report
+
+    model = load(machine) if machine is not None else None
+    table, name = _table(data, columns, LABELS, empty=True)
+    units = units_of(table.numbered_comments(), name)
+    return Iso2303Report(name, from_table(table, name, model, units))
 
 
 def sensitivity(machine: Machine | str | os.PathLike, values: Any = None, over: Any = None,

@@ -700,6 +700,86 @@ class Iso2302Report(_Notebook):
 
 
 @dataclass(frozen=True)
+class Iso2303Report(_Notebook):
+    """ISO 230-3 thermal-test figures of one file (``machinedsl iso230-3 --json`` is ``to_dict()``; docs/thermal.md):
+    per pose and measured direction the drift over the test (``range``, ``max_drift``, ``end_drift``; µm or µrad) and
+    its relation to each temperature (slope per K, correlation); ``etve``: direction -> its largest range over the
+    poses; ``temperatures`` the columns taken for temperatures and the rule that named them (``sensors_from``)."""
+
+    data: str
+    detail: Any = field(repr=False)  # compensate.iso230_3.Iso2303Result
+
+    @property
+    def etve(self) -> dict[str, float]:
+        return {c: v for c, v, _ in self.detail.etve}
+
+    @property
+    def temperatures(self) -> tuple[str, ...]:
+        return tuple(t.name for t in self.detail.temperatures)
+
+    @property
+    def sensors_from(self) -> str:
+        return self.detail.sensors_from
+
+    def to_dict(self) -> dict:
+        return {"data": self.data, **self.detail.as_dict()}
+
+    def lines(self) -> list[str]:
+        r = self.detail
+        names = ", ".join(self.temperatures) or "no temperature column"
+        out = [f"ISO 230-3:2020 thermal test, {self.data}: {r.n_rows} readings at {len(r.poses)} "
+               f"pose{'s' if len(r.poses) != 1 else ''} over {r.duration / 3600:.2f} h; temperatures ({r.sensors_from}): "
+               f"{names}"]
+        if r.temperatures:
+            out.append(f"  {'temperature':<14} {'unit':>5} {'start':>8} {'end':>8} {'min':>8} {'max':>8} {'range K':>8}"
+                       "  label")
+            out += [f"  {t.name:<14} {t.unit:>5} {t.start:8.3f} {t.end:8.3f} {t.min:8.3f} {t.max:8.3f} {t.range:8.3f}"
+                    f"  {t.label}" for t in r.temperatures]
+        for i, pose in enumerate(r.poses, start=1):
+            out.append(f"pose {i} ({pose.describe()}; line {pose.line}): {pose.n} readings, "
+                       f"{pose.t_start / 3600:.2f} .. {pose.t_end / 3600:.2f} h")
+            head = f"  {'dir':<3} {'':>4} {'unit':>4} {'range':>9} {'max drift':>10} {'at h':>6} {'end drift':>10}"
+            head += "".join(f"  {t + ' /K':>12} {'r':>6}" for t in self.temperatures)
+            out.append(head)
+            for d in pose.drifts:
+                row = (f"  {d.direction:<3} {d.component:>4} {d.unit:>4} {d.range:9.3f} {d.max_drift:10.3f} "
+                       f"{d.t_max_drift / 3600:6.2f} {d.end_drift:10.3f}")
+                row += "".join(f"  {_maybe(x.slope, 12)} {_maybe(x.correlation, 6)}" for x in d.relations)
+                out.append(row)
+        out.append("ETVE (largest range of each direction over the test): " + ", ".join(
+            f"{DIRECTION_NAMES[c]} {v:.3f} {UNITS_SHOWN[c]}" + (f" (pose {p + 1})" if len(r.poses) > 1 else "")
+            for c, v, p in r.etve))
+        return out
+
+    def write_plot(self, path) -> None:
+        """The drift of each direction against time with the temperatures on a second axis, as a PNG file."""
+        Path(path).write_bytes(self.plot())
+
+    def plot(self) -> bytes:
+        from machinedsl.present.thermal import drift_chart
+
+        return drift_chart(self.detail, f"ISO 230-3 thermal test: {Path(self.data).name}")
+
+    def _shown(self) -> _Shown:
+        r = self.detail
+        rows = tuple((i + 1, pose.describe(), d.direction, d.unit, d.range, d.max_drift, d.end_drift)
+                     for i, pose in enumerate(r.poses) for d in pose.drifts)
+        return _Shown(f"ISO 230-3 thermal test, {self.data}", tuple(self.lines()[:1]) + (self.lines()[-1],),
+                      (("drift per pose and direction", ("pose", "where", "dir", "unit", "range", "max drift",
+                                                         "end drift"), rows),), self.plot(), "ISO 230-3 drift chart")
+
+
+#: ISO 230-3's name of each direction, and its unit as shown
+DIRECTION_NAMES = {"ex": "X", "ey": "Y", "ez": "Z", "ea": "A", "eb": "B", "ec": "C"}
+UNITS_SHOWN = {"ex": "um", "ey": "um", "ez": "um", "ea": "urad", "eb": "urad", "ec": "urad"}
+
+
+def _maybe(value: float | None, width: int) -> str:
+    """A number, or '-' where there is none (a temperature that did not change has no slope)."""
+    return f"{'-':>{width}}" if value is None else f"{value:{width}.3f}"
+
+
+@dataclass(frozen=True)
 class SensitivityReport(_Notebook):
     """The influence Δ = ∂E/∂u · u of every error parameter over ``n_points`` points (``machinedsl sensitivity
     --json`` is ``to_dict()``), ranked by the largest position influence: per parameter ``symbols``, ``values``
