@@ -344,7 +344,7 @@ class CheckReport:
     machine: Machine
 
     def lines(self, path: str | None = None) -> list[str]:
-        from machinedsl.present.describe import term_lines, tree_lines
+        from machinedsl.present.describe import machine_notes, sensor_lines, term_lines, tree_lines
 
         machine = self.machine
         out = [f"{machine.name}: {machine.title}" if machine.title else machine.name,
@@ -358,6 +358,10 @@ class CheckReport:
         out += ["", f"error terms: {len(machine.terms)} terms, {n_params} parameters ({n_params - n_known} to fit, "
                     f"{n_known} known)"]
         out += term_lines(machine) or ["  (none)"]
+        if machine.sensors:
+            out += ["", f"sensors: {len(machine.sensors)} (temperatures; docs/thermal.md)"] + sensor_lines(machine)
+        notes = machine_notes(machine, path)
+        out += ["", *notes] if notes else []
         out += ["", "OK: no problems found."]
         return out
 

@@ -8,7 +8,8 @@ Jacobian are built once, not once per consumer. A context is cheap to make: ever
 asked for.
 
 Inputs by name (``machine.inputs``): axis positions in the file's units, ``dir_<AXIS>`` (+1/-1, default +1),
-``t`` (s, default 0) and params (default: the file's values).
+``t`` (s, default 0), the used sensors' values (their declared unit, no default: docs/thermal.md) and params (default:
+the file's values).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from machinedsl.kinematics.derive import (
     direction_symbol,
     parameter_symbols,
     pose_jacobian,
+    sensor_symbol,
     term_value,
 )
 from machinedsl.kinematics.inputs import argument_order, normalize_inputs, parameter_vector
@@ -49,7 +51,8 @@ class Context:
     # ---- inputs and symbols -----------------------------------------------------------------------
     @cached_property
     def argument_names(self) -> tuple[str, ...]:
-        """The order in which the compiled functions take the inputs: axes, every ``dir_<AXIS>``, ``t``, params."""
+        """The order in which the compiled functions take the inputs: axes, every ``dir_<AXIS>``, ``t``, the used
+        sensors, params."""
         return tuple(argument_order(self.machine))
 
     @cached_property
@@ -57,7 +60,8 @@ class Context:
         """The symbols of ``argument_names``, in that order."""
         m = self.machine
         out = [axis_symbol(a) for a in m.axis_names] + [direction_symbol(a) for a in m.axis_names]
-        return tuple(out + [TIME_SYMBOL] + [sp.Symbol(p.name, real=True) for p in m.params])
+        out += [TIME_SYMBOL] + [sensor_symbol(s) for s in m.used_sensors]
+        return tuple(out + [sp.Symbol(p.name, real=True) for p in m.params])
 
     @cached_property
     def param_symbols(self) -> tuple[sp.Symbol, ...]:

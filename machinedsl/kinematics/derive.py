@@ -51,14 +51,29 @@ def known_values(machine: Machine) -> dict[sp.Symbol, sp.Expr]:
             for p in machine.parameters if p.value is not None}
 
 
+def sensor_symbol(name: str) -> sp.Symbol:
+    """The symbol of a sensor's value (its declared unit, degC or K): a real symbol named after the sensor."""
+    return sp.Symbol(name, real=True)
+
+
+def variable_value(machine: Machine, name: str) -> sp.Expr:
+    """What a model's placeholder ``Q`` stands for: an axis's position symbol, or for a sensor its deviation from
+    the reference temperature (``T_spindle - 20`` for a degC sensor, exact; docs/thermal.md)."""
+    if name in machine.sensor_names:
+        return sensor_symbol(name) - sp.Rational(repr(machine.sensor(name).reference))
+    return axis_symbol(name)
+
+
 def term_value(machine: Machine, term: ErrorTerm) -> sp.Expr:
-    """A term's value (file's error/tilt unit) in axis positions, dir_, t and its parameter symbols."""
+    """A term's value (file's error/tilt unit) in axis positions, dir_, t, sensor values and its parameter
+    symbols."""
     symbols = parameter_symbols(machine)
     params = [p for p in machine.parameters if p.term == term.name]
     total = sp.Integer(0)
     for index, use in enumerate(term.models):
         own = [symbols[p.symbol] for p in params if p.model_index == index]
-        total += use.basis.value(axis_symbol(use.variable), direction_symbol(use.variable), TIME_SYMBOL, tuple(own))
+        total += use.basis.value(variable_value(machine, use.variable), direction_symbol(use.variable), TIME_SYMBOL,
+                                 tuple(own))
     return total
 
 

@@ -169,10 +169,14 @@ class Arg:
 
 @dataclass(frozen=True)
 class ModelNode:
+    """``name(args) [of=VAR] [values]``; ``of``: the variable written after the arguments (``poly(1) of=T_spindle``),
+    None when it is not (an ``of=`` among ``args`` is the same thing written inside the parentheses)."""
+
     name: Name
     args: tuple[Arg, ...]
     values: tuple[Expr, ...] | None
     pos: Pos
+    of: Name | None = None
 
 
 @dataclass(frozen=True)
@@ -207,7 +211,18 @@ class ErrorsBlock:
     within: tuple[Tolerance, ...] = ()
 
 
-Statement = UnitsStmt | ParamStmt | BaseStmt | AxisStmt | PlacedStmt | ErrorsBlock
+@dataclass(frozen=True)
+class SensorStmt:
+    """``sensor T_spindle "spindle housing" unit degC [range 15 .. 60]`` (docs/thermal.md)."""
+
+    name: Name
+    label: str  # "" when none is given
+    unit: Name
+    options: tuple[Option, ...]
+    pos: Pos
+
+
+Statement = UnitsStmt | ParamStmt | BaseStmt | AxisStmt | PlacedStmt | ErrorsBlock | SensorStmt
 
 
 @dataclass(frozen=True)
@@ -244,6 +259,11 @@ class ToAst(Transformer):
 
     def base(self, meta, children):
         return BaseStmt(_name(children[0]), _pos(meta))
+
+    def sensor(self, meta, children):
+        name, label, unit, *options = children
+        return SensorStmt(_name(name), str(label)[1:-1] if label is not None else "", _name(unit), tuple(options),
+                          _pos(meta))
 
     def axis_joint(self, meta, children):
         kind, axis, body, parent, motion, direction, *options = children
@@ -294,8 +314,12 @@ class ToAst(Transformer):
         return tuple(children)
 
     def model(self, meta, children):
-        name, args, values = children
-        return ModelNode(_name(name), tuple(args or ()), tuple(values) if values is not None else None, _pos(meta))
+        name, args, of, values = children
+        return ModelNode(_name(name), tuple(args or ()), tuple(values) if values is not None else None, _pos(meta),
+                         of)
+
+    def of(self, meta, children):
+        return _name(children[0])
 
     def constant(self, meta, children):
         return ConstNode(children[0], _pos(meta))

@@ -23,10 +23,10 @@ from machinedsl.language.expressions import (
     to_sympy,
 )
 from machinedsl.language.format import model_text
-from machinedsl.model import ErrorTerm, Joint, Machine, ModelUse, Param, Units
+from machinedsl.model import ErrorTerm, Joint, Machine, ModelUse, Param, Sensor, Units
 from machinedsl.model.columns import reserved_reason
 from machinedsl.model.iso import split_iso_name
-from machinedsl.model.units import DEFAULTS, FACTORS
+from machinedsl.model.units import DEFAULTS, FACTORS, REFERENCE_TEMPERATURE
 from machinedsl.terms import AxisInfo, Basis, ModelArgumentError, TermModel, available_models
 
 _AXIS_VECTORS = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
@@ -124,15 +124,17 @@ class _Builder:
         params = self.params([s for s in stmts if isinstance(s, ast.ParamStmt)], axis_names)
         symbols = {p.name: sp.Symbol(p.name, real=True) for p in params}
         numbers = {p.name: p.value for p in params}
+        sensors = self.sensors([s for s in stmts if isinstance(s, ast.SensorStmt)], axis_names, numbers)
         joints = self.joints(placements, symbols, numbers, units)
         self.tree(joints, placements)
         terms = self.terms([(i, s) for i, s in enumerate(stmts) if isinstance(s, ast.ErrorsBlock)], joints, numbers,
-                           units)
+                           units, {s.name: s for s in sensors})
         if self.diagnostics:
             raise MachineFileError(self.diagnostics)
         machine = Machine(node.name.text, node.title, units, tuple(params), tuple(joints), tuple(terms),
-                          source=source, path=self.path, syntax=node, edits=edits)
+                          tuple(sensors), source=source, path=self.path, syntax=node, edits=edits)
         self.params_apart_from_terms(machine, [s for s in stmts if isinstance(s, ast.ParamStmt)])
+        self.sensors_apart_from_terms(machine, [s for s in stmts if isinstance(s, ast.SensorStmt)])
         if self.diagnostics:
             raise MachineFileError(self.diagnostics)
         return machine
@@ -150,6 +152,88 @@ class _Builder:
             elif name in symbols:
                 self.error(stmt.name.pos, f"'{name}' cannot be a param name: it is parameter "
                            f"{symbols[name].name} of error term {symbols[name].term}", "choose another name")
+
+    def sensors_apart_from_terms(self, machine: Machine, stmts: list[ast.SensorStmt]) -> None:
+        """A sensor may not be named like an error term or one of its parameters: all are symbols of the derivation
+        and of the generated code."""
+        terms = {t.name for t in machine.terms}
+        symbols = {p.symbol: p for p in machine.parameters}
+        for stmt in stmts:
+            name = stmt.name.text
+            if name in terms:
+                self.error(stmt.name.pos, f"'{name}' cannot be a sensor name: it is an error term of this machine",
+                           "choose another name, e.g. T_spindle")
+            elif name in symbols:
+                self.error(stmt.name.pos, f"'{name}' cannot be a sensor name: it is parameter "
+                           f"{symbols[name].name} of error term {symbols[name].term}", "choose another name")
+
+    def sensors(self, stmts: list[ast.SensorStmt], axis_names: list[str], numbers) -> list[Sensor]:
+        """The ``sensor`` statements (docs/thermal.md): a name no axis, param, reserved input or measurement column
+        has, a unit of temperature (degC or K), an optional ``range LOW .. HIGH`` in that unit."""
+        out: list[Sensor] = []
+        seen: dict[str, ast.Name] = {}
+        for stmt in stmts:
+            name = stmt.name.text
+            ok = True
+            if name in seen:
+                self.error(stmt.name.pos, f"sensor '{name}' is declared twice (first at line {seen[name].pos.line})",
+                           "declare each sensor once")
+                continue
+            seen[name] = stmt.name
+            if name in axis_names:
+                self.error(stmt.name.pos, f"'{name}' cannot be a sensor name: it is an axis of this machine",
+                           "choose another name, e.g. T_spindle")
+                ok = False
+            elif name in numbers:
+                self.error(stmt.name.pos, f"'{name}' cannot be a sensor name: it is a param of this machine",
+                           "choose another name, e.g. T_spindle")
+                ok = False
+            elif name in RESERVED or name.startswith("dir_"):
+                self.error(stmt.name.pos, f"'{name}' cannot be a sensor name: it is a reserved input (t, dir_*, "
+                           "pi, sqrt, abs, q)", "choose another name, e.g. T_spindle")
+                ok = False
+            elif name.startswith("_"):
+                self.error(stmt.name.pos, f"'{name}' cannot be a sensor name: {GENERATED_ONLY}",
+                           "choose a name that starts with a letter")
+                ok = False
+            elif reserved_reason(name):
+                self.error(stmt.name.pos, f"'{name}' cannot be a sensor name: {reserved_reason(name)}",
+                           "a sensor's name is also its column in measurement files; choose another name")
+                ok = False
+            if stmt.unit.text not in REFERENCE_TEMPERATURE:
+                close = _closest(stmt.unit.text, REFERENCE_TEMPERATURE)
+                self.error(stmt.unit.pos, f"unknown sensor unit '{stmt.unit.text}'",
+                           "a sensor is a temperature: unit degC or K", close)
+                ok = False
+            rng = self.sensor_range(stmt, numbers)
+            if ok and rng is not False:
+                out.append(Sensor(name, stmt.label, stmt.unit.text, rng, self.loc(stmt.name.pos)))
+        return out
+
+    def sensor_range(self, stmt: ast.SensorStmt, numbers) -> tuple[float, float] | None | bool:
+        """A sensor's ``range`` (None: none given); False, with an error recorded, when it is wrong."""
+        rng: tuple[float, float] | None = None
+        seen = False
+        for option in stmt.options:
+            if not isinstance(option, ast.Range):
+                word = "at" if isinstance(option, ast.At) else "turn"
+                self.error(option.pos, f"a sensor has no place: `{word}` does not apply to it",
+                           "a sensor takes `unit degC|K` and an optional `range LOW .. HIGH`")
+                return False
+            if seen:
+                self.error(option.pos, "`range` given twice", "give `range` once")
+                return False
+            seen = True
+            lo, hi = self.value(option.low, numbers), self.value(option.high, numbers)
+            if lo is None or hi is None:
+                return False
+            if lo >= hi:
+                self.error(option.pos, f"range low ({lo:g}) is not below high ({hi:g})",
+                           f"write `range {min(lo, hi):g} .. {max(lo, hi):g}`" if lo != hi
+                           else "give a range with low < high")
+                return False
+            rng = (lo, hi)
+        return rng
 
     def units(self, stmts: list[ast.UnitsStmt]) -> Units:
         chosen: dict[str, str] = {}
@@ -391,8 +475,10 @@ class _Builder:
 
     # ---- error terms --------------------------------------------------------------------------------
     def terms(self, blocks: list[tuple[int, ast.ErrorsBlock]], joints: list[Joint], numbers,
-              units: Units) -> list[ErrorTerm]:
-        """The error terms of the ``errors`` blocks (with their statement indices), uses in ``=`` then ``+=`` order."""
+              units: Units, sensors: Mapping[str, Sensor] | None = None) -> list[ErrorTerm]:
+        """The error terms of the ``errors`` blocks (with their statement indices), uses in ``=`` then ``+=`` order.
+        ``sensors``: the declared sensors by name, which a model may take with ``of=`` or name in ``basis``."""
+        sensors = dict(sensors or {})
         axes = {j.axis: j for j in joints if j.is_axis}
         axis_names = tuple(axes)
         # fixed placements (base, fixed, workpiece, tool) are sites of constant location errors: EX0tip
@@ -436,7 +522,7 @@ class _Builder:
                     assigned[stmt.name.text] = stmt
                 if iso.axis in placed and not self.constants_only(stmt):
                     continue
-                uses = [self.model(m, stmt, iso, axes, numbers, units, models, (b, t, k), placed)
+                uses = [self.model(m, stmt, iso, axes, numbers, units, models, (b, t, k), placed, sensors)
                         for k, m in enumerate(stmt.models)]
                 entry = collected.setdefault(stmt.name.text, [[], []])
                 entry[0 if stmt.op == "=" else 1].extend(u for u in uses if u is not None)
@@ -504,9 +590,11 @@ class _Builder:
 
     def model(self, node, stmt: ast.TermStmt, iso, axes, numbers, units: Units,
               models: dict[str, TermModel], origin: tuple[int, int, int],
-              placed: dict[str, Joint]) -> ModelUse | None:
-        """One model of a term statement bound to its axis: its arguments read, checked by the model's ``bind``,
-        its known values checked against the basis (None, with an error recorded, if anything is wrong)."""
+              placed: dict[str, Joint], sensors: Mapping[str, Sensor] | None = None) -> ModelUse | None:
+        """One model of a term statement bound to its axis or, with ``of=``, to another axis or a sensor: its
+        arguments read, checked by the model's ``bind``, its known values checked against the basis (None, with an
+        error recorded, if anything is wrong)."""
+        sensors = sensors or {}
         term_unit = units.term_unit(iso.component in "XYZ")
         text = model_text(node)
         if iso.axis in placed:  # a constant (checked by constants_only); no position to be a function of
@@ -524,20 +612,30 @@ class _Builder:
         if name not in models:
             self.error(node.name.pos, f"unknown model '{name}'", _suggest(name, models), _closest(name, models))
             return None
-        arguments = self.arguments(node, axes, own, numbers, units if models[name].axis_expressions else None)
+        arguments = self.arguments(node, axes, own, numbers, units if models[name].axis_expressions else None,
+                                   sensors)
         if arguments is None:
             return None
         args, kwargs, variable = arguments
-        info = AxisInfo(variable.axis, variable.kind, variable.range, units.position_unit(variable.kind), term_unit)
+        references = tuple((n, v.reference) for n, v in sensors.items())
+        if isinstance(variable, Sensor):
+            info = sensor_info(variable, term_unit, references)
+        else:
+            info = AxisInfo(variable.axis, variable.kind, variable.range, units.position_unit(variable.kind),
+                            term_unit, references=references)
         try:
             basis = models[name].bind(tuple(args), kwargs, info)
         except ModelArgumentError as err:
             self.error(node.pos, err.message, err.hint)
             return None
+        if isinstance(variable, Sensor) and basis.uses_direction:
+            self.error(node.pos, f"{name} uses the approach direction of its variable, and sensor {variable.name} "
+                       "has none", f"write {name} of an axis (of=AXIS), or a model of a temperature, e.g. poly(1)")
+            return None
         ok, values = self.known_values(node, f"{stmt.name.text} = {text}", basis, info, numbers)
         if not ok:
             return None
-        return ModelUse(name, basis, variable.axis, values, text, self.where(node.pos), tuple(args),
+        return ModelUse(name, basis, info.name, values, text, self.where(node.pos), tuple(args),
                         tuple(kwargs.items()), origin)
 
     def placed_constant(self, node, site: str, info: AxisInfo, numbers, models: dict[str, TermModel], text: str,
@@ -561,14 +659,19 @@ class _Builder:
                         origin=origin)
 
     def arguments(self, node, axes: dict[str, Joint], own: Joint, numbers,
-                  of_axes: Units | None = None) -> tuple[list, dict[str, float], Joint] | None:
-        """A model call's positional and keyword arguments (numbers) and the axis it is a function of (``of=``,
-        else the term's own); None, with errors recorded, if any is wrong. With ``of_axes`` (the file's units) the
-        positional arguments are expressions of the axis positions (``TermModel.axis_expressions``), as sympy."""
+                  of_axes: Units | None = None, sensors: Mapping[str, Sensor] | None = None,
+                  ) -> tuple[list, dict[str, float], Joint | Sensor] | None:
+        """A model call's positional and keyword arguments (numbers) and the axis or sensor it is a function of
+        (``of=`` inside the parentheses or after them, else the term's own axis); None, with errors recorded, if any
+        is wrong. With ``of_axes`` (the file's units) the positional arguments are expressions of the axis positions
+        and sensor values (``TermModel.axis_expressions``), as sympy."""
+        sensors = sensors or {}
+        variables: dict[str, Joint | Sensor] = {**axes, **sensors}
         args: list = []
         kwargs: dict[str, float] = {}
-        variable = own
+        variable: Joint | Sensor = own
         ok = True
+        of_given = False
         for arg in node.args:
             if arg.keyword is None:
                 if kwargs:
@@ -576,7 +679,7 @@ class _Builder:
                                "put positional arguments first")
                     ok = False
                 if of_axes is not None:
-                    value = self.of_axes(arg.expr, numbers, tuple(axes), of_axes)
+                    value = self.of_axes(arg.expr, numbers, tuple(axes) + tuple(sensors), of_axes)
                     ok = ok and value is not None
                     args.append(value if value is not None else sp.Integer(0))
                     continue
@@ -584,14 +687,16 @@ class _Builder:
                 ok = ok and value is not None
                 args.append(value if value is not None else 0.0)
             elif arg.keyword.text == "of":
+                of_given = True
                 target = arg.expr.name if isinstance(arg.expr, ast.Ref) else None
-                if target not in axes:
-                    close = _closest(str(target), axes)
-                    self.error(arg.pos, f"of= must name an axis, got '{self.text(arg.expr.pos)}'",
-                               _suggest(str(target), axes), None if close is None else f"of={close}")
+                if target not in variables:
+                    close = _closest(str(target), variables)
+                    self.error(arg.pos, f"of= must name an axis{' or a sensor' if sensors else ''}, got "
+                               f"'{self.text(arg.expr.pos)}'", _suggest(str(target), variables),
+                               None if close is None else f"of={close}")
                     ok = False
                 else:
-                    variable = axes[target]
+                    variable = variables[target]
             else:
                 if arg.keyword.text in kwargs:
                     self.error(arg.keyword.pos, f"{arg.keyword.text}= given twice", "give it once")
@@ -599,6 +704,17 @@ class _Builder:
                 value = self.value(arg.expr, numbers)
                 ok = ok and value is not None
                 kwargs[arg.keyword.text] = value if value is not None else 0.0
+        if node.of is not None:  # ``poly(1) of=T_spindle``
+            if of_given:
+                self.error(node.of.pos, "of= given twice", "give it once, inside the parentheses or after them")
+                ok = False
+            elif node.of.text not in variables:
+                close = _closest(node.of.text, variables)
+                self.error(node.of.pos, f"of= must name an axis{' or a sensor' if sensors else ''}, got "
+                           f"'{node.of.text}'", _suggest(node.of.text, variables), close)
+                ok = False
+            else:
+                variable = variables[node.of.text]
         return (args, kwargs, variable) if ok else None
 
     def known_values(self, node, written: str, basis: Basis, info: AxisInfo,
@@ -632,6 +748,12 @@ class _Builder:
         line = self.lines[pos.line - 1]
         end = pos.end_column - 1 if pos.end_column else len(line)
         return line[pos.column - 1:end].strip()
+
+
+def sensor_info(sensor: Sensor, term_unit: str, references: tuple[tuple[str, float], ...] = ()) -> AxisInfo:
+    """What a model of ``sensor`` (``poly(1) of=T_spindle``) sees: kind "sensor", its variable the deviation from
+    the reference temperature in K (``position_unit`` "K", ``range`` the sensor's range less the reference)."""
+    return AxisInfo(sensor.name, "sensor", sensor.deviation_range, "K", term_unit, sensor.reference, references)
 
 
 def _renamed_site(iso, site: str | None) -> str | None:

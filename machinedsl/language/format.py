@@ -113,6 +113,8 @@ def model_text(node: ast.ModelNode | ast.ConstNode) -> str:
     text = node.name.text
     if node.args:
         text += "(" + ", ".join((f"{a.keyword.text}=" if a.keyword else "") + expr_text(a.expr) for a in node.args) + ")"
+    if node.of is not None:
+        text += f" of={node.of.text}"
     if node.values is not None:
         text += " [" + ", ".join(expr_text(v) for v in node.values) + "]"
     return text
@@ -133,6 +135,10 @@ def statement_fields(stmt) -> tuple[str, ...]:
         return (f"param {stmt.name.text} = {expr_text(stmt.expr)}",)
     if isinstance(stmt, ast.BaseStmt):
         return (f"base {stmt.body.text}",)
+    if isinstance(stmt, ast.SensorStmt):
+        label = f' "{stmt.label}"' if stmt.label else ""
+        return (" ".join([f"sensor {stmt.name.text}{label} unit {stmt.unit.text}"]
+                         + [option_text(o) for o in stmt.options]),)
     if isinstance(stmt, ast.AxisStmt):
         return (f"{stmt.kind.text} {stmt.axis.text}:", stmt.body.text, "on", stmt.parent.text, stmt.motion.text,
                 direction_text(stmt.direction), *(option_text(o) for o in stmt.options))

@@ -20,6 +20,7 @@ _TERMINALS = {
     "LINEAR": "linear", "ROTARY": "rotary", "ALONG": "along", "ABOUT": "about", "FIXED": "fixed",
     "WORKPIECE": "workpiece", "TOOL": "tool", "MACHINE": "machine", "UNITS": "units", "PARAM": "param",
     "BASE": "base", "ERRORS": "errors", "ON": "on", "AT": "at", "TURN": "turn", "RANGE": "range",
+    "SENSOR": "sensor", "UNIT": "unit", "OF": "of",
     "$END": "end of file",
 }
 
@@ -29,7 +30,9 @@ _HINTS = [
     ({"SIGN", "LPAR"}, "a direction is +x, -y, +z ... or a vector such as (1, 0, 0)"),
     ({"ON"}, "a body is placed with `BODY on PARENT`"),
     ({"COLON"}, "an axis statement reads `linear X: BODY on PARENT along +x`"),
-    ({"UNITS", "PARAM", "BASE", "ERRORS"}, "statements are units, param, base, linear, rotary, fixed, workpiece, tool, errors"),
+    ({"UNITS", "PARAM", "BASE", "ERRORS"},
+     "statements are units, param, sensor, base, linear, rotary, fixed, workpiece, tool, errors"),
+    ({"UNIT"}, "a sensor reads `sensor T_spindle \"spindle housing\" unit degC` (unit degC or K)"),
     ({"ASSIGN"}, "an error term reads `EXX = legendre(3)` or `EXX += backlash`"),
     ({"MACHINE"}, "a file holds one `machine NAME { ... }` block"),
 ]

@@ -9,8 +9,10 @@ from machinedsl.model.machine import (
     ModelUse,
     Param,
     Parameter,
+    Sensor,
     Side,
 )
 from machinedsl.model.units import Units
 
-__all__ = ["COMPONENTS", "ErrorTerm", "Joint", "JointKind", "Machine", "ModelUse", "Param", "Parameter", "Side", "Units"]
+__all__ = ["COMPONENTS", "ErrorTerm", "Joint", "JointKind", "Machine", "ModelUse", "Param", "Parameter", "Sensor", "Side",
+           "Units"]

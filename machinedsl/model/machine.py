@@ -16,12 +16,13 @@ import sympy as sp
 from machinedsl.errors import Location
 from machinedsl.model.iso import split_iso_name
 from machinedsl.model.kinds import JointKind, Side
-from machinedsl.model.units import Units
+from machinedsl.model.units import REFERENCE_TEMPERATURE, Units
 
 
 class BoundModel(Protocol):
     """What the model reads of a bound term model (a ``machinedsl.terms.Basis``, made by the language from a term-model
-    plugin): its parameters' names and units and whether its value uses the approach direction or the time. The
+    plugin): its parameters' names and units, whether its value uses the approach direction or the time, and the axes and
+    sensors it names besides its variable (``basis(X * (T_bed - 20))``: X, T_bed). The
     model names this much and imports no plugin (docs/architecture.md)."""
 
     @property
@@ -36,6 +37,9 @@ class BoundModel(Protocol):
     @property
     def uses_time(self) -> bool: ...
 
+    @property
+    def axes(self) -> frozenset[str]: ...
+
 COMPONENTS = ("X", "Y", "Z", "A", "B", "C")
 JOINT_KINDS = tuple(k.value for k in JointKind)
 
@@ -47,6 +51,35 @@ class Param:
     name: str
     value: float
     location: Location | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """A temperature the machine's errors may depend on (``sensor T_spindle "spindle housing" unit degC``).
+
+    An input of the machine's functions like an axis position, with no default: a function whose terms use a sensor
+    needs its value (docs/thermal.md). ``unit``: degC or K, the unit its values are given in (measurement columns,
+    function arguments); ``range``: (low, high) in that unit, or None; ``reference``: the ISO 1 reference temperature
+    (20 °C, 293.15 K) in that unit — a model of the sensor (``poly(1) of=T_spindle``) is a function of the deviation
+    ``value - reference`` in K and vanishes at it. Its symbol in the derivation and the generated code is a real
+    symbol named ``name``, standing for the value in ``unit``.
+    """
+
+    name: str
+    label: str
+    unit: str
+    range: tuple[float, float] | None = None
+    location: Location | None = field(default=None, compare=False)
+
+    @property
+    def reference(self) -> float:
+        """The ISO 1 reference temperature, 20 °C, in the sensor's unit (20 or 293.15)."""
+        return REFERENCE_TEMPERATURE[self.unit]
+
+    @property
+    def deviation_range(self) -> tuple[float, float] | None:
+        """``range`` less ``reference`` (K): the range of the variable a model of the sensor sees, or None."""
+        return None if self.range is None else (self.range[0] - self.reference, self.range[1] - self.reference)
 
 
 @dataclass(frozen=True)
@@ -89,7 +122,8 @@ class ModelUse:
     """One model in a term's sum, bound to its arguments: ``legendre(3)``, ``poly(2, of=Y) [0.1, 0.2]``.
 
     ``variable`` is the axis whose position the model is a function of (the term's own axis
-    unless ``of=`` says otherwise). ``values`` are known parameter values, or None when fitted.
+    unless ``of=`` says otherwise), or a sensor (``of=T_spindle``: ``Machine.sensor(variable)``; the model is then a
+    function of the sensor's deviation from its reference, K). ``values`` are known parameter values, or None when fitted.
     ``args``/``kwargs`` are the model's arguments as written (numbers; ``of=`` not among them), ``text``
     the use printed canonically. ``origin`` indexes the syntax node it was built from
     (statement, term, model) so structural edits can find it; it, like ``location``, is not part of
@@ -163,6 +197,8 @@ class Parameter:
 class Machine:
     """A machine: its tree of joints (one per body), params and error terms, in file order.
 
+    ``sensors`` are inputs like the axis positions (docs/thermal.md): ``used_sensors`` those some term depends on,
+    which every evaluated or generated function takes, without a default.
     ``syntax`` is the syntax tree it was built from (``machinedsl.language.ast.MachineNode``), kept so that
     structural edits (``machinedsl.language.extend``, ``with_values``) rebuild from data, never from text.
     ``source`` and ``path`` are the file it was read from; ``edits`` the structural edits made since, in order
@@ -177,6 +213,8 @@ class Machine:
     params: tuple[Param, ...]
     joints: tuple[Joint, ...]
     terms: tuple[ErrorTerm, ...]
+    #: the declared sensors (temperatures), file order (docs/thermal.md)
+    sensors: tuple[Sensor, ...] = ()
     source: str = field(default="", repr=False, compare=False)
     path: str = field(default="<string>", compare=False)
     syntax: object = field(default=None, repr=False, compare=False)
@@ -293,13 +331,32 @@ class Machine:
     def uses_time(self) -> bool:
         return any(use.basis.uses_time for t in self.terms for use in t.models)
 
+    # ---- sensors ------------------------------------------------------------------------------
+    @cached_property
+    def sensor_names(self) -> tuple[str, ...]:
+        """Every declared sensor's name, file order."""
+        return tuple(s.name for s in self.sensors)
+
+    def sensor(self, name: str) -> Sensor:
+        return next(s for s in self.sensors if s.name == name)
+
+    @cached_property
+    def used_sensors(self) -> tuple[str, ...]:
+        """The sensors some term's value depends on (a model ``of=`` it, or a ``basis`` naming it), file order:
+        inputs of the machine's functions, required (no default: docs/thermal.md)."""
+        used = {use.variable for t in self.terms for use in t.models}
+        used |= {name for t in self.terms for use in t.models for name in use.basis.axes}
+        return tuple(s for s in self.sensor_names if s in used)
+
     @cached_property
     def inputs(self) -> tuple[str, ...]:
-        """Inputs of every evaluated or generated function: axes, ``dir_<AXIS>``, ``t``, then params."""
+        """Inputs of every evaluated or generated function: axes, ``dir_<AXIS>``, ``t``, the used sensors (their
+        values in their declared unit, degC or K), then params."""
         names = list(self.axis_names)
         names += [f"dir_{a}" for a in self.direction_axes]
         if self.uses_time:
             names.append("t")
+        names += list(self.used_sensors)
         names += [p.name for p in self.params]
         return tuple(names)
 

@@ -21,6 +21,9 @@ FACTORS: dict[str, dict[str, sp.Expr]] = {
         "deg": sp.pi / 180 * 10**6,
     },
 }
+#: the units a sensor (a temperature) may be given in, and the ISO 1 reference temperature (20 °C) in each: a model of
+#: a sensor is a function of the sensor's deviation from it, in K (docs/thermal.md)
+REFERENCE_TEMPERATURE: dict[str, float] = {"degC": 20.0, "K": 293.15}
 CANONICAL = {"length": "mm", "angle": "rad", "error": "um", "tilt": "urad"}
 DEFAULTS = {"length": "mm", "angle": "deg", "error": "um", "tilt": "urad"}
 

@@ -88,3 +88,31 @@ def term_lines(machine: Machine) -> list[str]:
         rows.append((term.name, describe(term.name, iso, kind), models, counts + flag))
     widths = [max([w] + [len(r[k]) for r in rows]) for k, w in enumerate((7, 36, 40))]
     return [f"  {a:<{widths[0]}} {b:<{widths[1]}} {c:<{widths[2]}} {d}".rstrip() for a, b, c, d in rows]
+
+
+def sensor_lines(machine: Machine) -> list[str]:
+    """One line per declared sensor: name, unit, range, label and the terms that depend on it."""
+    out = []
+    for sensor in machine.sensors:
+        users = [t.name for t in machine.terms
+                 if any(u.variable == sensor.name or sensor.name in u.basis.axes for u in t.models)]
+        rng = f" range {sensor.range[0]:g} .. {sensor.range[1]:g}" if sensor.range else ""
+        label = f' "{sensor.label}"' if sensor.label else ""
+        out.append(f"  {sensor.name}{label} ({sensor.unit}{rng}): " + (", ".join(users) if users else "no term"))
+    return out
+
+
+def machine_notes(machine: Machine, path: str | None = None) -> list[str]:
+    """Remarks on a valid machine that are no error, each ``note: FILE:LINE:COL: what — why it matters``: a
+    declared sensor no term depends on (docs/thermal.md)."""
+    out = []
+    for sensor in machine.sensors:
+        if sensor.name in machine.used_sensors:
+            continue
+        where = sensor.location
+        at = f"{path or where.file}:{where.line}:{where.column}: " if where is not None else ""
+        out.append(f"note: {at}sensor {sensor.name} is used by no term — its column is read from measurement "
+                   f"files but nothing depends on it; add a term of it (e.g. `EZZ += poly(1) of={sensor.name}`) or "
+                   "let `diagnose` propose one")
+    return out
+

@@ -115,10 +115,11 @@ class HalTarget(CTarget):
             hal_comp=hal_comp,
             banner_c=self.banner(machine, "// ", escape=c_comment),
             banner_hal=self.banner(machine, "# ", escape=line_comment),
-            input_pins=[(pin[n], n, None if n in axes else float_literal(defaults.get(n, 0.0)))
+            # an axis or a sensor (docs/thermal.md) has no default: its pin is read, never assumed
+            input_pins=[(pin[n], n, None if n in axes or n not in defaults else float_literal(defaults[n]))
                         for n in ctx["inputs"]],
             defaulted_pins=[(hal_name(pin[n]), n, float_literal(defaults[n])) for n in ctx["inputs"]
-                            if n not in axes and not n.startswith("dir_")],
+                            if n not in axes and not n.startswith("dir_") and n in defaults],
             param_pins=[(spelled[f"pin:param:{p}"], p, v) for p, v in zip(ctx["runtime_params"], ctx["defaults"])],
             command_pins=[(spelled[f"pin:cmd:{a}"], a) for a in axes],
             output_pins=[(spelled[f"pin:{c}"], c, unit) for c, unit in ctx["components"]],

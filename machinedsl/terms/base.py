@@ -90,8 +90,9 @@ class Basis:
 
     @property
     def axes(self) -> frozenset[str]:
-        """The axes whose positions the value uses by their own names (``basis(cos(A2 + A3))``: A2, A3), besides the
-        placeholder ``Q`` of the model's variable; empty for a model of one axis."""
+        """The axes and sensors whose values the value uses by their own names (``basis(cos(A2 + A3))``: A2, A3;
+        ``basis(X * (T_bed - 20))``: X, T_bed), besides the placeholder ``Q`` of the model's variable; empty for a
+        model of one variable."""
         own = {Q, DIRECTION, TIME}
         return frozenset(s.name for s in self.expression.free_symbols
                          if s not in own and not (s.name[:1] == "p" and s.name[1:].isdigit()))
@@ -195,6 +196,9 @@ class TermModel:
         return int(value)
 
     def need_range(self, axis: AxisInfo) -> tuple[float, float]:
+        if axis.range is None and axis.kind == "sensor":
+            raise ModelArgumentError(f"{self.name} is defined over the range of its variable, and sensor {axis.name} "
+                                     "has none", "give the sensor a range, e.g. `range 15 .. 45`")
         if axis.range is None:
             raise ModelArgumentError(f"{self.name} is defined over the axis range, and axis {axis.name} has none",
                                      "give the axis a range, e.g. `range -400 .. 400`")

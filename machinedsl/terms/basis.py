@@ -32,13 +32,15 @@ class BasisModel(TermModel):
     signature = "basis(f1[, f2, ...])"
     summary = "linear combination of expressions of several axes (gravity sag, couplings), zero with every axis at 0"
     meaning = ("basis(f1, ..., fn) [c1..cn] = sum c_k (f_k - f_k(0)), f_k expressions of the axis positions "
-               "(file units; sin, cos, tan of angles in the file's angle unit), f_k(0) its value with every axis at 0")
+               "(file units; sin, cos, tan of angles in the file's angle unit) and sensor values (their unit), "
+               "f_k(0) its value with every axis at 0 and every sensor at 20 degC")
     axis_expressions = True
     kinds = (GRAVITY,)
 
     def bind(self, args: tuple[sp.Expr, ...], kwargs: dict[str, float], axis: AxisInfo) -> Basis:
-        """``args``: the functions as sympy expressions in the axes' real symbols (numbers are refused: a constant
-        is a location error's business)."""
+        """``args``: the functions as sympy expressions in the real symbols of the axes and sensors (numbers are
+        refused: a constant is a location error's business). Each is shifted to vanish at the reference: axes at 0,
+        sensors at their reference temperature (``axis.references``)."""
         if not args:
             raise ModelArgumentError("basis needs at least one function of the axes", f"write {self.signature}, "
                                      "e.g. basis(cos(A2), cos(A2 + A3))")
@@ -52,7 +54,9 @@ class BasisModel(TermModel):
             if not f.free_symbols:
                 raise ModelArgumentError(f"basis: function {k} depends on no axis",
                                          "each function is an expression of axis positions, e.g. cos(A2)")
-            g = f - f.xreplace({s: sp.Integer(0) for s in f.free_symbols})
+            references = dict(axis.references)
+            g = f - f.xreplace({s: sp.Rational(repr(references[s.name])) if s.name in references else sp.Integer(0)
+                                for s in f.free_symbols})
             if g == 0:
                 raise ModelArgumentError(f"basis: function {k} is a constant", "give a function that changes with "
                                          "the axes")

@@ -14,13 +14,30 @@ from machinedsl.model.iso import describe, split_iso_name
 
 @dataclass(frozen=True)
 class AxisInfo:
-    """What a model may know about the axis it is a function of, and the term it contributes to."""
+    """What a model may know about the variable it is a function of (an axis, or a sensor), and the term it
+    contributes to.
+
+    For an axis (kind "linear" | "rotary") the model's variable ``Q`` is the axis position (``position_unit``: the
+    file's length or angle unit; ``range`` the axis range). For a sensor (kind "sensor", ``poly(1) of=T_spindle``:
+    docs/thermal.md) ``Q`` is the sensor's deviation from the ISO 1 reference temperature (20 °C), in K:
+    ``position_unit`` is "K", ``range`` the sensor's range less ``reference``, and ``reference`` (20 for a degC
+    sensor, 293.15 for a K one) what the language subtracts from the sensor's value to make ``Q``.
+    ``references``: (name, value) of every sensor of the machine at its reference, for a model whose arguments are
+    expressions of several variables (``basis(X * (T_bed - 20))``: it vanishes with every axis at 0 and every sensor
+    at its reference); axes are 0 there.
+    """
 
     name: str
-    kind: str  # "linear" | "rotary"
+    kind: str  # "linear" | "rotary" | "sensor"
     range: tuple[float, float] | None
-    position_unit: str  # e.g. "mm" or "deg"
+    position_unit: str  # e.g. "mm" or "deg"; "K" for a sensor
     term_unit: str  # e.g. "um" or "urad"
+    reference: float = 0.0
+    references: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def is_sensor(self) -> bool:
+        return self.kind == "sensor"
 
 
 def _own(joint: Joint) -> int:
