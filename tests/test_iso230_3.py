@@ -213,3 +213,48 @@ def test_api_is_the_json_and_takes_columns(tmp_path, capsys):
         k: v for k, v in out.items() if k not in ("data", "poses")}
     assert in_memory["poses"][0]["directions"] == out["poses"][0]["directions"]
     assert "<img" in report._repr_html_() and "ISO 230-3" in report._repr_markdown_()
+
+
+MACHINE = """machine vmc3t "vmc3 with temperatures" {
+    units length mm, angle deg, error um, tilt urad
+    param L = 120
+    sensor spindle "spindle housing" unit degC range 15 .. 60
+    sensor T_bed "bed" unit K
+    base bed
+    linear Y: saddle on bed    along -y  range -250 .. 250
+    linear X: table  on saddle along -x  range -400 .. 400
+    linear Z: head   on bed    along +z  at (0, 0, 450) range -350 .. 0
+    workpiece part on table at (0, 0, 80)
+    tool tip on head at (0, 0, -L)
+    errors {
+        EZZ += poly(1) of=spindle
+        EXX += basis(X * (T_bed - 293.15))
+    }
+}
+"""
+
+
+def test_with_a_machine_its_sensors_are_the_temperatures(tmp_path, capsys):
+    machine = tmp_path / "vmc3t.machine"
+    machine.write_text(MACHINE)
+    path = tmp_path / "warm.csv"
+    path.write_text("X,Y,Z,t,ez,spindle,T_bed\n0,0,-100,0,0,20,293.15\n0,0,-100,600,3,22,293.65\n"
+                    "0,0,-100,1200,6,24,293.15\n")
+    out = _run(capsys, path, "--machine", machine)
+    assert out["sensors_from"] == "the sensors of vmc3t"
+    assert [(t["name"], t["label"], t["unit"]) for t in out["temperatures"]] == [
+        ("spindle", "spindle housing", "degC"), ("T_bed", "bed", "K")]
+    (d,) = out["poses"][0]["directions"]
+    rel = {r["sensor"]: r for r in d["relations"]}
+    assert rel["spindle"]["slope_per_K"] == pytest.approx(1.5) and rel["T_bed"]["temperature_range_K"] == pytest.approx(0.5)
+    # without the machine the column 'spindle' is a pose coordinate (it changes: three poses, each read once)
+    assert "ez is read once at this pose" in _refused(capsys, path)
+    cases = [
+        ("X,Y,Z,t,ez,spindle\n0,0,0,0,1,20\n0,0,0,9,2,21\n", f"{path}:1: no column for sensor T_bed of vmc3t"),
+        ("X,Y,Z,t,ez,spindle,T_bed,T_oil\n0,0,0,0,1,20,293,20\n", f"{path}:1: column 'T_oil' is neither an axis"),
+        ("# sensor: T_oil\nX,Y,Z,t,ez,spindle,T_bed\n0,0,0,0,1,20,293\n", f"{path}:1: sensor T_oil: vmc3t declares no such"),
+    ]
+    for text, expected in cases:
+        path.write_text(text)
+        err = _refused(capsys, path, "--machine", machine)
+        assert err.startswith(f"machinedsl iso230-3: {expected}"), (text, err)

@@ -252,7 +252,7 @@ def classify(header: tuple[str, ...], comments: tuple[tuple[int, str], ...], nam
     at = f"{name}:{header_line}" if header_line else name
     lines = sensor_lines(comments, name)
     if machine is not None:
-        sensors = {s.name: s for s in getattr(machine, "sensors", ())}
+        sensors = {s.name: s for s in machine.sensors}
         for sensor, _, _, line in lines:
             if sensor not in sensors:
                 known = ", ".join(sensors) or "none"
