@@ -17,7 +17,8 @@ from machinedsl.version import __version__
 #: the names of :mod:`machinedsl.api` re-exported here
 API = ("check", "compensate_gcode", "compensate_points", "demo", "derive", "diagnose", "evaluate", "example_text",
        "examples", "export_urdf",
-       "extend", "fit", "fmt", "gen", "identify_axis", "import_urdf", "iso230_2", "iso230_3", "load", "models", "plan", "plans",
+       "extend", "fit", "fmt", "gen", "identify_axis", "import_urdf", "iso230_2", "iso230_3", "load", "models", "plan",
+       "plan_iso230_3", "plans",
        "poses_gcode", "read_measurements", "report", "sensitivity", "simulate", "targets", "uncertainty")
 #: the names of :mod:`machinedsl.language` and :mod:`machinedsl.model` re-exported here
 LANGUAGE = ("load_machine", "parse_machine")

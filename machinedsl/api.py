@@ -49,13 +49,14 @@ if TYPE_CHECKING:
         ReportPage,
         SensitivityReport,
         SimulateReport,
+        ThermalPlanReport,
         UrdfExport,
         UrdfImport,
     )
 
 __all__ = ["check", "compensate_gcode", "compensate_points", "demo", "derive", "diagnose", "evaluate", "export_urdf",
            "extend", "fit", "fmt", "gen", "identify_axis", "import_urdf", "iso230_2", "iso230_3", "load", "models", "plan",
-           "plans", "poses_gcode", "read_measurements", "report", "sensitivity", "simulate", "targets"]
+           "plans", "plan_iso230_3", "poses_gcode", "read_measurements", "report", "sensitivity", "simulate", "targets"]
 
 
 # --- inputs -------------------------------------------------------------------------------------------------------
@@ -233,29 +234,40 @@ def plans() -> dict:
 def simulate(machine: Machine | str | os.PathLike, plan: str = "grid", noise: float = 1.0, seed: int = 0, *,
              points: int | None = None, runs: int = 5, duration: float = 3600.0, axis: str | None = None,
              radius: float | None = None, registered: bool = False, poses: str | os.PathLike | None = None,
-             reading: str | None = None) -> SimulateReport:
+             reading: str | None = None, temperatures: str | os.PathLike | None = None) -> SimulateReport:
     """Virtual measurements of a machine whose values are known (``machinedsl simulate``): the exact error chain,
     an unknown instrument offset per line and component (none if ``registered``), Gaussian noise of ``noise`` µm
     (µrad for angles). ``plan``: grid, random, iso230-2, diagonals, circles, runs (``machinedsl simulate --help``);
     ``poses``: instead, the path of a planned measurement file (``machinedsl plan``) whose value cells to fill (each
     row's ``sigma`` its noise, ``noise`` where a row has none). ``reading``: an installed reading kind
-    (``machinedsl.readings``) to simulate at the plan's poses instead of the plan's own readings."""
+    (``machinedsl.readings``) to simulate at the plan's poses instead of the plan's own readings. ``temperatures``: a
+    profile file (``t`` s and one column per sensor; docs/thermal.md) interpolated onto the readings' times, for a
+    truth whose terms use sensors; the data get one column per sensor."""
     from machinedsl.measure.simulate import PLAN_REGISTRY, PlanOptions, simulate_csv
     from machinedsl.results import SimulateReport
 
     machine = load(machine)
+    profile = None
+    if temperatures is not None:
+        from machinedsl.measure.temperatures import read_profile
+
+        profile = read_profile(temperatures, machine)
+    elif machine.used_sensors:
+        raise MachineDSLError(f"{machine.name}'s terms depend on the sensors {', '.join(machine.used_sensors)}: give "
+                              "their values over time with --temperatures PROFILE.csv (t and one column per sensor; "
+                              "docs/thermal.md)")
     if poses is not None:  # a planned file (machinedsl plan -o NEXT.csv): its rows, value cells filled
         from machinedsl.measure.poses import read_poses
         from machinedsl.measure.simulate import fill_poses_csv
 
-        text = fill_poses_csv(machine, read_poses(poses, machine), noise, seed, machine.path)
+        text = fill_poses_csv(machine, read_poses(poses, machine), noise, seed, machine.path, profile)
         n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
         return SimulateReport(text, n, f"poses of {poses}", noise, seed, noise_per_row=True)
     if plan not in PLAN_REGISTRY:
         raise MachineDSLError(f"unknown plan {plan!r} — one of {', '.join(PLAN_REGISTRY)}")
     options = PlanOptions(points=points, runs=runs, duration=duration, axis=axis, radius=radius, registered=registered,
                           reading=reading)
-    text = simulate_csv(machine, plan, noise, seed, options, truth_name=machine.path)
+    text = simulate_csv(machine, plan, noise, seed, options, truth_name=machine.path, temperatures=profile)
     n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
     return SimulateReport(text, n, plan, noise, seed)
 
@@ -275,6 +287,27 @@ def plan(machine: Machine | str | os.PathLike, data: Any = None, max_tests: int 
     meas = read_measurements(data, machine) if data is not None else []
     return PlanResult(plan_tests(machine, meas if isinstance(meas, list) else [meas], max_tests,
                                  dict(noise or {}), target, seed, kinds=tuple(only) if only else None))
+
+
+def plan_iso230_3(machine: Machine | str | os.PathLike, test: str, *, duration: float | None = None,
+                  interval: float = 300.0, at: Sequence[Mapping[str, float] | str] = (), tracker: bool = False,
+                  axis: str | None = None, noise: Mapping[str, float] | None = None) -> ThermalPlanReport:
+    """An ISO 230-3 thermal test as a planned file (``machinedsl plan --iso230-3 TEST``; docs/thermal.md): ``test``
+    etve, spindle or linear-axes; the fixed poses read every ``interval`` s over ``duration`` s (default 12, 8, 4 h),
+    each row with its time ``t``, value cells and one column per sensor empty. ``at``: the fixed poses (``{"X": 0}``
+    or ``"X=0,Y=0"``; default the middle of the travel, the tracker's box corners, the axis's targets); ``tracker``:
+    a tracker reading ex ey ez instead of the five-point test (a laser along the axis for linear-axes); ``axis``: the
+    moving axis of linear-axes; ``noise``: σ by instrument (five-point, tracker, laser)."""
+    from machinedsl.measure.thermal_plan import TESTS, parse_pose, planned_csv, thermal_plan
+    from machinedsl.results import ThermalPlanReport
+
+    machine = load(machine)
+    poses = tuple(parse_pose(p, machine) if isinstance(p, str) else dict(p) for p in at)
+    found = thermal_plan(machine, test, duration, interval, poses, tracker, axis, noise)
+    n_poses = len(dict.fromkeys(found.line))
+    return ThermalPlanReport(planned_csv(machine, found), test, found.n_rows, n_poses,
+                             float(TESTS[test].duration if duration is None else duration), float(interval),
+                             found.components, found.sigma, machine.sensor_names, found.notes)
 
 
 def poses_gcode(machine: Machine | str | os.PathLike, poses: str | os.PathLike, feed: float = 500.0,

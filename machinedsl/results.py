@@ -704,6 +704,40 @@ class Iso2302Report(_Notebook):
 
 
 @dataclass(frozen=True)
+class ThermalPlanReport:
+    """A planned ISO 230-3 test (``machinedsl plan --iso230-3 TEST``; docs/thermal.md): ``text`` the planned file,
+    ``test``, ``n_rows`` readings at ``n_poses`` fixed poses every ``interval`` s over ``duration`` s, the
+    ``components`` read, σ (µm, µrad) and the ``notes`` for the operator (the file's comment lines)."""
+
+    text: str = field(repr=False)
+    test: str
+    n_rows: int
+    n_poses: int
+    duration: float
+    interval: float
+    components: tuple[str, ...]
+    sigma: float
+    sensors: tuple[str, ...]
+    notes: tuple[str, ...]
+
+    def to_dict(self) -> dict:
+        return {"test": self.test, "n_rows": self.n_rows, "n_poses": self.n_poses, "duration_s": self.duration,
+                "interval_s": self.interval, "components": list(self.components), "sigma": self.sigma,
+                "sensors": list(self.sensors), "notes": list(self.notes)}
+
+    def lines(self) -> list[str]:
+        return [f"ISO 230-3 {self.test}: {self.n_rows} readings at {self.n_poses} pose{'s' if self.n_poses > 1 else ''}"
+                f" every {self.interval:g} s over {self.duration / 3600:.2f} h, reading {' '.join(self.components)} "
+                f"(sigma {self.sigma:g}); temperature columns: {', '.join(self.sensors) or 'none'}"] + [
+                    f"  {note}" for note in self.notes]
+
+    def write(self, path, force: bool = False) -> None:
+        from machinedsl.io import atomic_write
+
+        atomic_write(path, self.text, force)
+
+
+@dataclass(frozen=True)
 class Iso2303Report(_Notebook):
     """ISO 230-3 thermal-test figures of one file (``machinedsl iso230-3 --json`` is ``to_dict()``; docs/thermal.md):
     per pose and measured direction the drift over the test (``range``, ``max_drift``, ``end_drift``; µm or µrad) and

@@ -42,7 +42,18 @@ examples:
   machinedsl plan model.machine ballbar.csv -o next.csv --gcode next.ngc --json
   machinedsl plan model.machine --noise tracker-grid=10 --noise circle=1 --max-tests 4 -o next.csv
   machinedsl plan model.machine ballbar.csv --only iso230-2 -o next.csv
-  machinedsl plan machines/vmc3.machine --poses next.csv --gcode next.ngc"""
+  machinedsl plan machines/vmc3.machine --poses next.csv --gcode next.ngc
+
+ISO 230-3 thermal tests (--iso230-3 etve|spindle|linear-axes; docs/thermal.md): the fixed poses of the test read
+every --interval s over --duration s (etve 12 h, spindle 8 h, linear-axes 4 h), each row with its time t, the value
+cells and one column per sensor of the machine empty; the comment lines say what the machine does between the
+readings (at rest; the spindle running the first half; the axis's duty cycle). Five-point test of a test mandrel
+(ex ey ez ea eb) at the middle of the travel, or --tracker (ex ey ez at the centre and corners of the linear axes'
+box); linear-axes reads --axis at three targets along it (a laser). --at gives the fixed poses.
+  machinedsl plan truth.machine --iso230-3 spindle -o warmup_plan.csv
+  machinedsl plan truth.machine --iso230-3 etve --duration 86400 --interval 600 --tracker -o etve_plan.csv
+  machinedsl plan truth.machine --iso230-3 linear-axes --axis X --at X=-300 --at X=300 -o x_plan.csv
+  machinedsl simulate truth.machine --poses warmup_plan.csv --temperatures profile.csv -o warmup.csv"""
 
 
 def _noise(text: str) -> tuple[str, float]:
@@ -79,6 +90,18 @@ def register(sub) -> None:
     p.add_argument("--feed", type=float, default=500.0, help="--gcode feed, length units per minute (500)")
     p.add_argument("--dwell", type=float, default=2.0, help="--gcode dwell at each pose, s (2)")
     p.add_argument("--seed", type=int, default=0, help="layout of irregular targets and random poses (0)")
+    thermal = p.add_argument_group("ISO 230-3 thermal tests (see below)")
+    thermal.add_argument("--iso230-3", dest="iso230_3", choices=("etve", "spindle", "linear-axes"),
+                         help="plan this thermal test instead of choosing tests (no data files)")
+    thermal.add_argument("--duration", type=float, default=None, metavar="S",
+                         help="--iso230-3: seconds the test lasts (etve 43200, spindle 28800, linear-axes 14400)")
+    thermal.add_argument("--interval", type=float, default=300.0, metavar="S",
+                         help="--iso230-3: seconds between two readings of a pose (300)")
+    thermal.add_argument("--at", action="append", default=[], metavar="AXIS=V,...",
+                         help="--iso230-3: a fixed pose (the axes not named at the middle of their range); repeatable")
+    thermal.add_argument("--tracker", action="store_true",
+                         help="--iso230-3: a tracker reading ex ey ez at fixed poses instead of the five-point test")
+    thermal.add_argument("--axis", default=None, help="--iso230-3 linear-axes: the moving axis (the first linear one)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.set_defaults(run=run)
@@ -102,9 +125,38 @@ def _program_for_poses(args) -> int:
     return 0
 
 
+def _thermal_test(args) -> int:
+    """``--iso230-3 TEST -o NEXT.csv``: the test's fixed poses with their times (docs/thermal.md)."""
+    from machinedsl import api
+
+    if args.data or args.poses or args.gcode or not args.output:
+        raise MachineDSLError("plan --iso230-3 TEST takes -o NEXT.csv and neither data files, --poses nor --gcode: "
+                              "it writes the fixed poses of the test with their times")
+    check_writable(args.output, args.force)
+    kinds = {"five-point", "tracker", "laser"}
+    unknown = [k for k, _ in args.noise if k not in kinds]
+    if unknown:
+        raise MachineDSLError(f"--noise {unknown[0]}: with --iso230-3 the instruments are {', '.join(sorted(kinds))}")
+    result = api.plan_iso230_3(args.file, args.iso230_3, duration=args.duration, interval=args.interval,
+                               at=tuple(args.at), tracker=args.tracker, axis=args.axis, noise=dict(args.noise))
+    result.write(args.output, args.force)
+    if args.json:
+        print(json.dumps(result.to_dict() | {"written": [args.output]}, indent=2, allow_nan=False))
+    else:
+        print("\n".join(result.lines()))
+        print(f"\nwrote {args.output}")
+    return 0
+
+
 def run(args) -> int:
     from machinedsl import api
 
+    if args.iso230_3:
+        return _thermal_test(args)
+    thermal = [o for o, v in (("--duration", args.duration is not None), ("--at", args.at), ("--tracker", args.tracker),
+                              ("--axis", args.axis is not None), ("--interval", args.interval != 300.0)) if v]
+    if thermal:
+        raise MachineDSLError(f"{thermal[0]} is an option of an ISO 230-3 test: give --iso230-3 etve|spindle|linear-axes")
     if args.poses:
         return _program_for_poses(args)
     if not args.output:

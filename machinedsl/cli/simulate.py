@@ -36,7 +36,9 @@ examples:
   machinedsl simulate truth.machine --plan grid -o tracker.csv --noise 0.5 --seed 1
   machinedsl simulate truth.machine --plan iso230-2 --axis X --points 21 -o x.csv
   machinedsl simulate truth.machine --poses next.csv -o filled.csv --seed 2
-  machinedsl simulate truth.machine --plan iso230-2 --axis X --reading errors -o x.csv"""
+  machinedsl simulate truth.machine --plan iso230-2 --axis X --reading errors -o x.csv
+  machinedsl plan truth.machine --iso230-3 spindle -o warmup_plan.csv
+  machinedsl simulate truth.machine --poses warmup_plan.csv --temperatures profile.csv -o warmup.csv"""
 
 
 def register(sub) -> None:
@@ -61,6 +63,10 @@ def register(sub) -> None:
     p.add_argument("--reading", default=None, metavar="KIND",
                    help="simulate this reading kind at the plan's poses (an installed kind of the machinedsl.readings "
                         "entry points: errors, points, or an outside instrument's; docs/identify.md)")
+    p.add_argument("--temperatures", metavar="PROFILE.csv",
+                   help="the sensors' values over time (t, s, and one column per sensor of the truth), interpolated "
+                        "onto the readings' times and written as the data's temperature columns: a timed plan or "
+                        "--poses of one (plan --iso230-3 TEST; docs/thermal.md)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")
     p.set_defaults(run=run)
 
@@ -69,6 +75,6 @@ def run(args) -> int:
     check_writable(args.output, args.force)
     result = api.simulate(args.file, args.plan, args.noise, args.seed, points=args.points, runs=args.runs,
                           duration=args.duration, axis=args.axis, radius=args.radius, registered=args.registered,
-                          poses=args.poses, reading=args.reading)
+                          poses=args.poses, reading=args.reading, temperatures=args.temperatures)
     print(result.write(args.output, args.force), file=sys.stderr)
     return 0

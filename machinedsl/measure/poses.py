@@ -18,6 +18,7 @@ from machinedsl.errors import MachineDSLError
 from machinedsl.measure.catalogue import StandardTest
 from machinedsl.measure.table import read_table
 from machinedsl.model import Machine
+from machinedsl.model.columns import MEASURED
 
 VALUES = ("ex", "ey", "ez", "e")
 DIRECTION = ("ux", "uy", "uz")
@@ -59,9 +60,9 @@ def poses_csv(machine: Machine, tests: tuple[StandardTest, ...] | list[StandardT
 
 @dataclass(frozen=True)
 class Poses:
-    """A planned measurement file read back: ``inputs`` (axes, ``dir_``), the unit vector of each row (NaN for rows
-    reading ex, ey, ez), line and run ids, σ per row (NaN where none is given), the header and comments to write
-    the filled file with, and where each row is (``path``, its 1-based ``file_lines``)."""
+    """A planned measurement file read back: ``inputs`` (axes, ``dir_``, ``t`` when the file has it), the unit vector
+    of each row (NaN for rows reading ex, ey, ez), line and run ids, σ per row (NaN where none is given), the header
+    and comments to write the filled file with, and where each row is (``path``, its 1-based ``file_lines``)."""
 
     inputs: dict[str, np.ndarray]
     u: np.ndarray
@@ -102,14 +103,21 @@ def read_poses(path: str | Path, machine: Machine) -> Poses:
         inputs[a] = q
         d = table.columns.get(f"dir_{a}")
         inputs[f"dir_{a}"] = np.where(np.isfinite(d), d, 1.0) if d is not None else np.ones(n)
+    if "t" in table.columns:  # a timed plan (plan --iso230-3): the time of every reading, s
+        t = table.columns["t"]
+        bad = np.flatnonzero(~np.isfinite(t) | (t < 0))
+        if len(bad):
+            raise MachineDSLError(f"{path}:{table.file_lines[bad[0]]}: column t: empty or negative — a timed plan "
+                                  "gives the time of every reading (s since the start, ≥ 0)")
+        inputs["t"] = t
     u = np.full((n, 3), np.nan)
     if all(c in table.columns for c in DIRECTION):
         raw = np.stack([table.columns[c] for c in DIRECTION], axis=1)
         given = np.isfinite(raw).all(axis=1)
         u[given] = raw[given] / np.linalg.norm(raw[given], axis=1)[:, None]
-    if np.any(~np.isfinite(u[:, 0])) and not any(c in table.columns for c in ("ex", "ey", "ez")):
-        raise MachineDSLError(f"{path}:{table.header_line}: rows without ux, uy, uz read ex, ey, ez, but the file has "
-                              "none of those columns")
+    if np.any(~np.isfinite(u[:, 0])) and not any(c in table.columns for c in MEASURED):
+        raise MachineDSLError(f"{path}:{table.header_line}: rows without ux, uy, uz read ex, ey, ez (ea, eb, ec), but "
+                              "the file has none of those columns")
     sigma = table.columns.get("sigma", np.full(n, np.nan))
     line = table.labels.get("line", np.full(n, "", dtype=object))
     run = table.labels.get("run", np.full(n, "", dtype=object))

@@ -116,6 +116,7 @@ def measured_component(machine: Machine, axis: str) -> str:
     exact = ExactModel(machine)
     base = _base_inputs(machine, 2)
     base[axis] = base[axis] + np.array([0.0, 1.0])
+    base.update({s.name: np.full(2, s.reference) for s in machine.sensors})  # the nominal machine: any temperature
     p = exact.nominal_position(base)
     return MEASURED[int(np.argmax(np.abs(p[1] - p[0])))]
 
@@ -306,8 +307,10 @@ def _offsets(rows: PlanRows, rng: np.random.Generator) -> tuple[np.ndarray, np.n
 
 
 def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
-                 options: PlanOptions | None = None, truth_name: str = "") -> str:
-    """CSV text of simulated measurements (see module docstring); ``noise`` σ in µm (µrad)."""
+                 options: PlanOptions | None = None, truth_name: str = "", temperatures=None) -> str:
+    """CSV text of simulated measurements (see module docstring); ``noise`` σ in µm (µrad). ``temperatures`` (a
+    :class:`machinedsl.measure.temperatures.Profile`, for a timed plan): the sensors' values at each row's time,
+    inputs of the truth and written as one column per sensor."""
     if plan not in PLAN_REGISTRY:
         raise MachineDSLError(f"unknown plan {plan!r} — plans: {', '.join(PLANS)}")
     if noise < 0 or not np.isfinite(noise):
@@ -325,6 +328,17 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
     inputs = dict(rows.inputs)
     if chosen.timed:
         inputs["t"] = t
+    sensors: dict[str, np.ndarray] = {}
+    if temperatures is not None:
+        if not chosen.timed:
+            raise MachineDSLError(f"--temperatures: plan {plan} has no times — use a timed plan "
+                                  f"({', '.join(p.name for p in PLAN_REGISTRY.values() if p.timed)}) or --poses of "
+                                  "a timed plan (machinedsl plan --iso230-3 TEST)")
+        if opt.reading is not None:
+            raise MachineDSLError("--temperatures with --reading: the temperature columns are written for the plan's "
+                                  "own readings only")
+        sensors = temperatures.at(t, tuple(f"plan {plan}, row {i + 1}" for i in range(n)))
+        inputs.update(sensors)
     if opt.reading is not None:
         return _reading_csv(machine, plan, opt.reading, rows, inputs, rng, noise, seed, truth_name)
     errors = ExactModel(machine).error(inputs)
@@ -343,7 +357,7 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
         names += measured
     else:
         names += ["ux", "uy", "uz", "e"]
-    out.write(",".join(names) + "\n")
+    out.write(",".join(names + list(sensors)) + "\n")
     noisy = rng.normal(0.0, noise, (n, 6)) if noise > 0 else np.zeros((n, 6))
     for i in range(n):
         cells = [_num(inputs[a][i]) for a in machine.axis_names]
@@ -357,6 +371,7 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
             u = rows.u[i]
             value = float(u @ errors[i, :3]) + along_off[i] + noisy[i, 0]
             cells += [_num(u[0]), _num(u[1]), _num(u[2]), _num(value)]
+        cells += [_num(v[i]) for v in sensors.values()]
         out.write(",".join(cells) + "\n")
     return out.getvalue()
 
@@ -389,15 +404,26 @@ def _num(value: float) -> str:
     return "0" if value == 0 else f"{value:.12g}"
 
 
-def fill_poses_csv(machine: Machine, poses, noise: float = 1.0, seed: int = 0, truth_name: str = "") -> str:
+def fill_poses_csv(machine: Machine, poses, noise: float = 1.0, seed: int = 0, truth_name: str = "",
+                   temperatures=None) -> str:
     """A planned measurement file (:class:`machinedsl.measure.poses.Poses`) with its value cells filled from the truth
     ``machine``: the exact error, an unknown instrument offset per line (per component; for readings along u a
-    reference position and a zero), Gaussian noise of each row's ``sigma`` (µm; ``noise`` where a row gives none)."""
+    reference position and a zero), Gaussian noise of each row's ``sigma`` (µm; ``noise`` where a row gives none).
+    ``temperatures`` (a :class:`machinedsl.measure.temperatures.Profile`): the sensors' values at each row's ``t``,
+    inputs of the truth and written in the sensors' columns (added after the others where the plan has none)."""
     if noise < 0 or not np.isfinite(noise):
         raise MachineDSLError(f"--noise must be ≥ 0 (µm), not {noise:g}")
     rng = np.random.default_rng(seed)
     n = poses.n_rows
-    errors = ExactModel(machine).error(poses.inputs)
+    inputs = dict(poses.inputs)
+    sensors: dict[str, np.ndarray] = {}
+    if temperatures is not None:
+        if "t" not in inputs:
+            raise MachineDSLError(f"{poses.path}: no column t — --temperatures gives each reading the temperatures at "
+                                  "its time: a timed plan (machinedsl plan --iso230-3 TEST)")
+        sensors = temperatures.at(inputs["t"], poses.where)
+        inputs.update(sensors)
+    errors = ExactModel(machine).error(inputs)
     along_u = np.isfinite(poses.u[:, 0])
     comp = np.zeros((n, 6))
     along = np.zeros(n)
@@ -416,12 +442,15 @@ def fill_poses_csv(machine: Machine, poses, noise: float = 1.0, seed: int = 0, t
             out.write(c + "\n")
     out.write(f"# simulated by machinedsl: poses, noise {noise:g} um where no sigma, seed {seed}, "
               f"truth {truth_name or machine.name}\n")
-    out.write(",".join(poses.header) + "\n")
+    header = list(poses.header) + [s for s in sensors if s not in poses.header]
+    out.write(",".join(header) + "\n")
     labels = {"line": poses.line, "run": poses.run}
     for i in range(n):
         cells = []
-        for c in poses.header:
-            if c in labels:
+        for c in header:
+            if c in sensors:
+                cells.append(_num(sensors[c][i]))
+            elif c in labels:
                 cells.append(str(labels[c][i]))
             elif c in poses.inputs:
                 cells.append(_num(poses.inputs[c][i]))
@@ -431,7 +460,7 @@ def fill_poses_csv(machine: Machine, poses, noise: float = 1.0, seed: int = 0, t
                 cells.append(_num(poses.u[i, "xyz".index(c[1])]) if along_u[i] else "")
             elif c == "e":
                 cells.append(_num(value["e"][i]) if along_u[i] else "")
-            elif c in ("ex", "ey", "ez"):
+            elif c in MEASURED:
                 cells.append("" if along_u[i] else _num(value[c][i]))
             else:
                 cells.append("")
