@@ -14,6 +14,7 @@ import numpy as np
 from machinedsl.identify.diagnose import Diagnosis
 from machinedsl.present import figures
 from machinedsl.present.plots import before_after_chart, candidates_chart, residual_views
+from machinedsl.present.thermal import thermal_section
 from machinedsl.resources import resource_dir
 from machinedsl.version import __version__
 
@@ -52,22 +53,25 @@ class Figure:
     png: bytes
 
 
-def _numbers(fit, circles, lines) -> dict:
+def _numbers(fit, circles, lines, thermal=None) -> dict:
     return {
         "circles": [{"line": c.line, "run": c.run, "G": c.G, "centre_um": c.centre, "radius_offset_um": c.radius_offset}
                     for c in circles],
         "iso230_2": [{"axis": line.axis, "where": line.where, **line.result.as_dict()} for line in lines],
         "locations": figures.location_rows(fit),
+        "thermal": thermal.to_dict() if thermal is not None else None,
     }
 
 
 def diagnosis_figures(diagnosis: Diagnosis, history: list | None = None) -> tuple[list[Figure], dict]:
     """Every figure of a diagnosis, the machine's first (term curves, volumetric map, ballbar polar plot, ISO 230-2
-    chart, the loop's history), then the residual views; and the numbers they show ({"circles": [...],
-    "iso230_2": [{axis, where, A, …}], "locations": [...]}). The report embeds them; ``diagnose --plots`` writes them."""
+    chart, the loop's history, the ISO 230-3 drift against time and the sensors), then the residual views; and the
+    numbers they show ({"circles": [...], "iso230_2": [{axis, where, A, …}], "locations": [...], "thermal": {sensors,
+    relations, poses, etve} or None}). The report embeds them; ``diagnose --plots`` writes them."""
     fit = diagnosis.fit
     circles = figures.circle_deviations(fit)
     lines = figures.iso230_2_lines(fit)
+    thermal = thermal_section(fit)
     candidates = [
         ("term-curves", "term_curves.png", "Each fitted motion error over its axis range, with its ±2σ band from the "
          "covariance of the fit; ticks at the bottom: the measured positions.", figures.term_curves(fit)),
@@ -85,13 +89,16 @@ def diagnosis_figures(diagnosis: Diagnosis, history: list | None = None) -> tupl
         ("history", "history.png", "The loop: the rms each model leaves on these data (per file when there are "
          "several, each against its own noise), and what each step added.",
          figures.history_chart(list(history or []), noise_lines(diagnosis))),
+        ("thermal-drift", "thermal_drift.png", "ISO 230-3: the drift of each measured direction at each pose read over "
+         "time (the reading less the pose's first; solid: measured, dashed: the fitted model), each sensor's "
+         "temperature on the right axis.", thermal.png if thermal is not None else None),
     ]
     images = residual_views(fit.problem, fit.residual)
     images["candidates.png"] = candidates_chart(diagnosis)
     images["before_after.png"] = before_after_chart(fit.problem.y_projected, fit.residual,
                                                     ("nominal machine", "fitted model"))
     candidates += [(KINDS.get(name, "residuals"), name, CAPTIONS.get(name, name), data) for name, data in images.items()]
-    return [Figure(*c) for c in candidates if c[3] is not None], _numbers(fit, circles, lines)
+    return [Figure(*c) for c in candidates if c[3] is not None], _numbers(fit, circles, lines, thermal)
 
 
 def _model_labels(machine) -> list[str]:
