@@ -64,7 +64,7 @@ def thermal_csv(path: Path, seed: int = 11) -> dict:
     for c in cycles:
         for k, (x, y, z) in enumerate(POSES):
             t = c + 10.0 * k
-            spindle, bed = (float(v) for v in temperatures(np.array([t])))
+            spindle, bed = (float(v[0]) for v in temperatures(np.array([t])))
             motion = {"Z": lambda q, d, tt, s=spindle: ref.Small(ez=SLOPE_Z * (s - 20.0)),
                       "X": lambda q, d, tt, b=bed: ref.Small(ex=SCALE_X * q * 1e3 * (b - 20.0))}
             e = ref.error(machine, {"X": x, "Y": y, "Z": z}, ref.Errors(motion=motion))[:3]

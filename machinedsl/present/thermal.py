@@ -41,7 +41,7 @@ def drift_chart(result, title: str = "", predicted: dict | None = None) -> bytes
     poses = result.poses
     components = [c for c, _, _ in result.etve]
     n = max(len(components), 1)
-    fig, axes = plt.subplots(n, 1, figsize=(11, 2.6 * n + 0.8), dpi=100, sharex=True, squeeze=False)
+    fig, axes = plt.subplots(n, 1, figsize=(11, 2.6 * n + 1.0), dpi=100, sharex=True, squeeze=False)
     t_log, temps = _temperature_log(poses)
     units = {t.name: t.unit for t in result.temperatures}
     for ax, component in zip(axes[:, 0], components):
@@ -58,11 +58,10 @@ def drift_chart(result, title: str = "", predicted: dict | None = None) -> bytes
             model = (predicted or {}).get(i, {}).get(component)
             if model is not None:
                 ax.plot(_hours(pose.series.t[given]), model[given] - model[given][0], "--", lw=1.2, color=colour,
-                        label=f"model, pose {i + 1}" if len(poses) > 1 else "model")
+                        label="_model")
         ax.axhline(0, color="0.6", lw=0.7)
         ax.set_ylabel(f"drift {component} ({'µm' if unit == 'um' else 'µrad'})")
         ax.grid(alpha=0.3)
-        lines, labels = ax.get_legend_handles_labels()
         if temps:
             right = ax.twinx()
             for k, (name, values) in enumerate(temps.items()):
@@ -70,15 +69,19 @@ def drift_chart(result, title: str = "", predicted: dict | None = None) -> bytes
                 right.plot(_hours(t_log[given]), values[given], "-", lw=1.4, alpha=0.8,
                            color=TEMPERATURE_COLOURS[k % len(TEMPERATURE_COLOURS)], label=name)
             right.set_ylabel("temperature (" + ", ".join(dict.fromkeys(units.values())).replace("degC", "°C") + ")")
-            more, names = right.get_legend_handles_labels()
-            lines, labels = lines + more, labels + names
-        ax.legend(lines, labels, fontsize=7, loc="upper left", ncol=min(len(labels), 4))
     axes[-1, 0].set_xlabel("time (h)")
+    handles, labels = [], []
+    for ax in fig.axes:  # one legend for the figure, below the panels: the poses and the temperatures, once each
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            if label not in labels:
+                handles.append(h)
+                labels.append(label)
     if len(poses) > MAX_POSES:
         title = f"{title} (the first {MAX_POSES} of {len(poses)} poses)".strip()
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.35 / fig.get_figheight(), 1, 1))
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 8), fontsize=8, frameon=False)
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png")
     plt.close(fig)
