@@ -45,16 +45,59 @@ def compensation_note(low: Lowered) -> str:
 
 
 def input_location(machine: Machine, name: str) -> Location | None:
-    """Where an input of the generated functions is declared: its axis (also for ``dir_<AXIS>``) or its param."""
+    """Where an input of the generated functions is declared: its axis (also for ``dir_<AXIS>``), its sensor or its
+    param."""
     axis = name.removeprefix("dir_")
     for joint in machine.joints:
         if joint.axis == axis:
             return joint.location
-    return next((p.location for p in machine.params if p.name == name), None)
+    found = next((s.location for s in machine.sensors if s.name == name), None)
+    return found or next((p.location for p in machine.params if p.name == name), None)
+
+
+@dataclass(frozen=True)
+class SensorInput:
+    """A sensor as generated code documents it: ``name`` (the input), ``label`` and ``unit`` (degC or K, as
+    declared: the value the code takes is in it)."""
+
+    name: str
+    label: str
+    unit: str
+
+
+def sensor_inputs(machine: Machine, low: Lowered) -> list[SensorInput]:
+    """The sensors the generated functions take (``low.sensors``), as declared."""
+    return [SensorInput(s.name, s.label, s.unit) for s in machine.sensors if s.name in low.sensors]
+
+
+def sensor_term_uses(machine: Machine) -> list[tuple[str, str, Location | None]]:
+    """(term name, sensor, where) for every model of a term whose value depends on a sensor (``of=`` it, or a
+    ``basis`` naming it), file order; ``where`` is the model's place in the file (else the term's)."""
+    names = set(machine.sensor_names)
+    out: list[tuple[str, str, Location | None]] = []
+    for term in machine.terms:
+        for use in term.models:
+            hit = [use.variable] if use.variable in names else sorted(names & set(use.basis.axes))
+            out += [(term.name, s, use.location or term.location) for s in hit]
+    return out
+
+
+def refuse_sensor_terms(machine: Machine, target: str, why: str) -> None:
+    """A target that cannot read sensors (a table fixed at generation) refuses every sensor-driven term, at the
+    model's place in the file, naming the term and the sensor (MachineFileError, exit 2)."""
+    uses = sensor_term_uses(machine)
+    if uses:
+        raise MachineFileError([Diagnostic(where or Location(machine.path, 1, 1),
+                                           f"cannot generate {target}: term {term} depends on sensor {sensor} "
+                                           f"({machine.sensor(sensor).label or 'a temperature'}, "
+                                           f"{machine.sensor(sensor).unit}), and {why}",
+                                           "generate a code target that reads the sensors (c, python, linuxcnc-hal, "
+                                           "linuxcnc, fanuc: docs/codegen.md) or remove the term")
+                                for term, sensor, where in uses])
 
 
 def name_location(machine: Machine, name: str) -> Location:
-    """Where a name generated code takes from the file is defined: its axis or param, else its body, else the
+    """Where a name generated code takes from the file is defined: its axis, sensor or param, else its body, else the
     machine statement (the file's first line)."""
     found = input_location(machine, name)
     if found is None:
@@ -119,4 +162,5 @@ class CodeTarget(Target):
             "components": COMPONENTS,
             "compensation_note": compensation_note(low),
             "error_order": ERROR_ORDER[options.order],
+            "sensors": sensor_inputs(machine, low),
         }

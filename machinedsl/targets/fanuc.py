@@ -7,13 +7,17 @@ take the next free letter, listed in the program's header. Results: #100..#105 =
 (µrad); #106.. = the compensated commands in axis order. Temporaries use the free locals (#1..#33 not taken
 by arguments), then #120..#199 (re-used when dead), and only for very large models (a six-axis robot) the
 retained #600..#999 (above the calibration). With ``--runtime-params`` the error parameters are read
-from the retained variables #500.. (the calibration, set once). Rules kept (and checked by the tests):
+from the retained variables #500.. (the calibration, set once). Sensors are not arguments: the program reads each
+sensor's value (its declared unit) from a retained variable, #990, #991, ... in the machine's order (``--sensor-vars
+N`` moves the first), which the PMC or the calling program writes before the call; the header says which holds which.
+Rules kept (and checked by the tests):
 brackets nested at most 5 deep, lines of at most 120 characters, constants of at most 8 significant digits,
 SIN/COS in degrees, piecewise models as ``IF [..] THEN`` lines, ``M99`` at the end.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import sympy as sp
@@ -23,6 +27,7 @@ from machinedsl.escape import macro_b_comment
 from machinedsl.model import Machine
 from machinedsl.targets.base import banner_lines
 from machinedsl.targets.code import CodeTarget
+from machinedsl.targets.identifiers import MACRO_B_RANGES
 from machinedsl.targets.lowering import IRFunction, Statement, degree_functions, hoist_piecewise, limit_size
 from machinedsl.targets.options import CodeOptions, option
 from machinedsl.targets.printers import MacroBPrinter, bracket_depth, deeper_than
@@ -44,11 +49,31 @@ class FanucOptions(CodeOptions):
     """Macro B: the program number as well."""
 
     program: int = option(9100, "Fanuc program number O<N> (the G65 P<N> call), 1 .. 9999")
+    sensor_vars: int = option(990, "first retained variable holding a sensor's value (#N, #N+1, ... in the machine's "
+                                   "sensor order, each in its declared unit), 500 .. 999", metavar="N")
 
     def check(self) -> None:
         super().check()
         if not 1 <= self.program <= 9999:
             raise MachineDSLError(f"--program {self.program}: a Fanuc program number is 1 .. 9999")
+        low, high = MACRO_B_RANGES["retained"]
+        if not low <= self.sensor_vars <= high:
+            raise MachineDSLError(f"--sensor-vars {self.sensor_vars}: the sensors are read from retained variables, "
+                                  f"#{low} .. #{high}")
+
+
+def sensor_variables(sensors: tuple[str, ...], first: int, calibration: int) -> dict[str, int]:
+    """Sensor -> the retained variable the program reads it from; refused past #999 or over the calibration
+    (``calibration`` variables from #500 with ``--runtime-params``)."""
+    last = first + len(sensors) - 1
+    high = MACRO_B_RANGES["retained"][1]
+    if sensors and last > high:
+        raise MachineDSLError(f"--sensor-vars {first}: {len(sensors)} sensors need #{first} .. #{last}, past "
+                              f"#{high}, the last retained variable")
+    if sensors and first < RETAINED + calibration:
+        raise MachineDSLError(f"--sensor-vars {first}: the calibration (--runtime-params) takes #{RETAINED} .. "
+                              f"#{RETAINED + calibration - 1}; give a first variable from #{RETAINED + calibration}")
+    return {name: first + k for k, name in enumerate(sensors)}
 
 
 def argument_letters(inputs: tuple[str, ...]) -> dict[str, str]:
@@ -81,7 +106,8 @@ class _AnyName(dict):
         return "#199"
 
 
-def allocate(function: IRFunction, free_locals: list[int], fixed: dict[str, str], spill: range = range(0)) -> dict[str, str]:
+def allocate(function: IRFunction, free_locals: list[int], fixed: dict[str, str],
+             spill: Sequence[int] = ()) -> dict[str, str]:
     """Variables for the temporaries: linear scan, a variable re-used once its value is dead."""
     last_use: dict[str, int] = {}
     for i, st in enumerate(function.statements):
@@ -128,9 +154,12 @@ class FanucTarget(CodeTarget):
 
     def render(self, machine: Machine, options: FanucOptions) -> dict[str, str]:
         low = self.lowered(machine, options)
-        letters = argument_letters(low.inputs)
-        fixed = {n: f"#{ARGUMENTS[letters[n]]}" for n in low.inputs}
+        arguments = low.positional
+        letters = argument_letters(arguments)
+        fixed = {n: f"#{ARGUMENTS[letters[n]]}" for n in arguments}
         fixed.update({p: f"#{RETAINED + k}" for k, p in enumerate(low.runtime_params)})
+        sensors = sensor_variables(low.sensors, options.sensor_vars, len(low.runtime_params))
+        fixed.update({s: f"#{v}" for s, v in sensors.items()})
         outputs = {c: f"#{RESULTS + k}" for k, c in enumerate(("ex", "ey", "ez", "ea", "eb", "ec"))}
         outputs.update({f"cmd_{a}": f"#{RESULTS + 6 + k}" for k, a in enumerate(machine.axis_names)})
         free_locals = [n for n in range(1, 34) if n not in {ARGUMENTS[v] for v in letters.values()}]
@@ -139,7 +168,7 @@ class FanucTarget(CodeTarget):
         for function in (low.error, low.compensate):
             f = limit_size(hoist_piecewise(function), lambda e: _fits(e, fixed, budget))
             f = _rename_outputs(f, outputs)
-            spill = range(max(600, RETAINED + len(low.runtime_params)), 1000)
+            spill = [v for v in range(max(600, RETAINED + len(low.runtime_params)), 1000) if v not in sensors.values()]
             names = allocate(f, free_locals, {**fixed, **{v: v for v in outputs.values()}}, spill)
             lines += macro_lines(f, names)
         ctx = self.context(machine, options, low)
@@ -147,8 +176,10 @@ class FanucTarget(CodeTarget):
             banner=[piece for line in banner_lines(machine) for piece in macro_b_comment(line)],
             title_comment=macro_b_comment(machine.title),
             program=f"O{options.program:04d}",
-            letters=[(letters[n], n) for n in low.inputs],
-            call=f"G65 P{options.program} " + " ".join(f"{letters[n]}.." for n in low.inputs),
+            letters=[(letters[n], n) for n in arguments],
+            call=f"G65 P{options.program} " + " ".join(f"{letters[n]}.." for n in arguments),
+            sensor_lines=[piece for s in ctx["sensors"] for piece in
+                          macro_b_comment(f"#{sensors[s.name]} = SENSOR {s.name}, {s.label}, {s.unit}, NO DEFAULT")],
             lines=lines,
             command_vars=[(f"#{RESULTS + 6 + k}", a) for k, a in enumerate(machine.axis_names)],
             retained=[(f"#{RETAINED + k}", p) for k, p in enumerate(low.runtime_params)],

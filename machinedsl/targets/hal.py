@@ -1,13 +1,15 @@
 """Target ``linuxcnc-hal``: a HAL realtime component ``<name>_comp`` (halcompile .comp) around the generated C.
 
 Pins (all float): one input per generated input, named as the input in lower case (``x``, ``c``, ``dir-y``,
-``t``, ``l``); the non-axis inputs start at their defaults (a param such as the tool length ``l`` at the file's
-value, ``dir-*`` at +1, ``t`` at 0). Outputs ``ex ey ez`` (µm), ``ea eb ec`` (µrad) and ``cmd-<axis>``
-(compensated commands, file units). Every error-model parameter is a HAL parameter (rw, lower case, e.g.
-``exx-a1``), initialised to the file's values and staged: ``setp load 1`` commits all of them at once on the
-next call (the ``--runtime-params`` form of the C is always used). One function (``<name>-comp.0``) for the
-servo thread; no memory is allocated after load. Also written: ``<name>_comp.hal`` (wiring to LinuxCNC's
-external offsets) and ``<name>_eoffset.ini`` (the INI settings), with the sign convention in their comments.
+``t``, ``t-spindle``, ``l``); the inputs that have a default start at it (a param such as the tool length ``l`` at
+the file's value, ``dir-*`` at +1, ``t`` at 0); a sensor's pin has none, like an axis's: ``<name>_comp.hal`` nets it
+to the signal ``<comp>-<pin>``, which the machine's sensor must drive (in the sensor's unit).
+Outputs ``ex ey ez`` (µm), ``ea eb ec`` (µrad) and ``cmd-<axis>`` (compensated commands, file units).
+Every error-model parameter is a HAL parameter (rw, lower case, e.g. ``exx-a1``), initialised to the file's values
+and staged: ``setp load 1`` commits all of them at once on the next call (the ``--runtime-params`` form of the C is
+always used). One function (``<name>-comp.0``) for the servo thread; no memory is allocated after load. Also
+written: ``<name>_comp.hal`` (wiring to LinuxCNC's external offsets) and ``<name>_eoffset.ini`` (the INI settings),
+with the sign convention in their comments.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from dataclasses import dataclass
 from machinedsl.escape import c_comment, line_comment
 from machinedsl.model import Machine
 from machinedsl.targets.c import COMPONENT_NAMES, CTarget
+from machinedsl.targets.code import SensorInput
 from machinedsl.targets.identifiers import C99_KEYWORDS, C_LATER_KEYWORDS, C_LIBRARY_NAMES
 from machinedsl.targets.lowering import Lowered
 from machinedsl.targets.namer import Claim, Names, Rules, assign
@@ -81,6 +84,16 @@ def hal_names(machine: Machine, low: Lowered) -> Names:
 
 
 @dataclass(frozen=True)
+class SensorPin:
+    """A sensor's input pin: the sensor (name, label, unit), the pin's HAL name and the signal the wiring nets it to
+    (``<comp>-<pin>``: whatever drives that signal is the sensor's value, in its unit)."""
+
+    sensor: SensorInput
+    pin: str
+    signal: str
+
+
+@dataclass(frozen=True)
 class HalOptions(Options):
     """The component always takes its parameters as HAL parameters (runtime) and computes in double."""
 
@@ -110,15 +123,19 @@ class HalTarget(CTarget):
         axes = ctx["axes"]
         directions = [(n[4:], hal_name(pin[n])) for n in ctx["inputs"] if n.startswith("dir_") and n[4:] in axes]
         linear = [a for a in axes if a in ctx["compensated_axes"]]
+        sensors = [s.name for s in ctx["sensors"]]
         ctx.update(
             comp=comp,
             hal_comp=hal_comp,
             banner_c=self.banner(machine, "// ", escape=c_comment),
             banner_hal=self.banner(machine, "# ", escape=line_comment),
-            input_pins=[(pin[n], n, None if n in axes else float_literal(defaults.get(n, 0.0)))
+            input_pins=[(pin[n], n, None if n in axes or n in sensors else float_literal(defaults.get(n, 0.0)))
                         for n in ctx["inputs"]],
             defaulted_pins=[(hal_name(pin[n]), n, float_literal(defaults[n])) for n in ctx["inputs"]
-                            if n not in axes and not n.startswith("dir_")],
+                            if n not in axes and n not in sensors and not n.startswith("dir_")],
+            sensor_doc={s.name: f"sensor {s.name}, {s.unit}" for s in ctx["sensors"]},
+            sensor_pins=[SensorPin(s, hal_name(pin[s.name]), f"{hal_comp}-{hal_name(pin[s.name])}")
+                         for s in ctx["sensors"]],
             param_pins=[(spelled[f"pin:param:{p}"], p, v) for p, v in zip(ctx["runtime_params"], ctx["defaults"])],
             command_pins=[(spelled[f"pin:cmd:{a}"], a) for a in axes],
             output_pins=[(spelled[f"pin:{c}"], c, unit) for c, unit in ctx["components"]],

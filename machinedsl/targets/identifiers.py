@@ -2,7 +2,7 @@
 
 A machine file may call a param ``int``, an axis ``for`` or a machine ``print``; a plugin model may name a
 parameter ``1st``. Each of those would break generated C or Python, or silently shadow something. For every
-identifier the generated code takes from the machine (machine, axis, body, param, term and parameter names,
+identifier the generated code takes from the machine (machine, axis, body, param, sensor, term and parameter names,
 and the inputs ``dir_<AXIS>``, ``t``), ``check_identifiers`` reports what is wrong with it and a replacement
 (the name *mangled*: ``int`` -> ``int_``), or None when it cannot be mangled and must be *rejected*.
 
@@ -87,7 +87,7 @@ class Identifier:
     """A name from the machine file that generated code uses, and what it names (for the messages)."""
 
     name: str
-    role: str  # machine | axis | body | param | term | parameter | input
+    role: str  # machine | axis | body | param | sensor | term | parameter | input
     external: bool = False  # visible to the linker in C (function names made from the machine name)
 
 
@@ -97,6 +97,7 @@ def machine_identifiers(machine: Machine) -> list[Identifier]:
     found += [Identifier(a, "axis") for a in machine.axis_names]
     found += [Identifier(j.body, "body") for j in machine.joints]
     found += [Identifier(p.name, "param") for p in machine.params]
+    found += [Identifier(s.name, "sensor") for s in machine.sensors]
     found += [Identifier(t.name, "term") for t in machine.terms]
     found += [Identifier(p.symbol, "parameter") for p in machine.parameters]
     found += [Identifier(i, "input") for i in machine.inputs]

@@ -5,6 +5,9 @@ in ``INPUTS`` order) sets ``#<_ex> #<_ey> #<_ez>`` (µm) and ``#<_ea> #<_eb> #<_
 ``<name>_comp.ngc``: ``o<<name>_comp> call [...]`` sets the compensated commands ``#<_c_X>`` ... (file units).
 With ``--runtime-params`` the error parameters are the global parameters ``#<_<name>_<SYMBOL>>``, set to the
 file's values by ``o<<name>_params> call`` (``<name>_params.ngc``); change them there or in MDI.
+Sensors are not arguments: each sub reads a sensor's value (its declared unit) from a numbered parameter,
+``#3000``, ``#3001``, ... in the machine's order (``--sensor-params N`` moves the first), which the program sets
+before the call (e.g. from ``M66 E.. L0``: ``#3000 = #5399``); each file's header says which holds which.
 
 rs274ngc specifics handled in the lowering: SIN/COS take degrees (the deg -> rad factors cancel exactly),
 numbers carry no exponent, a line stays within 255 characters (long statements are split into temporaries),
@@ -13,15 +16,17 @@ piecewise models (splines) become ``o<n> if / elseif / else / endif`` blocks. Lo
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import sympy as sp
 
-from machinedsl.errors import Diagnostic, Location, MachineFileError
+from machinedsl.errors import Diagnostic, Location, MachineDSLError, MachineFileError
 from machinedsl.escape import ngc_comment
 from machinedsl.model import Machine
 from machinedsl.targets.code import CodeTarget, input_location, reads, refuse_input
 from machinedsl.targets.lowering import IRFunction, degree_functions, hoist_piecewise, limit_size
 from machinedsl.targets.namer import Claim, Names, Rules, assign
-from machinedsl.targets.options import CodeOptions
+from machinedsl.targets.options import CodeOptions, option
 from machinedsl.targets.printers import NgcPrinter, deeper_than, fixed_literal
 
 MAX_ARGUMENTS = 30  # o<sub> call takes #1..#30
@@ -29,6 +34,35 @@ LINE_LIMIT = 255  # rs274ngc: 'Command too long' beyond
 MAX_LINE = 200  # rs274ngc reads lines of up to 255 characters; keep a margin for the assignment
 #: rs274ngc's functions, by the sympy function they print (the lowering writes sin / cos as sind / cosd)
 FUNCTIONS = {"sind": "SIN", "cosd": "COS", "exp": "EXP", "log": "LN", "Abs": "ABS", "sqrt": "SQRT"}
+
+
+#: rs274ngc's numbered parameters free for a program (#1..#30 are a sub's arguments, #5000 up the interpreter's)
+FREE_PARAMETERS = (31, 5000)
+
+
+@dataclass(frozen=True)
+class NgcOptions(CodeOptions):
+    """rs274ngc: where the sensor values are read from as well."""
+
+    sensor_params: int = option(3000, "first numbered parameter holding a sensor's value (#N, #N+1, ... in the "
+                                      f"machine's sensor order, each in its declared unit), {FREE_PARAMETERS[0]} .. "
+                                      f"{FREE_PARAMETERS[1]}", metavar="N")
+
+    def check(self) -> None:
+        super().check()
+        low, high = FREE_PARAMETERS
+        if not low <= self.sensor_params <= high:
+            raise MachineDSLError(f"--sensor-params {self.sensor_params}: the sensors need free numbered parameters, "
+                                  f"#{low} .. #{high}")
+
+
+def sensor_parameters(sensors: tuple[str, ...], first: int) -> dict[str, str]:
+    """Sensor -> the numbered parameter a sub reads it from (``#3000`` ...); refused past the free ones."""
+    last = first + len(sensors) - 1
+    if sensors and last > FREE_PARAMETERS[1]:
+        raise MachineDSLError(f"--sensor-params {first}: {len(sensors)} sensors need #{first} .. #{last}, past the "
+                              f"free numbered parameters (#{FREE_PARAMETERS[0]} .. #{FREE_PARAMETERS[1]})")
+    return {name: f"#{first + k}" for k, name in enumerate(sensors)}
 
 
 #: rs274ngc's named parameters ``#<name>`` ignore case: ``#<m_EXU>`` and ``#<m_EXu>`` are one variable
@@ -109,15 +143,19 @@ class LinuxCNCTarget(CodeTarget):
     files = ("{name}_error.ngc", "{name}_comp.ngc", "{name}_params.ngc")  # params only with --runtime-params
     degrees = True
     functions = degree_functions(FUNCTIONS)
+    Options = NgcOptions
 
-    def render(self, machine: Machine, options: CodeOptions) -> dict[str, str]:
+    def render(self, machine: Machine, options: NgcOptions) -> dict[str, str]:
         low = self.lowered(machine, options)
         ctx = self.context(machine, options, low)
-        names = {n: f"#{k + 1}" for k, n in enumerate(low.inputs)}
-        if len(low.inputs) > MAX_ARGUMENTS:
-            raise refuse_input(machine, low.inputs[MAX_ARGUMENTS],
+        arguments = low.positional
+        names = {n: f"#{k + 1}" for k, n in enumerate(arguments)}
+        sensor_params = sensor_parameters(low.sensors, options.sensor_params)
+        names.update(sensor_params)
+        if len(arguments) > MAX_ARGUMENTS:
+            raise refuse_input(machine, arguments[MAX_ARGUMENTS],
                                f"cannot generate linuxcnc code: rs274ngc takes at most {MAX_ARGUMENTS} arguments, "
-                               f"machine {machine.name} has {len(low.inputs)} inputs ({low.inputs[MAX_ARGUMENTS]} "
+                               f"machine {machine.name} has {len(arguments)} inputs ({arguments[MAX_ARGUMENTS]} "
                                "is the first too many) — use the python or c target")
         def prepare(function: IRFunction) -> IRFunction:
             return limit_size(hoist_piecewise(function), _fits)
@@ -137,7 +175,8 @@ class LinuxCNCTarget(CodeTarget):
             command_globals=[command_out[f"cmd_{a}"] for a in machine.axis_names],
             error_reads=reads(error, low.inputs),
             params=[(params[p], fixed_literal(v)) for p, v in zip(low.runtime_params, low.param_defaults)],
-            args=" ".join(f"[{n}]" for n in low.inputs),
+            args=" ".join(f"[{n}]" for n in arguments),
+            sensor_params=[(sensor_params[s.name], s) for s in ctx["sensors"]],
         )
         env = self.environment()
         files = {f"{machine.name}_error.ngc": env.get_template("error.ngc.j2").render(ctx),

@@ -5,7 +5,9 @@ Written: ``<name>.ini`` (trivkins, one joint per axis in XYZABCUVW order, the ma
 soft limits, external offsets on every compensated axis), ``<name>_sim.hal`` (motion controller, joints looped
 back, estop and tool-change loopbacks), ``<name>_comp.hal`` and ``<name>_comp.comp`` (the ``linuxcnc-hal``
 target's files), ``<name>.tbl`` (tool table) and ``README.md`` (how to run it, and how to drop the component
-into an existing configuration instead).
+into an existing configuration instead). A machine with sensors also gets ``<name>_sensors.hal``: a simulated
+temperature per sensor (``siggen``: a slow sine about the middle of the sensor's range, or its reference temperature
+without one) driving the signal the component's sensor pin is netted to; a real machine nets its sensors there.
 """
 
 from __future__ import annotations
@@ -51,6 +53,41 @@ class ConfigOptions(HalOptions):
             raise MachineDSLError(f"--offset-av-ratio {self.offset_av_ratio}: must be between 0 and 1 (exclusive)")
         if not 0 <= self.limit_margin < float("inf"):
             raise MachineDSLError(f"--limit-margin {self.limit_margin}: must be a finite number >= 0")
+
+
+#: the period of a simulated temperature, s (a slow warm-up and cool-down)
+SIM_PERIOD = 600.0
+
+
+@dataclass(frozen=True)
+class SimSensor:
+    """A simulated sensor: ``siggen`` instance ``name`` whose sine (``offset`` ± ``amplitude``, the sensor's unit,
+    ``frequency`` Hz) drives ``signal``, the signal of the component's pin ``pin``."""
+
+    sensor: str
+    unit: str
+    name: str
+    signal: str
+    pin: str
+    offset: str
+    amplitude: str
+    frequency: str
+
+
+def sim_sensors(machine: Machine, ctx: dict) -> list[SimSensor]:
+    """One ``siggen`` per sensor pin of the component: the middle of the sensor's range ± a quarter of it, else its
+    reference temperature (20 °C) ± 2 K, one period every ``SIM_PERIOD`` s."""
+    out = []
+    for p in ctx["sensor_pins"]:
+        sensor = machine.sensor(p.sensor.name)
+        if sensor.range is not None:
+            low, high = (float(v) for v in sensor.range)
+            offset, amplitude = (low + high) / 2, (high - low) / 4
+        else:
+            offset, amplitude = float(sensor.reference), 2.0
+        out.append(SimSensor(sensor.name, sensor.unit, f"{ctx['hal_comp']}-sim-{p.pin}", p.signal, p.pin,
+                             float_literal(offset), float_literal(amplitude), float_literal(1.0 / SIM_PERIOD)))
+    return out
 
 
 @dataclass(frozen=True)
@@ -111,7 +148,8 @@ class LinuxCNCConfig(CodeTarget):
     template_folder = "linuxcnc-config"
     identifier_language = "c"
     Options = ConfigOptions
-    files = ("{name}.ini", "{name}_sim.hal", "{name}_comp.hal", "{name}_comp.comp", "{name}.tbl", "README.md")
+    files = ("{name}.ini", "{name}_sim.hal", "{name}_comp.hal", "{name}_comp.comp", "{name}.tbl", "README.md",
+             "{name}_sensors.hal")  # the last only for a machine with sensors
 
     def render(self, machine: Machine, options: ConfigOptions) -> dict[str, str]:
         hal = HalTarget()
@@ -129,6 +167,7 @@ class LinuxCNCConfig(CodeTarget):
             offset_av_ratio=float_literal(options.offset_av_ratio),
             max_linear_velocity=float_literal(options.linear_velocity),
             limit_margin=float_literal(options.limit_margin),
+            sim_sensors=sim_sensors(machine, ctx),
         )
         files = hal.component_files(ctx)  # the eoffset INI settings are in the INI itself
         env = self.environment()
@@ -136,4 +175,6 @@ class LinuxCNCConfig(CodeTarget):
         files[f"{machine.name}_sim.hal"] = env.get_template("sim.hal.j2").render(ctx)
         files[f"{machine.name}.tbl"] = env.get_template("tool.tbl.j2").render(ctx)
         files["README.md"] = env.get_template("README.md.j2").render(ctx)
+        if ctx["sim_sensors"]:
+            files[f"{machine.name}_sensors.hal"] = env.get_template("sensors.hal.j2").render(ctx)
         return files

@@ -130,13 +130,20 @@ class Lowered:
 
     machine: Machine
     inputs: tuple[str, ...]  # machine.inputs
-    input_defaults: dict[str, float]  # dir_* = 1, t = 0, params = the file's values
+    input_defaults: dict[str, float]  # dir_* = 1, t = 0, params = the file's values; never a sensor (none has one)
     runtime_params: tuple[str, ...]  # error-parameter symbols that are inputs (--runtime-params), else ()
     param_defaults: tuple[float, ...]  # their default values (known, else 0)
     error: IRFunction
     nominal: IRFunction
     compensate: IRFunction
     plan: CompensationPlan
+    #: the sensors some term depends on (``machine.used_sensors``): inputs without a default, in ``inputs`` order
+    sensors: tuple[str, ...] = ()
+
+    @property
+    def positional(self) -> tuple[str, ...]:
+        """The inputs that are not sensors, in order (what targets that read sensors elsewhere take as arguments)."""
+        return tuple(n for n in self.inputs if n not in self.sensors)
 
 
 def input_symbols(machine: Machine) -> dict[str, sp.Symbol]:
@@ -155,7 +162,8 @@ def input_symbols(machine: Machine) -> dict[str, sp.Symbol]:
 
 
 def input_defaults(machine: Machine) -> dict[str, float]:
-    """Default values of the non-axis inputs: dir_* = +1, t = 0 s, params = the file's values."""
+    """Default values of the non-axis inputs: dir_* = +1, t = 0 s, params = the file's values. A sensor has none:
+    its value is the machine's state, never guessed (docs/thermal.md)."""
     out: dict[str, float] = {}
     for name in machine.inputs:
         if name.startswith("dir_") and name[4:] in machine.axis_names:
@@ -473,11 +481,14 @@ def lower(machine: Machine, options: CodeOptions, degrees: bool = False, functio
     error = lower_function("error", dict(zip(COMPONENT_NAMES, exprs.error)), inputs, degrees, stages=exprs.values,
                            whole=whole, memo=memo)
     position = dict(zip(("nominal_x", "nominal_y", "nominal_z"), exprs.nominal))
-    nominal = lower_function("nominal_position", position, machine.inputs, degrees, memo=memo)
+    sensors = tuple(machine.used_sensors)
+    # the nominal position is the machine without errors: no sensor enters it
+    nominal = lower_function("nominal_position", position, tuple(n for n in machine.inputs if n not in sensors),
+                             degrees, memo=memo)
     compensate = lower_function("compensate", dict(zip([f"cmd_{a}" for a in machine.axis_names], exprs.command)), inputs, degrees,
                                 stages=exprs.stages, whole=whole, memo=memo)
     return Lowered(machine, tuple(machine.inputs), input_defaults(machine), runtime, defaults,
-                   error, nominal, compensate, exprs.plan)
+                   error, nominal, compensate, exprs.plan, sensors)
 
 
 __all__ = ["CompensationPlan", "IRFunction", "Lowered", "ModelExpressions", "Statement", "TEMP_PREFIX", "cosd",

@@ -89,9 +89,14 @@ def print_function(function: IRFunction, runtime: tuple[str, ...], printed: dict
     return Printed(function.name, reads(function, function.inputs), tuple(lines), function.operations)
 
 
-def signature(machine: Machine, defaults: dict[str, float], runtime: bool, with_params: bool = True) -> str:
-    """``X, Y, Z, dir_Y=1.0, L=120.0[, params=PARAMS_DEFAULT]``: axes required, the rest with defaults."""
-    args = [n if n not in defaults else f"{n}={float_literal(defaults[n])}" for n in machine.inputs]
+def signature(inputs: tuple[str, ...], defaults: dict[str, float], runtime: bool, sensors: tuple[str, ...] = (),
+              with_params: bool = True) -> str:
+    """``X, Y, Z, dir_Y=1.0, L=120.0[, params=PARAMS_DEFAULT]``: axes required, the rest with defaults; from the first
+    sensor on the arguments are keyword-only (``*, T_spindle, L=120.0``): a sensor is required, it has no default."""
+    args = [n if n not in defaults else f"{n}={float_literal(defaults[n])}" for n in inputs]
+    if sensors:
+        first = min(inputs.index(s) for s in sensors)
+        args.insert(first, "*")
     if runtime and with_params:
         args.append("params=PARAMS_DEFAULT")
     return ", ".join(args)
@@ -121,14 +126,15 @@ class PythonTarget(CodeTarget):
             compensate=print_function(low.compensate, runtime, printed, names, params, outs),
             own={n: spelled[f"own:{n}"] for n in OWN_NAMES},
             returns={f.name: [outs[st.name] for st in f.outputs] for f in (low.error, low.nominal, low.compensate)},
-            signature=signature(machine, low.input_defaults, bool(runtime)),
-            nominal_signature=signature(machine, low.input_defaults, bool(runtime), with_params=False),
+            signature=signature(low.inputs, low.input_defaults, bool(runtime), low.sensors),
+            nominal_signature=signature(low.nominal.inputs, low.input_defaults, bool(runtime), with_params=False),
             defaults=[float_literal(v) for v in low.param_defaults],
             block=BLOCK,
             arguments="".join(f"{n}, " for n in machine.inputs),
             params_argument=", params" if runtime else "",
             block_signature=", ".join(list(machine.inputs) + (["params"] if runtime else [])),
-            nominal_block_signature=", ".join(machine.inputs),
+            nominal_arguments="".join(f"{n}, " for n in low.nominal.inputs),
+            nominal_block_signature=", ".join(low.nominal.inputs),
         )
         text = self.environment().get_template("error.py.j2").render(ctx)
         return {f"{machine.name}_error.py": text}

@@ -36,6 +36,7 @@ from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.model import Machine
 from machinedsl.targets.base import Target, banner_lines
 from machinedsl.targets.options import TableOptions, option
+from machinedsl.targets.tables import refuse_sensors
 
 MAX_INTERVALS = 128
 
@@ -210,6 +211,7 @@ class RtBufferTarget(Target):
     files = ("{name}_rt_buffer.h", "{name}_rt_buffer.c")
 
     def render(self, machine: Machine, options: RtBufferOptions) -> dict[str, str]:
+        refuse_sensors(machine, self.name)
         return self.render_buffer(machine, build_buffer(machine, options), options)
 
     def render_buffer(self, machine: Machine, buffer: RtBuffer, options: RtBufferOptions) -> dict[str, str]:

@@ -20,6 +20,7 @@ from machinedsl.errors import MachineDSLError
 from machinedsl.kinematics.context import Context, context_of
 from machinedsl.model import Machine
 from machinedsl.targets.base import Target, banner_lines
+from machinedsl.targets.code import refuse_sensor_terms
 from machinedsl.targets.options import Options, TableOptions
 
 
@@ -88,6 +89,16 @@ def choose_spacing(f: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, 
                       stacklevel=3)
         n = max_points
     return Spacing(lo, hi, n, err(n))
+
+
+#: why a table target refuses a term that depends on a sensor (docs/codegen.md, "Compensation from sensors")
+TABLE_SENSOR_REASON = ("a table holds values computed once, at generation, for the axis positions only: it cannot "
+                       "follow a temperature")
+
+
+def refuse_sensors(machine: Machine, target: str) -> None:
+    """Refuse a machine with a sensor-driven term, located at the term's model, naming the term and the sensor."""
+    refuse_sensor_terms(machine, target, TABLE_SENSOR_REASON)
 
 
 def require_values(machine: Machine, options: Options) -> dict[str, float]:

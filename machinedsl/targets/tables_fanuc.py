@@ -38,6 +38,7 @@ from machinedsl.targets.tables import (
     choose_spacing,
     fmt,
     is_full_turn,
+    refuse_sensors,
     require_values,
 )
 
@@ -169,6 +170,7 @@ class FanucPitch(TableTarget):
     files = ("fanuc_pitch.txt", "fanuc_pitch.prm")
 
     def render(self, machine: Machine, options: PitchOptions) -> dict[str, str]:
+        refuse_sensors(machine, self.name)
         errors = AxisErrors(machine, require_values(machine, options))
         axes: list[dict] = []
         for number, axis in enumerate(machine.axis_names, start=1):
@@ -196,6 +198,7 @@ class FanucGrid(TableTarget):
     files = ("fanuc_grid.csv",)
 
     def render(self, machine: Machine, options: TableOptions) -> dict[str, str]:
+        refuse_sensors(machine, self.name)
         errors = AxisErrors(machine, require_values(machine, options))
         linear = [j.axis for j in machine.axes if j.is_linear]
         if not linear:

@@ -19,7 +19,7 @@ from machinedsl.compensate.values import workspace_grid
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.model import Machine
 from machinedsl.targets.options import TableOptions
-from machinedsl.targets.tables import TableTarget, axis_range, choose_spacing, fmt, require_values
+from machinedsl.targets.tables import TableTarget, axis_range, choose_spacing, fmt, refuse_sensors, require_values
 from machinedsl.terms.base import DIRECTION, TIME, Q
 
 
@@ -70,6 +70,7 @@ class ISGVolumetric(TableTarget):
     files = ("ISG_{axis}.csv", "ISG_{axis}_neg.csv", "ISG_location.csv")
 
     def render(self, machine: Machine, options: TableOptions) -> dict[str, str]:
+        refuse_sensors(machine, self.name)
         values = require_values(machine, options)
         model = FirstOrderModel(machine)
         per_axis, location, skipped = tabulated_terms(machine)

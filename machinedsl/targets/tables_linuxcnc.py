@@ -18,7 +18,7 @@ import numpy as np
 from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
 from machinedsl.targets.options import TableOptions, option
-from machinedsl.targets.tables import AxisErrors, TableTarget, axis_range, choose_spacing, fmt, require_values
+from machinedsl.targets.tables import AxisErrors, TableTarget, axis_range, choose_spacing, fmt, refuse_sensors, require_values
 
 MAX_POINTS = 256
 
@@ -44,6 +44,7 @@ class LinuxCNCComp(TableTarget):
     files = ("{axis}.comp", "comp.ini")
 
     def render(self, machine: Machine, options: CompOptions) -> dict[str, str]:
+        refuse_sensors(machine, self.name)
         comp_type = options.comp_type
         errors = AxisErrors(machine, require_values(machine, options))
         env = self.environment()

@@ -28,6 +28,7 @@ from machinedsl.targets.tables import (
     choose_spacing,
     fmt,
     is_full_turn,
+    refuse_sensors,
     require_values,
 )
 
@@ -52,6 +53,7 @@ class SiemensComp(TableTarget):
     files = ("COMP_{NAME}.MPF",)
 
     def render(self, machine: Machine, options: SiemensOptions) -> dict[str, str]:
+        refuse_sensors(machine, self.name)
         errors = AxisErrors(machine, require_values(machine, options))
         max_points = options.max_points
         lec, cec = [], []

@@ -1,0 +1,367 @@
+"""Compensation from sensors: the generated C (gcc) and the HAL component (halcompile + halrun) take the temperatures
+as inputs and compute what the python target and an independent reference say, at several sensor values and poses.
+
+The reference is tests/reference.py (plain numpy 4x4 transforms, no code shared with the package) with this file's
+own thermal formulas: the Z slide grows 1.2 um per K of the spindle housing above 20 degC, and the X scale follows the
+bed at 11.5 ppm/K (0.0115 um per mm of X and K), besides a pitch of X, a roll of Z and the X-Y squareness.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+
+import numpy as np
+import pytest
+import reference as ref
+import rtapi_user
+from conftest import require_tool
+from test_gen_common import STRICT, render, write
+
+from machinedsl.errors import MachineFileError
+from machinedsl.language import parse_machine
+from machinedsl.targets import available_targets
+
+SPINDLE_UM_PER_K = 1.2  # Z growth with the spindle housing's temperature
+BED_PPM_PER_K = 11.5  # X scale with the bed's temperature
+PITCH_X = 0.02  # urad per mm of X
+ROLL_Z = -0.03  # urad per mm of Z
+SQUARENESS = 15.0  # urad, X-Y
+
+TEXT = f"""\
+machine thermo3 "Three-axis machining centre with temperature sensors" {{
+    units length mm, angle deg, error um, tilt urad
+    param L = 120
+    sensor T_spindle "spindle housing" unit degC range 15 .. 60
+    sensor T_bed "machine bed" unit degC range 15 .. 35
+    base bed
+    linear Y: saddle on bed    along -y  range -250 .. 250
+    linear X: table  on saddle along -x  range -400 .. 400
+    linear Z: head   on bed    along +z  at (0, 0, 450) range -350 .. 0
+    workpiece part on table at (0, 0, 80)
+    tool tip on head at (0, 0, -L)
+    errors X {{
+        EXX = basis(X * (T_bed - 20)) [{BED_PPM_PER_K / 1000}]
+        EBX = poly(1) [{PITCH_X}]
+    }}
+    errors Z {{
+        EZZ = poly(1) of=T_spindle [{SPINDLE_UM_PER_K}]
+        EAZ = poly(1) [{ROLL_Z}]
+    }}
+    errors {{
+        EC0X = const [{SQUARENESS}]
+    }}
+}}
+"""
+NAME = "thermo3"
+AXES = ("Y", "X", "Z")
+SENSORS = ("T_spindle", "T_bed")
+OUTPUTS = ("ex", "ey", "ez", "ea", "eb", "ec")
+
+
+def truth(t_spindle: float, t_bed: float) -> ref.Errors:
+    """This file's thermal model, written for the reference: error functions of the axis position at the given
+    temperatures (degC)."""
+    def x_motion(q, direction, t):
+        return ref.Small(ex=BED_PPM_PER_K * 1e-6 * q * 1e3 * (t_bed - 20.0), eb=PITCH_X * q)
+
+    def z_motion(q, direction, t):
+        return ref.Small(ez=SPINDLE_UM_PER_K * (t_spindle - 20.0), ea=ROLL_Z * q)
+
+    return ref.Errors(location={"X": ref.Small(ec=SQUARENESS)}, motion={"X": x_motion, "Z": z_motion})
+
+
+def cases(n: int = 24, seed: int = 7) -> list[dict[str, float]]:
+    """Poses over the axis ranges, each with its own temperatures over the sensors' ranges (the reference 20 degC
+    and the ends among them); values rounded to 1e-4 so that every target reads them exactly as written."""
+    rng = np.random.default_rng(seed)
+    spindle = np.concatenate([[20.0, 15.0, 60.0], rng.uniform(15.0, 60.0, n - 3)])
+    bed = np.concatenate([[20.0, 35.0, 15.0], rng.uniform(15.0, 35.0, n - 3)])
+    out = []
+    for k in range(n):
+        row = {"Y": rng.uniform(-250, 250), "X": rng.uniform(-400, 400), "Z": rng.uniform(-350, 0),
+               "T_spindle": spindle[k], "T_bed": bed[k]}
+        out.append({key: round(float(v), 4) for key, v in row.items()})
+    return out
+
+
+def reference_error(case: dict[str, float]) -> np.ndarray:
+    return ref.error(ref.vmc3(120.0), case, truth(case["T_spindle"], case["T_bed"]))
+
+
+def reference_reached(case: dict[str, float], command: dict[str, float]) -> np.ndarray:
+    """um between where the tool goes at ``command`` (at the case's temperatures) and where the nominal machine puts
+    it at the case's pose: what compensation leaves."""
+    m = ref.vmc3(120.0)
+    actual = ref.pose(m, command, truth(case["T_spindle"], case["T_bed"]))
+    nominal = ref.pose(m, case)
+    return (actual[:3, 3] - nominal[:3, 3]) / ref.UM
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return parse_machine(TEXT, f"{NAME}.machine")
+
+
+def python_module(m):
+    import types
+    module = types.ModuleType(f"{NAME}_error")
+    exec(compile(render(m, "python")[f"{NAME}_error.py"], f"{NAME}_error.py", "exec"), module.__dict__)
+    return module
+
+
+def python_rows(py, rows: list[dict[str, float]]) -> np.ndarray:
+    """Per case: the six error components, then the compensated commands in axis order."""
+    out = []
+    for case in rows:
+        e = py.error(**case)
+        c = py.compensate(**case)
+        out.append(list(e) + [float(c[a]) for a in AXES])
+    return np.array(out)
+
+
+def test_python_target_takes_the_sensors_and_matches_the_reference(machine):
+    assert machine.inputs == ("Y", "X", "Z", "T_spindle", "T_bed", "L")
+    py = python_module(machine)
+    assert py.SENSORS == (("T_spindle", "degC"), ("T_bed", "degC"))
+    rows = cases()
+    got = python_rows(py, rows)
+    want = np.array([reference_error(c) for c in rows])
+    assert np.abs(want[:, 2]).max() > 40 and np.abs(want[:, 0]).max() > 50  # the thermal terms are large here
+    error_gap = np.abs(got[:, :6] - want).max()
+    left = np.array([np.linalg.norm(reference_reached(c, dict(zip(AXES, got[k, 6:])))) for k, c in enumerate(rows)])
+    before = np.array([np.linalg.norm(reference_reached(c, c)) for c in rows])
+    print(f"python target vs reference: max |error diff| {error_gap:.2e} um/urad; compensation {before.max():.1f} um "
+          f"-> {left.max():.2e} um")
+    assert error_gap < 1e-3
+    assert before.max() > 50 and left.max() < 0.01
+    # the formulas as rates: 1.2 um/K of the spindle housing in z, 11.5 ppm/K of the bed along X
+    case = rows[5]
+    warmer = {**case, "T_spindle": case["T_spindle"] + 1.0}
+    assert py.error(**warmer)[2] - py.error(**case)[2] == pytest.approx(SPINDLE_UM_PER_K, abs=1e-6)
+    bed = {**case, "T_bed": case["T_bed"] + 1.0}
+    assert abs(py.error(**bed)[0] - py.error(**case)[0]) == pytest.approx(BED_PPM_PER_K * 1e-3 * abs(case["X"]),
+                                                                           rel=1e-6)
+    # a sensor is required: no silent default
+    with pytest.raises(TypeError, match="T_spindle"):
+        py.error(Y=0.0, X=0.0, Z=0.0, T_bed=20.0)
+    assert py.nominal_position(Y=1.0, X=2.0, Z=-3.0).shape == (3,)  # the nominal machine has no temperature
+
+
+DRIVER = r"""
+#include <stdio.h>
+#include "thermo3_error.h"
+
+int main(void)
+{
+    double y, x, z, spindle, bed;
+    while (scanf("%lf %lf %lf %lf %lf", &y, &x, &z, &spindle, &bed) == 5) {
+        thermo3_real in[THERMO3_N_INPUTS] = THERMO3_INPUTS_DEFAULT;
+        const struct thermo3_sensors sensors = { .T_spindle = spindle, .T_bed = bed };
+        thermo3_real out[6], cmd[THERMO3_N_AXES];
+        int k;
+        in[THERMO3_IN_Y] = y;
+        in[THERMO3_IN_X] = x;
+        in[THERMO3_IN_Z] = z;
+        thermo3_error(in, &sensors, out);
+        thermo3_compensate(in, &sensors, cmd);
+        for (k = 0; k < 6; k++) printf("%.17g ", out[k]);
+        for (k = 0; k < THERMO3_N_AXES; k++) printf("%.17g ", cmd[k]);
+        printf("\n");
+    }
+    return 0;
+}
+"""
+
+FORGETS_THE_SENSORS = r"""
+#include "thermo3_error.h"
+void call(const thermo3_real in[], thermo3_real out[6]) { thermo3_error(in, out); }
+"""
+
+
+def test_c_takes_the_sensors_and_matches_python_and_the_reference(machine, tmp_path):
+    require_tool("gcc")
+    files = render(machine, "c")
+    header = files[f"{NAME}_error.h"]
+    assert "struct thermo3_sensors {" in header
+    assert re.search(r"thermo3_real T_spindle;\s+/\* spindle housing, degC \*/", header)
+    assert '#define THERMO3_INPUTS "Y,X,Z,L"' in header  # the sensors are not slots of in[], no default for them
+    folder = write(files, tmp_path / "c")
+    (folder / "driver.c").write_text(DRIVER)
+    exe = folder / "driver"
+    built = subprocess.run(["gcc", *STRICT, "driver.c", f"{NAME}_error.c", "-o", str(exe), "-lm"], cwd=folder,
+                           capture_output=True, text=True)
+    assert built.returncode == 0, built.stdout + built.stderr
+    rows = cases()
+    text = "".join(" ".join(repr(c[k]) for k in (*AXES, *SENSORS)) + "\n" for c in rows)
+    ran = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True)
+    got = np.array([[float(v) for v in line.split()] for line in ran.stdout.splitlines()])
+    assert got.shape == (len(rows), 9)
+    py = python_rows(python_module(machine), rows)
+    want = np.array([reference_error(c) for c in rows])
+    left = np.array([np.linalg.norm(reference_reached(c, dict(zip(AXES, got[k, 6:])))) for k, c in enumerate(rows)])
+    print(f"C vs python: {np.abs(got - py).max():.2e}; C vs reference: {np.abs(got[:, :6] - want).max():.2e} um/urad; "
+          f"compensation leaves {left.max():.2e} um")
+    assert np.abs(got - py).max() < 1e-9
+    assert np.abs(got[:, :6] - want).max() < 1e-3
+    assert left.max() < 0.01
+    # a call that forgets the sensors does not compile: there is no default temperature
+    (folder / "forgets.c").write_text(FORGETS_THE_SENSORS)
+    refused = subprocess.run(["gcc", *STRICT, "-c", "forgets.c", "-o", "forgets.o"], cwd=folder, capture_output=True,
+                             text=True)
+    assert refused.returncode != 0 and "thermo3_error" in refused.stderr
+
+
+def _halrun(folder, lines: list[str]) -> subprocess.CompletedProcess:
+    """A HAL script run as the unprivileged user, then everything unloaded (call it holding the realtime lock)."""
+    script = folder / "test.hal"
+    script.write_text("\n".join(lines) + "\n")
+    rtapi_user.give_to_user(folder)
+    user = rtapi_user.user()
+    result = subprocess.run(["su", user, "-c", f"halrun -f {script}"], capture_output=True, text=True, timeout=300)
+    subprocess.run(["su", user, "-c", "halrun -U"], capture_output=True, text=True)
+    return result
+
+
+def _numbers(text: str) -> list[float]:
+    out = []
+    for line in text.splitlines():
+        try:
+            out.append(float(line.strip()))
+        except ValueError:
+            continue
+    return out
+
+
+def test_hal_component_reads_sensor_pins_in_halrun(machine):
+    """The component built with halcompile, its sensor pins netted exactly as the generated <name>_comp.hal nets
+    them, the signals set with ``sets`` at every case; outputs minus the python target's values inside HAL (sum2)."""
+    require_tool("halcompile")
+    require_tool("halrun")
+    rtapi_user.require_root()
+    files = render(machine, "linuxcnc-hal")
+    comp = files[f"{NAME}_comp.comp"]
+    assert 'pin in float t_spindle "sensor T_spindle, degC";' in comp  # no start value, like an axis
+    assert 'pin in float t_bed "sensor T_bed, degC";' in comp
+    nets = [line for line in files[f"{NAME}_comp.hal"].splitlines()
+            if line.startswith("net thermo3-comp-t-")]
+    assert nets == ["net thermo3-comp-t-spindle => thermo3-comp.0.t-spindle",
+                    "net thermo3-comp-t-bed => thermo3-comp.0.t-bed"]
+    rows = cases()
+    py = python_rows(python_module(machine), rows)
+    want = np.array([reference_error(c) for c in rows])
+    assert np.abs(py[:, :6] - want).max() < 1e-3  # the python target is the reference's (tested above)
+    inst = "thermo3-comp.0"
+    outs = [*OUTPUTS, "cmd-y", "cmd-x", "cmd-z"]
+    with rtapi_user.user_folder() as folder, rtapi_user.realtime_lock():
+        write(files, folder)
+        built = subprocess.run(["halcompile", "--install", f"{NAME}_comp.comp"], cwd=folder, capture_output=True,
+                               text=True)
+        assert built.returncode == 0, built.stdout + built.stderr
+        lines = ["loadrt threads name1=servo-thread period1=1000000", f"loadrt {NAME}_comp",
+                 f"loadrt sum2 count={len(outs)}", f"addf {inst} servo-thread"]
+        lines += [f"addf sum2.{k} servo-thread" for k in range(len(outs))]
+        lines += nets + [f"net n{k} {inst}.{o} => sum2.{k}.in0" for k, o in enumerate(outs)] + ["start"]
+        for case, row in zip(rows, py):
+            lines += [f"setp {inst}.{a.lower()} {case[a]!r}" for a in AXES]
+            lines += [f"sets thermo3-comp-t-spindle {case['T_spindle']!r}", f"sets thermo3-comp-t-bed {case['T_bed']!r}"]
+            lines += [f"setp sum2.{k}.in1 {-float(v)!r}" for k, v in enumerate(row)]
+            lines += ["loadusr -w sleep 0.01"] + [f"getp sum2.{k}.out" for k in range(len(outs))]
+        lines.append("stop")
+        result = _halrun(folder, lines)
+    numbers = _numbers(result.stdout)
+    assert len(numbers) == len(rows) * len(outs), result.stdout[-3000:] + result.stderr[-3000:]
+    residual = np.array(numbers).reshape(len(rows), len(outs))
+    residual[:, 6:] *= 1000  # commands: mm -> um
+    print(f"HAL vs python: max {np.abs(residual).max():.2e} um/urad over {len(rows)} cases")
+    assert np.abs(residual).max() < 1e-6
+
+
+def test_configuration_simulates_the_sensors_in_halrun(machine):
+    """linuxcnc-config's <name>_sensors.hal (a siggen per sensor) drives the component's sensor pins through the
+    signals <name>_comp.hal nets them to: in halrun, the component's errors follow the simulated temperatures."""
+    require_tool("halcompile")
+    require_tool("halrun")
+    rtapi_user.require_root()
+    files = render(machine, "linuxcnc-config")
+    assert f"HALFILE = {NAME}_sensors.hal" in files[f"{NAME}.ini"]
+    sensors_hal = files[f"{NAME}_sensors.hal"]
+    nets = [line for line in files[f"{NAME}_comp.hal"].splitlines() if line.startswith("net thermo3-comp-t-")]
+    inst = "thermo3-comp.0"
+    pose = {"Y": 120.0, "X": -310.0, "Z": -200.0}
+    with rtapi_user.user_folder() as folder, rtapi_user.realtime_lock():
+        write(files, folder)
+        built = subprocess.run(["halcompile", "--install", f"{NAME}_comp.comp"], cwd=folder, capture_output=True,
+                               text=True)
+        assert built.returncode == 0, built.stdout + built.stderr
+        lines = ["loadrt threads name1=servo-thread period1=1000000", f"loadrt {NAME}_comp",
+                 f"addf {inst} servo-thread", *nets, f"source {folder / (NAME + '_sensors.hal')}"]
+        lines += [f"setp {inst}.{a.lower()} {v!r}" for a, v in pose.items()]
+        lines += ["start"]
+        for _ in range(3):
+            lines += ["loadusr -w sleep 0.3", "getp thermo3-comp-sim-t-spindle.sine", "getp thermo3-comp-sim-t-bed.sine",
+                      f"getp {inst}.ex", f"getp {inst}.ez"]
+        lines.append("stop")
+        result = _halrun(folder, lines)
+    numbers = _numbers(result.stdout)
+    assert len(numbers) == 12, sensors_hal + result.stdout[-3000:] + result.stderr[-3000:]
+    py = python_module(machine)
+    for spindle, bed, ex, ez in np.array(numbers).reshape(3, 4):
+        assert 15.0 <= spindle <= 60.0 and 15.0 <= bed <= 35.0  # a sine inside each sensor's range
+        e = py.error(**pose, T_spindle=spindle, T_bed=bed)
+        assert ex == pytest.approx(e[0], abs=2e-3) and ez == pytest.approx(e[2], abs=2e-3)
+        assert abs(ez) > 1.0  # the spindle's sine is about 37.5 degC: Z has grown
+
+
+@pytest.mark.parametrize("target", ["linuxcnc-comp", "isg", "siemens", "fanuc-pitch", "fanuc-grid", "rt-buffer"])
+def test_table_targets_refuse_a_sensor_term_naming_it(machine, target):
+    t = available_targets()[target]
+    with pytest.raises(MachineFileError) as caught:
+        t.render(machine, t.Options())
+    lines = [d.headline() for d in caught.value.diagnostics]
+    assert len(lines) == 2
+    assert any(line.startswith(f"{NAME}.machine:13:") and "term EXX depends on sensor T_bed" in line for line in lines)
+    assert any(line.startswith(f"{NAME}.machine:17:") and "term EZZ depends on sensor T_spindle" in line
+               for line in lines)
+    assert all(target in line for line in lines if "depends on sensor" in line)
+
+
+MESSAGE = re.compile(r'MESSAGE\("\s*(\w+) (\S+)"\)')
+
+
+def test_rs274ngc_subs_read_the_sensors_from_numbered_parameters(machine, tmp_path):
+    require_tool("rs274")
+    files = render(machine, "linuxcnc", sensor_params=3100)
+    error = files[f"{NAME}_error.ngc"]
+    assert "; call: o<thermo3_error> call [Y] [X] [Z] [L]" in error
+    assert "; reads #3100 = sensor T_spindle (spindle housing), degC" in error
+    assert "; reads #3101 = sensor T_bed (machine bed), degC" in error
+    write(files, tmp_path)
+    rows = cases(8)
+    program = []
+    for c in rows:
+        args = " ".join(f"[{c[a]!r}]" for a in AXES) + " [120.0]"
+        program += [f"#3100 = {c['T_spindle']!r}", f"#3101 = {c['T_bed']!r}", f"o<{NAME}_error> call {args}"]
+        for name in OUTPUTS:
+            program += [f"#<_p> = [#<_{name}> * 1000]", f"(DEBUG, {name} #<_p>)"]
+    (tmp_path / "test.ngc").write_text("\n".join(program + ["M2", ""]))
+    ran = subprocess.run(["rs274", "-g", "test.ngc"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    found: dict[str, list[float]] = {}
+    for name, value in MESSAGE.findall(ran.stdout):
+        found.setdefault(name, []).append(float(value) / 1000)
+    assert all(len(found.get(n, [])) == len(rows) for n in OUTPUTS), ran.stdout[-2000:] + ran.stderr[-2000:]
+    got = np.stack([found[n] for n in OUTPUTS], axis=-1)
+    want = np.array([reference_error(c) for c in rows])
+    assert np.abs(got - want).max() < 1e-3
+
+
+def test_fanuc_program_reads_the_sensors_from_retained_variables(machine):
+    text = render(machine, "fanuc")["O9100_thermo3.nc"]
+    assert "(CALL: G65 P9100 Y.. X.. Z.. I..)" in text  # no letter for a sensor
+    assert "(#990 = SENSOR T_SPINDLE, SPINDLE HOUSING, DEGC, NO DEFAULT)" in text
+    assert "(#991 = SENSOR T_BED, MACHINE BED, DEGC, NO DEFAULT)" in text
+    code = [line for line in text.splitlines() if not line.startswith("(")]
+    assert any("#990" in line for line in code) and any("#991" in line for line in code)
+    assert not any(line.startswith(("#990=", "#991=")) for line in code)  # read, never written
+    moved = render(machine, "fanuc", sensor_vars=700)["O9100_thermo3.nc"]
+    assert "(#700 = SENSOR T_SPINDLE" in moved and "#990" not in moved
