@@ -129,6 +129,7 @@ class HalTarget(CTarget):
             hal_comp=hal_comp,
             banner_c=self.banner(machine, "// ", escape=c_comment),
             banner_hal=self.banner(machine, "# ", escape=line_comment),
+            # an axis or a sensor (docs/thermal.md) has no default: its pin is read, never assumed
             input_pins=[(pin[n], n, None if n in axes or n in sensors else float_literal(defaults.get(n, 0.0)))
                         for n in ctx["inputs"]],
             defaulted_pins=[(hal_name(pin[n]), n, float_literal(defaults[n])) for n in ctx["inputs"]
