@@ -365,3 +365,37 @@ def test_fanuc_program_reads_the_sensors_from_retained_variables(machine):
     assert not any(line.startswith(("#990=", "#991=")) for line in code)  # read, never written
     moved = render(machine, "fanuc", sensor_vars=700)["O9100_thermo3.nc"]
     assert "(#700 = SENSOR T_SPINDLE" in moved and "#990" not in moved
+
+
+@pytest.mark.parametrize("name", ["sensors", "thermo3_X", "AXES", "k_", "period", "in_"])
+def test_sensor_names_like_the_generated_codes_own_work(name, tmp_path):
+    """A sensor named like a template's own name (the C argument, a C local, the Python tuple, HAL helpers,
+    halcompile's period): the API keeps the sensor's spelling, the generated names give way; C and Python agree."""
+    require_tool("gcc")
+    m = parse_machine(TEXT.replace("T_spindle", name), f"{NAME}.machine")
+    py = python_module(m)
+    case = {**cases(4)[3], name: 33.25}
+    del case["T_spindle"]
+    e = py.error(**case)
+    c = py.compensate(**case)
+    want = reference_error({**case, "T_spindle": 33.25})
+    assert np.abs(e - want).max() < 1e-3
+    folder = write(render(m, "c"), tmp_path / "c")
+    (folder / "driver.c").write_text(DRIVER.replace(".T_spindle", f".{name}"))
+    built = subprocess.run(["gcc", *STRICT, "driver.c", f"{NAME}_error.c", "-o", "driver", "-lm"], cwd=folder,
+                           capture_output=True, text=True)
+    assert built.returncode == 0, built.stdout + built.stderr
+    line = " ".join(repr(case[k]) for k in (*AXES, name, "T_bed"))
+    ran = subprocess.run([str(folder / "driver")], input=line + "\n", capture_output=True, text=True, check=True)
+    got = np.array([float(v) for v in ran.stdout.split()])
+    assert np.abs(got - np.concatenate([e, [c[a] for a in AXES]])).max() < 1e-9
+
+
+@pytest.mark.parametrize(("name", "why"), [("int", "is a C99 keyword"), ("sin", "is declared by a C standard header"),
+                                           ("THERMO3_N_INPUTS", "is a name C code uses itself")])
+def test_sensor_names_c_cannot_take_are_refused_at_the_sensor(name, why):
+    m = parse_machine(TEXT.replace("T_spindle", name), f"{NAME}.machine")
+    with pytest.raises(MachineFileError) as caught:
+        render(m, "c")
+    headline = caught.value.diagnostics[0].headline()
+    assert headline.startswith(f"{NAME}.machine:4:12: cannot generate c code: sensor '{name}' {why}")

@@ -50,7 +50,8 @@ class FanucOptions(CodeOptions):
 
     program: int = option(9100, "Fanuc program number O<N> (the G65 P<N> call), 1 .. 9999")
     sensor_vars: int = option(990, "first retained variable holding a sensor's value (#N, #N+1, ... in the machine's "
-                                   "sensor order, each in its declared unit), 500 .. 999", metavar="N")
+                                   "sensor order, each in its declared unit), 500 .. 999; e.g. --sensor-vars 700: "
+                                   "the first sensor in #700", metavar="N")
 
     def check(self) -> None:
         super().check()

@@ -46,7 +46,8 @@ class NgcOptions(CodeOptions):
 
     sensor_params: int = option(3000, "first numbered parameter holding a sensor's value (#N, #N+1, ... in the "
                                       f"machine's sensor order, each in its declared unit), {FREE_PARAMETERS[0]} .. "
-                                      f"{FREE_PARAMETERS[1]}", metavar="N")
+                                      f"{FREE_PARAMETERS[1]}; e.g. --sensor-params 3100: the first sensor in #3100",
+                                metavar="N")
 
     def check(self) -> None:
         super().check()
