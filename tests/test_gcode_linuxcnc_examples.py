@@ -1,7 +1,12 @@
 """Every mill program of LinuxCNC's examples that LinuxCNC's interpreter accepts, compensated with its interpreter
 in front, and checked by the real interpreter: the output is accepted by rs274, and its path, pushed through an
 independent exact model of the erroneous machine (tests/reference.py, plain numpy), lands within 0.5 µm of the
-input's path as LinuxCNC's interpreter reads it (tests/linuxcnc_path/path.py, the Python module ``gcode``)."""
+input's path as LinuxCNC's interpreter reads it (tests/linuxcnc_path/path.py, the Python module ``gcode``).
+
+The programs that move A or B run on a shipped machine that has the axis (b-index on hmc4b, daisy on trt_gear5);
+splines and NURBS are the straight moves LinuxCNC makes of them; a rigid tap (G33.1) and a probe move (G38.n) are
+one corrected move each, the tap's way back included. The programs whose later moves depend on where a probe
+trips are refused, each at its line, with why."""
 
 from __future__ import annotations
 
@@ -30,12 +35,13 @@ TOOLS = "".join(f"T{n} P{n} Z0 D0 ;\n" for n in range(0, 21))
 VALUES = {"EXX_a1": 6.0, "EXX_a2": -4.0, "EXX_a3": 2.5, "EYX_a1": 3.0, "EYX_a2": -2.0, "EYY_a1": -5.0,
           "EYY_a2": 3.5, "EYY_a3": 1.5, "EZY_a1": 2.0, "EZY_a2": -3.0, "EZZ_a1": 4.0, "EZZ_a2": 2.0, "EZZ_a3": -1.0,
           "EAX_c1": 0.02, "EA0Z_v": 25.0, "EB0Z_v": -20.0, "EC0X_v": 30.0}
-#: refusals that are the rewriter's rules, not failures: where a move ends depends on the machine, or the program
-#: moves an axis vmc3 does not have
-REFUSALS = ("probing is not supported", "has no such axis", "G33 spindle-synchronised motion is not supported",
-            "NURBS is not supported", "splines is not supported")
+#: the programs whose moves depend on where a probe trips (known only when they run): the line and the reason
+PROBE_DEPENDENT = {"smartprobe.ngc": (38, "reads the probe result #5070"),
+                   "tool-length-probe.ngc": (20, "reads the probe result #5063"),
+                   "x-trim.ngc": (5, "has no G38.2 .. G38.5 word (modal G38, or a probe in a subroutine's own file)")}
 SEGMENTS = 400  # output moves checked per program, at most (nodes and midpoints)
-CALL = re.compile(r"^\s*\d+ N\S*\s+(STRAIGHT_TRAVERSE|STRAIGHT_FEED|ARC_FEED|SELECT_PLANE)\(([^)]*)\)")
+CALL = re.compile(r"^\s*\d+ N\S*\s+(STRAIGHT_TRAVERSE|STRAIGHT_FEED|STRAIGHT_PROBE|ARC_FEED|RIGID_TAP|SELECT_PLANE)"
+                  r"\(([^)]*)\)")
 PLANE = {"CANON_PLANE_XY": 1, "CANON_PLANE_YZ": 2, "CANON_PLANE_XZ": 3}
 
 
@@ -49,21 +55,27 @@ def system_python() -> str:
 
 
 def input_path(python: str, program: Path, tmp: Path) -> tuple[np.ndarray, str]:
-    """Dense nominal path (N, 3) of the program in machine coordinates (mm), from the machine at 0, 0, 0."""
+    """Dense nominal path (N, 6) of the program in machine coordinates (x y z mm, a b c deg), from the machine at
+    0: straight moves in steps of 0.05 mm and 0.02 deg at most."""
     (tmp / "in.var").write_text(PARAMETERS)
     out = subprocess.run([python, str(PATH_SCRIPT), str(program), str(tmp / "in.var"), str(tmp / "tools.tbl"),
-                          "G53 G0 X0 Y0 Z0"], capture_output=True, text=True, cwd=program.parent,
+                          "G53 G0 X0 Y0 Z0 A0 B0 C0"], capture_output=True, text=True, cwd=program.parent,
                          env={**os.environ, "HOME": str(tmp)}, timeout=300).stdout.splitlines()
     assert out and out[-1].startswith("E 0"), out[-3:]
-    points = [np.zeros(3)]
+    points = [np.zeros(6)]
     for line in out[:-1]:
         f = line.split()
-        end = np.array([float(v) for v in f[1:4]])
         if f[0] == "L":
-            n = max(1, int(np.ceil(np.linalg.norm(end - points[-1]) / 0.05)))
-            points += list(points[-1] + np.outer(np.arange(1, n + 1) / n, end - points[-1]))
+            end = np.array([float(v) for v in f[1:7]])
+            d = end - points[-1]
+            n = max(1, int(np.ceil(max(np.linalg.norm(d[:3]) / 0.05, np.abs(d[3:]).max() / 0.02))))
+            points += list(points[-1] + np.outer(np.arange(1, n + 1) / n, d))
         else:
-            points += arc_points(points[-1], end, np.array([float(v) for v in f[4:7]]), int(f[7]), int(f[8]))
+            end = np.array([float(v) for v in f[1:4]])
+            arc = arc_points(points[-1][:3], end, np.array([float(v) for v in f[4:7]]), int(f[7]), int(f[8]))
+            rot = np.array([float(v) for v in f[9:12]])
+            assert np.allclose(rot, points[-1][3:]), "an arc that turns a rotary axis"
+            points += [np.concatenate([p, rot]) for p in arc]
     return np.array(points), "\n".join(out)
 
 
@@ -86,7 +98,7 @@ def arc_points(start: np.ndarray, end: np.ndarray, centre: np.ndarray, plane: in
 
 
 def output_commands(program: Path, tmp: Path) -> np.ndarray:
-    """The axis commands (N, 3) rs274 gives for the written program (mm, machine coordinates), from 0, 0, 0 (a
+    """The axis commands (N, 6) rs274 gives for the written program (mm and deg, machine coordinates), from 0 (a
     first line of this test's puts rs274 there: it starts at the program's 0)."""
     (tmp / "out.var").write_text("")
     start = " ".join(f"{a}{-v:g}" for a, v in zip("XYZ", FRAME))
@@ -102,25 +114,33 @@ def output_commands(program: Path, tmp: Path) -> np.ndarray:
 
 
 def canonical_points(stdout: str, frame: np.ndarray, step: int = 8) -> np.ndarray:
-    """The commands (N, 3) of rs274's straight moves, and arcs sampled densely (mm, machine coordinates: the
-    program's plus ``frame``; every ``step``-th of the arcs' points of 1 nm sagitta)."""
+    """The commands (N, 6) of rs274's straight moves (a probe to its target, a rigid tap to its bottom and back),
+    and arcs sampled densely (mm and deg, machine coordinates: the program's plus ``frame``; every ``step``-th of
+    the arcs' points of 1 nm sagitta)."""
     q: list[np.ndarray] = []
     plane = 1
+    shift = np.concatenate([frame, np.zeros(3)])
     for m in filter(None, map(CALL.match, stdout.splitlines())):
         if m.group(1) == "SELECT_PLANE":
             plane = PLANE[m.group(2).strip()]
             continue
         v = [float(x) for x in m.group(2).split(",")]
+        if m.group(1) == "RIGID_TAP":
+            q += [np.concatenate([np.array(v[:3]) + frame, q[-1][3:]]), q[-1]]
+            continue
         if m.group(1) != "ARC_FEED":
-            q.append(np.array(v[:3]) + frame)
+            q.append(np.array(v[:6]) + shift)
             continue
         i, j, k = {1: (0, 1, 2), 2: (1, 2, 0), 3: (2, 0, 1)}[plane]
-        end, centre = np.zeros(3), q[-1].copy()
+        end, centre = np.zeros(3), q[-1][:3].copy()
         end[i], end[j], end[k] = v[0], v[1], v[5]
         centre[i], centre[j] = v[2], v[3]
         end += frame
         centre[[i, j]] += frame[[i, j]]
-        q += arc_points(q[-1], end + 0.0, centre, plane, int(v[4]))[::step] + [end]
+        rot = np.array(v[6:9])
+        assert np.allclose(rot, q[-1][3:]), "an arc that turns a rotary axis"
+        arc = arc_points(q[-1][:3], end + 0.0, centre, plane, int(v[4]))[::step] + [end]
+        q += [np.concatenate([p, rot]) for p in arc]
     return np.array(q)
 
 
@@ -138,6 +158,38 @@ def distance_um(points: np.ndarray, path: np.ndarray, tree: cKDTree) -> np.ndarr
     return best * 1000.0
 
 
+def hmc4b() -> ref.Machine:
+    """machines/hmc4b.machine restated: the Z carriage carries the B table; the X column carries the Y head."""
+    return ref.Machine(
+        tool=(ref.linear("X", (1, 0, 0)), ref.linear("Y", (0, 1, 0)), ref.fixed(at=(0, 0, 750 - 150.0))),
+        workpiece=(ref.linear("Z", (0, 0, 1)), ref.rotary("B", (0, 1, 0)), ref.fixed(at=(0, 100, 0))),
+        ranges={"X": (-350, 350), "Y": (0, 500), "Z": (0, 600), "B": (-180, 180)})
+
+
+#: the machines with rotary axes: (file, reference, error values by symbol, the same errors for the reference)
+ROTARY = {
+    "hmc4b": ("hmc4b.machine", hmc4b(),
+              {"EX0B_v": 25.0, "EZ0B_v": -10.0, "EA0B_v": 15.0, "EC0X_v": 20.0, "EB0Z_v": -15.0},
+              ref.Errors(location={"B": ref.Small(ex=25.0, ez=-10.0, ea=15.0), "X": ref.Small(ec=20.0),
+                                   "Z": ref.Small(eb=-15.0)})),
+    "trt_gear5": ("trt_gear5.machine", ref.trt_gear5(150.0),
+                  {"EC0X_v": 20.0, "EB0Z_v": -15.0, "EY0A_v": 15.0, "EZ0A_v": -10.0, "EB0A_v": 10.0, "EAX_c1": 0.02},
+                  ref.Errors(location={"X": ref.Small(ec=20.0), "Z": ref.Small(eb=-15.0),
+                                       "A": ref.Small(ey=15.0, ez=-10.0, eb=10.0)},
+                             motion={"X": lambda q, d, t: ref.Small(ea=0.02 * q)})),
+}
+#: the programs that move a rotary axis, on a machine that has it
+MACHINE_OF = {"b-index.ngc": "hmc4b", "daisy.ngc": "trt_gear5"}
+AXES6 = "XYZABC"
+
+
+def tool_points(machine: ref.Machine, q: np.ndarray, errors: ref.Errors = ref.NO_ERRORS) -> np.ndarray:
+    """The tool's position (N, 3) in the workpiece frame (mm) at axis commands ``q`` (N, 6: x y z a b c)."""
+    names = machine.axes
+    columns = [AXES6.index(a) for a in names]
+    return np.array([ref.pose(machine, dict(zip(names, row[columns])), errors)[:3, 3] for row in q])
+
+
 def test_every_accepted_mill_example_is_compensated_within_half_a_micrometre(tmp_path, capsys):
     rs274 = require_tool("rs274")
     python = system_python()
@@ -145,13 +197,12 @@ def test_every_accepted_mill_example_is_compensated_within_half_a_micrometre(tmp
     assert len(programs) > 30
     (tmp_path / "tools.tbl").write_text(TOOLS)
     (tmp_path / "run.var").write_text(PARAMETERS)
-    machine = load_machine(MACHINES / "vmc3.machine")
-    values = {p.symbol: 0.0 for p in machine.parameters} | VALUES
+    vmc3 = load_machine(MACHINES / "vmc3.machine")
     errors = m3_errors(VALUES)
     # vmc3's nominal tool position is affine in the axis commands: its map, from the reference
     base = ref.pose(M3_REFERENCE, {"X": 0.0, "Y": 0.0, "Z": 0.0})[:3, 3]
     columns = np.array([ref.pose(M3_REFERENCE, dict(zip("XYZ", e)))[:3, 3] - base for e in np.eye(3)])
-    accepted, compensated, refused, worst = [], [], [], 0.0
+    accepted, compensated, refused, worst, kinds = [], [], [], 0.0, set()
     for program in programs:
         (tmp_path / "check.var").write_text(PARAMETERS)
         run = subprocess.run([rs274, "-t", str(tmp_path / "tools.tbl"), "-v", str(tmp_path / "check.var"), "-g",
@@ -160,16 +211,27 @@ def test_every_accepted_mill_example_is_compensated_within_half_a_micrometre(tmp
         if run.returncode != 0 or moves == 0:
             continue  # LinuxCNC's interpreter does not accept it here (or it does not move)
         accepted.append(program.name)
+        kinds |= {k for k in ("NURBS_FEED", "RIGID_TAP", "STRAIGHT_PROBE") if k in run.stdout}
+        rotary = MACHINE_OF.get(program.name)
+        if rotary is None:
+            machine, values = vmc3, {p.symbol: 0.0 for p in vmc3.parameters} | VALUES
+        else:
+            file, reference, chosen, truth = ROTARY[rotary]
+            machine = load_machine(MACHINES / file)
+            values = {p.symbol: 0.0 for p in machine.parameters} | chosen
         out = tmp_path / f"{program.stem}.comp.ngc"
         try:
             compensate_gcode_file(machine, program, out, values, tol_um=0.5, force=True, interpreter="linuxcnc",
                                   tool_table=str(tmp_path / "tools.tbl"), parameters=str(tmp_path / "run.var"),
-                                  start={"X": 0.0, "Y": 0.0, "Z": 0.0})
+                                  start={a: 0.0 for a in machine.axis_names})
         except MachineDSLError as err:
             message = str(err)
-            assert message.startswith(f"{program}:") and any(r in message for r in REFUSALS), message
-            refused.append(f"{program.name}: {message.split(': ', 1)[1][:80]}")
+            line, why = PROBE_DEPENDENT.get(program.name, (None, None))
+            assert why is not None, message  # every other accepted program is compensated
+            assert message.startswith(f"{program}:{line}:") and why in message, message
+            refused.append(f"{program.name}: {message.split(': ', 1)[1][:90]}")
             continue
+        assert program.name not in PROBE_DEPENDENT
         assert max(len(line) for line in out.read_text().splitlines()) <= 255
         q = output_commands(out, tmp_path)
         # the output's straight moves, sampled, through the erroneous machine (the first goes from where the
@@ -177,18 +239,34 @@ def test_every_accepted_mill_example_is_compensated_within_half_a_micrometre(tmp
         # (at most SEGMENTS of them, evenly spread: the reference takes a millisecond per pose)
         q = q[1:]
         rows = np.unique(np.linspace(0, len(q) - 2, min(SEGMENTS, len(q) - 1)).round().astype(int))
-        s = np.array([0.0, 0.5])
-        samples = (q[rows, None, :] + s[None, :, None] * (q[rows + 1] - q[rows])[:, None, :]).reshape(-1, 3)
+        s = np.array([0.0, 0.5]) if rotary is None else np.array([0.0, 0.25, 0.5, 0.75])
+        samples = (q[rows, None, :] + s[None, :, None] * (q[rows + 1] - q[rows])[:, None, :]).reshape(-1, 6)
         samples = np.vstack([samples, q[-1:]])
-        actual = np.array([ref.pose(M3_REFERENCE, dict(zip("XYZ", p)), errors)[:3, 3] for p in samples])
         path, _ = input_path(python, program, tmp_path)
-        nominal = base + path @ columns
-        d = distance_um(actual, nominal, cKDTree(nominal))
+        if rotary is None:
+            assert np.abs(samples[:, 3:]).max() == 0 and np.abs(path[:, 3:]).max() == 0
+            actual = np.array([ref.pose(M3_REFERENCE, dict(zip("XYZ", p[:3])), errors)[:3, 3] for p in samples])
+            nominal = base + path[:, :3] @ columns
+        else:
+            assert np.abs(path[:, 3:]).max() > 1.0  # the program turns a rotary axis
+            actual = tool_points(reference, samples, truth)
+            nominal = tool_points(reference, path)
+        tree = cKDTree(nominal)
+        d = distance_um(actual, nominal, tree)
         assert d.max() <= 0.5, (program.name, float(d.max()))
+        # the same check fails on the program as it was: uncompensated, its path misses by more than 1 um
+        plain = path[np.unique(np.linspace(0, len(path) - 1, min(400, len(path))).round().astype(int))]
+        missed = (np.array([ref.pose(M3_REFERENCE, dict(zip("XYZ", p[:3])), errors)[:3, 3] for p in plain])
+                  if rotary is None else tool_points(reference, plain, truth))
+        assert distance_um(missed, nominal, tree).max() > 1.0, program.name
         worst = max(worst, float(d.max()))
-        compensated.append(program.name)
+        compensated.append(f"{program.name} {d.max():.2f}")
     with capsys.disabled():
         print(f"\nLinuxCNC examples: {len(accepted)} mill programs accepted by LinuxCNC's interpreter, "
-              f"{len(compensated)} compensated within 0.5 um (worst {worst:.3f} um), {len(refused)} refused by rule: "
+              f"{len(compensated)} compensated within 0.5 um (worst {worst:.3f} um; per program, um: "
+              f"{', '.join(compensated)}), {len(refused)} refused as their moves depend on where a probe trips: "
               + "; ".join(refused))
-    assert len(compensated) + len(refused) == len(accepted) and len(compensated) >= 15
+    compensated = [c.split()[0] for c in compensated]
+    assert sorted(n for n in accepted if n not in compensated) == sorted(PROBE_DEPENDENT)
+    assert {"b-index.ngc", "daisy.ngc", "systems.ngc", "mmount.ngc", "gridprobe.ngc"} <= set(compensated)
+    assert kinds == {"NURBS_FEED", "RIGID_TAP", "STRAIGHT_PROBE"} and len(compensated) >= 22

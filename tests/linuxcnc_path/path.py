@@ -1,9 +1,11 @@
 """The machine path of a program as LinuxCNC's interpreter reads it (its Python module ``gcode``): test code, run
 by the system Python (``python3 path.py PROGRAM PARAMETERS TOOLTABLE INITCODE``), sharing nothing with machinedsl.
 
-Prints one line per move in machine coordinates (mm), offsets applied as LinuxCNC's preview applies them
-(rs274.interpret.Translated) plus the tool length offset: ``L x y z`` for a straight move, ``A x y z cx cy cz
-plane turns`` for an arc (centre in its plane, ``plane`` 1 XY, 2 YZ, 3 XZ), and ``E result message`` last."""
+Prints one line per move in machine coordinates (mm, degrees), offsets applied as LinuxCNC's preview applies them
+(rs274.interpret.Translated) plus the tool length offset: ``L x y z a b c`` for a straight move (a probe to its
+target; a rigid tap to its bottom, then back), ``A x y z cx cy cz plane turns a b c`` for an arc (centre in its
+plane, ``plane`` 1 XY, 2 YZ, 3 XZ), and ``E result message`` last. Splines and NURBS come from the module as the
+straight moves LinuxCNC makes of them."""
 
 import ctypes
 import sys
@@ -35,8 +37,9 @@ class Canon(Translated):
         return lambda *args: None
 
     def _mm(self, p):
-        x, y, z = self.rotate_and_translate(*p)[:3]
-        return [25.4 * (x + self.tool[0]), 25.4 * (y + self.tool[1]), 25.4 * (z + self.tool[2])]
+        x, y, z, a, b, c = self.rotate_and_translate(*p)[:6]
+        return [25.4 * (x + self.tool[0]), 25.4 * (y + self.tool[1]), 25.4 * (z + self.tool[2]), a + self.tool[3],
+                b + self.tool[4], c + self.tool[5]]
 
     def straight_traverse(self, *p):
         self.last = list(p)
@@ -45,6 +48,12 @@ class Canon(Translated):
             print("L", *self._mm(p))
 
     straight_feed = straight_traverse
+    straight_probe = straight_traverse
+
+    def rigid_tap(self, x, y, z):
+        start = list(self.last)
+        print("L", *self._mm([x, y, z, *start[3:]]))
+        print("L", *self._mm(start))
 
     def arc_feed(self, first, second, c1, c2, turns, third, a, b, c, u, v, w):
         axes = {1: (0, 1, 2), 2: (1, 2, 0), 3: (2, 0, 1)}[self.plane]
@@ -53,7 +62,7 @@ class Canon(Translated):
         end[axes[0]], end[axes[1]], end[axes[2]] = first, second, third
         centre[axes[0]], centre[axes[1]] = c1, c2
         self.last = end
-        print("A", *self._mm(end), *self._mm(centre), self.plane, turns)
+        print("A", *self._mm(end)[:3], *self._mm(centre)[:3], self.plane, turns, *self._mm(end)[3:])
 
     def set_plane(self, plane):
         self.plane = plane

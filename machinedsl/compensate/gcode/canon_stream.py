@@ -10,8 +10,8 @@ This script imports nothing of the package. One line per event on stdout, fields
 - ``T`` / ``F`` x y z a b c u v w: a traverse / a feed to that point (program coordinates);
 - ``A`` first second c1 c2 rotation third a b c u v w: an arc in the current plane (``arc_feed``'s arguments);
 - ``P plane`` (1 XY, 2 YZ, 3 XZ, 4.. UVW planes); ``O index x .. w``: work offset G5x; ``G x .. w``: G92 offset;
-  ``L x .. w``: tool length offset; ``R degrees``: XY rotation; ``X kind seq``: a move the rewriter refuses
-  (probe, rigid tap);
+  ``L x .. w``: tool length offset; ``R degrees``: XY rotation; ``S x .. w``: a straight probe towards that
+  point; ``K x y z``: a rigid tap to that point (and back);
 - last, ``E result seq message``: the interpreter's result (``result`` ≤ gcode.MIN_ERROR: success).
 
 The parameter file and the tool table are read in mm (a metric machine). Tool data: the module looks tools up
@@ -87,10 +87,10 @@ class Canon:
         self._emit("R", repr(theta))
 
     def straight_probe(self, *p):
-        self._emit("X", "G38 probing", self.seq)
+        self._emit("S", *map(repr, p))
 
     def rigid_tap(self, *p):
-        self._emit("X", "G33.1 rigid tapping", self.seq)
+        self._emit("K", *map(repr, p))
 
     def get_tool(self, index):
         tool = CanonicalTool()

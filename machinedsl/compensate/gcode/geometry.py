@@ -112,7 +112,10 @@ class Move:
     """One programmed move: its source line and tokens, rapid or not, start and end (file units), arc or None.
 
     ``from_known``: False for a rapid from a start the program has not given (then ``start`` is ``end``: only the
-    end is compensated, and every axis is written)."""
+    end is compensated, and every axis is written). ``code``: the motion word of a move written as one straight
+    move or not at all (``G38.2``..``G38.5`` probing, ``G33`` and ``G33.1`` spindle-synchronised), ``pitch`` its K
+    (file length unit per revolution); ``silent``: a move the controller makes by itself (a rigid tap's way back),
+    followed, not written."""
 
     line: int
     tokens: list[Token]
@@ -123,6 +126,9 @@ class Move:
     from_known: bool = True
     programmed: frozenset[int] = frozenset()  # indices of the axes the line programs
     offsets_incremental: bool = True  # arc centre offsets I J K incremental (G91.1) where the move is written
+    code: str | None = None
+    pitch: float | None = None
+    silent: bool = False
 
 
 class Paths:

@@ -57,10 +57,14 @@ WORDS = {"START_SPINDLE_CLOCKWISE": "M3", "START_SPINDLE_COUNTERCLOCKWISE": "M4"
          "FLOOD_ON": "M8", "MIST_ON": "M7", "FLOOD_OFF": "M9", "MIST_OFF": "M9", "PROGRAM_STOP": "M0",
          "OPTIONAL_PROGRAM_STOP": "M1", "ENABLE_FEED_OVERRIDE": "M48", "DISABLE_FEED_OVERRIDE": "M49"}
 LOGS = {"LOGOPEN": "LOGOPEN", "LOGAPPEND": "LOGAPPEND", "LOGCLOSE": "LOGCLOSE", "LOG": "LOG"}
-#: canonical calls of motion the rewriter does not model
-REFUSED = {"START_SPEED_FEED_SYNC": "G33 spindle-synchronised motion", "NURBS_FEED": "G5.2 NURBS",
-           "SPLINE_FEED": "G5 splines", "NURBS_G5_FEED": "G5.2 NURBS", "NURBS_G6_FEED": "G6.2 NURBS"}
-MOTIONS = {"STRAIGHT_TRAVERSE": "T", "STRAIGHT_FEED": "F", "ARC_FEED": "A", "STRAIGHT_PROBE": "X", "RIGID_TAP": "X"}
+MOTIONS = {"STRAIGHT_TRAVERSE": "T", "STRAIGHT_FEED": "F", "ARC_FEED": "A", "STRAIGHT_PROBE": "S", "RIGID_TAP": "K"}
+#: splines and NURBS (G5, G5.1, G5.2): the Python module gives them as the straight moves LinuxCNC makes of them,
+#: all on the spline's line
+SPLINES = frozenset({"NURBS_FEED", "SPLINE_FEED", "NURBS_G5_FEED", "NURBS_G6_FEED"})
+#: a program line that reads a probe result (#5061..#5070, outside comments; not an assignment to one)
+_PROBE_READ = re.compile(r"#\s*0*(50(?:6[1-9]|70))(?!\d)")
+_PROBE_WORD = re.compile(r"[Gg]\s*0*38\s*\.\s*([2-5])(?!\d)")
+_PROBE_WRITE = re.compile(r"^\s*(?:[Nn]\d+\s*)?#\s*0*50(?:6[1-9]|70)\s*=")
 INSTALL = "LinuxCNC's interpreter is not installed: install the Debian package linuxcnc-uspace"
 
 
@@ -84,12 +88,15 @@ class Inputs:
 def header(inputs: Inputs, g5x: int, frame_mm: list[float], machine: Machine) -> list[str]:
     """The output's first lines: how it was made and the coordinates it is written in."""
     axes = [a for a in GCODE_AXES if a in machine.axis_names]
-    offset = " ".join(f"{a}{frame_mm[GCODE_AXES.index(a)]:.6g}" for a in axes)
+    linear = {j.axis for j in machine.axes if j.is_linear}
+    parts = [(" ".join(f"{a}{frame_mm[GCODE_AXES.index(a)]:.6g}" for a in axes if (a in linear) == keep), unit)
+             for keep, unit in ((True, "mm"), (False, "deg"))]
+    offset = ", ".join(f"{words} {unit}" for words, unit in parts if words)
     system = f"G{53 + g5x}" if g5x <= 6 else f"G59.{g5x - 6}"
     params = f"parameter file {Path(inputs.parameters).name}" if inputs.parameters else "no parameter file: zeros"
     tools = f"tool table {Path(inputs.tool_table).name}" if inputs.tool_table else "no tool table"
     return ["%", f"(compensated for machine {machine.name} from LinuxCNC's interpreter, {params}, {tools})",
-            f"(coordinates: the machine's, in {system} plus G92 at the start, offset {offset} mm: the controller's)",
+            f"(coordinates: the machine's, in {system} plus G92 at the start, offset {offset}: the controller's)",
             "(later work offsets, G92, tool lengths and cutter compensation are in the coordinates: see "
             "docs/compensation.md)",
             "G21 G90 G91.1 G17 G40 G49 G80 G94"]
@@ -184,6 +191,10 @@ class _Merge:
         self.initial: dict = {}  # the G5x (index, offsets) and G92 offsets at the start, before any line
         self.incremental = False  # G91 in force before the current line
         self.pallet = False
+        self.sync: float | None = None  # K (program units per revolution) of spindle-synchronised motion, if on
+        #: after a probe: (its line, canonical indices of the axes it moves): where it stops is not known
+        self.probed: tuple[int, list[int]] | None = None
+        self.scanned = False  # the program searched for reads of probe results
 
     # --- the module's stream -----------------------------------------------------------------------------------
 
@@ -192,7 +203,7 @@ class _Merge:
         for raw in self.module:
             fields = raw.rstrip("\n").split("\t")
             kind = fields[0]
-            if kind in ("T", "F", "A", "X"):
+            if kind in ("T", "F", "A", "S", "K"):
                 return fields
             if kind == "N":
                 self.seq = int(fields[1])
@@ -251,14 +262,22 @@ class _Merge:
             if m is None:
                 continue
             name, args = m.group(1), m.group(2)
-            if name in MOTIONS:
+            if name in MOTIONS or name in SPLINES:
                 fields = pending if pending is not None else self._next_motion()
                 pending = None
-                if fields is None or fields[0] != MOTIONS[name]:
+                if fields is None or fields[0] != MOTIONS.get(name, "F"):
                     raise self.front._error(self.seq, f"LinuxCNC's interpreter gave {name} where its Python "
                                                       "module gave another move: the program is read differently "
                                                       "by the two")
-                yield self._move(fields)
+                yield from self._move(fields)
+                if name in SPLINES:  # the module's straight moves of the same line
+                    line = self.seq
+                    while True:
+                        pending = self._next_motion()
+                        if pending is None or pending[0] != "F" or self.seq != line:
+                            break
+                        yield from self._move(pending)
+                        pending = None
             else:
                 words = self._words(name, args)
                 if words:
@@ -298,8 +317,13 @@ class _Merge:
             return f"M61 Q{int(float(values[0]))}"
         if name in LOGS:
             return f"({LOGS[name]}{',' + args.strip()[1:-1] if args.strip() else ''})"
-        if name in REFUSED:
-            raise self.front._error(self.seq, f"{REFUSED[name]} is not supported by compensate ({name})")
+        if name == "START_SPEED_FEED_SYNC":  # K per revolution, and whether it is G95's feed per revolution
+            if len(values) < 2 or float(values[1]) == 0.0:
+                self.sync = float(values[0])
+            return ""
+        if name in ("STOP_SPEED_FEED_SYNCH", "STOP_SPEED_FEED_SYNC"):
+            self.sync = None
+            return ""
         if name == "COMMENT":
             body = args.strip()[1:-1]
             return "" if body.startswith("interpreter:") else f"({body})"
@@ -329,12 +353,41 @@ class _Merge:
             return set()
         return {m.group(1).upper() for m in _AXIS_LETTER.finditer(_COMMENT.sub("", self.source[seq - 1]))}
 
-    def _move(self, fields: list[str]) -> Line:
+    def _scan_probe_reads(self) -> None:
+        """Refuse a program that reads a probe result: what it does after that depends on where the probe
+        trips, which only the running controller knows."""
+        self.scanned = True
+        for number, text in enumerate(self.text.splitlines(), start=1):
+            code = _COMMENT.sub("", text)
+            m = _PROBE_READ.search(code)
+            if m is not None and not (_PROBE_WRITE.match(code) and len(_PROBE_READ.findall(code)) == 1):
+                raise self.front._error(number, f"the program reads the probe result #{m.group(1)}: what it does "
+                                                "from here depends on where the probe trips, known only when it "
+                                                "runs, so compensate cannot write it out (run the measuring part "
+                                                "as a program of its own, uncompensated)")
+
+    def _after_probe(self, fields: list[str]) -> bool:
+        """Whether this move, the first after a probe, may follow it: a G0 that gives every axis the probe moves,
+        absolutely (only its end is then compensated); anything else is refused, located."""
+        line, moved = self.probed
+        self.probed = None
+        names = ", ".join(GCODE_AXES[i] for i in moved)
+        letters = self._axes_of_source(self.seq)
+        source = self.source[self.seq - 1] if 1 <= self.seq <= len(self.source) else ""
+        absolute = not self.incremental and not re.search(r"[Gg]\s*0*91(?![.\d])", _COMMENT.sub("", source))
+        if fields[0] == "T" and absolute and all(GCODE_AXES[i] in letters for i in moved):
+            return True
+        raise self.front._error(self.seq, f"this move starts where the probe of line {line} stopped, known only "
+                                          f"when the program runs: after a probe, compensate writes a G0 that gives "
+                                          f"{names} absolutely (then only its end is compensated)")
+
+    def _move(self, fields: list[str]) -> list[Line]:
         front = self.front
         units = front.units
-        if fields[0] == "X":
-            raise front._error(int(fields[2]), f"{fields[1]} is not supported by compensate (where the move ends "
-                                               "depends on the machine)")
+        kind = fields[0]
+        after_probe = self.probed is not None and self._after_probe(fields)
+        if kind == "K":  # a rigid tap to x, y, z and back, the other axes where they are
+            fields = ["F", *fields[1:4], *map(repr, self.interp[3:9])]
         if fields[0] == "A":
             first, second, c1, c2 = (float(v) for v in fields[1:5])
             turns = int(fields[5])
@@ -350,6 +403,7 @@ class _Merge:
             p = [float(v) for v in fields[1:10]]
         end_mm = self._machine_mm(p)
         changed = [abs(p[i] - self.interp[i]) > 1e-12 for i in range(9)]
+        before = self.interp
         for i, c in enumerate(changed):
             if c and GCODE_AXES[i] not in units.axes:
                 raise front._error(self.seq, f"the program moves axis {GCODE_AXES[i]}: machine "
@@ -381,8 +435,42 @@ class _Merge:
                     raise front._error(self.seq, f"approach direction unknown (the start is not known and machine "
                                                  f"{front.machine.name} models backlash): give --start")
                 self.position = end
-                return Line(self.seq, "", [], Move(self.seq, [], True, end, end, None, False, frozenset()), False,
-                            False)
+                return [Line(self.seq, "", [], Move(self.seq, [], True, end, end, None, False, frozenset()), False,
+                             False)]
+        if after_probe:  # a G0 from where the probe stopped
+            self.position = end
+            every = frozenset(range(len(units.axes)))
+            return [Line(self.seq, "", [], Move(self.seq, [], True, end, end, None, False, every), False, False)]
+        if kind == "S":
+            if not self.scanned:
+                self._scan_probe_reads()
+            self._axes_of_source(self.seq)
+            source = _COMMENT.sub("", self.source[self.seq - 1]) if 1 <= self.seq <= len(self.source) else ""
+            word = _PROBE_WORD.search(source)
+            if word is None:
+                raise front._error(self.seq, "a probe move whose line in the program has no G38.2 .. G38.5 word "
+                                             "(modal G38, or a probe in a subroutine's own file): compensate writes "
+                                             "the probe's own word, so it needs G38.n on the probe's line of the "
+                                             "program")
+            code = f"G38.{word.group(1)}"
+            self.probed = (self.seq, [i for i in range(9) if changed[i]])
+            self.position = end
+            every = frozenset(range(len(units.axes)))
+            return [Line(self.seq, "", [], Move(self.seq, [], False, start, end, None, True, every, code=code),
+                         False, False)]
+        if kind == "K" or self.sync is not None:
+            if self.sync is None:
+                raise front._error(self.seq, "a rigid tap without its pitch (START_SPEED_FEED_SYNC)")
+            pitch = units.length_to_file(self.sync, self.inch)
+            every = frozenset(range(len(units.axes)))
+            down = Move(self.seq, [], False, start, end, None, True, every, code="G33.1" if kind == "K" else "G33",
+                        pitch=pitch)
+            if kind != "K":
+                self.position = end
+                return [Line(self.seq, "", [], down, False, False)]
+            self.interp = before  # the controller takes the tap back to where it started
+            back = Move(self.seq, [], False, end, start, None, True, every, silent=True)
+            return [Line(self.seq, "", [], down, False, False), Line(self.seq, "", [], back, False, False)]
         arc = None
         if fields[0] == "A":
             c_mm = self._machine_mm([centre[i] if i in (i1, i2) else p[i] for i in range(9)])
@@ -395,7 +483,7 @@ class _Merge:
             arc = make_arc(words, k1, k2, start, end, lambda at, message: front._error(self.seq, message),
                            units.length_per_mm)
         self.position = end
-        return Line(self.seq, "", [], Move(self.seq, [], rapid, start, end, arc, True, frozenset()), False, False)
+        return [Line(self.seq, "", [], Move(self.seq, [], rapid, start, end, arc, True, frozenset()), False, False)]
 
 
 def _text(number: int, text: str) -> Line:

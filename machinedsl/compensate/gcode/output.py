@@ -67,6 +67,11 @@ class Writer:
         self.incremental = line.incremental
         self._reset(line.homed)
 
+    def forget(self) -> None:
+        """The controller's position is not the last written one (it made a move of its own): every axis is
+        written on the next line (absolute coordinates only)."""
+        self.emitted = [None] * len(self.emitted)
+
     def axis_words(self, ticks: list[int], q: list[float], force: frozenset[int] = frozenset()) -> list[str]:
         """The words that take the machine from the written position to ``ticks`` (and remember it); the axes
         ``force`` are written even where they do not change."""

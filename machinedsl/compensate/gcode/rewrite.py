@@ -173,6 +173,11 @@ class _Run:
             if move is None:
                 emit(line.text)
                 continue
+            if move.code is not None or move.silent:
+                for text in self._single(move, nodes, bounds[index], bounds[index + 1] - 1, ticks[line.inch], q):
+                    emit(text)
+                index += 1
+                continue
             code = "G0" if move.rapid else "G1"
             tokens = move.tokens
             stops = [tk for tk in tokens if tk.letter == "M" and tk.value in STOP_M]
@@ -219,6 +224,37 @@ class _Run:
                 emit(" ".join([*(tk.text for tk in stops), f"(line {move.line})"]))
             index += 1
         return out
+
+    def _single(self, move, nodes: Nodes, first: int, last: int, ticks: list, q: list) -> list[str]:
+        """The one line of a move that cannot be split (a probe, a synchronised move), its K kept where the
+        corrected move's length is within tol of the programmed (else K scaled by their ratio: the lead of the
+        thread stays the program's); nothing for a move the controller makes itself (it is followed, and every
+        axis is written on the next line)."""
+        order = [node for p in range(first, last + 1) for node in nodes.order[nodes.offsets[p]:nodes.offsets[p + 1]]]
+        order = [node for k, node in enumerate(order) if k == 0 or node != order[k - 1]]
+        what = ("the way back of a rigid tap (the controller's own move)" if move.silent
+                else f"a {move.code} move (one move: it cannot be split)")
+        if len(order) > 2:
+            raise gcode_error(self.path, move.line, 1, f"{what} needs {len(order) - 1} straight pieces to stay within "
+                                                       f"--tol {self.rewriter.tol_um:g} um of the compensated path: "
+                                                       "a shorter move, or a larger --tol")
+        end = order[-1]
+        if move.silent:
+            self.writer.axis_words(ticks[end], q[end])
+            self.writer.forget()
+            return []
+        words = self.writer.axis_words(ticks[end], q[end], move.programmed)
+        if move.pitch is not None:
+            units = self.interpreter.units
+            linear = [k for k in range(len(units.axes)) if units.linear[k]]
+            nominal = float(np.linalg.norm(np.subtract(move.end, move.start)[linear]))
+            corrected = float(np.linalg.norm(np.subtract(q[end], q[order[0]])[linear]))
+            pitch = move.pitch
+            if abs(corrected - nominal) / units.length_per_mm * 1000.0 > self.rewriter.tol_um and nominal > 0:
+                pitch *= corrected / nominal
+            words.append(f"K{pitch / units.length_per_mm:.9f}".rstrip("0").rstrip("."))
+        self.segments += 1
+        return [self._fits(first_line([], move.code, words, move.line), move)]
 
     def _arcs(self, run: ArcRun, inch: bool, programmed: frozenset[int]):
         """(code, words) of each arc of a piece: its end's axis words and its centre offsets from where it starts."""
