@@ -258,3 +258,14 @@ def test_with_a_machine_its_sensors_are_the_temperatures(tmp_path, capsys):
         path.write_text(text)
         err = _refused(capsys, path, "--machine", machine)
         assert err.startswith(f"machinedsl iso230-3: {expected}"), (text, err)
+
+
+def test_each_line_at_a_pose_is_its_own_setup(tmp_path, capsys):
+    """Two instrument setups (lines) at the same pose, each with its own zero (offsets 0 and 100 um): the drift counts
+    within each, never across (mixed, the range would be about 100 um)."""
+    path = tmp_path / "two.csv"
+    path.write_text("X,t,line,ez\n0,0,a,0\n0,60,a,1\n0,120,b,100\n0,180,b,103\n0,240,a,2\n")
+    out = _run(capsys, path)
+    assert [(p["setup"], p["n"]) for p in out["poses"]] == [("a", 3), ("b", 2)]
+    assert [p["directions"][0]["range"] for p in out["poses"]] == [2, 3]
+    assert out["etve"]["ez"] == {"value": 3, "unit": "um", "direction": "Z", "pose": 1}

@@ -106,7 +106,8 @@ class Series:
 @dataclass(frozen=True)
 class Pose:
     """One fixed pose of the test: its ``coordinates`` (column -> value, the file's units), the tool ``point`` ("" for
-    none), the file ``line`` of its first reading, ``t_start`` and ``t_end`` (s), the ``drifts`` of its directions."""
+    none), the ``setup`` (the readings' ``line`` id: one instrument's zero; "" for none), the file ``line`` of its first
+    reading, ``t_start`` and ``t_end`` (s), the ``drifts`` of its directions."""
 
     coordinates: tuple[tuple[str, float], ...]
     point: str
@@ -116,10 +117,12 @@ class Pose:
     t_end: float
     drifts: tuple[Drift, ...]
     series: Series | None = field(repr=False, compare=False, default=None)
+    setup: str = ""  # the ``line`` id of its readings ("" for none)
 
     def describe(self) -> str:
         where = ", ".join(f"{k} {v:g}" for k, v in self.coordinates) or "one pose"
-        return f"{where}, point {self.point}" if self.point else where
+        where = f"{where}, point {self.point}" if self.point else where
+        return f"{where}, line {self.setup}" if self.setup else where
 
 
 @dataclass(frozen=True)
@@ -140,7 +143,7 @@ class Iso2303Result:
             "temperatures": [{"name": t.name, "label": t.label, "unit": t.unit, "start": t.start, "end": t.end,
                               "min": t.min, "max": t.max, "range_K": t.range} for t in self.temperatures],
             "etve": {c: {"value": v, "unit": UNIT[c], "direction": DIRECTION[c], "pose": p} for c, v, p in self.etve},
-            "poses": [{"coordinates": dict(p.coordinates), "point": p.point, "line": p.line, "n": p.n,
+            "poses": [{"coordinates": dict(p.coordinates), "point": p.point, "setup": p.setup, "line": p.line, "n": p.n,
                        "t_start_s": p.t_start, "t_end_s": p.t_end,
                        "directions": [{"component": d.component, "direction": d.direction, "unit": d.unit, "n": d.n,
                                        "range": d.range, "max_drift": d.max_drift, "t_max_drift_s": d.t_max_drift,
@@ -325,8 +328,9 @@ def from_table(table, name: str, machine=None, units=None) -> Iso2303Result:
             raise MachineDSLError(f"{name}: column {n}: no temperature given on any row")
     read = np.any([np.isfinite(v) for v in values.values()], axis=0)
     points = table.labels.get("point")
+    setups = table.labels.get("line")  # an instrument's setup (its own zero): the drift counts within one
     keys = [tuple(np.round(table.columns[c][i], 9) for c in cols.pose) + ((points[i],) if points is not None else ())
-            for i in range(table.n_rows)]
+            + ((setups[i],) if setups is not None else ()) for i in range(table.n_rows)]
     groups: dict[tuple, list[int]] = {}
     for i in np.flatnonzero(read):
         groups.setdefault(keys[i], []).append(int(i))
@@ -343,7 +347,8 @@ def from_table(table, name: str, machine=None, units=None) -> Iso2303Result:
         series = Series(t[rows], at_pose, {n: T[rows] for n, T in temps.items()})
         poses.append(Pose(coordinates, str(points[rows[0]]) if points is not None else "", int(lines[rows.min()]),
                           len(rows), float(t[rows[0]]), float(t[rows[-1]]),
-                          figures(series.t, series.values, series.temperatures), series))
+                          figures(series.t, series.values, series.temperatures), series,
+                          str(setups[rows[0]]) if setups is not None else ""))
     order = np.argsort(t, kind="stable")
     temperatures = []
     for n, label, unit in cols.temperatures:

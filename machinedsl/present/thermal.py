@@ -156,8 +156,8 @@ def sensor_relations(fit) -> tuple[Relation, ...]:
 
 
 def _repeated_poses(fit) -> list[tuple[str, np.ndarray]]:
-    """(where, rows) of every pose (one file, the same axis positions and tool point) read at two times or more, the
-    rows in time order."""
+    """(where, rows) of every pose (one file and line — one instrument's zero —, the same axis positions and tool
+    point) read at two times or more, the rows in time order."""
     problem = fit.problem
     meas = problem.meas
     machine = fit.machine
@@ -169,7 +169,7 @@ def _repeated_poses(fit) -> list[tuple[str, np.ndarray]]:
     point = meas.inputs.get(POINT)  # the tool point of each row, where the file names one
     groups: dict[tuple, list[int]] = {}
     for r, f in zip(rows.tolist(), file_of.tolist()):
-        key = (f, *(round(float(meas.inputs[a][r]), 9) for a in machine.axis_names),
+        key = (f, str(meas.line[r]), *(round(float(meas.inputs[a][r]), 9) for a in machine.axis_names),
                str(int(point[r]) + 1) if point is not None else "")
         groups.setdefault(key, []).append(r)
     t = meas.inputs["t"]
@@ -179,7 +179,7 @@ def _repeated_poses(fit) -> list[tuple[str, np.ndarray]]:
         if len(np.unique(t[members])) < 2:
             continue
         members = members[np.argsort(t[members], kind="stable")]
-        where = ", ".join(f"{a} {v:g}" for a, v in zip(machine.axis_names, key[1:-1]))
+        where = ", ".join(f"{a} {v:g}" for a, v in zip(machine.axis_names, key[2:-1]))
         if len(problem.parts) > 1:
             where = f"{str(problem.parts[key[0]].path).rsplit('/', 1)[-1]}: {where}"
         out.append((where + (f", point {key[-1]}" if key[-1] else ""), members))
