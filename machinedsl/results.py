@@ -774,7 +774,7 @@ class Iso2303Report(_Notebook):
             out += [f"  {t.name:<14} {t.unit:>5} {t.start:8.3f} {t.end:8.3f} {t.min:8.3f} {t.max:8.3f} {t.range:8.3f}"
                     f"  {t.label}" for t in r.temperatures]
         for i, pose in enumerate(r.poses, start=1):
-            out.append(f"pose {i} ({pose.describe()}; line {pose.line}): {pose.n} readings, "
+            out.append(f"pose {i} ({pose.describe()}; file line {pose.line}): {pose.n} readings, "
                        f"{pose.t_start / 3600:.2f} .. {pose.t_end / 3600:.2f} h")
             head = f"  {'dir':<3} {'':>4} {'unit':>4} {'range':>9} {'max drift':>10} {'at h':>6} {'end drift':>10}"
             head += "".join(f"  {t + ' /K':>12} {'r':>6}" for t in self.temperatures)
