@@ -329,6 +329,24 @@ def test_table_targets_refuse_a_sensor_term_naming_it(machine, target):
 MESSAGE = re.compile(r'MESSAGE\("\s*(\w+) (\S+)"\)')
 
 
+def _rs274(folder, rows: list[dict[str, float]], set_sensors: bool = True) -> tuple[dict[str, list[float]], str]:
+    """Call o<thermo3_error> at every case in rs274, the sensors set in #3100, #3101 first (or not)."""
+    program = []
+    for c in rows:
+        args = " ".join(f"[{c[a]!r}]" for a in AXES) + " [120.0]"
+        if set_sensors:
+            program += [f"#3100 = {c['T_spindle']!r}", f"#3101 = {c['T_bed']!r}"]
+        program.append(f"o<{NAME}_error> call {args}")
+        for name in OUTPUTS:
+            program += [f"#<_p> = [#<_{name}> * 1000]", f"(DEBUG, {name} #<_p>)"]
+    (folder / "test.ngc").write_text("\n".join(program + ["M2", ""]))
+    ran = subprocess.run(["rs274", "-g", "test.ngc"], cwd=folder, capture_output=True, text=True, timeout=300)
+    found: dict[str, list[float]] = {}
+    for name, value in MESSAGE.findall(ran.stdout):
+        found.setdefault(name, []).append(float(value) / 1000)
+    return found, ran.stdout + ran.stderr
+
+
 def test_rs274ngc_subs_read_the_sensors_from_numbered_parameters(machine, tmp_path):
     require_tool("rs274")
     files = render(machine, "linuxcnc", sensor_params=3100)
@@ -338,31 +356,50 @@ def test_rs274ngc_subs_read_the_sensors_from_numbered_parameters(machine, tmp_pa
     assert "; reads #3101 = sensor T_bed (machine bed), degC" in error
     write(files, tmp_path)
     rows = cases(8)
-    program = []
-    for c in rows:
-        args = " ".join(f"[{c[a]!r}]" for a in AXES) + " [120.0]"
-        program += [f"#3100 = {c['T_spindle']!r}", f"#3101 = {c['T_bed']!r}", f"o<{NAME}_error> call {args}"]
-        for name in OUTPUTS:
-            program += [f"#<_p> = [#<_{name}> * 1000]", f"(DEBUG, {name} #<_p>)"]
-    (tmp_path / "test.ngc").write_text("\n".join(program + ["M2", ""]))
-    ran = subprocess.run(["rs274", "-g", "test.ngc"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
-    found: dict[str, list[float]] = {}
-    for name, value in MESSAGE.findall(ran.stdout):
-        found.setdefault(name, []).append(float(value) / 1000)
-    assert all(len(found.get(n, [])) == len(rows) for n in OUTPUTS), ran.stdout[-2000:] + ran.stderr[-2000:]
+    found, log = _rs274(tmp_path, rows)
+    assert all(len(found.get(n, [])) == len(rows) for n in OUTPUTS), log[-3000:]
     got = np.stack([found[n] for n in OUTPUTS], axis=-1)
     want = np.array([reference_error(c) for c in rows])
     assert np.abs(got - want).max() < 1e-3
+    # parameters never set read 0: outside the sensors' ranges, the sub aborts the program and says why
+    found, log = _rs274(tmp_path, rows[:1], set_sensors=False)
+    assert not found
+    assert "sensor T_spindle reads 0.000000 degC, outside its range 15.0 .. 60.0" in log
+
+
+def _macro_guards(program: str, retained: dict[int, float | None]) -> list[int]:
+    """The macro alarms (#3000=n) the program's guard lines raise for these variables (None: vacant, #0)."""
+    raised = []
+    for var, op, limit, n in re.findall(r"IF \[#(\d+) (EQ|LT|GT) (#0|[-\d.]+)\] THEN #3000=(\d+) \(", program):
+        value = retained.get(int(var))
+        if op == "EQ":
+            hit = value is None and limit == "#0"
+        else:
+            hit = value is not None and (value < float(limit) if op == "LT" else value > float(limit))
+        if hit:
+            raised.append(int(n))
+    return raised
 
 
 def test_fanuc_program_reads_the_sensors_from_retained_variables(machine):
+    from test_gen_fanuc import run_macro
+
     text = render(machine, "fanuc")["O9100_thermo3.nc"]
     assert "(CALL: G65 P9100 Y.. X.. Z.. I..)" in text  # no letter for a sensor
     assert "(#990 = SENSOR T_SPINDLE, SPINDLE HOUSING, DEGC, NO DEFAULT)" in text
     assert "(#991 = SENSOR T_BED, MACHINE BED, DEGC, NO DEFAULT)" in text
     code = [line for line in text.splitlines() if not line.startswith("(")]
-    assert any("#990" in line for line in code) and any("#991" in line for line in code)
     assert not any(line.startswith(("#990=", "#991=")) for line in code)  # read, never written
+    # evaluated by the Macro B evaluator of tests/test_gen_fanuc.py (the alarm lines are checked apart)
+    computed = "\n".join(line for line in text.splitlines() if "#3000=" not in line)
+    for case in cases(6):
+        retained = {990: case["T_spindle"], 991: case["T_bed"]}
+        assert _macro_guards(text, retained) == []
+        variables = run_macro(computed, {"Y": case["Y"], "X": case["X"], "Z": case["Z"], "I": 120.0}, retained)
+        got = np.array([variables[100 + k] for k in range(6)])
+        assert np.abs(got - reference_error(case)).max() < 1e-3
+    assert _macro_guards(text, {990: None, 991: 20.0}) == [1]  # never written: alarm 3001
+    assert _macro_guards(text, {990: 30.0, 991: 0.0}) == [2]  # outside T_bed's 15 .. 35 degC: alarm 3002
     moved = render(machine, "fanuc", sensor_vars=700)["O9100_thermo3.nc"]
     assert "(#700 = SENSOR T_SPINDLE" in moved and "#990" not in moved
 

@@ -10,6 +10,8 @@ retained #600..#999 (above the calibration). With ``--runtime-params`` the error
 from the retained variables #500.. (the calibration, set once). Sensors are not arguments: the program reads each
 sensor's value (its declared unit) from a retained variable, #990, #991, ... in the machine's order (``--sensor-vars
 N`` moves the first), which the PMC or the calling program writes before the call; the header says which holds which.
+A sensor's variable left vacant (``#0``) or outside the sensor's declared range raises macro alarm 3000+k (k its
+place, from 1) before anything is computed.
 Rules kept (and checked by the tests):
 brackets nested at most 5 deep, lines of at most 120 characters, constants of at most 8 significant digits,
 SIN/COS in degrees, piecewise models as ``IF [..] THEN`` lines, ``M99`` at the end.
@@ -30,7 +32,7 @@ from machinedsl.targets.code import CodeTarget
 from machinedsl.targets.identifiers import MACRO_B_RANGES
 from machinedsl.targets.lowering import IRFunction, Statement, degree_functions, hoist_piecewise, limit_size
 from machinedsl.targets.options import CodeOptions, option
-from machinedsl.targets.printers import MacroBPrinter, bracket_depth, deeper_than
+from machinedsl.targets.printers import MacroBPrinter, bracket_depth, deeper_than, fixed_literal
 
 ARGUMENTS = {"A": 1, "B": 2, "C": 3, "I": 4, "J": 5, "K": 6, "D": 7, "E": 8, "F": 9, "H": 11, "M": 13, "Q": 17,
              "R": 18, "S": 19, "T": 20, "U": 21, "V": 22, "W": 23, "X": 24, "Y": 25, "Z": 26}
@@ -129,6 +131,21 @@ def allocate(function: IRFunction, free_locals: list[int], fixed: dict[str, str]
     return names
 
 
+def sensor_guards(machine: Machine, variables: dict[str, int]) -> list[str]:
+    """Macro alarms (``#3000=n (MESSAGE)``: alarm 3000+n, n the sensor's place from 1) before any computation: a
+    sensor's variable that is vacant (never written: ``EQ #0``), or outside the sensor's declared range."""
+    lines: list[str] = []
+    for k, (name, var) in enumerate(variables.items(), start=1):
+        sensor = machine.sensor(name)
+        lines.append(f"IF [#{var} EQ #0] THEN #3000={k} ({macro_b_comment(f'{name} NOT SET')[0]})")
+        if sensor.range is not None:
+            for op, word, value in (("LT", "BELOW", sensor.range[0]), ("GT", "ABOVE", sensor.range[1])):
+                limit = fixed_literal(float(value), 8)
+                message = macro_b_comment(f"{name} {word} {limit} {sensor.unit}")[0]
+                lines.append(f"IF [#{var} {op} {limit}] THEN #3000={k} ({message})")
+    return lines
+
+
 def macro_lines(function: IRFunction, names: dict[str, str]) -> list[str]:
     printer = MacroBPrinter(names, FUNCTIONS)
     lines = []
@@ -165,7 +182,7 @@ class FanucTarget(CodeTarget):
         outputs.update({f"cmd_{a}": f"#{RESULTS + 6 + k}" for k, a in enumerate(machine.axis_names)})
         free_locals = [n for n in range(1, 34) if n not in {ARGUMENTS[v] for v in letters.values()}]
         budget = MAX_LINE - len("IF [#199 LT -123.45678] THEN #199=")
-        lines = []
+        lines = sensor_guards(machine, sensors)
         for function in (low.error, low.compensate):
             f = limit_size(hoist_piecewise(function), lambda e: _fits(e, fixed, budget))
             f = _rename_outputs(f, outputs)

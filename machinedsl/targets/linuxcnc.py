@@ -7,7 +7,8 @@ With ``--runtime-params`` the error parameters are the global parameters ``#<_<n
 file's values by ``o<<name>_params> call`` (``<name>_params.ngc``); change them there or in MDI.
 Sensors are not arguments: each sub reads a sensor's value (its declared unit) from a numbered parameter,
 ``#3000``, ``#3001``, ... in the machine's order (``--sensor-params N`` moves the first), which the program sets
-before the call (e.g. from ``M66 E.. L0``: ``#3000 = #5399``); each file's header says which holds which.
+before the call (e.g. from ``M66 E.. L0``: ``#3000 = #5399``); each file's header says which holds which. A sensor
+with a declared range is checked first: outside it (an unset parameter reads 0) the sub aborts the program, saying so.
 
 rs274ngc specifics handled in the lowering: SIN/COS take degrees (the deg -> rad factors cancel exactly),
 numbers carry no exponent, a line stays within 255 characters (long statements are split into temporaries),
@@ -64,6 +65,24 @@ def sensor_parameters(sensors: tuple[str, ...], first: int) -> dict[str, str]:
         raise MachineDSLError(f"--sensor-params {first}: {len(sensors)} sensors need #{first} .. #{last}, past the "
                               f"free numbered parameters (#{FREE_PARAMETERS[0]} .. #{FREE_PARAMETERS[1]})")
     return {name: f"#{first + k}" for k, name in enumerate(sensors)}
+
+
+def sensor_guards(machine: Machine, params: dict[str, str], first_label: int) -> list[str]:
+    """For every sensor with a declared range: abort the program when its parameter is outside it (an unset
+    parameter reads 0, which would compensate as if at 0 degC): ``o100 if [[#3000 LT 15.0] OR [#3000 GT 60.0]]``,
+    ``(abort, ...)``, ``o100 endif``. Labels from ``first_label``, one per guard."""
+    lines: list[str] = []
+    for name, param in params.items():
+        sensor = machine.sensor(name)
+        if sensor.range is None:
+            continue
+        low, high = (fixed_literal(float(v)) for v in sensor.range)
+        label = first_label + len(lines) // 3
+        lines += [f"o{label} if [[{param} LT {low}] OR [{param} GT {high}]]",
+                  f"  (abort, sensor {name} reads {param} {sensor.unit}, outside its range {low} .. {high}: set it "
+                  "before the call)",
+                  f"o{label} endif"]
+    return lines
 
 
 #: rs274ngc's named parameters ``#<name>`` ignore case: ``#<m_EXU>`` and ``#<m_EXu>`` are one variable
@@ -168,10 +187,12 @@ class LinuxCNCTarget(CodeTarget):
         names.update(params)
         error_out = {c: f"#<{spelled[f'out:{c}']}>" for c, _ in ctx["components"]}
         command_out = {f"cmd_{a}": f"#<{spelled[f'out:cmd_{a}']}>" for a in machine.axis_names}
+        guards = sensor_guards(machine, sensor_params, 100)
+        first = 100 + len(guards) // 3
         ctx.update(
             banner=self.banner(machine, "; ", escape=ngc_comment),
-            error_lines=ngc_lines(error, names, error_out, 100, spelled),
-            comp_lines=ngc_lines(compensate, names, command_out, 100, spelled),
+            error_lines=guards + ngc_lines(error, names, error_out, first, spelled),
+            comp_lines=guards + ngc_lines(compensate, names, command_out, first, spelled),
             error_globals=list(error_out.values()),
             command_globals=[command_out[f"cmd_{a}"] for a in machine.axis_names],
             error_reads=reads(error, low.inputs),
