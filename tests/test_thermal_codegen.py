@@ -105,8 +105,8 @@ def machine():
 
 def python_module(m):
     import types
-    module = types.ModuleType(f"{NAME}_error")
-    exec(compile(render(m, "python")[f"{NAME}_error.py"], f"{NAME}_error.py", "exec"), module.__dict__)
+    module = types.ModuleType(f"{m.name}_error")
+    exec(compile(render(m, "python")[f"{m.name}_error.py"], f"{m.name}_error.py", "exec"), module.__dict__)
     return module
 
 
@@ -436,3 +436,87 @@ def test_sensor_names_c_cannot_take_are_refused_at_the_sensor(name, why):
         render(m, "c")
     headline = caught.value.diagnostics[0].headline()
     assert headline.startswith(f"{NAME}.machine:4:12: cannot generate c code: sensor '{name}' {why}")
+
+
+def test_linuxcnc_runs_the_compensation_from_simulated_sensors():
+    """The linuxcnc-config target run for real (LinuxCNC headless, as tests/test_linuxcnc_run.py does): the simulated
+    sensors held at 30 and 24 degC (--sim-sensors), at home and at every dwell the joints are the python target's
+    compensated commands at those temperatures, and by the reference the tool is where the nominal machine puts it;
+    then the simulated spindle housing is set to 50 degC while LinuxCNC runs, and the joints move by the predicted
+    amount (Z: 1.2 um/K), no commit needed."""
+    import json
+    import os
+    import time
+    from pathlib import Path
+
+    from test_linuxcnc_run import DISPLAY, TOL_MM, _dwells, _program, _stop
+
+    for tool in ("linuxcnc", "halcompile", "halcmd", "script"):
+        require_tool(tool)
+    if not Path("/usr/bin/python3").exists() or subprocess.run(
+            ["/usr/bin/python3", "-c", "import linuxcnc"], capture_output=True).returncode != 0:
+        pytest.fail("/usr/bin/python3 cannot import linuxcnc: .ci/run must install linuxcnc-uspace")
+    rtapi_user.require_root()
+    text = TEXT.replace(f"machine {NAME} ", "machine lcnc_thermo3 ", 1)
+    m = parse_machine(text, "lcnc_thermo3.machine")
+    held = {"T_spindle": 30.0, "T_bed": 24.0}
+    warm = 50.0
+    points = [{"X": 120.0, "Y": -80.0, "Z": -60.0}, {"X": -350.0, "Y": 150.0, "Z": -280.0},
+              {"X": 310.0, "Y": 200.0, "Z": -150.0}]
+    hal = "lcnc-thermo3-comp.0"
+    with rtapi_user.user_folder() as folder:
+        write(render(m, "linuxcnc-config", sim_sensors=held), folder)
+        built = subprocess.run(["halcompile", "--install", f"{m.name}_comp.comp"], cwd=folder, capture_output=True,
+                               text=True)
+        assert built.returncode == 0, built.stdout + built.stderr
+        ini = folder / f"{m.name}.ini"
+        ini.write_text(ini.read_text().replace("\nDISPLAY = axis\n", f"\nDISPLAY = {DISPLAY}\n"))
+        (folder / "prog.ngc").write_text(_program(points))
+        job = {"joints": 3, "program": str(folder / "prog.ngc"), "settle": 0.6, "timeout": 120,
+               "setp": [["lcnc-thermo3-comp-sim-t-spindle.offset", warm]], "commit": f"{hal}.load"}
+        (folder / "job.json").write_text(json.dumps(job))
+        rtapi_user.give_to_user(folder)
+        env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+        with rtapi_user.realtime_lock():
+            Path("/tmp/linuxcnc.lock").unlink(missing_ok=True)
+            proc = subprocess.Popen(["su", rtapi_user.user(), "-c",
+                                     f"unset DISPLAY; cd {folder} && script -qfec 'linuxcnc {ini.name}' log.txt"],
+                                    env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                    start_new_session=True)
+            try:
+                out, _ = proc.communicate(timeout=240)
+            except subprocess.TimeoutExpired:
+                out = "(timed out)"
+            finally:
+                _stop(proc)
+                time.sleep(0.5)
+                left = rtapi_user.live_processes()
+        log = (folder / "log.txt").read_text(errors="replace") if (folder / "log.txt").exists() else ""
+        assert not left, f"processes left running after the LinuxCNC run: {left}"
+        assert (folder / "result.json").exists(), out[-3000:] + log[-3000:]
+        run = json.loads((folder / "result.json").read_text())
+    assert "failure" not in run, run.get("failure", "") + log[-3000:]
+    py = python_module(m)
+    letters = "XYZ"  # trivkins joints in XYZ order
+
+    def joints(point, temperatures):
+        q = {a: point.get(a, 0.0) for a in AXES}
+        cmd = py.compensate(**q, **temperatures)
+        return np.array([float(cmd[a]) for a in letters])
+
+    dwells = _dwells(run["samples"])
+    assert len(dwells) == len(points), log[-2000:]
+    rows = [({}, np.array(run["home"]))] + list(zip(points, dwells))
+    residual = max(float(np.abs(measured - joints(p, held)).max()) for p, measured in rows) * 1000
+    gaps = [float(np.linalg.norm(reference_reached({**{a: p.get(a, 0.0) for a in AXES}, **held},
+                                                   dict(zip(letters, measured))))) for p, measured in rows]
+    before, staged = np.array(run["before"]), np.array(run["staged"])
+    moved = (staged - before) * 1000
+    predicted = (joints(points[-1], {**held, "T_spindle": warm}) - joints(points[-1], held)) * 1000
+    print(f"LinuxCNC with sensors held at {held}: joints - python {residual:.2e} um, tool - nominal (reference) "
+          f"{max(gaps):.2e} um; T_spindle -> {warm}: moved {np.array2string(moved, precision=4)} um, "
+          f"predicted {np.array2string(predicted, precision=4)} um")
+    assert residual < TOL_MM * 1000
+    assert max(gaps) < TOL_MM * 1000
+    assert abs(predicted[2]) > 20.0  # 20 K more of the spindle housing: about 24 um in Z
+    assert np.abs(moved - predicted).max() < TOL_MM * 1000

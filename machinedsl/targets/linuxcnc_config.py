@@ -12,6 +12,8 @@ without one) driving the signal the component's sensor pin is netted to; a real 
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from machinedsl.errors import MachineDSLError
@@ -40,6 +42,9 @@ class ConfigOptions(HalOptions):
     offset_av_ratio: float = option(0.1, "share of velocity and acceleration reserved for the external offsets")
     limit_margin: float = option(1.0, "soft limits of linear axes beyond the machine's range (room for the "
                                       "offsets at the ends), length unit")
+    sim_sensors: Mapping[str, float] | None = option(None, "simulated sensors held at these values (each in its "
+                                                           "unit) instead of a slow sine, e.g. --sim-sensors "
+                                                           "T_spindle=31.5,T_bed=22", metavar="NAME=X,..")
 
     def check(self) -> None:
         super().check()
@@ -53,6 +58,9 @@ class ConfigOptions(HalOptions):
             raise MachineDSLError(f"--offset-av-ratio {self.offset_av_ratio}: must be between 0 and 1 (exclusive)")
         if not 0 <= self.limit_margin < float("inf"):
             raise MachineDSLError(f"--limit-margin {self.limit_margin}: must be a finite number >= 0")
+        for name, value in (self.sim_sensors or {}).items():
+            if not math.isfinite(value):
+                raise MachineDSLError(f"--sim-sensors {name}={value}: a temperature is a finite number")
 
 
 #: the period of a simulated temperature, s (a slow warm-up and cool-down)
@@ -74,13 +82,22 @@ class SimSensor:
     frequency: str
 
 
-def sim_sensors(machine: Machine, ctx: dict) -> list[SimSensor]:
+def sim_sensors(machine: Machine, ctx: dict, held: Mapping[str, float] | None = None) -> list[SimSensor]:
     """One ``siggen`` per sensor pin of the component: the middle of the sensor's range ± a quarter of it, else its
-    reference temperature (20 °C) ± 2 K, one period every ``SIM_PERIOD`` s."""
+    reference temperature (20 °C) ± 2 K, one period every ``SIM_PERIOD`` s; a sensor in ``held`` stays at that value
+    (``--sim-sensors``; a name that is no sensor the component reads is refused)."""
+    held = dict(held or {})
+    pins = {p.sensor.name for p in ctx["sensor_pins"]}
+    unknown = sorted(set(held) - pins)
+    if unknown:
+        raise MachineDSLError(f"--sim-sensors: {', '.join(unknown)} is not a sensor the compensation of "
+                              f"{machine.name} reads (it reads: {', '.join(sorted(pins)) or 'none'})")
     out = []
     for p in ctx["sensor_pins"]:
         sensor = machine.sensor(p.sensor.name)
-        if sensor.range is not None:
+        if sensor.name in held:
+            offset, amplitude = float(held[sensor.name]), 0.0
+        elif sensor.range is not None:
             low, high = (float(v) for v in sensor.range)
             offset, amplitude = (low + high) / 2, (high - low) / 4
         else:
@@ -167,7 +184,7 @@ class LinuxCNCConfig(CodeTarget):
             offset_av_ratio=float_literal(options.offset_av_ratio),
             max_linear_velocity=float_literal(options.linear_velocity),
             limit_margin=float_literal(options.limit_margin),
-            sim_sensors=sim_sensors(machine, ctx),
+            sim_sensors=sim_sensors(machine, ctx, options.sim_sensors),
         )
         files = hal.component_files(ctx)  # the eoffset INI settings are in the INI itself
         env = self.environment()
