@@ -353,7 +353,8 @@ def compensate_points(machine: Machine | str | os.PathLike, points: Any, values:
                       orientation: bool = False, model: str = "exact", single_step: bool = False,
                       inverse_errors: bool = False, columns: Sequence[str] | None = None) -> PointsReport:
     """Corrected axis commands for intended positions (``machinedsl compensate --points``): ``points`` a path, CSV
-    text or columns (axis columns, optional ``dir_<AXIS>``, ``t``, params). By default the position through the
+    text or columns (axis columns, optional ``dir_<AXIS>``, ``t``, params; a column per sensor the machine's terms use,
+    its reading at each point: docs/thermal.md). By default the position through the
     linear axes; ``orientation``: position and orientation over all axes; ``inverse_errors``: seed 001's inverse
     error matrices (eq. 11). ``values``: error-parameter values (a mapping or a JSON file) over the file's."""
     from machinedsl.results import PointsReport

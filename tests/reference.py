@@ -199,12 +199,15 @@ def error(machine: Machine, q: Mapping[str, float], errors: Errors,
     return np.concatenate([position, omega])
 
 
-def errors_at(machine: Machine, rows: list[Mapping[str, float]], errors: Errors) -> np.ndarray:
-    """``error`` for each row of axis positions; a row may carry ``dir_<AXIS>`` and ``t``. Shape (n, 6)."""
+def errors_at(machine: Machine, rows: list[Mapping[str, float]],
+              errors: Errors | Callable[[Mapping[str, float]], Errors]) -> np.ndarray:
+    """``error`` for each row of axis positions; a row may carry ``dir_<AXIS>`` and ``t``. Shape (n, 6).
+    ``errors`` may be a function of the row (errors that follow its temperatures: ``row["T_spindle"]``)."""
     out = []
     for row in rows:
         direction = {k[4:]: v for k, v in row.items() if k.startswith("dir_")}
-        out.append(error(machine, row, errors, direction, float(row.get("t", 0.0))))
+        own = errors(row) if callable(errors) else errors
+        out.append(error(machine, row, own, direction, float(row.get("t", 0.0))))
     return np.array(out)
 
 

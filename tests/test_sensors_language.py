@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import reference as ref
 import sympy as sp
 
 from machinedsl import api
@@ -16,6 +15,7 @@ from machinedsl.language import parse_machine
 from machinedsl.language.edit import with_values
 from machinedsl.language.format import canonical_text, format_machine
 from machinedsl.language.provenance import source_hash
+from tests import reference as ref
 
 HEAD = """machine vmc3t "vmc3 with temperatures" {
     units length mm, angle deg, error um, tilt urad

@@ -248,6 +248,12 @@ def compensate_points_table(machine: Machine, table, source: str, values: Mappin
     missing = [a for a in machine.axis_names if a not in table.columns]
     if missing:
         raise MachineDSLError(f"{source}: no column for axis {', '.join(missing)} (the header is {', '.join(table.header)})")
+    unread = [s for s in machine.used_sensors if s not in table.columns]
+    if unread:  # the machine's state is read, never guessed (docs/thermal.md)
+        raise MachineDSLError(f"{source}: no column for sensor {', '.join(unread)} — the machine's terms depend on "
+                              f"{'them' if len(unread) > 1 else 'it'}; give the reading of each point "
+                              f"({', '.join(machine.sensor(s).unit for s in unread)}) in a column of that name "
+                              f"(the header is {', '.join(table.header)})")
     if table.n_rows == 0:
         raise MachineDSLError(f"{source}: no rows")
     inputs = {k: v for k, v in table.columns.items() if k in allowed}

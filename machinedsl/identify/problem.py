@@ -137,7 +137,7 @@ class Problem:
 
     @cached_property
     def inputs(self) -> dict[str, np.ndarray]:
-        allowed = set(self.machine.inputs) | {"t", points.POINT}
+        allowed = set(self.machine.inputs) | set(self.machine.sensor_names) | {"t", points.POINT}
         return {k: v for k, v in self.meas.inputs.items() if k in allowed}
 
     @cached_property

@@ -81,7 +81,8 @@ class Shrinkage:
 
 def box_inputs(machine: Machine, data_inputs: Mapping[str, np.ndarray], n: int = BOX_POSES) -> dict[str, np.ndarray]:
     """``n`` poses uniform over the axis-range box (the measured span for an axis without a range), both approach
-    directions, times over the measured span; deterministic."""
+    directions, times over the measured span, sensor values over each sensor's range (else the measured span);
+    deterministic."""
     rng = np.random.default_rng(20260)
     out: dict[str, np.ndarray] = {}
     for joint in machine.axes:
@@ -96,6 +97,15 @@ def box_inputs(machine: Machine, data_inputs: Mapping[str, np.ndarray], n: int =
     if machine.uses_time:
         t = data_inputs.get("t")
         out["t"] = rng.uniform(0.0, float(np.max(t)) if t is not None and len(t) else 0.0, n)
+    for sensor in machine.sensors:  # temperatures over the sensor's range, else over the measured span
+        values = data_inputs.get(sensor.name)
+        if sensor.range is not None:
+            lo, hi = sensor.range
+        elif values is not None and len(values):
+            lo, hi = float(np.min(values)), float(np.max(values))
+        else:
+            lo = hi = sensor.reference
+        out[sensor.name] = rng.uniform(lo, hi, n)
     return out
 
 

@@ -55,6 +55,13 @@ def _no_effect(machine: Machine) -> tuple[Diagnostic, ...]:
     return tuple(out)
 
 
+def _unused_sensors(machine: Machine) -> tuple[Diagnostic, ...]:
+    """A remark at every sensor no term depends on (``check``'s note; docs/thermal.md)."""
+    return tuple(Diagnostic(s.location, f"sensor {s.name} is used by no term",
+                            f"add a term of it, e.g. `EZZ += poly(1) of={s.name}`, or let diagnose propose one")
+                 for s in machine.sensors if s.name not in machine.used_sensors and s.location is not None)
+
+
 def analyse(text: str, path: str = "<string>", previous: Analysis | None = None,
             models: Mapping[str, TermModel] | None = None, literals: MutableMapping[str, float] | None = None) -> Analysis:
     """Parse and check ``text`` (named ``path`` in the messages); never raises for a bad machine. ``previous``: the
@@ -77,4 +84,4 @@ def analyse(text: str, path: str = "<string>", previous: Analysis | None = None,
         return Analysis(lines, syntax, None, err.diagnostics, (), found)
     except MachineDSLError as err:  # e.g. no term models installed: one problem, at the top of the file
         return Analysis(lines, syntax, None, (Diagnostic(Location(path, 1, 1), str(err)),), (), found)
-    return Analysis(lines, syntax, machine, (), _no_effect(machine), found)
+    return Analysis(lines, syntax, machine, (), _no_effect(machine) + _unused_sensors(machine), found)

@@ -4,7 +4,8 @@ The text before the cursor (less the word being typed) is fed to the parser's in
 would accept next give the keywords, and the tokens it read give the context of a name: a body after ``on``, an axis
 or placed body after ``errors``, a term name at the start of a line in an ``errors`` block (the terms valid for that
 block's axis: ``EXX EYX EZX EAX EBX ECX`` and ``EX0X`` ... ``EC0X`` for X), a model after ``=``/``+=``/``+`` in a
-term, a model's keywords inside its parentheses and an axis after ``of=``, a quantity and its units in ``units``,
+term, a model's keywords inside its parentheses and an axis or a sensor after ``of=``, a quantity and its units in
+``units``, degC and K after a sensor's ``unit``,
 x/y/z after ``turn``, a direction after ``along``/``about``, a param in an expression. The names come from the
 syntax tree of the last version of the document that parsed (``known``): while a line is half-written the file
 does not parse, and the other lines still name the bodies, axes and params.
@@ -20,12 +21,12 @@ from lark.exceptions import LarkError
 
 from machinedsl.language import ast
 from machinedsl.language.parse import parser
-from machinedsl.lsp.index import names
-from machinedsl.model.units import FACTORS
+from machinedsl.lsp.index import names, sensor_names
+from machinedsl.model.units import FACTORS, REFERENCE_TEMPERATURE
 from machinedsl.terms import available_models
 
-KEYWORD, BODY, AXIS, TERM, MODEL, ARGUMENT, UNIT, PARAM, VALUE = (
-    "keyword", "body", "axis", "term", "model", "argument", "unit", "param", "value")
+KEYWORD, BODY, AXIS, TERM, MODEL, ARGUMENT, UNIT, PARAM, VALUE, SENSOR = (
+    "keyword", "body", "axis", "term", "model", "argument", "unit", "param", "value", "sensor")
 
 def keywords() -> dict[str, str]:
     """The keyword terminals of the grammar (``grammars/machine.lark``) and the word each one is."""
@@ -118,12 +119,17 @@ def _model_items(models) -> list[Item]:
 def _name_items(stmt: list[Token], accepts: set[str], block: tuple[bool, str | None], known) -> list[Item]:
     """The names that may stand at the cursor, by what precedes it."""
     bodies, axes, params = names(known) if known is not None else ((), (), ())
+    sensors = sensor_names(known) if known is not None else ()
     placed = _placed(known)
     last = stmt[-1] if stmt else None
     kinds = [t.type for t in stmt]
     in_block, block_axis = block
     if last is not None and last.type == "ON":
         return [Item(b, BODY, "body") for b in bodies]
+    if last is not None and last.type == "UNIT":  # sensor NAME ["label"] unit |
+        return [Item(u, UNIT, "sensor unit (a temperature)") for u in REFERENCE_TEMPERATURE]
+    if last is not None and last.type == "EQUAL" and len(stmt) > 1 and stmt[-2].type == "OF":  # poly(1) of=|
+        return [Item(a, AXIS, "axis") for a in axes] + [Item(t, SENSOR, "sensor") for t in sensors]
     if last is not None and last.type == "ERRORS":
         return [Item(a, AXIS, "axis") for a in axes] + [Item(b, BODY, "placed body") for b in placed]
     if last is not None and last.type in ("ALONG", "ABOUT") and "SIGN" in accepts:
@@ -146,12 +152,13 @@ def _name_items(stmt: list[Token], accepts: set[str], block: tuple[bool, str | N
     model = _open_model(stmt) if in_block else None
     if model is not None:
         if last.type == "EQUAL" and len(stmt) > 1 and str(stmt[-2]) == "of":
-            return [Item(a, AXIS, "axis") for a in axes]
+            return [Item(a, AXIS, "axis") for a in axes] + [Item(t, SENSOR, "sensor") for t in sensors]
         found = available_models().get(model)
         keys = [] if found is None else [Item(f"{k}=", ARGUMENT, f"{model} argument", f"{k}=") for k in
                                          (*found.keywords, "of")]
         if model == "basis" or found is not None and found.axis_expressions:
             keys += [Item(a, AXIS, "axis position") for a in axes]
+            keys += [Item(t, SENSOR, "sensor value") for t in sensors]
         return keys + [Item(p, PARAM, "param") for p in params]
     if "NUMBER" in accepts and "NAME" in accepts:  # an expression: a param, or a function
         return [Item(p, PARAM, "param") for p in params]

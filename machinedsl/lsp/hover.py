@@ -15,7 +15,7 @@ from machinedsl.language import ast
 from machinedsl.language.expressions import ExpressionError, to_float
 from machinedsl.language.format import direction_text, expr_text, option_text
 from machinedsl.lsp.analysis import Analysis
-from machinedsl.lsp.index import AXIS, BODY, PARAM, Span, at, name_span, same
+from machinedsl.lsp.index import AXIS, BODY, PARAM, SENSOR, Span, at, name_span, same
 from machinedsl.model import Machine
 from machinedsl.model.iso import describe, split_iso_name
 from machinedsl.model.kinds import JointKind
@@ -143,6 +143,24 @@ def param_text(analysis: Analysis, name: str) -> str:
     return "\n\n".join([head] + ([f"written `{written}`"] if written != shown else []) + [f"used {uses}×"])
 
 
+def sensor_text(analysis: Analysis, name: str) -> str:
+    """A sensor's hover: its label, unit, range, the reference its models are deviations from, the terms using it."""
+    stmt = next((s for s in analysis.syntax.statements if isinstance(s, ast.SensorStmt) and s.name.text == name), None)
+    if stmt is None:
+        return f"**{name}**: no sensor of this name"
+    head = f"**sensor {name}**" + (f" — {stmt.label}" if stmt.label else "") + f" ({stmt.unit.text})"
+    lines = [head, "a temperature: an input without a default, a measurement column of that name; a model of it "
+             "(`poly(1) of=" + name + "`) is a function of its deviation from 20 °C, in K (docs/thermal.md)"]
+    machine = analysis.machine
+    if machine is not None and name in machine.sensor_names:
+        sensor = machine.sensor(name)
+        if sensor.range is not None:
+            lines.append(f"range {sensor.range[0]:g} .. {sensor.range[1]:g} {sensor.unit}")
+        users = [t.name for t in machine.terms if any(u.variable == name or name in u.basis.axes for u in t.models)]
+        lines.append("error terms: " + ", ".join(users) if users else "used by no term")
+    return "\n\n".join(lines)
+
+
 def model_text(model: TermModel) -> str:
     keywords = ", ".join(f"`{k}=`" for k in (*model.keywords, "of"))
     parts = [f"**{model.signature or model.name}** — {model.summary}"]
@@ -212,5 +230,5 @@ def hover(analysis: Analysis, line: int, column: int) -> Hover | None:
     found = at(analysis.names, line, column)
     if found is None:
         return None
-    text = {BODY: body_text, AXIS: axis_text, PARAM: param_text}[found.kind](analysis, found.name)
+    text = {BODY: body_text, AXIS: axis_text, PARAM: param_text, SENSOR: sensor_text}[found.kind](analysis, found.name)
     return Hover(text, found.span)

@@ -1,4 +1,4 @@
-"""Where each body, axis and param of a machine file's syntax tree is named: its definition and every use.
+"""Where each body, axis, param and sensor of a machine file's syntax tree is named: its definition and every use.
 
 Positions are the syntax tree's: 1-based lines, 1-based columns in characters, the end column exclusive. An axis is
 also used inside the ISO names of its terms (the ``X`` of ``EYX``, of ``EC0X``), and a placed body inside its
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from machinedsl.language import ast
 from machinedsl.model.iso import split_iso_name
 
-BODY, AXIS, PARAM = "body", "axis", "param"
+BODY, AXIS, PARAM, SENSOR = "body", "axis", "param", "sensor"
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,7 @@ class Span:
 
 @dataclass(frozen=True)
 class Occurrence:
-    """One place a body, axis or param is named (``kind``: ``body``, ``axis`` or ``param``)."""
+    """One place a body, axis, param or sensor is named (``kind``: ``body``, ``axis``, ``param`` or ``sensor``)."""
 
     kind: str
     name: str
@@ -86,6 +86,11 @@ def names(machine: ast.MachineNode) -> tuple[tuple[str, ...], tuple[str, ...], t
     return bodies, axes, params
 
 
+def sensor_names(machine: ast.MachineNode) -> tuple[str, ...]:
+    """The sensors the file declares, in file order (each once; docs/thermal.md)."""
+    return tuple(dict.fromkeys(s.name.text for s in machine.statements if isinstance(s, ast.SensorStmt)))
+
+
 def _site_occurrence(text: str, span: Span, axes: set[str], bodies: set[str], sites: tuple[str, ...]) -> Occurrence | None:
     """The axis or placed body inside an ISO term name (``EYX`` -> axis X at the name's third column); ``sites``:
     the axes and bodies, as one tuple."""
@@ -96,9 +101,10 @@ def _site_occurrence(text: str, span: Span, axes: set[str], bodies: set[str], si
     return Occurrence(AXIS if iso.axis in axes else BODY, iso.axis, Span(span.line, start, span.end), False)
 
 
-def _expression_uses(node, axes: set[str], params: set[str]) -> Iterator[Occurrence]:
+def _expression_uses(node, axes: set[str], params: set[str], sensors: frozenset[str] = frozenset()
+                     ) -> Iterator[Occurrence]:
     for ref in refs(node):
-        kind = PARAM if ref.name in params else AXIS if ref.name in axes else None
+        kind = PARAM if ref.name in params else AXIS if ref.name in axes else SENSOR if ref.name in sensors else None
         if kind is not None:
             end = ref.pos.end_column if ref.pos.end_column is not None else ref.pos.column + len(ref.name)
             yield Occurrence(kind, ref.name, Span(ref.pos.line, ref.pos.column, end), False)
@@ -107,10 +113,14 @@ def _expression_uses(node, axes: set[str], params: set[str]) -> Iterator[Occurre
 def occurrences(machine: ast.MachineNode) -> tuple[Occurrence, ...]:
     """Every definition and use of a body, axis or param in the file, in file order."""
     bodies, axes, params = (set(n) for n in names(machine))
+    sensors = frozenset(sensor_names(machine))
     sites = tuple(axes) + tuple(bodies)
     found: list[Occurrence] = []
     for stmt in machine.statements:
-        if isinstance(stmt, ast.ParamStmt):
+        if isinstance(stmt, ast.SensorStmt):
+            found.append(Occurrence(SENSOR, stmt.name.text, name_span(stmt.name), True))
+            found.extend(_expression_uses(stmt.options, axes, params))
+        elif isinstance(stmt, ast.ParamStmt):
             found.append(Occurrence(PARAM, stmt.name.text, name_span(stmt.name), True))
             found.extend(_expression_uses(stmt.expr, axes, params))
         elif isinstance(stmt, ast.BaseStmt):
@@ -132,7 +142,10 @@ def occurrences(machine: ast.MachineNode) -> tuple[Occurrence, ...]:
                 if site is not None:
                     found.append(site)
                 for model in term.models:
-                    found.extend(_expression_uses(model, axes, params))
+                    found.extend(_expression_uses(model, axes, params, sensors))
+                    of = getattr(model, "of", None)  # ``poly(1) of=T_spindle``
+                    if of is not None and (of.text in sensors or of.text in axes):
+                        found.append(Occurrence(SENSOR if of.text in sensors else AXIS, of.text, name_span(of), False))
     return tuple(found)
 
 

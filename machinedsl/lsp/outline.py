@@ -9,7 +9,8 @@ from machinedsl.language import ast
 from machinedsl.language.format import direction_text, expr_text
 from machinedsl.lsp.index import Span, name_span
 
-MACHINE, PARAM, BODY, AXIS_BODY, ERRORS, TERM = "machine", "param", "body", "axis body", "errors", "term"
+MACHINE, PARAM, BODY, AXIS_BODY, ERRORS, TERM, SENSOR = ("machine", "param", "body", "axis body", "errors", "term",
+                                                          "sensor")
 
 
 @dataclass(frozen=True)
@@ -69,12 +70,16 @@ def tree_symbols(syntax: ast.MachineNode, lines: tuple[str, ...]) -> list[Symbol
 
 
 def outline(syntax: ast.MachineNode, lines: tuple[str, ...]) -> list[Symbol]:
-    """The document's outline: one machine symbol holding params, the body tree and the errors blocks."""
+    """The document's outline: one machine symbol holding params, sensors, the body tree and the errors blocks."""
     inner: list[Symbol] = []
     for stmt in syntax.statements:
         if isinstance(stmt, ast.ParamStmt):
             first, last = _extent(stmt.pos, lines)
             inner.append(Symbol(stmt.name.text, PARAM, f"= {expr_text(stmt.expr)}", first, last, name_span(stmt.name)))
+        elif isinstance(stmt, ast.SensorStmt):
+            first, last = _extent(stmt.pos, lines)
+            detail = (f"{stmt.label} " if stmt.label else "") + f"({stmt.unit.text})"
+            inner.append(Symbol(stmt.name.text, SENSOR, detail, first, last, name_span(stmt.name)))
     inner += tree_symbols(syntax, lines)
     for stmt in syntax.statements:
         if isinstance(stmt, ast.ErrorsBlock):

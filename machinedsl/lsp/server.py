@@ -41,10 +41,12 @@ _COMPLETION_KINDS = {
     complete.AXIS: lsp.CompletionItemKind.Field, complete.TERM: lsp.CompletionItemKind.Property,
     complete.MODEL: lsp.CompletionItemKind.Function, complete.ARGUMENT: lsp.CompletionItemKind.Variable,
     complete.UNIT: lsp.CompletionItemKind.Unit, complete.PARAM: lsp.CompletionItemKind.Constant,
+    complete.SENSOR: lsp.CompletionItemKind.Variable,
     complete.VALUE: lsp.CompletionItemKind.Value,
 }
 _SYMBOL_KINDS = {
     outline.MACHINE: lsp.SymbolKind.Module, outline.PARAM: lsp.SymbolKind.Constant,
+    outline.SENSOR: lsp.SymbolKind.Variable,
     outline.BODY: lsp.SymbolKind.Object, outline.AXIS_BODY: lsp.SymbolKind.Class,
     outline.ERRORS: lsp.SymbolKind.Namespace, outline.TERM: lsp.SymbolKind.Property,
 }

@@ -6,7 +6,8 @@ and reported as warnings naming the rows.
 
 Units: axis positions are converted to the machine file's length/angle units; ``ex..ez`` and ``e``
 to µm and ``ea..ec`` to µrad, from the ``# units:`` line when there is one (defaults: the machine's
-length and angle units, error µm, tilt µrad).
+length and angle units, error µm, tilt µrad). A sensor's column (one per declared sensor, named as declared, on every
+row; docs/thermal.md) is in the sensor's own unit.
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ __all__ = ["Measurements", "measurements_from_columns", "parse_measurements", "r
 class Measurements:
     """The rows of one measurement file, as arrays (one entry per data row); one file is one instrument.
 
-    ``inputs``: axis positions (machine units), ``dir_<AXIS>`` (±1), ``t`` (s) and param columns.
+    ``inputs``: axis positions (machine units), ``dir_<AXIS>`` (±1), ``t`` (s), param columns and one column per
+    declared sensor (its declared unit, degC or K; docs/thermal.md).
     ``readings``: each reading kind the file holds (:mod:`machinedsl.measure.readings`) -> its arrays, unit-converted
     by the kind; an array is also an attribute (``values``: (n, 6) ex..ec in µm / µrad; ``u``, ``e``: unit vectors
     and readings along them in µm; ``points``: (n, 3) tool points x, y, z in the machine's length unit in the
@@ -246,8 +248,8 @@ def _instrument(line_text: str, rest: str, header: _Header, machine: Machine, na
 
 def _allowed_columns(machine: Machine) -> list[str]:
     axes = list(machine.axis_names)
-    return (axes + [f"dir_{a}" for a in axes] + ["t", *LABELS, "sigma"] + [p.name for p in machine.params]
-            + list(reading_columns()))
+    return (axes + [f"dir_{a}" for a in axes] + ["t", *LABELS, "sigma"] + list(machine.sensor_names)
+            + [p.name for p in machine.params] + list(reading_columns()))
 
 
 def _format_rows(rows: list[int]) -> str:
@@ -283,12 +285,18 @@ def _check_names(columns: tuple[str, ...], machine: Machine, name: str, line: in
         if axis not in seen:
             raise MachineDSLError(f"{where}: column {axis!r} is missing — every axis of {machine.name} needs "
                                   f"a column ({', '.join(machine.axis_names)})")
+    for sensor in machine.sensors:  # a temperature is never guessed (docs/thermal.md)
+        if sensor.name not in seen:
+            raise MachineDSLError(f"{where}{':1' if line is not None else ''}: column {sensor.name!r} is missing — "
+                                  f"machine {machine.name} declares sensor {sensor.name} ({sensor.unit}): give its "
+                                  "reading on every row, in a column of that name")
     kinds = kinds_of(seen)
-    own = set(machine.axis_names) | {p.name for p in machine.params}
+    own = set(machine.axis_names) | {p.name for p in machine.params} | set(machine.sensor_names)
     for kind in kinds:  # an outside kind's column the language could not reserve
         for c in kind.columns:
             if c in seen and c in own:
-                raise MachineDSLError(f"{where}: column {c!r} is both a column of {kind.what} and an axis or param of "
+                what = "a sensor" if c in machine.sensor_names else "an axis or param"
+                raise MachineDSLError(f"{where}: column {c!r} is both a column of {kind.what} and {what} of "
                                       f"machine {machine.name} — rename the machine's {c}")
     for kind in available_readings().values():
         kind.check_header(seen, where)
@@ -487,8 +495,8 @@ def _inputs(numeric: dict[str, np.ndarray], machine: Machine, units: Units) -> d
         factor = length if joint.is_linear else angle
         out[joint.axis] = numeric[joint.axis] if factor == 1 else numeric[joint.axis] * factor
     for col, values in numeric.items():
-        if col.startswith("dir_") or col == "t" or col in machine.param_values:
-            out[col] = values
+        if col.startswith("dir_") or col == "t" or col in machine.param_values or col in machine.sensor_names:
+            out[col] = values  # a sensor's values in its declared unit (degC or K)
     return out
 
 

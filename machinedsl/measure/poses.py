@@ -16,7 +16,7 @@ import numpy as np
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.measure.catalogue import StandardTest
-from machinedsl.measure.table import read_table
+from machinedsl.measure.table import read_raw, table_of
 from machinedsl.model import Machine
 
 VALUES = ("ex", "ey", "ez", "e")
@@ -29,8 +29,11 @@ def _num(value: float) -> str:
 
 
 def header(machine: Machine) -> list[str]:
+    """The columns of a planned file: axes, ``dir_<AXIS>``, the sensors (their cells empty: to be read on the
+    machine, docs/thermal.md), run, line, sigma and the value columns."""
     axes = list(machine.axis_names)
-    return axes + [f"dir_{a}" for a in axes] + ["run", "line", "sigma", "ex", "ey", "ez", "ux", "uy", "uz", "e"]
+    return (axes + [f"dir_{a}" for a in axes] + list(machine.sensor_names)
+            + ["run", "line", "sigma", "ex", "ey", "ez", "ux", "uy", "uz", "e"])
 
 
 #: the file line of a planned file's first row (two comment lines and the header come first)
@@ -48,6 +51,7 @@ def poses_csv(machine: Machine, tests: tuple[StandardTest, ...] | list[StandardT
         for i in range(test.n_rows):
             cells = [_num(rows.inputs[a][i]) for a in machine.axis_names]
             cells += [_num(rows.inputs.get(f"dir_{a}", np.ones(test.n_rows))[i]) for a in machine.axis_names]
+            cells += [_num(rows.inputs[n][i]) if n in rows.inputs else "" for n in machine.sensor_names]
             line = f"{test.name}: {rows.line[i]}".replace(",", ";")
             cells += [str(rows.run[i]), line, _num(test.sigma), "", "", ""]
             u = rows.u[i] if rows.u is not None else None
@@ -59,7 +63,7 @@ def poses_csv(machine: Machine, tests: tuple[StandardTest, ...] | list[StandardT
 
 @dataclass(frozen=True)
 class Poses:
-    """A planned measurement file read back: ``inputs`` (axes, ``dir_``), the unit vector of each row (NaN for rows
+    """A planned measurement file read back: ``inputs`` (axes, ``dir_``, sensors), the unit vector of each row (NaN for rows
     reading ex, ey, ez), line and run ids, σ per row (NaN where none is given), the header and comments to write
     the filled file with, and where each row is (``path``, its 1-based ``file_lines``)."""
 
@@ -86,8 +90,11 @@ class Poses:
 
 
 def read_poses(path: str | Path, machine: Machine) -> Poses:
-    """Read a planned measurement file (the value cells may be empty or filled: they are not read)."""
-    table = read_table(path, ("line", "run", "station"), empty=True)
+    """Read a planned measurement file (the value cells may be empty or filled: they are not read). Every sensor of
+    the machine needs a column with a reading on every row (its declared unit; docs/thermal.md): a missing column or
+    an empty cell is refused, located."""
+    raw = read_raw(path)
+    table = table_of(raw, ("line", "run", "station"), empty=True)
     missing = [a for a in machine.axis_names if a not in table.columns]
     if missing:
         raise MachineDSLError(f"{path}:{table.header_line}: column {missing[0]!r} is missing — every axis of "
@@ -102,6 +109,24 @@ def read_poses(path: str | Path, machine: Machine) -> Poses:
         inputs[a] = q
         d = table.columns.get(f"dir_{a}")
         inputs[f"dir_{a}"] = np.where(np.isfinite(d), d, 1.0) if d is not None else np.ones(n)
+    if "t" in table.columns:  # the time of each pose (s): kept, so that the filled file says when it was read
+        bad = np.flatnonzero(~np.isfinite(table.columns["t"]))
+        if len(bad):
+            raise MachineDSLError(f"{raw.where(int(bad[0]), table.header.index('t'))}: column t: empty — give the "
+                                  "time of every pose (s), or leave out the column")
+        inputs["t"] = table.columns["t"]
+    for sensor in machine.sensors:  # a temperature is read, never guessed
+        if sensor.name not in table.columns:
+            raise MachineDSLError(f"{raw.at(raw.header[0])}: column {sensor.name!r} is missing — machine "
+                                  f"{machine.name} declares sensor {sensor.name} ({sensor.unit}): give its reading "
+                                  "on every row, in a column of that name")
+        values = table.columns[sensor.name]
+        bad = np.flatnonzero(~np.isfinite(values))
+        if len(bad):
+            where = raw.where(int(bad[0]), table.header.index(sensor.name))
+            raise MachineDSLError(f"{where}: column {sensor.name}: empty — every pose needs the reading of sensor "
+                                  f"{sensor.name} ({sensor.unit})")
+        inputs[sensor.name] = values
     u = np.full((n, 3), np.nan)
     if all(c in table.columns for c in DIRECTION):
         raw = np.stack([table.columns[c] for c in DIRECTION], axis=1)

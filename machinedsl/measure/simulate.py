@@ -325,6 +325,12 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
     inputs = dict(rows.inputs)
     if chosen.timed:
         inputs["t"] = t
+    missing = [s for s in machine.sensor_names if s not in inputs]
+    if missing:  # a plan that does not say the temperatures cannot simulate a machine that reads them
+        raise MachineDSLError(f"plan {plan} gives no temperatures, and machine {machine.name} declares sensor"
+                              f"{'s' if len(missing) > 1 else ''} {', '.join(missing)} — simulate a planned file "
+                              "whose columns give them (simulate --poses FILE; docs/thermal.md)")
+    sensors = list(machine.sensor_names)
     if opt.reading is not None:
         return _reading_csv(machine, plan, opt.reading, rows, inputs, rng, noise, seed, truth_name)
     errors = ExactModel(machine).error(inputs)
@@ -337,7 +343,8 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
         out.write("# registered: yes\n")
     out.write(f"# simulated by machinedsl: plan {plan}, noise {noise:g} um, seed {seed}, truth {truth_name or machine.name}\n")
     timed = chosen.timed
-    names = list(machine.axis_names) + [f"dir_{a}" for a in rows.directions] + (["t"] if timed else []) + ["run", "line"]
+    names = (list(machine.axis_names) + [f"dir_{a}" for a in rows.directions] + (["t"] if timed else []) + sensors
+             + ["run", "line"])
     if rows.u is None:
         measured = [c for k, c in enumerate(MEASURED) if rows.mask[:, k].any()]
         names += measured
@@ -348,7 +355,8 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
     for i in range(n):
         cells = [_num(inputs[a][i]) for a in machine.axis_names]
         cells += [_num(inputs[f"dir_{a}"][i]) for a in rows.directions]
-        cells += ([_num(t[i])] if timed else []) + [str(rows.run[i]), str(rows.line[i])]
+        cells += ([_num(t[i])] if timed else []) + [_num(inputs[c][i]) for c in sensors]
+        cells += [str(rows.run[i]), str(rows.line[i])]
         if rows.u is None:
             for c in measured:
                 k = MEASURED.index(c)
@@ -376,6 +384,7 @@ def _reading_csv(machine: Machine, plan: str, name: str, rows: PlanRows, inputs:
               f"truth {truth_name or machine.name}\n")
     names = list(machine.axis_names) + [f"dir_{a}" for a in rows.directions]
     names += ["t"] if "t" in inputs else []
+    names += list(machine.sensor_names)
     out.write(",".join(names + ["run", "line"] + list(cells)) + "\n")
     for i in range(len(rows.line)):
         row = [_num(inputs[c][i]) for c in names] + [str(rows.run[i]), str(rows.line[i])]

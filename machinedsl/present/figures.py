@@ -78,12 +78,16 @@ def term_curves_data(fit, n: int = 201) -> list[TermCurve]:
         if not mine:
             continue
         axis = term.models[0].variable
-        joint = machine.axis(axis)
+        # a term's variable is an axis or a sensor (docs/thermal.md); the other axes stand at 0 and the other sensors
+        # at their reference temperature (where every model of them vanishes)
+        joint = machine.axis(axis) if axis in machine.axis_names else machine.sensor(axis)
         meas_q = fit.problem.meas.inputs[axis]
         lo, hi = joint.range if joint.range is not None else (float(np.min(meas_q)), float(np.max(meas_q)))
+        rest = {s.name: s.reference for s in machine.sensors}
 
-        def at(q, k=k, axis=axis):  # a term depends on its own axis only
-            return {**{a: np.zeros(len(q)) for a in machine.axis_names}, axis: q}
+        def at(q, k=k, axis=axis, rest=rest):
+            return {**{a: np.zeros(len(q)) for a in machine.axis_names},
+                    **{s: np.full(len(q), v) for s, v in rest.items()}, axis: q}
 
         q = resolved_grid(lambda q, k=k: model.term_values(at(q), values)[..., k], lo, hi, n)
         inputs = at(q)
@@ -92,7 +96,8 @@ def term_curves_data(fit, n: int = 201) -> list[TermCurve]:
         c = cov[np.ix_(mine, mine)]
         sigma = np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", basis, c, basis), 0.0))
         out.append(TermCurve(term.name, axis, q, np.asarray(value, dtype=float), sigma, np.unique(meas_q),
-                             machine.units.position_unit(joint.kind), machine.units.term_unit(term.translational)))
+                             joint.unit if axis in machine.sensor_names else machine.units.position_unit(joint.kind),
+                             machine.units.term_unit(term.translational)))
     return out
 
 
@@ -172,6 +177,14 @@ def _slices(machine) -> list[tuple[str, str, dict[str, float]]]:
     return out[:3]
 
 
+def sensor_state(fit) -> dict[str, float]:
+    """The temperatures a map of the fitted machine is drawn at: each sensor's mean over the data (its unit), the
+    reference temperature for a sensor the data do not give (docs/thermal.md)."""
+    inputs = fit.problem.meas.inputs
+    return {s.name: float(np.mean(inputs[s.name])) if s.name in inputs and len(inputs[s.name]) else s.reference
+            for s in fit.machine.sensors}
+
+
 def volumetric_map(fit, n: int = 31) -> bytes | None:
     """Predicted |position error| (µm) before compensation and the 2σ uncertainty after, each on its own colour scale;
     each axis sampled finely enough for the error along it (a pitch cycle: up to MAP_POINTS positions)."""
@@ -183,17 +196,18 @@ def volumetric_map(fit, n: int = 31) -> bytes | None:
     values = fit.values()
     fields = []
     mid = {j.axis: 0.5 * (j.range[0] + j.range[1]) for j in machine.axes if j.is_linear and j.range is not None}
+    state = sensor_state(fit)
 
     def along(axis):  # |error| along one axis through the middle of the others: how finely the map must sample it
         def size(q):
-            inputs = {x: np.full(len(q), v) for x, v in mid.items()} | {axis: q}
+            inputs = {x: np.full(len(q), v) for x, v in (mid | state).items()} | {axis: q}
             return np.linalg.norm(model.error(inputs, values)[..., :3], axis=-1)
         return resolved_grid(size, *machine.axis(axis).range, n, MAP_POINTS)
 
     for a, b, fixed in planes:
         qa, qb = along(a), along(b)
         ga, gb = np.meshgrid(qa, qb)
-        inputs = {a: ga, b: gb, **{x: np.full_like(ga, v) for x, v in fixed.items()}}
+        inputs = {a: ga, b: gb, **{x: np.full_like(ga, v) for x, v in (fixed | state).items()}}
         before = np.linalg.norm(model.error(inputs, values)[..., :3], axis=-1)
         flat = {k: v.ravel() for k, v in inputs.items()}
         after = 2 * position_uncertainty(model, free, cov, flat, values).reshape(ga.shape)
@@ -205,6 +219,7 @@ def volumetric_map(fit, n: int = 31) -> bytes | None:
     unit = machine.units.length
     for row, (a, b, fixed, qa, qb, before, after) in zip(axes, fields):
         where = ", ".join(f"{x} = {v:g}" for x, v in fixed.items()) or "all linear axes shown"
+        where += "".join(f", {x} = {v:.3g} {machine.sensor(x).unit}" for x, v in state.items())
         for ax, data, top, title, label in (
                 (row[0], before, top_before, "predicted error, before compensation", "|position error| (µm)"),
                 (row[1], after, top_after, "after: 2σ uncertainty of the compensated position", "2σ (µm)")):
