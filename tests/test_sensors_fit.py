@@ -167,7 +167,8 @@ def test_simulate_takes_the_temperatures_from_the_poses_file(tmp_path):
     with pytest.raises(MachineDSLError, match=rf"poses.csv:4:{column}: column T_spindle: empty"):
         api.simulate(str(truth), poses=str(poses), noise=0.0)
     # a plan of poses alone gives no temperatures: refused, saying where they come from
-    with pytest.raises(MachineDSLError, match=r"plan grid gives no temperatures"):
+    with pytest.raises(MachineDSLError, match=r"depend on the sensors T_spindle, T_bed: give their values over time "
+                                              r"with --temperatures"):
         api.simulate(str(truth), plan="grid")
 
 
