@@ -304,6 +304,7 @@ def gen(machine: Machine | str | os.PathLike, target: str, options: Any = None, 
     keywords (the fields of ``machinedsl.targets()[target].Options``: ``runtime_params=True``, ``float32=True``,
     ``values={...}``, ...). Returns the files as text; ``GenReport.write(folder)`` writes them."""
     from machinedsl.results import GenReport
+    from machinedsl.targets.history import refuse_history
 
     found = targets()
     if target not in found:
@@ -319,6 +320,7 @@ def gen(machine: Machine | str | os.PathLike, target: str, options: Any = None, 
             raise MachineDSLError(f"target {target} takes the options {names}, not "
                                   f"{', '.join(sorted(settings))}") from None
     machine = load(machine)
+    refuse_history(machine, target)  # a lag's state: no target's generated code keeps one (docs/thermal.md)
     return GenReport(machine, target, dict(chosen.render(machine, options)))
 
 

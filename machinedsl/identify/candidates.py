@@ -14,6 +14,8 @@ Every candidate is one statement a user can paste before the machine's closing b
   (:mod:`machinedsl.identify.continuous`);
 - on a serial arm (``candidates_robot``): link lengths along the joints' own axes after the first, and each
   joint's deflection under the gravity moment of the links beyond it;
+- on a machine with sensors (``candidates_sensors``): each component at the tool linear in each sensor, each linear
+  axis's scale by each sensor, and (estimated by diagnose, ``sensor_lags``) a lag of each sensor at the tool;
 - higher orders of the polynomial models already in the model (``EXX += legendre(4, first=4)`` on
   ``legendre(3)``: the next order alone, so nothing added duplicates what is there).
 
@@ -26,6 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from machinedsl.identify.candidates_robot import robot_proposals
+from machinedsl.identify.candidates_sensors import sensor_of, sensor_proposals
 from machinedsl.language import ast
 from machinedsl.language.edit import call_text, errors_block, statement_text, term_statement
 from machinedsl.model import Machine
@@ -33,6 +36,9 @@ from machinedsl.model.iso import split_iso_name
 from machinedsl.terms import HIGHER_ORDER, available_models, kind_listing
 from machinedsl.terms.call import ModelCall, Proposal
 from machinedsl.terms.context import AxisContext, axis_info
+
+#: a ``basis`` candidate's label up to this long is its name (an axis scale by a sensor); a longer one is named by kind
+SHORT_NAME = 60
 
 
 @dataclass(frozen=True)
@@ -50,6 +56,8 @@ class Candidate:
     #: how many hypotheses this one was picked from (a period found by searching a periodogram stands for
     #: every independent frequency searched): its weight in the multiple-testing correction
     searched: int = 1
+    #: the sensor it is a function of (``of=S``, or a ``basis`` naming S), None for a geometric one
+    sensor: str | None = None
 
     @property
     def op(self) -> str:
@@ -78,7 +86,7 @@ class Candidate:
         """The short name a person reads: the label, with a model of written-out expressions (``basis(...)``, often
         over 1000 characters) named by its kind and axis, ``ECA2 = gravity(A2)``; the full expression stays in
         ``label``, the JSON and ``diagnose --verbose``."""
-        if self.call.name != "basis":
+        if self.call.name != "basis" or (self.kind != "gravity" and len(self.label) <= SHORT_NAME):
             return self.label
         what = "gravity" if self.kind == "gravity" else f"basis#{len(self.call.args)}"
         return f"{self.term} {self.op} {what}({self.axis})"
@@ -88,7 +96,7 @@ def _candidate(machine: Machine, proposal: Proposal, kind: str | None = None) ->
     iso = split_iso_name(proposal.term, machine.axis_names)
     new = not any(t.name == proposal.term for t in machine.terms)
     return Candidate(proposal.term, iso.axis, iso.component, iso.is_location, proposal.call, kind or proposal.kind,
-                     proposal.cause, new)
+                     proposal.cause, new, sensor=sensor_of(proposal.call, machine))
 
 
 def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] | None = None) -> list[Candidate]:
@@ -106,6 +114,7 @@ def library(machine: Machine, duration: float = 0.0, periods: tuple[float, ...] 
         found.sort(key=lambda p: kind_listing(p.kind))
         out += [_candidate(machine, p) for p in found]
     out += [_candidate(machine, p) for p in robot_proposals(machine)]  # serial arms: link lengths, gravity
+    out += [_candidate(machine, p) for p in sensor_proposals(machine)]  # declared sensors: linear, axis scales
     for term in machine.terms:
         if term.placement:  # a fixed placement's constant error has no shape to grow
             continue

@@ -30,6 +30,7 @@ from scipy import stats
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.identify.candidates import Candidate, library
+from machinedsl.identify.candidates_sensors import sensor_terms
 from machinedsl.identify.continuous import estimated_candidates, family_terms
 from machinedsl.identify.file_noise import FileNoise, file_noise
 from machinedsl.identify.fit import FitResult, finite, fit_problem
@@ -38,6 +39,8 @@ from machinedsl.identify.heldout import K_FOLDS, HeldOut
 from machinedsl.identify.heldout import folds as fold_ids
 from machinedsl.identify.problem import Problem
 from machinedsl.identify.screening import CandidateColumns, ModelSpan, Screen, candidate_expressions
+from machinedsl.identify.sensor_findings import SensorFinding, sensor_findings
+from machinedsl.identify.sensor_lags import sensor_estimates
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.kinematics.points import PointModels
 from machinedsl.language import extend
@@ -91,7 +94,7 @@ class Scored:
                "heldout_rms_before": self.heldout_rms[0] if self.heldout_rms else None,
                "heldout_rms_after": self.heldout_rms[1] if self.heldout_rms else None,
                "predicted_rms_after": (self.predicted_rms_after if self.predicted_rms_after is not None
-                                       else self.rms_after)}
+                                       else self.rms_after), "sensor": c.sensor}
         if self.step:
             out.update(group=list(self.group), group_delta_bic=self.group_delta_bic, separate_by=self.separate_by)
         return out
@@ -123,6 +126,8 @@ class Diagnosis:
     warnings: tuple[str, ...] = ()
     #: each file's (instrument's) own noise and whether its residual is at it (:mod:`~machinedsl.identify.file_noise`)
     files: tuple[FileNoise, ...] = ()
+    #: what each declared sensor explains among the missing effects (:mod:`~machinedsl.identify.sensor_findings`)
+    sensors: tuple[SensorFinding, ...] = ()
 
     @property
     def verdict(self) -> str:
@@ -145,6 +150,7 @@ class Diagnosis:
                 "candidates": [s.to_json() for s in self.candidates],
                 "aliased": [a.to_json() for a in self.aliased], "where": list(self.where),
                 "warnings": list(self.warnings), "files": [f.to_dict() for f in self.files],
+                "sensors": [f.to_json() for f in self.sensors],
                 "groups": [{"name": s.candidate.label, "members": list(s.group), "delta_bic": s.group_delta_bic,
                             "separate_by": s.separate_by} for s in self.missing]})
 
@@ -286,7 +292,7 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
                          (), tuple(result.warnings))
     search, aliased = _open_search(problem, result, candidates, progress, folds)
     missing, final = _select(search)
-    missing = _refit(machine, meas, missing)
+    missing, refit = _refit(machine, meas, missing)
     noise_rep, rep_dof = repeat_noise(problem, search.r)
     if rep_dof >= 10:
         noise, source_text = noise_rep, f"repeated points ({rep_dof} dof)"
@@ -303,7 +309,7 @@ def diagnose(machine: Machine, meas: Measurements, result: FitResult | None = No
     ranked = sorted(final.values(), key=lambda s: (not s.significant, s.step if s.significant else 0, s.delta_bic))
     return Diagnosis(result, result.rms_after, noise, source_text, tuple(missing), tuple(ranked), tuple(aliased),
                      tuple(_where(problem, result.residual)), tuple(result.warnings) + tuple(search.source.skipped),
-                     _files(problem, result))
+                     _files(problem, result), sensor_findings(machine, [s.candidate for s in missing], refit))
 
 
 def _files(problem: Problem, result: FitResult) -> tuple[FileNoise, ...]:
@@ -320,7 +326,7 @@ def _open_search(problem: Problem, result: FitResult, candidates: list[Candidate
     machine, meas, obs = problem.machine, problem.meas, problem.obs
     duration = float(np.ptp(meas.inputs["t"])) if "t" in meas.inputs else 0.0
     cands = candidates if candidates is not None else library(machine, duration)
-    aug = augmented(machine, cands, tuple(family_terms(machine)))
+    aug = augmented(machine, cands, tuple(family_terms(machine)) + tuple(sensor_terms(machine)))
     term_columns = obs.design(FirstOrderModel(aug).columns(problem.inputs))  # (n_obs, K)
     term_index = {t.name: i for i, t in enumerate(aug.terms)}
     a = problem.design(result.x)[0]
@@ -328,7 +334,10 @@ def _open_search(problem: Problem, result: FitResult, candidates: list[Candidate
     # the residual in the complement of offsets and model (the exact-chain residual is so only to first order)
     r = model.remove(obs.project(result.residual))
     estimates = estimated_candidates(problem, term_columns, term_index, model, r, cands)
-    source = CandidateColumns(problem, term_columns, term_index, cands + [e.candidate for e in estimates])
+    lags, lagged_columns = sensor_estimates(problem, term_columns, term_index, model, r)
+    estimates += lags
+    source = CandidateColumns(problem, term_columns, term_index, cands + [e.candidate for e in estimates],
+                              lagged_columns)
     screen = Screen.open(source, model, r, progress)
     aliased = [AliasedCandidate(source.candidates[j], _alias_reason(screen, j, problem, source.candidates[j]))
                for j in range(len(source.candidates)) if not screen.adds(j)]
@@ -395,11 +404,12 @@ TRAINING_ONLY = "fits the training data only"
 EXACT_REFIT_VALUES = 20000
 
 
-def _refit(machine: Machine, meas, missing: list[Scored]) -> list[Scored]:
+def _refit(machine: Machine, meas, missing: list[Scored]) -> tuple[list[Scored], FitResult | None]:
     """Each proposal's ``rms_after`` from an actual refit of the model with it and the ones before it added
     (through the exact chain; first order beyond ``EXACT_REFIT_VALUES``); the screen's value is kept as
-    ``predicted_rms_after``."""
+    ``predicted_rms_after``. Also the last refit (all proposals added; None without any)."""
     out = []
+    refit = None
     for k, s in enumerate(missing):
         try:
             grown = extend(machine, combined_statements([m.candidate for m in missing[:k + 1]]))
@@ -409,7 +419,7 @@ def _refit(machine: Machine, meas, missing: list[Scored]) -> list[Scored]:
         problem = Problem(grown, meas)
         refit = fit_problem(problem, exact=problem.obs.n <= EXACT_REFIT_VALUES)
         out.append(replace(s, rms_after=refit.rms_after, predicted_rms_after=s.rms_after))
-    return out
+    return out, refit
 
 
 def combined_statements(candidates) -> list:

@@ -1,11 +1,12 @@
-"""Held-out check of a proposal: k-fold cross-validation over lines or stations (k = ``K_FOLDS``).
+"""Held-out check of a proposal: k-fold cross-validation over time, stations or lines (k = ``K_FOLDS``).
 
 A candidate that passes the score test lowers the training fit by construction; it is proposed only if it also
-lowers the error on data the fit did not see. Folds are whole stations, else whole lines, when the data have at
-least k of them (a held-out line keeps its own offsets, fitted on it alone: the offsets are projected out line by
-line), else rows (every component of a row in the same fold) by a fixed shuffle. Per fold the model's kept
-columns, the effects chosen so far and the candidate are fitted by least squares to the other folds, and the
-held-out residual is summed.
+lowers the error on data the fit did not see. On a machine with sensors and data over time, folds are blocks of time
+(``time_blocks``: each file cut into k stretches, so a fold tests a part of the test the fit did not see). Otherwise
+folds are whole stations, else whole lines, when the data have at least k of them (a held-out line keeps its own
+offsets, fitted on it alone: the offsets are projected out line by line), else rows (every component of a row in
+the same fold) by a fixed shuffle. Per fold the model's kept columns, the effects chosen so far and the candidate
+are fitted by least squares to the other folds, and the held-out residual is summed.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ K_FOLDS = 5
 def folds(problem: Problem, k: int = K_FOLDS) -> np.ndarray:
     """(n_obs,) the fold of every observation."""
     meas, obs = problem.meas, problem.obs
+    if problem.machine.sensors and "t" in meas.inputs and np.ptp(meas.inputs["t"]) > 0:
+        return time_blocks(problem, k)[obs.row]
     for ids in (meas.station, meas.line if meas.has_lines else None):
         if ids is None:
             continue
@@ -31,6 +34,21 @@ def folds(problem: Problem, k: int = K_FOLDS) -> np.ndarray:
             return (order[code] % k)[obs.row]
     by_row = np.random.default_rng(0).permutation(meas.n_rows) % k
     return by_row[obs.row]
+
+
+def time_blocks(problem: Problem, k: int = K_FOLDS) -> np.ndarray:
+    """(n_rows,) the fold of every row by time: each file's rows in time order cut into ``k`` blocks of (nearly)
+    equal size, block f in fold f — a fold holds out a stretch of the test, so a thermal effect must predict a part
+    of the test it was not fitted to."""
+    out = np.zeros(problem.meas.n_rows, dtype=int)
+    t = problem.meas.inputs["t"]
+    start = 0
+    for part in problem.parts:
+        rows = np.arange(start, start + part.n_rows)
+        rank = np.argsort(np.argsort(t[rows], kind="stable"), kind="stable")
+        out[rows] = np.minimum(rank * k // max(part.n_rows, 1), k - 1)
+        start += part.n_rows
+    return out
 
 
 @dataclass

@@ -412,13 +412,15 @@ def separating_tests(diagnosis, seed: int = 0, candidates: dict[str, Candidate] 
     tests (at most three, the fewest that do it together: :func:`_best_option`) that tell its first candidate from
     the members the catalogue can tell it from, by the name of the group's candidate; groups no test tells apart
     are left out. ``candidates``: the candidates by label (default: those the diagnosis lists)."""
-    groups = [s for s in diagnosis.missing if s.group]
-    if not groups:
-        return {}
     fit = diagnosis.fit
     machine, data = fit.machine, list(fit.problem.parts)
+    # a sensor's effect: the catalogue's tests, at a constant temperature, tell it from nothing
+    groups = [s for s in diagnosis.missing if s.group and s.candidate.sensor is None]
+    if not groups:
+        return {}
     by_label = candidates if candidates is not None else {s.candidate.label: s.candidate for s in diagnosis.candidates}
-    group_cands = [[s.candidate] + [by_label[m] for m in s.group if m in by_label] for s in groups]
+    group_cands = [[s.candidate] + [by_label[m] for m in s.group if m in by_label
+                                    and by_label[m].sensor is None] for s in groups]
     flat = list(dict.fromkeys(c for g in group_cands for c in g))
     index = {c.label: k for k, c in enumerate(flat)}
     first_order = fit.problem.first_order

@@ -18,6 +18,7 @@ from machinedsl.identify.linear import column_norms
 from machinedsl.kinematics import points
 from machinedsl.kinematics.evaluate import FirstOrderModel
 from machinedsl.kinematics.exact import ExactModel
+from machinedsl.kinematics.lags import lagged
 from machinedsl.measure import Measurements, Observations, hand_eye, observations
 from machinedsl.measure.instrument import Placement, initial_placements
 from machinedsl.measure.observations import Resolved, combine
@@ -137,8 +138,12 @@ class Problem:
 
     @cached_property
     def inputs(self) -> dict[str, np.ndarray]:
+        """The machine's inputs at every row; a lagged sensor's column over each file's own rows in time order
+        (``kinematics.lags``: a file is one record, its first row the lag's start)."""
         allowed = set(self.machine.inputs) | {"t", points.POINT}
-        return {k: v for k, v in self.meas.inputs.items() if k in allowed}
+        out = {k: v for k, v in self.meas.inputs.items() if k in allowed}
+        files = np.repeat(np.arange(len(self.parts)), [p.n_rows for p in self.parts])
+        return out | lagged(self.machine, self.meas.inputs, files, self.meas.path)
 
     @cached_property
     def free(self) -> list[int]:

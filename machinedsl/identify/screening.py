@@ -23,7 +23,7 @@ from __future__ import annotations
 import queue
 import threading
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 
 import numpy as np
@@ -35,7 +35,7 @@ from machinedsl.kinematics.chain import axis_symbol
 from machinedsl.kinematics.evaluate import compile_groups
 from machinedsl.language.expressions import axis_expression
 from machinedsl.terms import DIRECTION, TIME, Q, available_models, param_symbol
-from machinedsl.terms.context import axis_info
+from machinedsl.terms.context import AxisInfo, axis_info
 
 #: a direction of a candidate (columns scaled to norm 1) shorter than this outside the model is aliased
 ALIAS_TOL = 1e-6
@@ -88,11 +88,22 @@ def candidate_expressions(problem: Problem, cand: Candidate) -> tuple[sp.Expr, .
     machine = problem.machine
     call = cand.call
     info = axis_info(machine, machine.axis(cand.axis), cand.component)
+    references = tuple((s.name, s.reference) for s in machine.sensors)
+    if call.of is not None:  # a model of a sensor: its variable is the sensor's deviation from its reference (K)
+        sensor = machine.sensor(call.of)
+        info = AxisInfo(sensor.name, "sensor", sensor.deviation_range, "K", info.term_unit, sensor.reference,
+                        references)
+    elif references:
+        info = replace(info, references=references)
     args = call.args
     if available_models()[call.name].axis_expressions:  # syntax nodes of axis expressions (basis)
         params = {p.name: p.value for p in machine.params}
-        args = tuple(axis_expression(a, params, machine.axis_names, machine.units.angle_to_rad) for a in args)
+        args = tuple(axis_expression(a, params, machine.axis_names + machine.sensor_names,
+                                     machine.units.angle_to_rad) for a in args)
     exprs = basis_expressions(call.name, args, tuple(sorted(call.kwargs)), info)
+    if call.of is not None:
+        deviation = sp.Symbol(call.of, real=True) - sp.Rational(repr(info.reference))
+        return tuple(e.xreplace({Q: deviation}) for e in exprs)
     present = set() if cand.new_term else _fitted_functions(machine.term(cand.term), cand.axis)
     return tuple(e for e in exprs if e not in present)
 
@@ -230,8 +241,10 @@ class CandidateColumns:
     """
 
     def __init__(self, problem: Problem, term_columns: np.ndarray, term_index: dict[str, int],
-                 cands: list[Candidate]):
+                 cands: list[Candidate], extra: dict[str, np.ndarray] | None = None):
         self.problem = problem
+        #: inputs by name at every row beyond the machine's own (a lagged sensor of a candidate: ``candidates_sensors``)
+        self.extra = dict(extra or {})
         self.term_columns = term_columns
         self._term_rows = np.ascontiguousarray(term_columns.T)  # (K, n_obs)
         exprs, kept, self.skipped = [], [], []
@@ -269,14 +282,22 @@ class CandidateColumns:
     def _placeholders(self) -> list[sp.Symbol]:
         """The inputs of the compiled basis functions: ``Q``, ``DIRECTION``, ``TIME`` of the candidate's axis, then
         every axis position by its own symbol (a model of several axes, ``basis(cos(A2 + A3))``)."""
-        return [Q, DIRECTION, TIME, *(axis_symbol(a) for a in self.problem.machine.axis_names)]
+        machine = self.problem.machine
+        return [Q, DIRECTION, TIME, *(axis_symbol(a) for a in machine.axis_names),
+                *(sp.Symbol(n, real=True) for n in self._named())]
+
+    def _named(self) -> list[str]:
+        """The inputs besides the axes that candidates may name: the declared sensors in the data, then ``extra``."""
+        inputs = self.problem.meas.inputs
+        return [s for s in self.problem.machine.sensor_names if s in inputs] + list(self.extra)
 
     def _inputs(self, axis: str) -> tuple[np.ndarray, ...]:
         """(position, approach direction, time) of every row, for the placeholders of an axis's models, then every
         axis's position."""
         inputs, n = self.problem.meas.inputs, self.problem.meas.n_rows
+        named = {**inputs, **self.extra}
         return (inputs[axis], inputs.get(f"dir_{axis}", np.ones(n)), inputs.get("t", np.zeros(n)),
-                *(inputs[a] for a in self.problem.machine.axis_names))
+                *(inputs[a] for a in self.problem.machine.axis_names), *(named[k] for k in self._named()))
 
     def _sweep(self, axis: str) -> tuple[np.ndarray, ...]:
         """``SWEEP`` points across the measured span of the axis (and of time, and of every axis), both approach

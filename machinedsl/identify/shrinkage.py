@@ -34,6 +34,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from machinedsl.kinematics.evaluate import FirstOrderModel
+from machinedsl.kinematics.lags import lag_inputs
 from machinedsl.model import Machine
 
 #: poses sampled over the axis-range box (fixed seed: the scales depend on the machine only)
@@ -96,6 +97,9 @@ def box_inputs(machine: Machine, data_inputs: Mapping[str, np.ndarray], n: int =
     if machine.uses_time:
         t = data_inputs.get("t")
         out["t"] = rng.uniform(0.0, float(np.max(t)) if t is not None and len(t) else 0.0, n)
+    for lag in lag_inputs(machine):  # a lagged sensor over its measured span (its history is the data's)
+        v = np.asarray(data_inputs.get(lag.name, ()), dtype=float)
+        out[lag.name] = rng.uniform(float(v.min()), float(v.max()), n) if len(v) else np.zeros(n)
     return out
 
 

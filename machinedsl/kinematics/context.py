@@ -33,6 +33,7 @@ from machinedsl.kinematics.derive import (
     term_value,
 )
 from machinedsl.kinematics.inputs import argument_order, normalize_inputs, parameter_vector
+from machinedsl.kinematics.lags import lag_inputs
 from machinedsl.model import Machine
 
 if TYPE_CHECKING:
@@ -61,6 +62,7 @@ class Context:
         m = self.machine
         out = [axis_symbol(a) for a in m.axis_names] + [direction_symbol(a) for a in m.axis_names]
         out += [TIME_SYMBOL] + [sensor_symbol(s) for s in m.used_sensors]
+        out += [sp.Symbol(lag.name, real=True) for lag in lag_inputs(m)]
         return tuple(out + [sp.Symbol(p.name, real=True) for p in m.params])
 
     @cached_property

@@ -7,6 +7,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from machinedsl.errors import MachineDSLError
+from machinedsl.kinematics.lags import lag_inputs, lagged
 from machinedsl.model import Machine
 
 
@@ -19,8 +20,9 @@ def normalize_inputs(machine: Machine, inputs: Mapping[str, object]) -> tuple[di
     used. Unknown or missing names raise MachineDSLError naming them.
     """
     axes = machine.axis_names
+    lags = lag_inputs(machine)
     allowed = (set(axes) | {f"dir_{a}" for a in axes} | {"t"} | {p.name for p in machine.params}
-               | set(machine.sensor_names))
+               | set(machine.sensor_names) | {lag.name for lag in lags})
     unknown = set(inputs) - allowed
     if unknown:
         raise MachineDSLError(f"unknown inputs: {', '.join(sorted(unknown))} (the machine takes {', '.join(machine.inputs)})")
@@ -34,6 +36,8 @@ def normalize_inputs(machine: Machine, inputs: Mapping[str, object]) -> tuple[di
                               f"{'them' if len(unread) > 1 else 'it'}; give each as an input (a measurement column "
                               "of that name)")
     arrays = {k: np.asarray(v, dtype=float) for k, v in inputs.items()}
+    if lags:  # a lag not given: over the rows in time order, as one record (docs/thermal.md, "The lag")
+        arrays.update(lagged(machine, arrays))
     shape = np.broadcast_shapes(*(a.shape for a in arrays.values())) if arrays else ()
     full = {a: np.broadcast_to(arrays[a], shape) for a in axes}
     for a in axes:
@@ -41,6 +45,8 @@ def normalize_inputs(machine: Machine, inputs: Mapping[str, object]) -> tuple[di
     full["t"] = np.broadcast_to(arrays.get("t", 0.0), shape)
     for name in machine.used_sensors:
         full[name] = np.broadcast_to(arrays[name], shape)
+    for lag in lags:
+        full[lag.name] = np.broadcast_to(arrays[lag.name], shape)
     for p in machine.params:
         full[p.name] = np.broadcast_to(arrays.get(p.name, p.value), shape)
     return full, shape
@@ -48,9 +54,9 @@ def normalize_inputs(machine: Machine, inputs: Mapping[str, object]) -> tuple[di
 
 def argument_order(machine: Machine) -> list[str]:
     """The order in which lambdified functions of this package take the inputs: axes, every ``dir_<AXIS>``, ``t``,
-    the used sensors (``machine.used_sensors``), params."""
+    the used sensors (``machine.used_sensors``), the lagged sensors (``kinematics.lags``), params."""
     return (list(machine.axis_names) + [f"dir_{a}" for a in machine.axis_names] + ["t"] + list(machine.used_sensors)
-            + [p.name for p in machine.params])
+            + [lag.name for lag in lag_inputs(machine)] + [p.name for p in machine.params])
 
 
 def parameter_vector(machine: Machine, values: Mapping[str, float] | None = None) -> np.ndarray:

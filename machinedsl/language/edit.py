@@ -46,7 +46,7 @@ def call_node(call: ModelCall, values: Iterable[float] | None = None) -> ast.Mod
     args = tuple(ast.Arg(None, a if isinstance(a, ast.Expr) else number(a), ast.NOWHERE) for a in call.args)
     args += tuple(ast.Arg(_name(k), number(v), ast.NOWHERE) for k, v in call.kwargs)
     vals = tuple(number(v, full=True) for v in values) if values is not None else None
-    return ast.ModelNode(_name(call.name), args, vals, ast.NOWHERE)
+    return ast.ModelNode(_name(call.name), args, vals, ast.NOWHERE, _name(call.of) if call.of is not None else None)
 
 
 def call_text(call: ModelCall) -> str:

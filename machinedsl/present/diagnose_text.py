@@ -46,6 +46,10 @@ def diagnosis_lines(d: Diagnosis, top: int = 8, verbose: bool = False) -> list[s
                          else "")
                 out.append(f"     group (explain > 98 % of each other; named by the simplest reading): "
                            f"{', '.join(s.group[:6])}{apart}")
+    if d.sensors:
+        out.append("")
+        out.append("what the sensors explain (gains from the refit with the missing effects added):")
+        out += [f"  {f.text()}" for f in d.sensors]
     others = [s for s in d.candidates if not s.significant][:top]
     width = max([40] + [len(name(s.candidate)) + 1 for s in others] + [len(name(a.candidate)) + 1 for a in d.aliased[:6]])
     if others:

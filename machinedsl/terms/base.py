@@ -118,6 +118,9 @@ class TermModel:
     meaning: str = ""
     #: keyword arguments the model accepts (besides ``of``, which every model takes)
     keywords: tuple[str, ...] = ()
+    #: True: the value at a row depends on the history of the model's variable (``lag``: a state through time), not
+    #: on the row alone; generated code, which reads the present inputs only, refuses it
+    history: bool = False
     #: True: the positional arguments are expressions of the axis positions (``basis(cos(A2), cos(A2 + A3))``),
     #: handed to ``bind`` as sympy expressions in the axes' real symbols, not as numbers
     axis_expressions: bool = False

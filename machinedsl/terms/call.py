@@ -15,11 +15,13 @@ class ModelCall:
     """A model ``name`` with positional ``args`` and keyword arguments ``kwargs`` (numbers, in file units).
 
     A model that takes expressions of the axes (``TermModel.axis_expressions``: ``basis``) has syntax nodes
-    (``machinedsl.language.ast`` expressions) as its positional ``args``."""
+    (``machinedsl.language.ast`` expressions) as its positional ``args``. ``of``: the variable written after the
+    arguments (``poly(1) of=T_spindle``: a sensor), None for the term's own axis."""
 
     name: str
     args: tuple = ()
     kwargs: tuple[tuple[str, float], ...] = ()
+    of: str | None = None
 
     def keyword(self, key: str) -> float | None:
         """The value of keyword ``key``, or None."""
