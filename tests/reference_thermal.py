@@ -117,23 +117,25 @@ def lagged(profile: Profile, tau: float, t_end: float, dt: float = 1.0) -> Profi
     return lambda t: np.interp(np.asarray(t, dtype=float), grid, out)
 
 
-def errors(housing: Profile, bed: Profile) -> ref.Errors:
+def errors(housing: Profile, bed: Profile, z_gain: float = Z_GAIN, x_ppm: float = X_PPM) -> ref.Errors:
     """The reference's errors: squareness, Z growth with the housing, X scale with the bed (module docstring)."""
     return ref.Errors(
         location={"X": ref.Small(ec=SQUARENESS["EC0X"]), "Z": ref.Small(eb=SQUARENESS["EB0Z"], ea=SQUARENESS["EA0Z"])},
-        motion={"Z": lambda q, d, t: ref.Small(ez=Z_GAIN * (float(housing(np.array(t))) - 20.0)),
-                "X": lambda q, d, t: ref.Small(ex=X_PPM * 1e-3 * q * (float(bed(np.array(t))) - 20.0))},
+        motion={"Z": lambda q, d, t: ref.Small(ez=z_gain * (float(housing(np.array(t))) - 20.0)),
+                "X": lambda q, d, t: ref.Small(ex=x_ppm * 1e-3 * q * (float(bed(np.array(t))) - 20.0))},
     )
 
 
-def rows(day: Day, lag_tau: float | None = None, seed: int = 0, hours: float = HOURS) -> list[dict]:
+def rows(day: Day, lag_tau: float | None = None, seed: int = 0, hours: float = HOURS, z_gain: float = Z_GAIN,
+         x_ppm: float = X_PPM) -> list[dict]:
     """The measured rows of one test day (columns X, Y, Z, t, T_spindle, T_bed, ex, ey, ez): the errors at the
-    housing's temperature (the spindle's, or its lag by ``lag_tau`` s), noise ``NOISE`` µm, sensors as read."""
+    housing's temperature (the spindle's, or its lag by ``lag_tau`` s), noise ``NOISE`` µm, sensors as read;
+    ``z_gain``, ``x_ppm``: the thermal errors' sizes (0: none, the temperatures logged all the same)."""
     rng = np.random.default_rng(seed)
     machine = ref.vmc3()
     t_end = hours * 3600.0
     housing = day.spindle if lag_tau is None else lagged(day.spindle, lag_tau, t_end + len(POSES) * POSE_GAP)
-    errs = errors(housing, day.bed)
+    errs = errors(housing, day.bed, z_gain, x_ppm)
     out = []
     for cycle in np.arange(0.0, t_end + 1e-9, STEP):
         for k, (x, y, z) in enumerate(POSES):
@@ -147,6 +149,7 @@ def rows(day: Day, lag_tau: float | None = None, seed: int = 0, hours: float = H
 COLUMNS = ["X", "Y", "Z", "t", "T_spindle", "T_bed", "ex", "ey", "ez"]
 
 
-def write_day(path, day: Day, lag_tau: float | None = None, seed: int = 0) -> None:
+def write_day(path, day: Day, lag_tau: float | None = None, seed: int = 0, z_gain: float = Z_GAIN,
+              x_ppm: float = X_PPM) -> None:
     """One test day's measurement file at ``path``."""
-    ref.write_csv(path, COLUMNS, rows(day, lag_tau, seed))
+    ref.write_csv(path, COLUMNS, rows(day, lag_tau, seed, z_gain=z_gain, x_ppm=x_ppm))

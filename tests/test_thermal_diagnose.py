@@ -157,3 +157,14 @@ def test_code_targets_refuse_a_lag_at_the_model():
             api.gen(machine, target)
         message = str(err.value)
         assert "m.machine:20:" in message and "lag" in message and "history" in message, message
+
+
+def test_temperatures_that_explain_nothing_are_not_proposed(files, tmp_path):
+    """The same temperatures logged, no thermal error: diagnose proposes no sensor effect and says so."""
+    path = tmp_path / "cold.csv"
+    rt.write_day(path, rt.LAG_DAY_ONE, LAG_TAU, seed=15, z_gain=0.0, x_ppm=0.0)
+    report = api.diagnose(files["machine"], str(path))
+    d = report.to_dict()
+    assert d["verdict"] == "consistent with noise", [m["name"] for m in d["missing"]]
+    assert all(f["explains"] == [] for f in d["sensors"])
+    assert "T_spindle (spindle housing): explains none of the missing effects" in "\n".join(report.lines())

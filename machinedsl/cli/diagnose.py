@@ -16,10 +16,14 @@ EPILOG = """After fitting the model, every candidate effect (ISO terms the model
 thermal growth, cyclic errors of the usual pitches and of the residuals' strongest period, higher
 orders) is scored against the residuals by a score test, with alias detection. A candidate is
 reported missing when its Bonferroni-corrected p-value < 0.01, its dBIC < -10 and its size > 0.1 x
-the noise. Paste its snippet before the machine's closing brace.
+the noise. Paste its snippet before the machine's closing brace. A machine with sensors also gets
+each sensor's candidates (linear at the tool, an axis scale, a lag with its time constant
+estimated), held out by blocks of time, and a line saying which sensor explains what
+(docs/thermal.md).
 
 examples:
   machinedsl diagnose machines/vmc3.machine tracker.csv
+  machinedsl diagnose vmc3t.machine warmup.csv     (a machine with sensors, a file logging them)
   machinedsl diagnose machines/vmc3.machine tracker.csv --json
   machinedsl diagnose machines/kr5.machine poses.csv --verbose   (full expressions of long candidates)
   machinedsl diagnose machines/vmc3.machine tracker.csv --plots plots/"""

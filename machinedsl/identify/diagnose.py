@@ -439,7 +439,8 @@ def _alias_reason(screen: Screen, j: int, problem, candidate) -> str:
     direction or time is missing, or which part of the model it acts like."""
     raw = screen.scale[j]
     inputs, rows, axis = problem.meas.inputs, problem.obs.row, candidate.axis
-    if not candidate.is_location and axis in inputs and np.ptp(inputs[axis][rows]) == 0:  # a motion error needs motion
+    moves = candidate.call.of is None  # a model of a sensor needs the sensor to change, not the axis to move
+    if moves and not candidate.is_location and axis in inputs and np.ptp(inputs[axis][rows]) == 0:
         unit = problem.machine.units.position_unit(problem.machine.axis(axis).kind)
         return f"{axis} never moved in these data (always at {inputs[axis][rows][0]:g} {unit}): they cannot see it"
     if len(raw) and not np.any(raw > 1e-12 * (1 + raw.max())):
@@ -462,6 +463,11 @@ def _lacking_input(problem, candidate, basis=None) -> str:
         return f"every point of {axis} was approached from one direction: a reversal error cannot show"
     if any(f.has(TIME) for f in basis) and ("t" not in inputs or np.ptp(inputs["t"][rows]) == 0):
         return "the data hold no time (no t column, or t never changed): growth with time cannot show"
+    sensor = candidate.sensor
+    if sensor is not None and sensor in inputs and np.ptp(inputs[sensor][rows]) == 0:
+        unit = problem.machine.sensor(sensor).unit
+        return (f"{sensor} never changed in these data (always {inputs[sensor][rows][0]:g} {unit}): they cannot see "
+                "what it explains")
     return ""
 
 

@@ -39,6 +39,10 @@ class Lag(TermModel):
         if axis.kind != "sensor":
             raise ModelArgumentError(f"lag is a model of a sensor, and {axis.name} is an axis",
                                      "write lag(tau=2400) of=SENSOR, SENSOR a declared sensor")
+        if "tau" not in kwargs:
+            raise ModelArgumentError("lag needs its time constant tau= (s)",
+                                     "write lag(tau=2400) of=SENSOR; `machinedsl diagnose` estimates it from the data "
+                                     "(docs/thermal.md, \"The lag\")")
         self.expect(args, kwargs, 0, required=("tau",))
         tau = _positive(kwargs["tau"], self)
         state = sp.Symbol(lag_name(axis.name, float(kwargs["tau"])), real=True)
