@@ -19,10 +19,10 @@ from machinedsl.identify.candidates_sensors import COMPONENTS, named, tool_axis,
 from machinedsl.identify.continuous import EXACT_BUDGET, Estimate, Profile, estimate_tau
 from machinedsl.identify.problem import Problem
 from machinedsl.identify.screening import ModelSpan
-from machinedsl.kinematics.lags import LAG_MODEL, first_order_lag, lag_name
+from machinedsl.kinematics.lags import first_order_lag
 from machinedsl.model.iso import split_iso_name
 from machinedsl.terms.call import ModelCall
-from machinedsl.terms.lag import SENSOR_LAG
+from machinedsl.terms.lag import LAG_MODEL, SENSOR_LAG, lag_name
 
 
 @dataclass(frozen=True)

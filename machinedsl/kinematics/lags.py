@@ -24,9 +24,7 @@ import numpy as np
 
 from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
-
-#: the model name whose uses are lags
-LAG_MODEL = "lag"
+from machinedsl.terms.lag import LAG_MODEL, lag_name
 
 
 @dataclass(frozen=True)
@@ -36,12 +34,6 @@ class LagInput:
     name: str
     sensor: str
     tau: float
-
-
-def lag_name(sensor: str, tau: float) -> str:
-    """The input name of ``sensor`` lagged by ``tau`` s: ``_lag_T_spindle_2400`` (``.`` written ``p``)."""
-    text = f"{float(tau):.10g}".replace(".", "p").replace("+", "").replace("-", "m")
-    return f"_lag_{sensor}_{text}"
 
 
 def lag_inputs(machine: Machine) -> tuple[LagInput, ...]:

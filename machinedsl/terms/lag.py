@@ -14,10 +14,20 @@ from __future__ import annotations
 
 import sympy as sp
 
-from machinedsl.kinematics.lags import LAG_MODEL, lag_name
 from machinedsl.terms.base import AxisInfo, Basis, ModelArgumentError, TermModel, param_symbol
 from machinedsl.terms.builtin import _exact, _positive
 from machinedsl.terms.kinds import CandidateKind
+
+#: the model's name (its uses are lags: ``machinedsl.kinematics.lags``)
+LAG_MODEL = "lag"
+
+
+def lag_name(sensor: str, tau: float) -> str:
+    """The input name of ``sensor`` lagged by ``tau`` s: ``_lag_T_spindle_2400`` (``.`` written ``p``), a name no file
+    can give (the language refuses names starting with ``_``)."""
+    text = f"{float(tau):.10g}".replace(".", "p").replace("+", "").replace("-", "m")
+    return f"_lag_{sensor}_{text}"
+
 
 #: the kinds of a proposal of a sensor's effect: linear in it or an axis scale by it (``sensor``), or its lag
 #: (``sensor lag``, a reading one step less simple: a group of both is named by the linear one)
