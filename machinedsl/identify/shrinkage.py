@@ -34,6 +34,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from machinedsl.kinematics.evaluate import FirstOrderModel
+from machinedsl.kinematics.lags import lag_inputs
 from machinedsl.model import Machine
 
 #: poses sampled over the axis-range box (fixed seed: the scales depend on the machine only)
@@ -106,6 +107,9 @@ def box_inputs(machine: Machine, data_inputs: Mapping[str, np.ndarray], n: int =
         else:
             lo = hi = sensor.reference
         out[sensor.name] = rng.uniform(lo, hi, n)
+    for lag in lag_inputs(machine):  # a lagged sensor over its measured span (its history is the data's)
+        v = np.asarray(data_inputs.get(lag.name, ()), dtype=float)
+        out[lag.name] = rng.uniform(float(v.min()), float(v.max()), n) if len(v) else np.zeros(n)
     return out
 
 
