@@ -106,7 +106,8 @@ def output_commands(program: Path, tmp: Path) -> np.ndarray:
     assert first == "%"
     (tmp / "run.ngc").write_text(f"%\nG21 G90 G0 {start}\n" + rest)
     result = subprocess.run([require_tool("rs274"), "-t", str(tmp / "tools.tbl"), "-v", str(tmp / "out.var"), "-g",
-                             str(tmp / "run.ngc")], capture_output=True, text=True, cwd=tmp, timeout=300)
+                             str(tmp / "run.ngc")], capture_output=True, text=True, cwd=tmp, timeout=300,
+                            env={**os.environ, "HOME": str(tmp)})
     assert result.returncode == 0, result.stderr[-500:]
     q = canonical_points(result.stdout, FRAME)
     assert np.allclose(q[0], 0.0)
@@ -206,7 +207,8 @@ def test_every_accepted_mill_example_is_compensated_within_half_a_micrometre(tmp
     for program in programs:
         (tmp_path / "check.var").write_text(PARAMETERS)
         run = subprocess.run([rs274, "-t", str(tmp_path / "tools.tbl"), "-v", str(tmp_path / "check.var"), "-g",
-                              str(program)], capture_output=True, text=True, cwd=program.parent, timeout=300)
+                              str(program)], capture_output=True, text=True, cwd=program.parent, timeout=300,
+                             env={**os.environ, "HOME": str(tmp_path)})
         moves = sum(1 for line in run.stdout.splitlines() if CALL.match(line) and "FEED" in line or "TRAV" in line)
         if run.returncode != 0 or moves == 0:
             continue  # LinuxCNC's interpreter does not accept it here (or it does not move)
@@ -270,3 +272,94 @@ def test_every_accepted_mill_example_is_compensated_within_half_a_micrometre(tmp
     assert sorted(n for n in accepted if n not in compensated) == sorted(PROBE_DEPENDENT)
     assert {"b-index.ngc", "daisy.ngc", "systems.ngc", "mmount.ngc", "gridprobe.ngc"} <= set(compensated)
     assert kinds == {"NURBS_FEED", "RIGID_TAP", "STRAIGHT_PROBE"} and len(compensated) >= 22
+
+
+CAM = Path(__file__).parent / "data" / "cam"
+#: the CAM programs' tools: lengths (mm) as a tool setter measures them
+CAM_TOOLS = "T1 P1 Z35.5 D6 ;\nT2 P2 Z42.1 D5 ;\nT3 P3 Z28.25 D6.35 ;\n"
+#: the canonical calls of the words a program says besides its moves (each must come out as it went in)
+WORD_CALLS = ("SET_FEED_RATE", "SET_SPINDLE_SPEED", "START_SPINDLE_CLOCKWISE", "START_SPINDLE_COUNTERCLOCKWISE",
+              "STOP_SPINDLE_TURNING", "FLOOD_ON", "FLOOD_OFF", "MIST_ON", "MIST_OFF", "SELECT_TOOL", "CHANGE_TOOL",
+              "DWELL", "COMMENT", "MESSAGE", "PROGRAM_END", "PROGRAM_STOP", "SET_MOTION_CONTROL_MODE")
+WORD = re.compile(r"^\s*\d+ N\S*\s+(" + "|".join(WORD_CALLS) + r"|USE_LENGTH_UNITS)\((.*)\)\s*$")
+
+
+def words_in_order(stdout: str) -> list[tuple[str, str]]:
+    """The word calls of an rs274 run in order, lengths in mm (feeds, G64 tolerances), the interpreter's own
+    comments left out."""
+    out, per = [], 1.0
+    for m in filter(None, map(WORD.match, stdout.splitlines())):
+        name, args = m.group(1), m.group(2).strip()
+        if name == "USE_LENGTH_UNITS":
+            per = 25.4 if "INCHES" in args else 1.0
+        elif name == "COMMENT" and args.startswith('"interpreter:'):
+            continue
+        elif name == "SET_FEED_RATE":
+            out.append((name, f"{float(args) * per:.4f}"))
+        elif name == "SET_MOTION_CONTROL_MODE":
+            mode, _, tolerance = args.partition(",")
+            out.append((name, f"{mode} {float(tolerance or 0) * per:.4f}"))
+        else:
+            out.append((name, args))
+    return out
+
+
+def test_cam_posted_programs_compensated_with_every_word_kept(tmp_path, capsys):
+    """Programs as the Fusion 360 LinuxCNC post and FreeCAD's linuxcnc post write them (G17 G21 G90 G94 G40 G49,
+    G64 P, T1 M6, G43 H1, S M3, G54, M8, G0/G1/G2/G3 with I J, a helical ramp, G81/G83 drilling, G28 G91 Z0, M5 M9,
+    M30; one in inches): each compensated on vmc3 with LinuxCNC's interpreter in front, rs274 accepts the output, its
+    word calls (feeds, spindle, coolant, tool changes, dwell, comments, G64, the end) come out in the input's order,
+    and its path through the independent exact model lands within 0.5 um of the input's."""
+    rs274 = require_tool("rs274")
+    python = system_python()
+    (tmp_path / "tools.tbl").write_text(CAM_TOOLS)
+    (tmp_path / "run.var").write_text(PARAMETERS)
+    vmc3 = load_machine(MACHINES / "vmc3.machine")
+    values = {p.symbol: 0.0 for p in vmc3.parameters} | VALUES
+    errors = m3_errors(VALUES)
+    base = ref.pose(M3_REFERENCE, {"X": 0.0, "Y": 0.0, "Z": 0.0})[:3, 3]
+    columns = np.array([ref.pose(M3_REFERENCE, dict(zip("XYZ", e)))[:3, 3] - base for e in np.eye(3)])
+    programs = sorted(CAM.glob("*.ngc"))
+    assert len(programs) == 3
+    report = []
+    for program in programs:
+        out = tmp_path / f"{program.stem}.comp.ngc"
+        summary = compensate_gcode_file(vmc3, program, out, values, tol_um=0.5, force=True, interpreter="linuxcnc",
+                                        tool_table=str(tmp_path / "tools.tbl"), parameters=str(tmp_path / "run.var"),
+                                        start={a: 0.0 for a in vmc3.axis_names})
+        # the output's header (its first five lines: %, three comments, the modes) alone, then the input, then the
+        # output: the output's word calls are the header's, then the input's in order (its "(line N)" aside)
+        (tmp_path / "header.ngc").write_text("\n".join(out.read_text().splitlines()[:5] + ["%", ""]))
+        runs = []
+        for text in (tmp_path / "header.ngc", program, out):
+            (tmp_path / "words.var").write_text(PARAMETERS)
+            run = subprocess.run([rs274, "-t", str(tmp_path / "tools.tbl"), "-v", str(tmp_path / "words.var"), "-g",
+                                  str(text)], capture_output=True, text=True, cwd=tmp_path, timeout=300,
+                                 env={**os.environ, "HOME": str(tmp_path)})
+            assert run.returncode == 0, run.stderr[-500:]
+            runs.append([w for w in words_in_order(run.stdout) if not re.fullmatch(r'"line \d+"', w[1])])
+        header, runs = [w for w in runs[0] if w[0] != "PROGRAM_END"], runs[1:]
+        assert len(header) == 4 and runs[1][:4] == header, runs[1][:6]
+        assert runs[1][4:] == runs[0], program.name
+        called = {w[0] for w in runs[0]}
+        assert {"CHANGE_TOOL", "START_SPINDLE_CLOCKWISE", "PROGRAM_END"} <= called and called & {"FLOOD_ON", "MIST_ON"}
+        q = output_commands(out, tmp_path)[1:]
+        text = out.read_text()
+        assert " G2 " in text or " G3 " in text  # arcs stay arcs
+        rows = np.arange(len(q) - 1)
+        s = np.array([0.0, 0.5])
+        samples = np.vstack([(q[rows, None, :] + s[None, :, None] * (q[rows + 1] - q[rows])[:, None, :]
+                              ).reshape(-1, 6), q[-1:]])
+        actual = np.array([ref.pose(M3_REFERENCE, dict(zip("XYZ", p[:3])), errors)[:3, 3] for p in samples])
+        path, _ = input_path(python, program, tmp_path)
+        nominal = base + path[:, :3] @ columns
+        tree = cKDTree(nominal)
+        d = distance_um(actual, nominal, tree)
+        assert d.max() <= 0.5, (program.name, float(d.max()))
+        plain = path[np.unique(np.linspace(0, len(path) - 1, min(400, len(path))).round().astype(int))]
+        missed = np.array([ref.pose(M3_REFERENCE, dict(zip("XYZ", p[:3])), errors)[:3, 3] for p in plain])
+        assert distance_um(missed, nominal, tree).max() > 1.0, program.name
+        report.append(f"{program.name}: {summary.splitlines()[0]}, worst {d.max():.2f} um, "
+                      f"{len(runs[0])} word calls in order")
+    with capsys.disabled():
+        print("\nCAM programs: " + "; ".join(report))

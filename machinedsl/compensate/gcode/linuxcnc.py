@@ -51,13 +51,16 @@ SILENT = frozenset({"SET_G5X_OFFSET", "SET_G92_OFFSET", "SET_XY_ROTATION", "USE_
                     "SET_CUTTER_RADIUS_COMPENSATION", "START_CUTTER_RADIUS_COMPENSATION",
                     "STOP_CUTTER_RADIUS_COMPENSATION", "SET_SPINDLE_MODE", "USE_LENGTH_UNITS", "SELECT_TOOL",
                     "ENABLE_SPEED_OVERRIDE", "DISABLE_SPEED_OVERRIDE", "SET_BLOCK_DELETE", "SET_OPTIONAL_PROGRAM_STOP",
-                    "TURN_PROBE_OFF", "TURN_PROBE_ON", "UNLOCK_ROTARY", "LOCK_ROTARY", "SET_MOTION_OUTPUT_BIT",
+                    "TURN_PROBE_OFF", "TURN_PROBE_ON", "MIST_OFF", "UNLOCK_ROTARY", "LOCK_ROTARY", "SET_MOTION_OUTPUT_BIT",
                     "PROGRAM_END", "FINISH", "ORIENT_SPINDLE", "WAIT_SPINDLE_ORIENT_COMPLETE"})
 WORDS = {"START_SPINDLE_CLOCKWISE": "M3", "START_SPINDLE_COUNTERCLOCKWISE": "M4", "STOP_SPINDLE_TURNING": "M5",
-         "FLOOD_ON": "M8", "MIST_ON": "M7", "FLOOD_OFF": "M9", "MIST_OFF": "M9", "PROGRAM_STOP": "M0",
+         "FLOOD_ON": "M8", "MIST_ON": "M7", "FLOOD_OFF": "M9", "PROGRAM_STOP": "M0",
          "OPTIONAL_PROGRAM_STOP": "M1", "ENABLE_FEED_OVERRIDE": "M48", "DISABLE_FEED_OVERRIDE": "M49"}
 LOGS = {"LOGOPEN": "LOGOPEN", "LOGAPPEND": "LOGAPPEND", "LOGCLOSE": "LOGCLOSE", "LOG": "LOG"}
 MOTIONS = {"STRAIGHT_TRAVERSE": "T", "STRAIGHT_FEED": "F", "ARC_FEED": "A", "STRAIGHT_PROBE": "S", "RIGID_TAP": "K"}
+#: the calls of M2/M30 before PROGRAM_END (from SET_G5X_OFFSET on): the written M2 or M30 makes them again
+_ENDING = frozenset({"SET_G5X_OFFSET", "SET_XY_ROTATION", "SET_FEED_MODE", "SET_FEED_RATE", "STOP_SPINDLE_TURNING",
+                     "SET_SPINDLE_MODE", "PALLET_SHUTTLE"})
 #: splines and NURBS (G5, G5.1, G5.2): the Python module gives them as the straight moves LinuxCNC makes of them,
 #: all on the spline's line
 SPLINES = frozenset({"NURBS_FEED", "SPLINE_FEED", "NURBS_G5_FEED", "NURBS_G6_FEED"})
@@ -195,6 +198,8 @@ class _Merge:
         #: after a probe: (its line, canonical indices of the axes it moves): where it stops is not known
         self.probed: tuple[int, list[int]] | None = None
         self.scanned = False  # the program searched for reads of probe results
+        self.changing = False  # between a tool change's START_CHANGE and its CHANGE_TOOL
+        self.mode_set = False  # the call before was SET_FEED_MODE
 
     # --- the module's stream -----------------------------------------------------------------------------------
 
@@ -257,11 +262,23 @@ class _Merge:
         for k, text in enumerate(header(front.inputs, index, self.frame, front.machine)):
             yield Line(0, text, [], None, False, False, (), frame if k == 0 else None)
         pending = first
+        held: list[Line] | None = None  # the words of what may be a program end's own calls (see _ENDING)
         for raw in self.rs274:
             m = _CALL.match(raw)
             if m is None:
                 continue
             name, args = m.group(1), m.group(2)
+            if held is not None and name not in _ENDING:
+                if name != "PROGRAM_END":  # not an end: its words as they came
+                    yield from held
+                held = None
+            if name == "SET_G5X_OFFSET":
+                held = []
+            if held is not None:
+                words = self._words(name, args)
+                if words:
+                    held.append(_text(self.seq, words))
+                continue
             if name in MOTIONS or name in SPLINES:
                 fields = pending if pending is not None else self._next_motion()
                 pending = None
@@ -290,6 +307,7 @@ class _Merge:
     def _words(self, name: str, args: str) -> str:
         """The G-code words of one canonical call (none for calls that are in the coordinates)."""
         values = [a.strip() for a in args.split(",")] if args else []
+        mode_set, self.mode_set = self.mode_set, name == "SET_FEED_MODE"
         if name == "USE_LENGTH_UNITS":
             self.inch = "INCHES" in args
         per = 25.4 if self.inch else 1.0
@@ -299,6 +317,12 @@ class _Merge:
         if name in ("PROGRAM_STOP", "PROGRAM_END") and self.pallet:
             self.pallet = False
             return "M60" if name == "PROGRAM_STOP" else "M30"
+        if name == "START_CHANGE":
+            self.changing = True
+        if name == "CHANGE_TOOL":
+            self.changing = False
+        if name == "STOP_SPINDLE_TURNING" and self.changing:
+            return ""  # M6 stops the spindle itself: the written T.. M6 does it again
         if name == "PROGRAM_END":
             return "M2"
         if name in WORDS:
@@ -306,6 +330,8 @@ class _Merge:
         if name in SILENT:
             return ""
         if name == "SET_FEED_RATE":
+            if mode_set and float(values[0]) == 0.0:
+                return ""  # G93/G94/G95 sets the feed to 0 itself: the written word does it again
             return f"F{_number(float(values[0]) * per)}"
         if name == "SET_SPINDLE_SPEED":
             return f"S{_number(float(values[-1]))}"
