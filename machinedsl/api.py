@@ -252,7 +252,7 @@ def simulate(machine: Machine | str | os.PathLike, plan: str = "grid", noise: fl
         from machinedsl.measure.temperatures import read_profile
 
         profile = read_profile(temperatures, machine)
-    elif machine.used_sensors:
+    elif machine.used_sensors and poses is None:  # a planned file may give them in its sensor columns
         raise MachineDSLError(f"{machine.name}'s terms depend on the sensors {', '.join(machine.used_sensors)}: give "
                               "their values over time with --temperatures PROFILE.csv (t and one column per sensor; "
                               "docs/thermal.md)")
@@ -260,7 +260,8 @@ def simulate(machine: Machine | str | os.PathLike, plan: str = "grid", noise: fl
         from machinedsl.measure.poses import read_poses
         from machinedsl.measure.simulate import fill_poses_csv
 
-        text = fill_poses_csv(machine, read_poses(poses, machine), noise, seed, machine.path, profile)
+        text = fill_poses_csv(machine, read_poses(poses, machine, sensors=profile is None), noise, seed, machine.path,
+                              profile)
         n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
         return SimulateReport(text, n, f"poses of {poses}", noise, seed, noise_per_row=True)
     if plan not in PLAN_REGISTRY:
@@ -337,6 +338,7 @@ def gen(machine: Machine | str | os.PathLike, target: str, options: Any = None, 
     keywords (the fields of ``machinedsl.targets()[target].Options``: ``runtime_params=True``, ``float32=True``,
     ``values={...}``, ...). Returns the files as text; ``GenReport.write(folder)`` writes them."""
     from machinedsl.results import GenReport
+    from machinedsl.targets.history import refuse_history
 
     found = targets()
     if target not in found:
@@ -352,6 +354,7 @@ def gen(machine: Machine | str | os.PathLike, target: str, options: Any = None, 
             raise MachineDSLError(f"target {target} takes the options {names}, not "
                                   f"{', '.join(sorted(settings))}") from None
     machine = load(machine)
+    refuse_history(machine, target)  # a lag's state: no target's generated code keeps one (docs/thermal.md)
     return GenReport(machine, target, dict(chosen.render(machine, options)))
 
 
@@ -387,7 +390,8 @@ def compensate_points(machine: Machine | str | os.PathLike, points: Any, values:
                       orientation: bool = False, model: str = "exact", single_step: bool = False,
                       inverse_errors: bool = False, columns: Sequence[str] | None = None) -> PointsReport:
     """Corrected axis commands for intended positions (``machinedsl compensate --points``): ``points`` a path, CSV
-    text or columns (axis columns, optional ``dir_<AXIS>``, ``t``, params). By default the position through the
+    text or columns (axis columns, optional ``dir_<AXIS>``, ``t``, params; a column per sensor the machine's terms use,
+    its reading at each point: docs/thermal.md). By default the position through the
     linear axes; ``orientation``: position and orientation over all axes; ``inverse_errors``: seed 001's inverse
     error matrices (eq. 11). ``values``: error-parameter values (a mapping or a JSON file) over the file's."""
     from machinedsl.results import PointsReport

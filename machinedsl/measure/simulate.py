@@ -339,6 +339,12 @@ def simulate_csv(machine: Machine, plan: str, noise: float = 1.0, seed: int = 0,
                                   "own readings only")
         sensors = temperatures.at(t, tuple(f"plan {plan}, row {i + 1}" for i in range(n)))
         inputs.update(sensors)
+    missing = [s for s in machine.sensor_names if s not in inputs]
+    if missing:  # a plan that does not say the temperatures cannot simulate a machine that reads them
+        raise MachineDSLError(f"plan {plan} gives no temperatures, and machine {machine.name} declares sensor"
+                              f"{'s' if len(missing) > 1 else ''} {', '.join(missing)} — give their values over "
+                              "time with --temperatures PROFILE.csv, or simulate a planned file whose columns give "
+                              "them (--poses FILE; docs/thermal.md)")
     if opt.reading is not None:
         return _reading_csv(machine, plan, opt.reading, rows, inputs, rng, noise, seed, truth_name)
     errors = ExactModel(machine).error(inputs)
@@ -391,6 +397,7 @@ def _reading_csv(machine: Machine, plan: str, name: str, rows: PlanRows, inputs:
               f"truth {truth_name or machine.name}\n")
     names = list(machine.axis_names) + [f"dir_{a}" for a in rows.directions]
     names += ["t"] if "t" in inputs else []
+    names += list(machine.sensor_names)
     out.write(",".join(names + ["run", "line"] + list(cells)) + "\n")
     for i in range(len(rows.line)):
         row = [_num(inputs[c][i]) for c in names] + [str(rows.run[i]), str(rows.line[i])]
