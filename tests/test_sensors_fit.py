@@ -205,3 +205,29 @@ def test_diagnose_and_report_read_the_temperatures(tmp_path):
     assert abs(state["T_spindle"] - expected) < 1e-9
     page = api.report(str(tmp_path / "vmc3t.machine"), str(tmp_path / "warm.csv"))
     assert "<html" in page.html.lower()
+
+
+def test_temperatures_below_absolute_zero_are_refused_and_odd_ones_warned():
+    model = parse_machine(MACHINE, "vmc3t.machine")
+    rows = warmup_rows(3600.0, 2.0)
+    _, csv = measured(model, rows, 0.1, 2)
+    header = csv.splitlines()[1].split(",")
+    k = header.index("T_bed")
+
+    def with_column(values) -> str:
+        lines = csv.splitlines()
+        for i in range(2, len(lines)):
+            cells = lines[i].split(",")
+            cells[k] = values(i, cells[k])
+            lines[i] = ",".join(cells)
+        return "\n".join(lines) + "\n"
+
+    cold = with_column(lambda i, v: "-300" if i == 4 else v)
+    column = sum(len(c) + 1 for c in cold.splitlines()[4].split(",")[:k]) + 1
+    with pytest.raises(MachineDSLError, match=rf"^w.csv:5:{column}: column T_bed: -300 degC is below absolute zero"):
+        parse_measurements(cold, model, "w.csv")
+    kelvin = parse_measurements(with_column(lambda i, v: repr(float(v) + 273.15)), model, "w.csv")
+    assert any("every value of T_bed is above 200 degC — are they in K?" in w for w in kelvin.warnings)
+    assert any("with T_bed outside its range 15 .. 30 degC" in w for w in kelvin.warnings)
+    plain = parse_measurements(csv, model, "w.csv")
+    assert not any("T_bed" in w or "T_spindle" in w for w in plain.warnings), plain.warnings

@@ -440,7 +440,7 @@ def _optional() -> frozenset[str]:
 
 def _check_rows(cells: _Cells, machine: Machine) -> None:
     """Per-row rules: each reading kind's (groups complete, unit vectors and quaternions, ...); something measured;
-    dir_ ±1; t ≥ 0; σ > 0."""
+    dir_ ±1; t ≥ 0; a sensor's value above absolute zero; σ > 0."""
     numeric, n = cells.numeric, len(cells.file_lines)
     measured = np.zeros(n, dtype=bool)
     view = Cells(cells.name, cells.columns, numeric, cells.file_lines, cells.at)
@@ -460,6 +460,12 @@ def _check_rows(cells: _Cells, machine: Machine) -> None:
     if "t" in numeric:
         for r in np.flatnonzero(numeric["t"] < 0)[:1]:
             raise MachineDSLError(f"{cells.at(r, 't')}: column t: time must be ≥ 0 s (seconds since the start)")
+    for sensor in machine.sensors:  # a temperature is above absolute zero (docs/thermal.md)
+        if sensor.name in numeric:
+            for r in np.flatnonzero(numeric[sensor.name] < ABSOLUTE_ZERO[sensor.unit])[:1]:
+                raise MachineDSLError(f"{cells.at(r, sensor.name)}: column {sensor.name}: "
+                                      f"{numeric[sensor.name][r]:g} {sensor.unit} is below absolute zero — is the "
+                                      f"sensor's unit right? (sensor {sensor.name} is in {sensor.unit})")
     if "sigma" in numeric:
         for r in np.flatnonzero(~(numeric["sigma"] > 0))[:1]:
             raise MachineDSLError(f"{cells.at(r, 'sigma')}: column sigma: the standard uncertainty must be > 0 "
@@ -514,9 +520,25 @@ def _range_warnings(inputs: dict[str, np.ndarray], machine: Machine, file_lines:
             out.append(f"{len(bad)} row{'s' if len(bad) > 1 else ''} with {joint.axis} outside its range "
                        f"{lo:g} .. {hi:g} {unit} (rows {_format_rows([int(b) + 1 for b in bad])}; kept, "
                        "the model is extrapolated there)")
+    for sensor in machine.sensors:
+        if sensor.range is None or sensor.name not in inputs:
+            continue
+        lo, hi = sensor.range
+        value = inputs[sensor.name]
+        bad = np.flatnonzero((value < lo) | (value > hi))
+        if len(bad):
+            out.append(f"{len(bad)} row{'s' if len(bad) > 1 else ''} with {sensor.name} outside its range "
+                       f"{lo:g} .. {hi:g} {sensor.unit} (rows {_format_rows([int(b) + 1 for b in bad])}; kept, "
+                       "the model is extrapolated there)")
     return out
 
 
+#: the lowest value of a temperature in each sensor unit
+ABSOLUTE_ZERO = {"degC": -273.15, "K": 0.0}
+#: a degC sensor whose every reading is above this reads kelvin, most likely (no machine runs at 200 °C)
+KELVIN_LOOKING = 200.0
+#: a K sensor whose every reading is below this reads Celsius, most likely (no machine runs at -123 °C)
+CELSIUS_LOOKING = 150.0
 #: deviations whose rms lies outside these bounds (µm, or µrad for tilts) are in the wrong unit, most likely
 PLAUSIBLE_RMS = (1e-3, 1e5)
 #: the moving linear axes spanning under this fraction of their ranges: positions in the wrong length unit
@@ -538,7 +560,8 @@ def unit_warnings(inputs: dict[str, np.ndarray], readings: Mapping[str, Mapping[
                   name: str) -> list[str]:
     """Warnings (``FILE: ...``) for data in an implausible unit, said before any result: deviations whose rms is
     below 1e-3 or above 1e5 um (urad); linear axes that all span under 1 % of their ranges; rotary axes that all
-    stay within ±2π on a machine whose angles are degrees; then each reading kind's own (measured points spanning
+    stay within ±2π on a machine whose angles are degrees; a degC sensor whose every reading is above 200 (kelvin?),
+    a K sensor whose every reading is below 150 (Celsius?); then each reading kind's own (measured points spanning
     under 1 % of the linear axes' motion). Each rule looks at every moving axis together: one axis moving a little
     is normal, all of them is not."""
     out = []
@@ -567,6 +590,16 @@ def unit_warnings(inputs: dict[str, np.ndarray], readings: Mapping[str, Mapping[
         if wide and all(np.all(np.abs(inputs[a]) <= 2 * np.pi) for a in wide):
             out.append(f"{name}: every rotary position of {', '.join(wide)} lies within ±2π, though the ranges are "
                        "in degrees — are the angles in radians? (then say '# units: angle rad')")
+    for sensor in machine.sensors:  # a temperature in the other unit: every value 273 off what a shop sees
+        value = inputs.get(sensor.name)
+        if value is None or not len(value):
+            continue
+        if sensor.unit == "degC" and np.all(value > KELVIN_LOOKING):
+            out.append(f"{name}: every value of {sensor.name} is above {KELVIN_LOOKING:g} degC — are they in K? (the "
+                       f"sensor is declared `unit degC`; declare it `unit K` if the readings are kelvin)")
+        elif sensor.unit == "K" and np.all(value < CELSIUS_LOOKING):
+            out.append(f"{name}: every value of {sensor.name} is below {CELSIUS_LOOKING:g} K — are they in degC? (the "
+                       f"sensor is declared `unit K`; declare it `unit degC` if the readings are Celsius)")
     motion = max((s for s, _ in linear.values()), default=0.0)
     for kind in kinds:
         out += kind.warnings(readings[kind.name], motion, machine.units.length, name)
