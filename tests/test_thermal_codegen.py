@@ -520,3 +520,19 @@ def test_linuxcnc_runs_the_compensation_from_simulated_sensors():
     assert max(gaps) < TOL_MM * 1000
     assert abs(predicted[2]) > 20.0  # 20 K more of the spindle housing: about 24 um in Z
     assert np.abs(moved - predicted).max() < TOL_MM * 1000
+
+
+@pytest.mark.parametrize("target", ["python", "c", "linuxcnc-hal", "linuxcnc-config", "linuxcnc", "fanuc", "isg",
+                                    "rt-buffer"])
+def test_a_lag_is_refused_by_each_target_at_the_model(target):
+    """A lag's value needs the sensor's history: every target refuses it itself (also called from Python,
+    ``target.render``), at the model, naming the target; a table target as a sensor-driven term."""
+    text = TEXT.replace(f"EZZ = poly(1) of=T_spindle [{SPINDLE_UM_PER_K}]",
+                        f"EZZ = lag(tau=2400) of=T_spindle [{SPINDLE_UM_PER_K}]")
+    m = parse_machine(text, f"{NAME}.machine")
+    t = available_targets()[target]
+    with pytest.raises(MachineFileError) as caught:
+        t.render(m, t.Options())
+    found = [d.headline() for d in caught.value.diagnostics]
+    assert any(h.startswith(f"{NAME}.machine:17:15: cannot generate {target}") and "EZZ" in h and "T_spindle" in h
+               for h in found), found

@@ -9,6 +9,7 @@ from machinedsl.errors import Diagnostic, Location, MachineFileError
 from machinedsl.escape import c_comment
 from machinedsl.model import Machine
 from machinedsl.targets.base import Target, banner_lines
+from machinedsl.targets.history import refuse_history
 from machinedsl.targets.identifiers import check_identifiers
 from machinedsl.targets.lowering import IRFunction, Lowered, lower
 from machinedsl.targets.options import CodeOptions
@@ -122,6 +123,7 @@ class CodeTarget(Target):
     functions: frozenset[str] | None = None
 
     def lowered(self, machine: Machine, options: CodeOptions) -> Lowered:
+        refuse_history(machine, self.name)  # a lag's state: the generated functions read the present inputs only
         self.check_names(machine)
         return lower(machine, options, degrees=self.degrees, functions=self.functions, target=self.name)
 

@@ -21,6 +21,7 @@ from machinedsl.escape import html_comment, line_comment
 from machinedsl.model import Machine
 from machinedsl.targets.code import CodeTarget
 from machinedsl.targets.hal import HalOptions, HalTarget
+from machinedsl.targets.history import refuse_history
 from machinedsl.targets.options import option
 from machinedsl.targets.printers import float_literal
 
@@ -169,6 +170,7 @@ class LinuxCNCConfig(CodeTarget):
              "{name}_sensors.hal")  # the last only for a machine with sensors
 
     def render(self, machine: Machine, options: ConfigOptions) -> dict[str, str]:
+        refuse_history(machine, self.name)
         hal = HalTarget()
         ctx = hal.hal_context(machine, options)
         linear_units, angular_units = units(machine)
