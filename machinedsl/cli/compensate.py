@@ -15,6 +15,7 @@ EPILOG = """examples:
   machinedsl compensate fitted.machine --gcode part.ngc -o part_comp.ngc --g28 X=0,Y=0,Z=0
   machinedsl compensate fitted.machine --gcode part.ngc -o part_comp.ngc --tool-table tool.tbl --parameters sim.var
   machinedsl compensate fitted.machine --gcode part.ngc -o part_comp.ngc --interpreter own --start X=0,Y=0,Z=0
+  machinedsl compensate fitted.machine --gcode O1001.nc -o O1001c.nc --dialect fanuc --parameters offsets.csv --tool-table t.csv
 
 The error values come from the machine file (known values, e.g. a file written by `machinedsl fit -o`)
 and --values FILE.json ({"EXX_a1": 2.5, ...}, term units). Every parameter needs a value."""
@@ -59,11 +60,18 @@ def register(sub) -> None:
                    help="G-code: who reads the program (default auto: LinuxCNC's interpreter where it is installed, "
                         "which expands subroutines, parameters, cycles and offsets; own: the plain subset, see "
                         "docs/compensation.md)")
-    p.add_argument("--tool-table", metavar="FILE.tbl",
-                   help="G-code: LinuxCNC's tool table for the interpreter (tool lengths of G43, diameters of G41)")
-    p.add_argument("--parameters", metavar="FILE.var",
+    p.add_argument("--dialect", choices=("auto", "fanuc", "haas", "linuxcnc"), default="auto",
+                   help="G-code: the program's dialect (default auto: fanuc when a line is a program number such as "
+                        "O1001 or the program calls M98/M99, else linuxcnc). fanuc and haas are read by the own "
+                        "Fanuc/Haas reader, which expands M98 subprograms and G68 and keeps G54../G43 H for the "
+                        "controller: see docs/compensation.md, \"Fanuc and Haas programs\"")
+    p.add_argument("--tool-table", metavar="FILE",
+                   help="G-code: LinuxCNC's tool table for the interpreter (tool lengths of G43, diameters of G41); "
+                        "fanuc/haas: a CSV H,length_mm[,wear_mm]")
+    p.add_argument("--parameters", metavar="FILE",
                    help="G-code: LinuxCNC's parameter file for the interpreter (work offsets, G28/G30 positions); "
-                        "without it every parameter is 0")
+                        "without it every parameter is 0. fanuc/haas: a CSV register,X_mm,Y_mm,Z_mm with rows G54.., "
+                        "G54.1 P<n>, EXT, G28 (reference position), M6 (tool-change position)")
     p.add_argument("--force", action="store_true", help="overwrite the output file")
     p.set_defaults(run=run)
 
@@ -96,7 +104,8 @@ def run(args) -> int:
         result = api.compensate_gcode(args.file, args.gcode, args.values, tol=args.tol, model=args.model,
                                       orientation=args.orientation, start=args.start, g28=args.g28,
                                       output=args.output, force=args.force, interpreter=args.interpreter,
-                                      tool_table=args.tool_table, parameters=args.parameters)
+                                      tool_table=args.tool_table, parameters=args.parameters,
+                                      dialect=args.dialect)
         for warning in result.warnings():
             print(f"warning: {warning}", file=sys.stderr)
         print("\n".join(result.lines()))

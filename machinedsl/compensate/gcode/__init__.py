@@ -53,7 +53,7 @@ def compensate_program(machine: Machine, text: str, values: Mapping[str, float] 
                        start: Mapping[str, float] | None = None,
                        g28: Mapping[str, float] | None = None, interpreter: str = "own",
                        tool_table: str | None = None, parameters: str | None = None,
-                       keep_arcs: bool = True) -> tuple[str, dict]:
+                       keep_arcs: bool = True, dialect: str = "linuxcnc") -> tuple[str, dict]:
     """Rewrite a G-code program (text) for ``machine``; returns (text, summary).
 
     ``start``: axis positions at the start of the program (mm, degrees), ``g28``: the G28 reference position (own
@@ -63,7 +63,7 @@ def compensate_program(machine: Machine, text: str, values: Mapping[str, float] 
     if not tol_um > 0:
         raise MachineDSLError("the tolerance must be positive (um)")
     summary: dict = {}
-    front = front_for(machine, interpreter, path, start, tool_table, parameters)
+    front = front_for(machine, interpreter, path, start, tool_table, parameters, dialect, text, g28)
     chunks = _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28, keep_arcs), text, path, summary,
                      front)
     with _cycles_not_collected():
@@ -72,12 +72,24 @@ def compensate_program(machine: Machine, text: str, values: Mapping[str, float] 
 
 
 def front_for(machine: Machine, interpreter: str, path: str, start: Mapping[str, float] | None,
-              tool_table: str | None, parameters: str | None):
-    """LinuxCNC's interpreter in front (``linuxcnc.Front``), or None for the own reader."""
+              tool_table: str | None, parameters: str | None, dialect: str = "linuxcnc", text: str = "",
+              g28: Mapping[str, float] | None = None):
+    """Who reads the program: the Fanuc/Haas reader (``fanuc.Front``), LinuxCNC's interpreter (``linuxcnc.Front``),
+    or None for the own reader of LinuxCNC's plain subset. ``dialect``: one of ``DIALECTS`` (``auto``: from the
+    program, ``fanuc_program.detect_dialect``)."""
     from machinedsl.compensate.gcode import linuxcnc
+    from machinedsl.compensate.gcode.fanuc_program import DIALECTS, detect_dialect
 
     if interpreter not in INTERPRETERS:
         raise MachineDSLError(f"interpreter {interpreter!r}: one of {', '.join(INTERPRETERS)}")
+    if dialect not in DIALECTS:
+        raise MachineDSLError(f"dialect {dialect!r}: one of {', '.join(DIALECTS)}")
+    why = f"--dialect {dialect}"
+    if dialect == "auto":
+        dialect, why = detect_dialect(text)
+        why = f"detected, {why}"
+    if dialect in ("fanuc", "haas"):
+        return _fanuc_front(machine, interpreter, path, start, tool_table, parameters, dialect, why, g28)
     if interpreter == "own" or (interpreter == "auto" and not linuxcnc.available()):
         if tool_table or parameters:
             raise MachineDSLError("--tool-table and --parameters are read by LinuxCNC's interpreter, which is not "
@@ -91,6 +103,24 @@ def front_for(machine: Machine, interpreter: str, path: str, start: Mapping[str,
         raise MachineDSLError(f"{path}: LinuxCNC's interpreter reads a program file (and its subroutines beside "
                               "it): give the program as a file")
     return linuxcnc.Front(machine, path, linuxcnc.Inputs(tool_table, parameters), start)
+
+
+def _fanuc_front(machine: Machine, interpreter: str, path: str, start, tool_table: str | None,
+                 parameters: str | None, dialect: str, why: str, g28):
+    """The Fanuc/Haas reader with its tables (docs/compensation.md, "Fanuc and Haas programs")."""
+    from machinedsl.compensate.gcode import fanuc
+    from machinedsl.compensate.gcode.fanuc_tables import read_offsets, read_tool_lengths
+    from machinedsl.compensate.gcode.units import ProgramUnits
+    from machinedsl.io import read_text
+
+    if interpreter == "linuxcnc":
+        raise MachineDSLError(f"{path}:1:1: a {dialect} program ({why}) is read by compensate's own Fanuc/Haas reader; "
+                              "LinuxCNC's interpreter reads LinuxCNC's dialect (--interpreter auto, or --dialect "
+                              "linuxcnc)")
+    units = ProgramUnits.of(machine)
+    offsets = read_offsets(read_text(parameters, "offset file"), parameters, units) if parameters else None
+    tools = read_tool_lengths(read_text(tool_table, "tool-length file"), tool_table, units) if tool_table else None
+    return fanuc.Front(machine, path, dialect, why, fanuc.Tables(offsets, tools), start, g28)
 
 
 @contextmanager
@@ -135,7 +165,7 @@ def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str,
                           tol_um: float = 0.5, model: str = "exact", force: bool = False, mode: str = "position",
                           start: Mapping[str, float] | None = None, g28: Mapping[str, float] | None = None,
                           summary: dict | None = None, interpreter: str = "own", tool_table: str | None = None,
-                          parameters: str | None = None) -> str:
+                          parameters: str | None = None, dialect: str = "linuxcnc") -> str:
     """Rewrite the program in ``source`` into ``output``; returns a one-paragraph summary (``summary``, if given,
     receives the numbers: moves, segments, largest_correction_um)."""
 
@@ -146,7 +176,7 @@ def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str,
     check_writable(output, force)
     text = read_text(source, "G-code program")
     summary = {} if summary is None else summary
-    front = front_for(machine, interpreter, str(source), start, tool_table, parameters)
+    front = front_for(machine, interpreter, str(source), start, tool_table, parameters, dialect, text, g28)
     with _cycles_not_collected():
         atomic_write(output, _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28), text, str(source),
                                      summary, front), force)

@@ -123,6 +123,9 @@ class Move:
     from_known: bool = True
     programmed: frozenset[int] = frozenset()  # indices of the axes the line programs
     offsets_incremental: bool = True  # arc centre offsets I J K incremental (G91.1) where the move is written
+    #: written before the motion code of each of the move's further lines (``G53 ``: a non-modal code that holds for
+    #: one line, where the move is split)
+    code_prefix: str = ""
 
 
 class Paths:

@@ -56,9 +56,12 @@ class Rewriter:
         block: list[Line] = []
         n_moves = 0
         for line in read:
+            if line.frame is not None and block:  # a block has one frame: a line that sets one starts a block
+                yield run.flush(block)
+                block, n_moves = [], 0
             block.append(line)
             n_moves += line.move is not None
-            if n_moves >= BLOCK_MOVES or len(block) >= BLOCK_LINES or line.frame is not None:
+            if n_moves >= BLOCK_MOVES or len(block) >= BLOCK_LINES:
                 yield run.flush(block)
                 block, n_moves = [], 0
         yield run.flush(block)
@@ -161,6 +164,7 @@ class _Run:
                covered: set[int]) -> list[str]:
         out: list[str] = []
         emit = out.append
+        self.writer.follow(block[0])  # its frame (the only one of the block) before the block's commands are rounded
         inches = {line.inch for line in block if line.move is not None}
         ticks = {inch: self.writer.ticks(nodes.q, np.full(len(nodes.q), inch)).tolist() for inch in inches}
         q = nodes.q.tolist()
@@ -202,7 +206,7 @@ class _Run:
                         emit(self._fits(first_line(tokens, code, words, move.line), move))
                         first = False
                     else:
-                        emit(f"{code} {' '.join(words)} (line {move.line})")
+                        emit(f"{move.code_prefix}{code} {' '.join(words)} (line {move.line})")
                     self.segments += 1
                 if p in arcs and move.offsets_incremental:
                     for text in self._arcs(run, line.inch, programmed if run.last_piece == last else frozenset()):
