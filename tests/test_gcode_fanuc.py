@@ -176,6 +176,32 @@ M30
 %
 """
 
+DRILL = """%
+O05001 (DRILL PLATE)
+(T3 D=6.8 - ZMIN=-8. - DRILL)
+N10 G90 G94 G17 G49 G40 G80
+N15 G21
+N20 G28 G91 Z0.
+N25 G90
+N30 T3 M6
+N35 S3000 M3
+N40 G55
+N45 M8
+N50 G0 X10. Y10.
+N55 G43 Z15. H3
+N60 G0 Z5.
+N65 G98 G81 X10. Y10. Z-8. R2. F150.
+N70 X30.
+N75 Y30.
+N80 G99 G82 X10. Y30. Z-4. R1. P500 F100.
+N85 X20. Y20.
+N90 G80
+N95 G0 Z15.
+N100 M5 M9
+N105 G28 G91 Z0.
+N110 M30
+%
+"""
 
 # --- the independent expansion ---------------------------------------------------------------------------------
 
@@ -198,7 +224,7 @@ def expand(program: str, work: dict, lengths: dict, start=(0.0, 0.0, 0.0)):
         if m:
             programs[int(m.group(1))] = i
     pos = np.array(start, float)  # machine
-    st = {"inc": False, "motion": None, "work": np.zeros(3), "tool": 0.0, "rot": None}
+    st = {"inc": False, "motion": None, "work": np.zeros(3), "tool": 0.0, "rot": None, "cycle": None, "back": 98}
     segments, ends, fresh = [], [], [0]
 
     def to_machine(p):
@@ -266,6 +292,24 @@ def expand(program: str, work: dict, lengths: dict, start=(0.0, 0.0, 0.0)):
             for code in (0, 1, 2, 3):
                 if code in g:
                     st["motion"] = code
+                    st["cycle"] = None
+            if 98 in g or 99 in g:
+                st["back"] = 98 if 98 in g else 99
+            if 80 in g:
+                st["cycle"] = None
+            if 81 in g or 82 in g:  # Fanuc's drilling cycle: Z bottom, R level, initial level = Z where it starts
+                st["cycle"] = (by["Z"], by["R"], to_program(pos)[2])
+            if st["cycle"] is not None and ("X" in by or "Y" in by):
+                bottom, r_level, initial = st["cycle"]
+                p = to_program(pos)
+                hole = [by.get("X", p[0]), by.get("Y", p[1])]
+                for target in ([*hole, p[2]], [*hole, r_level], [*hole, bottom],
+                               [*hole, initial if st["back"] == 98 else r_level]):
+                    end = to_machine(target)
+                    segments.append(("L", pos, end, number))
+                    ends.append(end)
+                    pos = end
+                continue
             axes = {a: by[a] for a in "XYZ" if a in by}
             if not axes and not ("I" in by or "J" in by):
                 continue
@@ -399,7 +443,7 @@ def check_lands(text: str, out: str) -> tuple[float, float]:
 
 @pytest.mark.parametrize("name,text,dialect", [("fusion_fanuc", FUSION_FANUC, "auto"), ("haas", HAAS, "haas"),
                                                ("mastercam_sub", MASTERCAM_SUB, "fanuc"),
-                                               ("rotated", ROTATED, "auto")])
+                                               ("rotated", ROTATED, "auto"), ("drill", DRILL, "fanuc")])
 def test_cam_program_lands_within_half_a_micrometre(name, text, dialect, vmc3, tmp_path, capsys):
     machine, values = vmc3
     out = compensate(machine, values, tmp_path, text, name, dialect)
@@ -484,8 +528,14 @@ HEAD = "%\nO1 (T)\nG90 G94 G17 G49 G40 G80\nG21\nG28 G91 Z0.\nG90\nT1 M6\nG54\nG
     ("IF[#1GT0]GOTO10", 1, "macro B control flow (IF) is not expanded"),
     ("GOTO20", 1, "macro B control flow (GOTO"),
     ("G65 P9010 A1.", 1, "G65 macro call is not expanded"),
-    ("G81 X1. Y1. Z-3. R2. F100.", 1, "G81 canned cycle is not expanded"),
+    ("G81 X1. Y1. Z-3. R2. F100.", 1, "G81 before the program says G98 or G99"),
+    ("G98 G81 X1. Y1. Z-3. F100.", 5, "G81 without R"),
+    ("G98 G82 X1. Y1. Z-3. R2. F100.", 5, "G82 without P"),
+    ("G98 G81 X1. Y1. Z-3. R2. K3 F100.", 26, "K3 in G81: repeats and pecks are not expanded"),
+    ("G91 G98 G81 X1. Y1. Z-3. R2. F100.", 9, "G81 in G91"),
     ("G83 X1. Y1. Z-3. R2. Q1. F100.", 1, "G83 canned cycle is not expanded"),
+    ("G73 X1. Y1. Z-3. R2. Q1. F100.", 1, "G73 canned cycle is not expanded"),
+    ("G84 X1. Y1. Z-3. R2. F100.", 1, "G84 canned cycle is not expanded"),
     ("G41 D1 G1 X5. F100.", 1, "G41 cutter compensation"),
     ("G92 X0. Y0.", 1, "G92 coordinate system setting"),
     ("G52 X1.", 1, "G52 local coordinate system"),
@@ -525,6 +575,8 @@ def test_refusals_are_located(body, column, what, vmc3, tmp_path):
     ("%\nO1\nG21 G90 G54 G49\nG0 X0. Y0. Z100.\nG1 X1.\n%\n", 5, "the main program has no end"),
     ("%\nO1\nG21 G90 G54 G49\nM98 P2\nM30\nO2\nG0 X1. Y1. Z100.\n%\n", 7, "program O2 has no M99"),
     ("%\nO1\nG21 G90 G54 G49\nM30\nG0 X1.\n%\n", 5, "a line after the end of a program"),
+    ("%\nO1\nG21 G90 G54 G49 G17\nG0 X0. Y0. Z100.\nG98 G81 X1. Y1. Z90. R95. F100.\nZ80.\nM30\n%\n", 6,
+     "Z80. in a canned cycle without a hole"),
     ("%\nO1\nG21 G90 G54 G49\nG0 X0. Y0. Z100.\nM98 P2\nM30\nO2\nM98 P2\nM99\n%\n", 8, "recursive"),
 ])
 def test_program_structure_refusals_are_located(text, line, what, vmc3, tmp_path):
@@ -554,3 +606,56 @@ def test_positions_after_g28_and_m6_need_the_tables(vmc3, tmp_path):
     with pytest.raises(MachineDSLError, match=r"haas\.nc:11:4: position of Z unknown here"):
         compensate(machine, values, tmp_path, haas.replace("T3 M6", "T3"), "haas", "fanuc",
                    parameters=str(tmp_path / "bare.csv"), start={})
+
+
+def test_command_line(vmc3, tmp_path, capsys):
+    import json
+
+    from machinedsl.cli import main
+
+    machine, values = vmc3
+    offsets, tools = tables(tmp_path)
+    (tmp_path / "v.json").write_text(json.dumps(values))
+    (tmp_path / "O1001.nc").write_text(FUSION_FANUC)
+    base = ["compensate", str(MACHINES / "vmc3.machine"), "--gcode", str(tmp_path / "O1001.nc"), "-o",
+            str(tmp_path / "out.nc"), "--values", str(tmp_path / "v.json"), "--start", "X=0,Y=0,Z=0", "--force"]
+    assert main([*base, "--parameters", offsets, "--tool-table", tools]) == 0
+    assert (tmp_path / "out.nc").read_text().splitlines()[:2] == ["%", "O01001 (BRACKET)"]
+    capsys.readouterr()
+    assert main([*base, "--parameters", offsets]) == 2  # no tool-length file: refused at the first G43 H
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{tmp_path / 'O1001.nc'}:17:" in err[0] and "--tool-table tools.csv" in err[0], err
+    assert main([*base, "--dialect", "linuxcnc", "--interpreter", "own"]) == 2  # LinuxCNC's plain reader: G54 refused
+    assert "O1001.nc:14:5: G54 work offset is not applied by compensate's own reader" in capsys.readouterr().err
+
+
+_FUZZ_WORDS = ["G0", "G1", "G2", "G3", "G90", "G91", "G17", "G18", "G20", "G21", "G28", "G43", "G49", "G53", "G54",
+               "G54.1 P2", "G55", "G68", "G69", "G80", "G81", "G82", "G98", "G99", "G41", "G65", "M98 P2", "M99", "M30",
+               "M6", "T1", "H1", "H9", "P500", "R2.", "R-5.", "F100.", "(c)", "#1=2", "[1]", "/", "%", "O1", "O2",
+               "N5", "IF", ",R1.", "X10", "Q1.", "K2"]
+
+
+def test_random_programs_never_crash(vmc3, tmp_path):
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    machine, values = vmc3
+    offsets, tools = tables(tmp_path)
+    number = st.floats(-60, 60, allow_nan=False).map(lambda v: f"{v:.3f}")
+    word = st.one_of(st.sampled_from(_FUZZ_WORDS),
+                     st.builds(lambda letter, v: letter + v, st.sampled_from(list("XYZIJKR")), number))
+    program = st.lists(st.lists(word, max_size=6).map(" ".join), max_size=10).map("\n".join)
+
+    @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                     HealthCheck.function_scoped_fixture])
+    @given(program)
+    def run(body):
+        src = tmp_path / "f.nc"
+        src.write_text(f"%\nO1\nG21 G90 G17 G49 G54\nG0 X0. Y0. Z100.\n{body}\nM30\n%\n")
+        try:
+            compensate_gcode_file(machine, src, tmp_path / "f.out", values, tol_um=2.0, force=True,
+                                  dialect="fanuc", parameters=offsets, tool_table=tools, start=START)
+        except MachineDSLError as err:
+            assert re.match(rf"{re.escape(str(src))}:\d+:\d+: ", str(err)), str(err)
+
+    run()

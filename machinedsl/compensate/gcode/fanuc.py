@@ -10,9 +10,10 @@ only, no tool length) and G28 (to the reference position of the offset file, or 
 What the output keeps and what it expands (docs/compensation.md, "Fanuc and Haas programs"): the work systems and
 tool lengths stay the controller's — every G54…/G43 H word is written as it came and the coordinates are written in
 them, so the controller applies its own table, and each such line says the value it was compensated for; what the
-program itself says is expanded: subprograms (the calls become comments), and the G68 rotation (written into the
-coordinates; G68/G69 become comments). Every other word stays in its order. What it cannot follow — macro B
-(``#``, ``[ ]``, IF/WHILE/GOTO, G65/G66), canned cycles, cutter compensation, G92/G52/G10, scaling and mirroring,
+program itself says is expanded: subprograms (the calls become comments), the G68 rotation (written into the
+coordinates; G68/G69 become comments) and the G81/G82 drilling cycles (moves). Every other word stays in its order.
+What it cannot follow — macro B (``#``, ``[ ]``, IF/WHILE/GOTO, G65/G66), the other canned cycles, cutter
+compensation, G92/G52/G10, scaling and mirroring,
 polar coordinates, a state the program has not set — is refused with FILE:LINE:COL.
 """
 
@@ -51,10 +52,14 @@ REFUSED_G = {
     47.0: "G47 engraving (Haas)", 150.0: "G150 pocket milling (Haas)", 141.0: "G141 3D cutter compensation",
     268.0: "G268 feature coordinates (Haas)", 254.0: "G254 dynamic work offset (Haas)", 234.0: "G234 tool centre "
     "point control (Haas)", 7.0: "G7", 5.2: "G5.2", 2.2: "G2.2 involute", 3.2: "G3.2 involute"}
-REFUSED_G.update({float(g): f"G{g} canned cycle" for g in (73, 74, 76, *range(81, 90))})
+REFUSED_G.update({float(g): f"G{g} canned cycle" for g in (73, 74, 76, *range(83, 90))})
+#: canned cycles expanded into moves, as Fanuc and Haas define them: G81 drilling, G82 drilling with a dwell
+CYCLES = (81.0, 82.0)
 #: G-codes that move nothing and change nothing the path depends on: passed through as written
 PASS_G = frozenset({4.0, 9.0, 61.0, 62.0, 63.0, 64.0, 5.1, 8.0, 40.0, 80.0, 94.0, 95.0, 98.0, 99.0, 187.0, 103.0})
 _MOTION = (0.0, 1.0, 2.0, 3.0)
+#: the modal and one-shot codes the reader follows (besides motion, work systems and cycles)
+_FOLLOWED = frozenset({17.0, 18.0, 19.0, 20.0, 21.0, 90.0, 91.0, 28.0, 43.0, 44.0, 49.0, 53.0, 68.0, 69.0, 54.1})
 _WORK = {54.0: "G54", 55.0: "G55", 56.0: "G56", 57.0: "G57", 58.0: "G58", 59.0: "G59"}
 _HAAS_WORK = {float(110 + k): f"G54.1 P{k + 1}" for k in range(20)}  # Haas G110..G129 = G154 P1..P20
 _LENGTH_WORDS = frozenset("XYZABCUVWIJKR")
@@ -85,6 +90,9 @@ class _State:
     tool: float | None = None  # signed tool length along Z (file units); 0.0 after G49
     tool_word: str = ""
     rotation: tuple[float, float, float] | None = None  # centre X, Y (work coordinates, file units), angle (rad)
+    retract: float | None = None  # G98 (to the initial level) or G99 (to the R level)
+    #: the canned cycle in force: (code, Z bottom, R level, initial level (program units), P dwell as written)
+    cycle: tuple[float, float, float, float, str] | None = None
 
 
 def header(machine: Machine, dialect: str, why: str, tables: Tables) -> list[str]:
@@ -234,6 +242,10 @@ class Front:
                 st.inch = code == 20.0
             elif code in (90.0, 91.0):
                 st.incremental = code == 91.0
+            elif code in (98.0, 99.0):
+                st.retract = code
+            elif code == 80.0:
+                st.cycle = None
             elif code in PLANES:
                 if st.rotation is not None and code != 17.0:
                     raise self._error(number, g.column, "a plane other than G17 with G68 in force: G68 is followed "
@@ -275,6 +287,15 @@ class Front:
             raise self._error(number, motions[1].column, "two motion G-codes on one line")
         if motions:
             st.motion = round(motions[0].value, 1)
+            st.cycle = None  # a motion code ends a canned cycle
+        cycle = [g for g, code in zip(gs, codes) if code in CYCLES]
+        if cycle or (st.cycle is not None and ("X" in by or "Y" in by)):
+            yield from self._cycle(s, tokens, by, cycle[0] if cycle else None, notes)
+            return
+        if st.cycle is not None and ("Z" in by or "R" in by):
+            t = by.get("Z") or by["R"]
+            raise self._error(number, t.column, f"{t.text} in a canned cycle without a hole (X/Y): whether the "
+                                                "controller drills here is not followed; give the hole's X/Y, or G80")
         if 6.0 in ms:
             if axis_words:
                 raise self._error(number, axis_words[0].column, "axis words on a tool change (M6) line: the order "
@@ -330,8 +351,9 @@ class Front:
         codes = {round(t.value, 2) for t in words if t.letter == "G"}
         if 4.0 in codes or 28.0 in codes:
             return  # the controller reads those words itself (dwell time, intermediate point): copied as written
+        cycle = any(73.0 <= c <= 89.0 for c in codes)  # (K there is a count of repeats)
         for t in words:
-            if t.letter in _LENGTH_WORDS and t.value != 0.0 and "." not in t.text:
+            if t.letter in _LENGTH_WORDS and t.value != 0.0 and "." not in t.text and not (cycle and t.letter == "K"):
                 raise self._error(number, t.column, f"{t.text} has no decimal point: Fanuc and Haas read it in "
                                                     "least input increments or whole units by a parameter; write "
                                                     f"{t.text}. (or the value meant)")
@@ -340,9 +362,8 @@ class Front:
         if code in REFUSED_G:
             raise self._error(number, g.column, f"{REFUSED_G[code]} is not expanded by {_WHAT}: expand it first "
                                                 "(the CAM system's output without it)")
-        known = (code in PASS_G or code in _MOTION or code in (17.0, 18.0, 19.0, 20.0, 21.0, 90.0, 91.0, 28.0, 43.0,
-                                                               44.0, 49.0, 53.0, 68.0, 69.0, 54.1)
-                 or code in _WORK or (self.dialect == "haas" and (code in _HAAS_WORK or code == 154.0)))
+        known = (code in PASS_G or code in _MOTION or code in CYCLES or code in _FOLLOWED or code in _WORK
+                 or (self.dialect == "haas" and (code in _HAAS_WORK or code == 154.0)))
         if not known:
             hint = " (a Haas code: --dialect haas)" if code in _HAAS_WORK or code == 154.0 else ""
             raise self._error(number, g.column, f"G{code:g} is not a G-code {_WHAT} follows (what it does to the "
@@ -468,6 +489,71 @@ class Front:
         st.rotation = (centre[0], centre[1], math.radians(by["R"].value))
         ids = {id(g), *(id(by[a]) for a in "XYR" if a in by)}
         return self._attach(self._text(number, _commented(tokens, ids, "WRITTEN INTO THE COORDINATES")), self._frame())
+
+    def _cycle(self, s: Source, tokens: list[Token], by: dict, g: Token | None, notes: list[str]) -> Iterator[Line]:
+        """G81/G82 as Fanuc and Haas define them: at rapid to the hole's X Y, at rapid to the R level, at feed to
+        Z (G82: dwell P), at rapid back to the initial level (G98) or the R level (G99); later lines with X/Y
+        drill again, until G80 or a motion code. The cycle words become a comment; the moves are compensated."""
+        st = self.state
+        number = s.number
+        column = (g or next(t for t in tokens if t.kind == "word" and t.letter in "XY")).column
+        if g is not None:
+            code = round(g.value, 1)
+            for letter in "KLQ":
+                if letter in by:
+                    raise self._error(number, by[letter].column, f"{by[letter].text} in G{code:g}: repeats and "
+                                                                 "pecks are not expanded")
+            for letter in ("Z", "R", *("P" if code == 82.0 else "")):
+                if letter not in by:
+                    raise self._error(number, g.column, f"G{code:g} without {letter}: the controller's previous "
+                                                        "cycle data is not known; write it on the line")
+            if st.plane != 17.0:
+                raise self._error(number, g.column, f"G{code:g} outside G17 (or before the program selects a "
+                                                    "plane): expanded along Z only")
+            if st.incremental is not False:
+                raise self._error(number, g.column, f"G{code:g} in G91 (or before G90): R and Z increments are not "
+                                                    "expanded; write the cycle in G90")
+            if st.retract is None:
+                raise self._error(number, g.column, f"G{code:g} before the program says G98 or G99: the return "
+                                                    "level is the controller's state")
+            if self.z is None or st.work is None or st.inch is None or st.tool is None:
+                raise self._error(number, g.column, f"G{code:g} before the program sets its units, work system and "
+                                                    "tool length (G43 H/G49)")
+            initial = self._program(self.position)[self.z]
+            if math.isnan(initial):
+                raise self._error(number, g.column, f"G{code:g}: the initial level (Z here) is not known")
+            initial = self.units.to_program(self.z, initial, st.inch)
+            st.cycle = (code, by["Z"].value, by["R"].value, initial, by["P"].text if "P" in by else "")
+        code, bottom, r_level, initial, dwell = st.cycle
+        ids = {id(t) for t in tokens if t is g or (t.kind == "word" and t.letter in "ZRP" and g is not None)}
+        said = " ".join(t.text for t in tokens if id(t) in ids)
+        base = [t for t in tokens if id(t) not in ids]
+        base += [Token("comment", f"({n})", len(s.text) + 2) for n in notes]
+        base.append(Token("comment", f"({said} EXPANDED)" if said else f"(G{code:g} HOLE, EXPANDED)", len(s.text) + 2))
+        xy = [t for t in base if t.kind == "word" and t.letter in "XY"]
+        z = lambda value: [Token("word", f"Z{value:g}", column, "Z", value)]  # noqa: E731
+        # (rapid or feed, the move's tokens, its axis words): the line's own words go on its first move
+        plan = [(0.0, base, xy)] if xy else [(0.0, base + z(r_level), z(r_level)[:1])]
+        if xy:
+            plan.append((0.0, z(r_level), None))
+        plan.append((1.0, z(bottom), None))
+        motion = st.motion
+        try:
+            for k, (mode, toks, words) in enumerate(plan):
+                st.motion = mode
+                words = [t for t in toks if t.kind == "word" and t.letter in "XYZ"] if words is None else words
+                if not xy and k == 0:
+                    words = [toks[-1]]
+                move = self._move(s, toks, {}, words, False)
+                yield self._attach(Line(number, s.text, toks, move, bool(st.inch), False), self._frame())
+            if code == 82.0:
+                yield self._attach(self._text(number, f"G4 {dwell}"), self._frame())
+            st.motion = 0.0
+            words = z(initial if st.retract == 98.0 else r_level)
+            yield self._attach(Line(number, s.text, words, self._move(s, words, {}, words, False), bool(st.inch),
+                                    False), self._frame())
+        finally:
+            st.motion = motion
 
     # --- coordinates ---------------------------------------------------------------------------------------------
 
