@@ -625,8 +625,10 @@ class Front:
         self.position = end
         programmed = frozenset(self.index[t.letter] for t in axis_words)
         if not start_known:
-            return Move(number, tokens, True, end, end, None, False, programmed, True, "G53 " if on_g53 else "")
-        return Move(number, tokens, rapid, start, end, arc, True, programmed, True, "G53 " if on_g53 else "")
+            return Move(number, tokens, True, end, end, None, False, programmed, True,
+                        code_prefix="G53 " if on_g53 else "")
+        return Move(number, tokens, rapid, start, end, arc, True, programmed, True,
+                    code_prefix="G53 " if on_g53 else "")
 
     def _check_known(self, number: int, column: int, start: list[float], end: list[float], written: set[int],
                      rapid: bool, axis_words: list[Token]) -> bool:
