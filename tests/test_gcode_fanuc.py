@@ -457,6 +457,10 @@ def test_cam_program_lands_within_half_a_micrometre(name, text, dialect, vmc3, t
     number = next(s for s in text.splitlines() if s.startswith("O"))
     assert lines[0] == "%" and lines[1] == number and lines[-1] == "%" and "M30" in lines[-2]
     assert lines[2].startswith("(COMPENSATED FOR MACHINE VMC3")
+    # the comments it adds are in the characters a Fanuc reads in comments (ISO 840: no lower case, no comma)
+    theirs = set(re.findall(r"\([^)]*\)", text))
+    ours = [c for c in re.findall(r"\([^)]*\)", out) if c not in theirs]
+    assert ours and all(re.fullmatch(r"\([A-Z0-9 .\-+=/*:]*\)", c) for c in ours), ours
     # every non-motion word of the lines the controller runs is kept, in order
     kept = [w for s in text.splitlines() for w in re.findall(r"\b(?:[STHN]\d+\.?|M\d+|G(?:4[39]|5[4-9]|154)\b)",
                                                               re.sub(r"\([^)]*\)", "", s))
@@ -483,7 +487,7 @@ def test_output_keeps_offsets_for_the_controller_and_expands_what_the_program_sa
     out = compensate(machine, values, tmp_path, MASTERCAM_SUB, "sub", "auto")
     assert "G54" in out and "(G54 = X-150.0 Y-80.0 Z-380.0 + EXT X0.5 Y-0.25 Z0.0 FROM OFFSETS.CSV)" in out
     assert re.search(r"N108 G43 H1 G0 X\S+ Y\S+ Z\S+ M8 \(G43 H1 = 100\. \+ -0\.02 MM FROM TOOLS\.CSV\)", out), out
-    assert out.count("(O3002 PASS ") == 3 and "(M98 P3002 L3 EXPANDED BELOW: O3002, 3 PASSES)" in out
+    assert out.count("(O3002 PASS ") == 3 and "(M98 P3002 L3 EXPANDED BELOW: O3002 3 PASSES)" in out
     assert "O3002 (PROFILE" not in out and "M98" not in re.sub(r"\([^)]*\)", "", out)
     rotated = compensate(machine, values, tmp_path, ROTATED, "rot", "auto")
     assert "(G68 X10. Y5. R30. WRITTEN INTO THE COORDINATES)" in rotated

@@ -64,8 +64,8 @@ def compensate_program(machine: Machine, text: str, values: Mapping[str, float] 
         raise MachineDSLError("the tolerance must be positive (um)")
     summary: dict = {}
     front = front_for(machine, interpreter, path, start, tool_table, parameters, dialect, text, g28)
-    chunks = _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28, keep_arcs), text, path, summary,
-                     front)
+    chunks = _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28, keep_arcs,
+                              getattr(front, "LINE_TAG", "line")), text, path, summary, front)
     with _cycles_not_collected():
         out = "".join(chunks)
     return out, summary
@@ -178,7 +178,7 @@ def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str,
     summary = {} if summary is None else summary
     front = front_for(machine, interpreter, str(source), start, tool_table, parameters, dialect, text, g28)
     with _cycles_not_collected():
-        atomic_write(output, _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28), text, str(source),
-                                     summary, front), force)
+        rewriter = Rewriter(machine, values, tol_um, model, mode, start, g28, tag=getattr(front, "LINE_TAG", "line"))
+        atomic_write(output, _chunks(rewriter, text, str(source), summary, front), force)
     return (f"{summary['moves']} moves -> {summary['segments']} moves (lines and arcs) within {tol_um:g} um "
             f"(largest correction {summary['largest_correction_um']:.2f} um)\nwrote {output}")

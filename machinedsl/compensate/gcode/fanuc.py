@@ -65,6 +65,7 @@ _HAAS_WORK = {float(110 + k): f"G54.1 P{k + 1}" for k in range(20)}  # Haas G110
 _LENGTH_WORDS = frozenset("XYZABCUVWIJKR")
 _LETTERS = frozenset("NOGMSTFHDPLQRIJKEXYZABCUVW")
 _BLOCK_DELETE_OK = frozenset("NSFTM")
+_ISO = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 .-+=/*:")
 _FLOW = ("IF", "WHILE", "GOTO", "END", "DO", "POPEN", "PCLOS", "DPRNT", "BPRNT")
 
 
@@ -95,18 +96,27 @@ class _State:
     cycle: tuple[float, float, float, float, str] | None = None
 
 
+def iso(text: str) -> str:
+    """A comment's text in the characters a Fanuc reads in comments (ISO 840: upper case, digits, ``. - + = / * :``
+    and blanks); any other character becomes ``-``."""
+    return "".join(c if c in _ISO else "-" for c in text.upper())
+
+
 def header(machine: Machine, dialect: str, why: str, tables: Tables) -> list[str]:
     """The comment lines after the program number: how the program was made and what the controller must hold."""
     offsets = f"work offsets from {Path(tables.offsets.path).name}" if tables.offsets else "no offset file"
     tools = f"tool lengths from {Path(tables.tools.path).name}" if tables.tools else "no tool-length file"
-    return [f"(COMPENSATED FOR MACHINE {machine.name.upper()}, {dialect.upper()} DIALECT: {why.upper()})",
-            "(WORK OFFSETS AND TOOL LENGTHS STAY THE CONTROLLER'S: THE CODES ARE KEPT, THE COORDINATES ARE IN THEM; "
-            "EACH G54..G59 AND G43 LINE SAYS THE VALUE COMPENSATED FOR - THE CONTROLLER MUST HOLD IT)",
-            f"({offsets.upper()}, {tools.upper()}; SUBPROGRAMS AND G68 EXPANDED; DOCS/COMPENSATION.MD)"]
+    return [f"({iso(f'compensated for machine {machine.name} - {dialect} dialect: {why}')})",
+            "(WORK OFFSETS AND TOOL LENGTHS STAY THE CONTROLLERS: THE CODES ARE KEPT AND THE COORDINATES ARE IN "
+            "THEM - EACH G54 TO G59 AND G43 LINE SAYS THE VALUE COMPENSATED FOR: THE CONTROLLER MUST HOLD IT)",
+            f"({iso(f'{offsets} - {tools} - subprograms and g68 and g81/g82 expanded - docs/compensation.md')})"]
 
 
 class Front:
     """A Fanuc/Haas program's lines as the controller runs them, for one machine."""
+
+    #: the rewriter's ``(LINE N)`` on each move: a Fanuc reads only ISO 840 characters (no lower case) in comments
+    LINE_TAG = "LINE"
 
     def __init__(self, machine: Machine, path: str, dialect: str, why: str, tables: Tables,
                  start: Mapping[str, float] | None = None, g28: Mapping[str, float] | None = None):
@@ -179,13 +189,13 @@ class Front:
     def _step(self, step: Step) -> Iterator[Line]:
         s = step.source
         if step.role == "enter":
-            yield self._text(s.number, f"({step.note.upper()})")
+            yield self._text(s.number, f"({iso(step.note)})")
             return
         if step.role in ("call", "return"):
             kept = [t.text for t in s.tokens if t.kind == "comment" or t.letter == "N"]
             called = " ".join(t.text for t in s.tokens if t.kind == "word" and t.letter in "MPL")
-            what = f"EXPANDED BELOW: {step.note.upper()}" if step.role == "call" else "RETURN, EXPANDED"
-            words = [t for t in kept if not t.startswith("(")] + [f"({called} {what})"] + \
+            what = f"expanded below: {step.note}" if step.role == "call" else "return - expanded"
+            words = [t for t in kept if not t.startswith("(")] + [f"({iso(called + ' ' + what)})"] + \
                     [t for t in kept if t.startswith("(")]
             yield self._text(s.number, " ".join(words))
             return
@@ -387,7 +397,7 @@ class Front:
             raise self._error(number, g.column, f"{g.text}: {Path(offsets.path).name} has no row {name}")
         self.state.work = name
         ext = f" + EXT {offsets.written['EXT']}" if "EXT" in offsets.written else ""
-        return f"{name} = {offsets.written[name]}{ext} FROM {Path(offsets.path).name}".upper()
+        return iso(f"{name} = {offsets.written[name]}{ext} from {Path(offsets.path).name}")
 
     def _tool_length(self, number: int, g: Token, code: float, by: dict) -> str:
         h = by.get("H")
@@ -412,7 +422,7 @@ class Front:
         else:
             length, written = tools.lengths[k], tools.written[k]
         self.state.tool = length if code == 43.0 else -length
-        return f"{g.text} H{k} = {written} FROM {Path(tools.path).name if tools else 'H0'}".upper()
+        return iso(f"{g.text} H{k} = {written} from {Path(tools.path).name if tools else 'H0'}")
 
     def _tool_change(self) -> tuple[tuple[int, float], ...]:
         """Where a tool change leaves the axes: the offset file's M6 row (an empty cell: the axis stays); without
@@ -529,7 +539,7 @@ class Front:
         said = " ".join(t.text for t in tokens if id(t) in ids)
         base = [t for t in tokens if id(t) not in ids]
         base += [Token("comment", f"({n})", len(s.text) + 2) for n in notes]
-        base.append(Token("comment", f"({said} EXPANDED)" if said else f"(G{code:g} HOLE, EXPANDED)", len(s.text) + 2))
+        base.append(Token("comment", f"({iso(said)} EXPANDED)" if said else f"(G{code:g} HOLE EXPANDED)", len(s.text) + 2))
         xy = [t for t in base if t.kind == "word" and t.letter in "XY"]
         z = lambda value: [Token("word", f"Z{value:g}", column, "Z", value)]  # noqa: E731
         # (rapid or feed, the move's tokens, its axis words): the line's own words go on its first move
@@ -710,7 +720,7 @@ def _commented(tokens: list[Token], ids: set[int], why: str) -> str:
     for t in tokens:
         if id(t) in ids:
             if not done:
-                parts.append(f"({inner} {why})")
+                parts.append(f"({iso(inner + ' ' + why)})")
                 done = True
         else:
             parts.append(t.text)

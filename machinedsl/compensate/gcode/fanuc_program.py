@@ -199,7 +199,7 @@ def _run(program: Program, subs: dict[int, Program], path: str, dialect: str, op
             if number in open_calls or len(open_calls) >= MAX_DEPTH:
                 raise gcode_error(path, s.number, 1, f"M98 P{number}: calls nested {len(open_calls) + 1} deep or "
                                                      "recursive: not expanded")
-            yield Step(s, "call", f"O{number}, {times} pass{'es' * (times > 1)}", depth)
+            yield Step(s, "call", f"O{number} {times} pass{'es' * (times > 1)}", depth)
             sub = subs[number]
             for k in range(times):
                 yield Step(sub.lines[0], "enter", f"O{number} pass {k + 1} of {times}", depth + 1)

@@ -94,10 +94,11 @@ class Writer:
 _AXIS_SET = frozenset(GCODE_AXES)
 
 
-def first_line(tokens: list[Token], code: str, words: list[str], number: int) -> str:
-    """The move's own line: its other words and comments verbatim, the motion code and the new axis words."""
+def first_line(tokens: list[Token], code: str, words: list[str], number: int, tag: str = "line") -> str:
+    """The move's own line: its other words and comments verbatim, the motion code and the new axis words, and
+    ``(<tag> <number>)``, the source line."""
     if all(t.letter in _AXIS_SET for t in tokens):  # axis words only (blanks are no tokens): the common line
-        return " ".join([code, *words, f"(line {number})"])
+        return " ".join([code, *words, f"({tag} {number})"])
     arc = any(t.kind == "word" and t.letter == "G" and round(t.value, 1) in (2.0, 3.0) for t in tokens)
     parts: list[str] = []
     tail = ""
@@ -116,7 +117,7 @@ def first_line(tokens: list[Token], code: str, words: list[str], number: int) ->
             parts.append(t.text)
     at = len(parts) if at is None else at
     parts[at:at] = ([] if has_code else [code]) + words
-    parts.append(f"(line {number})")
+    parts.append(f"({tag} {number})")
     if tail:
         parts.append(tail)
     return " ".join(parts)

@@ -33,10 +33,11 @@ class Rewriter:
 
     def __init__(self, machine: Machine, values: Mapping[str, float] | None = None, tol_um: float = 0.5,
                  model: str = "exact", mode: str = "position", start: Mapping[str, float] | None = None,
-                 g28: Mapping[str, float] | None = None, keep_arcs: bool = True):
+                 g28: Mapping[str, float] | None = None, keep_arcs: bool = True, tag: str = "line"):
         self.machine = machine
         self.tol_um = tol_um
         self.keep_arcs = keep_arcs  # arcs written as arcs where they stay within tol (``arcs``), or always as lines
+        self.tag = tag  # each written move says ``(<tag> N)``, N its source line (Fanuc: upper case, ISO 840)
         self.model = NodeModel(machine, dict(values or {}), model, mode)
         self.start = dict(start or {})
         self.g28 = dict(g28 or {})
@@ -76,6 +77,7 @@ class _Run:
 
     def __init__(self, rewriter: Rewriter, path: str):
         self.rewriter = rewriter
+        self.tag = rewriter.tag
         self.path = path
         self.interpreter = Interpreter(rewriter.machine, path, rewriter.start, rewriter.g28)
         self.writer = Writer(self.interpreter.units, self.interpreter.position)
@@ -208,24 +210,24 @@ class _Run:
                     if not words:
                         continue
                     if first:
-                        emit(self._fits(first_line(tokens, code, words, move.line), move))
+                        emit(self._fits(first_line(tokens, code, words, move.line, self.tag), move))
                         first = False
                     else:
-                        emit(f"{move.code_prefix}{code} {' '.join(words)} (line {move.line})")
+                        emit(f"{move.code_prefix}{code} {' '.join(words)} ({self.tag} {move.line})")
                     self.segments += 1
                 if p in arcs and move.offsets_incremental:
                     for text in self._arcs(run, line.inch, programmed if run.last_piece == last else frozenset()):
                         # (the line's own plane word, if it has one, stays: a second one would be refused)
                         planed = any(tk.letter == "G" and round(tk.value, 1) in (17.0, 18.0, 19.0) for tk in tokens)
                         emit(self._fits(first_line(tokens, text[0].split()[-1] if planed else text[0], text[1],
-                                                   move.line), move) if first
-                             else f"{text[0]} {' '.join(text[1])} (line {move.line})")
+                                                   move.line, self.tag), move) if first
+                             else f"{text[0]} {' '.join(text[1])} ({self.tag} {move.line})")
                         first = False
                         self.segments += 1
             if first:  # nothing to move (corrected target equals the current output): keep the line's other words
-                emit(self._fits(first_line(tokens, code, [], move.line), move))
+                emit(self._fits(first_line(tokens, code, [], move.line, self.tag), move))
             if stops:
-                emit(" ".join([*(tk.text for tk in stops), f"(line {move.line})"]))
+                emit(" ".join([*(tk.text for tk in stops), f"({self.tag} {move.line})"]))
             index += 1
         return out
 
@@ -258,7 +260,7 @@ class _Run:
                 pitch *= corrected / nominal
             words.append(f"K{pitch / units.length_per_mm:.9f}".rstrip("0").rstrip("."))
         self.segments += 1
-        return [self._fits(first_line([], move.code, words, move.line), move)]
+        return [self._fits(first_line([], move.code, words, move.line, self.tag), move)]
 
     def _arcs(self, run: ArcRun, inch: bool, programmed: frozenset[int]):
         """(code, words) of each arc of a piece: its end's axis words and its centre offsets from where it starts."""
