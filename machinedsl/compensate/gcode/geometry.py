@@ -129,6 +129,9 @@ class Move:
     code: str | None = None
     pitch: float | None = None
     silent: bool = False
+    #: written before the motion code of each of the move's further lines (``G53 ``: a non-modal code that holds for
+    #: one line, where the move is split)
+    code_prefix: str = ""
 
 
 class Paths:
