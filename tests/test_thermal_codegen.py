@@ -105,8 +105,8 @@ def machine():
 
 def python_module(m):
     import types
-    module = types.ModuleType(f"{NAME}_error")
-    exec(compile(render(m, "python")[f"{NAME}_error.py"], f"{NAME}_error.py", "exec"), module.__dict__)
+    module = types.ModuleType(f"{m.name}_error")
+    exec(compile(render(m, "python")[f"{m.name}_error.py"], f"{m.name}_error.py", "exec"), module.__dict__)
     return module
 
 
@@ -329,6 +329,24 @@ def test_table_targets_refuse_a_sensor_term_naming_it(machine, target):
 MESSAGE = re.compile(r'MESSAGE\("\s*(\w+) (\S+)"\)')
 
 
+def _rs274(folder, rows: list[dict[str, float]], set_sensors: bool = True) -> tuple[dict[str, list[float]], str]:
+    """Call o<thermo3_error> at every case in rs274, the sensors set in #3100, #3101 first (or not)."""
+    program = []
+    for c in rows:
+        args = " ".join(f"[{c[a]!r}]" for a in AXES) + " [120.0]"
+        if set_sensors:
+            program += [f"#3100 = {c['T_spindle']!r}", f"#3101 = {c['T_bed']!r}"]
+        program.append(f"o<{NAME}_error> call {args}")
+        for name in OUTPUTS:
+            program += [f"#<_p> = [#<_{name}> * 1000]", f"(DEBUG, {name} #<_p>)"]
+    (folder / "test.ngc").write_text("\n".join(program + ["M2", ""]))
+    ran = subprocess.run(["rs274", "-g", "test.ngc"], cwd=folder, capture_output=True, text=True, timeout=300)
+    found: dict[str, list[float]] = {}
+    for name, value in MESSAGE.findall(ran.stdout):
+        found.setdefault(name, []).append(float(value) / 1000)
+    return found, ran.stdout + ran.stderr
+
+
 def test_rs274ngc_subs_read_the_sensors_from_numbered_parameters(machine, tmp_path):
     require_tool("rs274")
     files = render(machine, "linuxcnc", sensor_params=3100)
@@ -338,31 +356,50 @@ def test_rs274ngc_subs_read_the_sensors_from_numbered_parameters(machine, tmp_pa
     assert "; reads #3101 = sensor T_bed (machine bed), degC" in error
     write(files, tmp_path)
     rows = cases(8)
-    program = []
-    for c in rows:
-        args = " ".join(f"[{c[a]!r}]" for a in AXES) + " [120.0]"
-        program += [f"#3100 = {c['T_spindle']!r}", f"#3101 = {c['T_bed']!r}", f"o<{NAME}_error> call {args}"]
-        for name in OUTPUTS:
-            program += [f"#<_p> = [#<_{name}> * 1000]", f"(DEBUG, {name} #<_p>)"]
-    (tmp_path / "test.ngc").write_text("\n".join(program + ["M2", ""]))
-    ran = subprocess.run(["rs274", "-g", "test.ngc"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
-    found: dict[str, list[float]] = {}
-    for name, value in MESSAGE.findall(ran.stdout):
-        found.setdefault(name, []).append(float(value) / 1000)
-    assert all(len(found.get(n, [])) == len(rows) for n in OUTPUTS), ran.stdout[-2000:] + ran.stderr[-2000:]
+    found, log = _rs274(tmp_path, rows)
+    assert all(len(found.get(n, [])) == len(rows) for n in OUTPUTS), log[-3000:]
     got = np.stack([found[n] for n in OUTPUTS], axis=-1)
     want = np.array([reference_error(c) for c in rows])
     assert np.abs(got - want).max() < 1e-3
+    # parameters never set read 0: outside the sensors' ranges, the sub aborts the program and says why
+    found, log = _rs274(tmp_path, rows[:1], set_sensors=False)
+    assert not found
+    assert "sensor T_spindle reads 0.000000 degC, outside its range 15.0 .. 60.0" in log
+
+
+def _macro_guards(program: str, retained: dict[int, float | None]) -> list[int]:
+    """The macro alarms (#3000=n) the program's guard lines raise for these variables (None: vacant, #0)."""
+    raised = []
+    for var, op, limit, n in re.findall(r"IF \[#(\d+) (EQ|LT|GT) (#0|[-\d.]+)\] THEN #3000=(\d+) \(", program):
+        value = retained.get(int(var))
+        if op == "EQ":
+            hit = value is None and limit == "#0"
+        else:
+            hit = value is not None and (value < float(limit) if op == "LT" else value > float(limit))
+        if hit:
+            raised.append(int(n))
+    return raised
 
 
 def test_fanuc_program_reads_the_sensors_from_retained_variables(machine):
+    from test_gen_fanuc import run_macro
+
     text = render(machine, "fanuc")["O9100_thermo3.nc"]
     assert "(CALL: G65 P9100 Y.. X.. Z.. I..)" in text  # no letter for a sensor
     assert "(#990 = SENSOR T_SPINDLE, SPINDLE HOUSING, DEGC, NO DEFAULT)" in text
     assert "(#991 = SENSOR T_BED, MACHINE BED, DEGC, NO DEFAULT)" in text
     code = [line for line in text.splitlines() if not line.startswith("(")]
-    assert any("#990" in line for line in code) and any("#991" in line for line in code)
     assert not any(line.startswith(("#990=", "#991=")) for line in code)  # read, never written
+    # evaluated by the Macro B evaluator of tests/test_gen_fanuc.py (the alarm lines are checked apart)
+    computed = "\n".join(line for line in text.splitlines() if "#3000=" not in line)
+    for case in cases(6):
+        retained = {990: case["T_spindle"], 991: case["T_bed"]}
+        assert _macro_guards(text, retained) == []
+        variables = run_macro(computed, {"Y": case["Y"], "X": case["X"], "Z": case["Z"], "I": 120.0}, retained)
+        got = np.array([variables[100 + k] for k in range(6)])
+        assert np.abs(got - reference_error(case)).max() < 1e-3
+    assert _macro_guards(text, {990: None, 991: 20.0}) == [1]  # never written: alarm 3001
+    assert _macro_guards(text, {990: 30.0, 991: 0.0}) == [2]  # outside T_bed's 15 .. 35 degC: alarm 3002
     moved = render(machine, "fanuc", sensor_vars=700)["O9100_thermo3.nc"]
     assert "(#700 = SENSOR T_SPINDLE" in moved and "#990" not in moved
 
@@ -399,3 +436,103 @@ def test_sensor_names_c_cannot_take_are_refused_at_the_sensor(name, why):
         render(m, "c")
     headline = caught.value.diagnostics[0].headline()
     assert headline.startswith(f"{NAME}.machine:4:12: cannot generate c code: sensor '{name}' {why}")
+
+
+def test_linuxcnc_runs_the_compensation_from_simulated_sensors():
+    """The linuxcnc-config target run for real (LinuxCNC headless, as tests/test_linuxcnc_run.py does): the simulated
+    sensors held at 30 and 24 degC (--sim-sensors), at home and at every dwell the joints are the python target's
+    compensated commands at those temperatures, and by the reference the tool is where the nominal machine puts it;
+    then the simulated spindle housing is set to 50 degC while LinuxCNC runs, and the joints move by the predicted
+    amount (Z: 1.2 um/K), no commit needed."""
+    import json
+    import os
+    import time
+    from pathlib import Path
+
+    from test_linuxcnc_run import DISPLAY, TOL_MM, _dwells, _program, _stop
+
+    for tool in ("linuxcnc", "halcompile", "halcmd", "script"):
+        require_tool(tool)
+    if not Path("/usr/bin/python3").exists() or subprocess.run(
+            ["/usr/bin/python3", "-c", "import linuxcnc"], capture_output=True).returncode != 0:
+        pytest.fail("/usr/bin/python3 cannot import linuxcnc: .ci/run must install linuxcnc-uspace")
+    rtapi_user.require_root()
+    text = TEXT.replace(f"machine {NAME} ", "machine lcnc_thermo3 ", 1)
+    m = parse_machine(text, "lcnc_thermo3.machine")
+    held = {"T_spindle": 30.0, "T_bed": 24.0}
+    warm = 50.0
+    points = [{"X": 120.0, "Y": -80.0, "Z": -60.0}, {"X": -350.0, "Y": 150.0, "Z": -280.0},
+              {"X": 310.0, "Y": 200.0, "Z": -150.0}]
+    hal = "lcnc-thermo3-comp.0"
+    with rtapi_user.user_folder() as folder:
+        write(render(m, "linuxcnc-config", sim_sensors=held), folder)
+        built = subprocess.run(["halcompile", "--install", f"{m.name}_comp.comp"], cwd=folder, capture_output=True,
+                               text=True)
+        assert built.returncode == 0, built.stdout + built.stderr
+        ini = folder / f"{m.name}.ini"
+        ini.write_text(ini.read_text().replace("\nDISPLAY = axis\n", f"\nDISPLAY = {DISPLAY}\n"))
+        (folder / "prog.ngc").write_text(_program(points))
+        job = {"joints": 3, "program": str(folder / "prog.ngc"), "settle": 0.6, "timeout": 120,
+               "setp": [["lcnc-thermo3-comp-sim-t-spindle.offset", warm]], "commit": f"{hal}.load"}
+        (folder / "job.json").write_text(json.dumps(job))
+        rtapi_user.give_to_user(folder)
+        env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+        with rtapi_user.realtime_lock():
+            Path("/tmp/linuxcnc.lock").unlink(missing_ok=True)
+            proc = subprocess.Popen(["su", rtapi_user.user(), "-c",
+                                     f"unset DISPLAY; cd {folder} && script -qfec 'linuxcnc {ini.name}' log.txt"],
+                                    env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                    start_new_session=True)
+            try:
+                out, _ = proc.communicate(timeout=240)
+            except subprocess.TimeoutExpired:
+                out = "(timed out)"
+            finally:
+                _stop(proc)
+                time.sleep(0.5)
+                left = rtapi_user.live_processes()
+        log = (folder / "log.txt").read_text(errors="replace") if (folder / "log.txt").exists() else ""
+        assert not left, f"processes left running after the LinuxCNC run: {left}"
+        assert (folder / "result.json").exists(), out[-3000:] + log[-3000:]
+        run = json.loads((folder / "result.json").read_text())
+    assert "failure" not in run, run.get("failure", "") + log[-3000:]
+    py = python_module(m)
+    letters = "XYZ"  # trivkins joints in XYZ order
+
+    def joints(point, temperatures):
+        q = {a: point.get(a, 0.0) for a in AXES}
+        cmd = py.compensate(**q, **temperatures)
+        return np.array([float(cmd[a]) for a in letters])
+
+    dwells = _dwells(run["samples"])
+    assert len(dwells) == len(points), log[-2000:]
+    rows = [({}, np.array(run["home"]))] + list(zip(points, dwells))
+    residual = max(float(np.abs(measured - joints(p, held)).max()) for p, measured in rows) * 1000
+    gaps = [float(np.linalg.norm(reference_reached({**{a: p.get(a, 0.0) for a in AXES}, **held},
+                                                   dict(zip(letters, measured))))) for p, measured in rows]
+    before, staged = np.array(run["before"]), np.array(run["staged"])
+    moved = (staged - before) * 1000
+    predicted = (joints(points[-1], {**held, "T_spindle": warm}) - joints(points[-1], held)) * 1000
+    print(f"LinuxCNC with sensors held at {held}: joints - python {residual:.2e} um, tool - nominal (reference) "
+          f"{max(gaps):.2e} um; T_spindle -> {warm}: moved {np.array2string(moved, precision=4)} um, "
+          f"predicted {np.array2string(predicted, precision=4)} um")
+    assert residual < TOL_MM * 1000
+    assert max(gaps) < TOL_MM * 1000
+    assert abs(predicted[2]) > 20.0  # 20 K more of the spindle housing: about 24 um in Z
+    assert np.abs(moved - predicted).max() < TOL_MM * 1000
+
+
+@pytest.mark.parametrize("target", ["python", "c", "linuxcnc-hal", "linuxcnc-config", "linuxcnc", "fanuc", "isg",
+                                    "rt-buffer"])
+def test_a_lag_is_refused_by_each_target_at_the_model(target):
+    """A lag's value needs the sensor's history: every target refuses it itself (also called from Python,
+    ``target.render``), at the model, naming the target; a table target as a sensor-driven term."""
+    text = TEXT.replace(f"EZZ = poly(1) of=T_spindle [{SPINDLE_UM_PER_K}]",
+                        f"EZZ = lag(tau=2400) of=T_spindle [{SPINDLE_UM_PER_K}]")
+    m = parse_machine(text, f"{NAME}.machine")
+    t = available_targets()[target]
+    with pytest.raises(MachineFileError) as caught:
+        t.render(m, t.Options())
+    found = [d.headline() for d in caught.value.diagnostics]
+    assert any(h.startswith(f"{NAME}.machine:17:15: cannot generate {target}") and "EZZ" in h and "T_spindle" in h
+               for h in found), found
