@@ -214,6 +214,17 @@ def test_temperature_profile_refusals(tmp_path, capsys, truth):
         err = _refused(capsys, "simulate", truth, "--poses", plan, "--temperatures", profile, "-o", data)
         assert err.startswith(f"machinedsl simulate: {expected}"), (text, err)
     # without a profile the planned file's own sensor cells are read: empty, they are refused at the first one
+    _profile(profile)
+    filled = tmp_path / "filled.csv"  # the plan's temperature columns measured, and a profile given too
+    text = plan.read_text().splitlines()
+    filled.write_text("\n".join(text[:7] + [row[:-1] + "21,20" for row in text[7:]]) + "\n")
+    err = _refused(capsys, "simulate", truth, "--poses", filled, "--temperatures", profile, "-o", data)
+    assert err.startswith(f"machinedsl simulate: {filled}: column T_spindle gives the temperatures and so does "
+                          f"--temperatures {profile}"), err
+    assert main(["simulate", str(truth), "--poses", str(filled), "-o", str(data)]) == 0  # its own columns alone
+    assert set(read_table(data, ("line", "run"), empty=True).columns["T_spindle"]) == {21}
+    data.unlink()
+    capsys.readouterr()
     err = _refused(capsys, "simulate", truth, "--poses", plan, "-o", data)
     assert err.startswith(f"machinedsl simulate: {plan}:8:"), err
     assert "column T_spindle: empty — every pose needs the reading of sensor T_spindle (degC)" in err

@@ -428,6 +428,11 @@ def fill_poses_csv(machine: Machine, poses, noise: float = 1.0, seed: int = 0, t
         if "t" not in inputs:
             raise MachineDSLError(f"{poses.path}: no column t — --temperatures gives each reading the temperatures at "
                                   "its time: a timed plan (machinedsl plan --iso230-3 TEST)")
+        given = [name for name in temperatures.values if name in inputs]
+        if given:  # the plan's own readings and a profile: never one silently over the other
+            raise MachineDSLError(f"{poses.path}: column {given[0]} gives the temperatures and so does "
+                                  f"--temperatures {temperatures.path} — give them once (empty the column or leave "
+                                  "out --temperatures)")
         sensors = temperatures.at(inputs["t"], poses.where)
         inputs.update(sensors)
     errors = ExactModel(machine).error(inputs)
