@@ -4,13 +4,14 @@ For each declared sensor S in the data and each component c of the axis A that c
 (``candidates_sensors.tool_axis``), the family ``lag(tau=τ) of=S`` is searched along τ as ``continuous`` searches a
 time constant: its column is the observed effect of one unit of the term times the sensor lagged over each file's
 rows in time order (``kinematics.lags``) less the reference, the profile of the residual it explains scanned on a log
-grid of τ (a 100th to 10 times the data's duration) and refined (``continuous.estimate_tau``). The held-out check
+grid of τ (a 1000th of the data's duration to ``LONGEST`` times it) and refined (``continuous.estimate_tau``); an
+estimate at the grid's end proposes nothing. The held-out check
 estimates τ again on each training set (``continuous.Estimate.refound``). docs/thermal.md, "Diagnosis with sensors".
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -23,6 +24,13 @@ from machinedsl.kinematics.lags import first_order_lag
 from machinedsl.model.iso import split_iso_name
 from machinedsl.terms.call import ModelCall
 from machinedsl.terms.lag import LAG_MODEL, SENSOR_LAG, lag_name
+
+#: the longest time constant searched, times the data's duration: a lag much longer than the test integrates the
+#: sensor, a drift in time that ``drift`` proposes (a lag of a random-walk bed temperature at 10× the duration took an
+#: instrument's drift in benchmarks/thermal_diagnose.py)
+LONGEST = 1.0
+#: an estimate above this fraction of the longest is at the grid's end (a scan step is 6 %): no lag is proposed
+EDGE = 0.9
 
 
 @dataclass(frozen=True)
@@ -53,6 +61,28 @@ class LagFamily:
         return ModelCall(LAG_MODEL, (), (("tau", float(value)),), of=self.sensor)
 
 
+def estimate_lag(family: LagFamily, profile: Profile) -> tuple[float, int] | None:
+    """(τ s, independent values searched) of the lag that explains the most of ``profile``'s residual over the
+    observations it sees, on the grid up to ``LONGEST`` times their duration; None at the grid's end (a drift)."""
+    seen = profile.w != 0
+    span = float(np.ptp(profile.t[seen])) if seen.any() else 0.0
+    if span <= 0:
+        return None
+    tau, searched = estimate_tau(profile, family.shape, span * LONGEST / 10)  # the grid ends at 10 × its argument
+    return None if tau >= EDGE * LONGEST * span else (tau, searched)
+
+
+@dataclass(frozen=True)
+class LagEstimate(Estimate):
+    """An estimated lag: on a training set τ is estimated again on the same grid (``estimate_lag``)."""
+
+    def refound(self, train: np.ndarray) -> np.ndarray:
+        p = self.profile
+        found = estimate_lag(self.model, replace(p, w=p.w * train, r=p.r * train))
+        value = found[0] if found is not None else float(self.candidate.call.keyword("tau"))
+        return p.problem.obs.project((self.model.shape(value, p.q, p.t) * p.w).T)
+
+
 def sensor_estimates(problem: Problem, term_columns: np.ndarray, term_index: dict[str, int], model: ModelSpan | None,
                      r: np.ndarray) -> tuple[list[Estimate], dict[str, np.ndarray]]:
     """The lag candidates, τ estimated (module docstring), and the lagged columns at every row their screening needs
@@ -77,14 +107,16 @@ def sensor_estimates(problem: Problem, term_columns: np.ndarray, term_index: dic
             if not np.any(w):
                 continue
             profile = Profile(problem, w, meas.inputs[axis][obs.row], t_rows[obs.row], r, exact)
-            tau, searched = estimate_tau(profile, family.shape, float(np.ptp(t_rows[obs.row])))
-            tau = float(f"{tau:.4g}")
+            found = estimate_lag(family, profile)
+            if found is None:
+                continue
+            tau, searched = float(f"{found[0]:.4g}"), found[1]
             iso = split_iso_name(term, machine.axis_names)
             cand = Candidate(term, iso.axis, iso.component, False, family.at(tau), SENSOR_LAG.name,
                              f"the tool {what(c)} with {who} lagged by a first-order lag of {tau:.4g} s "
                              f"({tau / 60:.3g} min) estimated from the data: the structure warms and cools after the "
                              "sensor (a housing after its spindle)",
                              all(t.name != term for t in machine.terms), searched, sensor.name)
-            estimates.append(Estimate(cand, family, profile, 0.0))
+            estimates.append(LagEstimate(cand, family, profile, 0.0))
             extra[lag_name(sensor.name, tau)] = family.lag_rows(tau)
     return estimates, extra
