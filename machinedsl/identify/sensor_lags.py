@@ -5,7 +5,7 @@ For each declared sensor S in the data and each component c of the axis A that c
 time constant: its column is the observed effect of one unit of the term times the sensor lagged over each file's
 rows in time order (``kinematics.lags``) less the reference, the profile of the residual it explains scanned on a log
 grid of τ (a 1000th of the data's duration to ``LONGEST`` times it) and refined (``continuous.estimate_tau``); an
-estimate at the grid's end proposes nothing. The held-out check
+estimate at either end of the grid proposes nothing. The held-out check
 estimates τ again on each training set (``continuous.Estimate.refound``). docs/thermal.md, "Diagnosis with sensors".
 """
 
@@ -29,7 +29,8 @@ from machinedsl.terms.lag import LAG_MODEL, SENSOR_LAG, lag_name
 #: sensor, a drift in time that ``drift`` proposes (a lag of a random-walk bed temperature at 10× the duration took an
 #: instrument's drift in benchmarks/thermal_diagnose.py)
 LONGEST = 1.0
-#: an estimate above this fraction of the longest is at the grid's end (a scan step is 6 %): no lag is proposed
+#: an estimate above this fraction of the longest, or below the shortest (a 1000th of that) over it, is at an end of
+#: the grid (a scan step is 6 %): no lag is proposed — at the short end it is the sensor itself (``poly(1) of=S``)
 EDGE = 0.9
 
 
@@ -63,13 +64,15 @@ class LagFamily:
 
 def estimate_lag(family: LagFamily, profile: Profile) -> tuple[float, int] | None:
     """(τ s, independent values searched) of the lag that explains the most of ``profile``'s residual over the
-    observations it sees, on the grid up to ``LONGEST`` times their duration; None at the grid's end (a drift)."""
+    observations it sees, on the grid up to ``LONGEST`` times their duration; None at an end of the grid (a drift,
+    or the sensor itself)."""
     seen = profile.w != 0
     span = float(np.ptp(profile.t[seen])) if seen.any() else 0.0
     if span <= 0:
         return None
-    tau, searched = estimate_tau(profile, family.shape, span * LONGEST / 10)  # the grid ends at 10 × its argument
-    return None if tau >= EDGE * LONGEST * span else (tau, searched)
+    tau, searched = estimate_tau(profile, family.shape, span * LONGEST / 10)  # the grid: its argument / 100 .. × 10
+    shortest = span * LONGEST / 1000
+    return None if tau >= EDGE * LONGEST * span or tau <= shortest / EDGE else (tau, searched)
 
 
 @dataclass(frozen=True)
