@@ -35,10 +35,11 @@ TOOLS = "".join(f"T{n} P{n} Z0 D0 ;\n" for n in range(0, 21))
 VALUES = {"EXX_a1": 6.0, "EXX_a2": -4.0, "EXX_a3": 2.5, "EYX_a1": 3.0, "EYX_a2": -2.0, "EYY_a1": -5.0,
           "EYY_a2": 3.5, "EYY_a3": 1.5, "EZY_a1": 2.0, "EZY_a2": -3.0, "EZZ_a1": 4.0, "EZZ_a2": 2.0, "EZZ_a3": -1.0,
           "EAX_c1": 0.02, "EA0Z_v": 25.0, "EB0Z_v": -20.0, "EC0X_v": 30.0}
-#: the programs whose moves depend on where a probe trips (known only when they run): the line and the reason
-PROBE_DEPENDENT = {"smartprobe.ngc": (38, "reads the probe result #5070"),
-                   "tool-length-probe.ngc": (20, "reads the probe result #5063"),
-                   "x-trim.ngc": (5, "has no G38.2 .. G38.5 word (modal G38, or a probe in a subroutine's own file)")}
+#: the programs whose moves depend on where a probe trips (known only when they run): the file and line refused,
+#: and why (x-trim probes in its subroutine touchoff.ngc, then sets G92 where the probe stopped)
+PROBE_DEPENDENT = {"smartprobe.ngc": ("smartprobe.ngc", 38, "reads the probe result #5070"),
+                   "tool-length-probe.ngc": ("tool-length-probe.ngc", 20, "reads the probe result #5063"),
+                   "x-trim.ngc": ("touchoff.ngc", 5, "a probe in a subroutine's own file (called by x-trim.ngc)")}
 SEGMENTS = 400  # output moves checked per program, at most (nodes and midpoints)
 CALL = re.compile(r"^\s*\d+ N\S*\s+(STRAIGHT_TRAVERSE|STRAIGHT_FEED|STRAIGHT_PROBE|ARC_FEED|RIGID_TAP|SELECT_PLANE)"
                   r"\(([^)]*)\)")
@@ -228,9 +229,9 @@ def test_every_accepted_mill_example_is_compensated_within_half_a_micrometre(tmp
                                   start={a: 0.0 for a in machine.axis_names})
         except MachineDSLError as err:
             message = str(err)
-            line, why = PROBE_DEPENDENT.get(program.name, (None, None))
+            file, line, why = PROBE_DEPENDENT.get(program.name, (None, None, None))
             assert why is not None, message  # every other accepted program is compensated
-            assert message.startswith(f"{program}:{line}:") and why in message, message
+            assert message.startswith(f"{program.parent / file}:{line}:") and why in message, message
             refused.append(f"{program.name}: {message.split(': ', 1)[1][:90]}")
             continue
         assert program.name not in PROBE_DEPENDENT

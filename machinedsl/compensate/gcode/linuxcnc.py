@@ -66,6 +66,7 @@ _ENDING = frozenset({"SET_G5X_OFFSET", "SET_XY_ROTATION", "SET_FEED_MODE", "SET_
 SPLINES = frozenset({"NURBS_FEED", "SPLINE_FEED", "NURBS_G5_FEED", "NURBS_G6_FEED"})
 #: a program line that reads a probe result (#5061..#5070, outside comments; not an assignment to one)
 _PROBE_READ = re.compile(r"#\s*0*(50(?:6[1-9]|70))(?!\d)")
+_CALLED = re.compile(r"[Oo]\s*<\s*([^>]+?)\s*>\s*call", re.IGNORECASE)
 _PROBE_WORD = re.compile(r"[Gg]\s*0*38\s*\.\s*([2-5])(?!\d)")
 _PROBE_WRITE = re.compile(r"^\s*(?:[Nn]\d+\s*)?#\s*0*50(?:6[1-9]|70)\s*=")
 INSTALL = "LinuxCNC's interpreter is not installed: install the Debian package linuxcnc-uspace"
@@ -381,16 +382,33 @@ class _Merge:
 
     def _scan_probe_reads(self) -> None:
         """Refuse a program that reads a probe result: what it does after that depends on where the probe
-        trips, which only the running controller knows."""
+        trips, which only the running controller knows. The program and the subroutine files it calls (beside
+        it, by name) are searched."""
         self.scanned = True
-        for number, text in enumerate(self.text.splitlines(), start=1):
-            code = _COMMENT.sub("", text)
-            m = _PROBE_READ.search(code)
-            if m is not None and not (_PROBE_WRITE.match(code) and len(_PROBE_READ.findall(code)) == 1):
-                raise self.front._error(number, f"the program reads the probe result #{m.group(1)}: what it does "
-                                                "from here depends on where the probe trips, known only when it "
-                                                "runs, so compensate cannot write it out (run the measuring part "
-                                                "as a program of its own, uncompensated)")
+        for path, lines in self._files():
+            for number, line in enumerate(lines, start=1):
+                code = _COMMENT.sub("", line)
+                m = _PROBE_READ.search(code)
+                if m is not None and not (_PROBE_WRITE.match(code) and len(_PROBE_READ.findall(code)) == 1):
+                    raise gcode_error(path, number, 1, f"the program reads the probe result #{m.group(1)}: what it "
+                                                       "does from here depends on where the probe trips, known only "
+                                                       "when it runs, so compensate cannot write it out (run the "
+                                                       "measuring part as a program of its own, uncompensated)")
+
+    def _files(self) -> list[tuple[str, list[str]]]:
+        """The program's lines and those of the subroutine files it calls (``o<name> call``, ``name.ngc`` beside
+        it, as LinuxCNC finds them), each with its path."""
+        folder = Path(self.front.path).parent
+        out, todo, seen = [], [(self.front.path, self.text.splitlines())], set()
+        while todo:
+            path, lines = todo.pop()
+            out.append((path, lines))
+            for name in _CALLED.findall(_COMMENT.sub("", "\n".join(lines))):
+                sub = folder / f"{name.lower()}.ngc"
+                if name.lower() not in seen and sub.is_file():
+                    seen.add(name.lower())
+                    todo.append((str(sub), sub.read_text(errors="replace").splitlines()))
+        return out
 
     def _after_probe(self, fields: list[str]) -> bool:
         """Whether this move, the first after a probe, may follow it: a G0 that gives every axis the probe moves,
@@ -401,7 +419,11 @@ class _Merge:
         letters = self._axes_of_source(self.seq)
         source = self.source[self.seq - 1] if 1 <= self.seq <= len(self.source) else ""
         absolute = not self.incremental and not re.search(r"[Gg]\s*0*91(?![.\d])", _COMMENT.sub("", source))
-        if fields[0] == "T" and absolute and all(GCODE_AXES[i] in letters for i in moved):
+        # each probed axis written on the line and moved by it (the interpreter's probe ends at its target: an
+        # axis the line does not give stays there)
+        target = self.interp
+        moves = [abs(float(fields[1 + i]) - target[i]) > 1e-12 for i in moved] if fields[0] == "T" else []
+        if fields[0] == "T" and absolute and all(GCODE_AXES[i] in letters for i in moved) and all(moves):
             return True
         raise self.front._error(self.seq, f"this move starts where the probe of line {line} stopped, known only "
                                           f"when the program runs: after a probe, compensate writes a G0 that gives "
@@ -474,10 +496,16 @@ class _Merge:
             source = _COMMENT.sub("", self.source[self.seq - 1]) if 1 <= self.seq <= len(self.source) else ""
             word = _PROBE_WORD.search(source)
             if word is None:
+                for path, lines in self._files()[1:]:
+                    if self.seq <= len(lines) and _PROBE_WORD.search(_COMMENT.sub("", lines[self.seq - 1])):
+                        raise gcode_error(path, self.seq, 1, f"a probe in a subroutine's own file (called by "
+                                                             f"{Path(front.path).name}): compensate follows a probe "
+                                                             "and the moves after it on the program's own lines "
+                                                             "(put the subroutine in the program, or run it "
+                                                             "uncompensated)")
                 raise front._error(self.seq, "a probe move whose line in the program has no G38.2 .. G38.5 word "
-                                             "(modal G38, or a probe in a subroutine's own file): compensate writes "
-                                             "the probe's own word, so it needs G38.n on the probe's line of the "
-                                             "program")
+                                             "(modal G38): compensate writes the probe's own word, so it needs "
+                                             "G38.n on the probe's line")
             code = f"G38.{word.group(1)}"
             self.probed = (self.seq, [i for i in range(9) if changed[i]])
             self.position = end
