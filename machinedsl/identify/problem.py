@@ -140,7 +140,7 @@ class Problem:
     def inputs(self) -> dict[str, np.ndarray]:
         """The machine's inputs at every row; a lagged sensor's column over each file's own rows in time order
         (``kinematics.lags``: a file is one record, its first row the lag's start)."""
-        allowed = set(self.machine.inputs) | {"t", points.POINT}
+        allowed = set(self.machine.inputs) | set(self.machine.sensor_names) | {"t", points.POINT}
         out = {k: v for k, v in self.meas.inputs.items() if k in allowed}
         files = np.repeat(np.arange(len(self.parts)), [p.n_rows for p in self.parts])
         return out | lagged(self.machine, self.meas.inputs, files, self.meas.path)
