@@ -203,6 +203,34 @@ N110 M30
 %
 """
 
+HAAS_INCH = """%
+O02002 (INCH PLATE)
+G90 G94 G17 G49 G40 G80
+G20
+G28 G91 Z0.
+G90
+T1 M6
+S5000 M3
+G54
+G0 X0.5 Y0.5
+G43 Z0.6 H1
+G1 Z-0.1 F20.
+G1 X2.5 F40.
+G3 X3. Y1. R0.5
+G2 X2. Y2. I-1. J0.
+G1 X0.5
+G0 Z0.6
+M98 P22003
+G53 G0 Z-0.2
+M30
+O2003 (SPOT)
+G0 X1. Y1.
+G1 Z-0.05 F10.
+G0 Z0.6
+M99
+%
+"""
+
 # --- the independent expansion ---------------------------------------------------------------------------------
 
 WORD = re.compile(r"([A-Z])\s*([-+]?\d*\.?\d*)")
@@ -224,7 +252,8 @@ def expand(program: str, work: dict, lengths: dict, start=(0.0, 0.0, 0.0)):
         if m:
             programs[int(m.group(1))] = i
     pos = np.array(start, float)  # machine
-    st = {"inc": False, "motion": None, "work": np.zeros(3), "tool": 0.0, "rot": None, "cycle": None, "back": 98}
+    st = {"inc": False, "motion": None, "work": np.zeros(3), "tool": 0.0, "rot": None, "cycle": None, "back": 98,
+          "scale": 1.0}
     segments, ends, fresh = [], [], [0]
 
     def to_machine(p):
@@ -251,10 +280,15 @@ def expand(program: str, work: dict, lengths: dict, start=(0.0, 0.0, 0.0)):
             i += 1
             g = [v for k, v, _ in w if k == "G"]
             m = [v for k, v, _ in w if k == "M"]
-            by = {k: v for k, v, _ in w if k not in "GM"}
+            if 20 in g or 21 in g:
+                st["scale"] = 25.4 if 20 in g else 1.0
+            by = {k: v * (st["scale"] if k in "XYZIJKR" else 1.0) for k, v, _ in w if k not in "GM"}
             if 98 in m:
-                for _ in range(int(by.get("L", 1))):
-                    run(programs[int(by["P"])] + 1, depth + 1)
+                p_word = next(text for k, _, text in w if k == "P")
+                times, number = ((int(by.get("L", 1)), int(p_word)) if int(p_word) in programs
+                                 else (int(p_word[:-4]), int(p_word[-4:])))
+                for _ in range(times):
+                    run(programs[number] + 1, depth + 1)
                 continue
             if 99 in m or 30 in m:
                 return
@@ -272,7 +306,7 @@ def expand(program: str, work: dict, lengths: dict, start=(0.0, 0.0, 0.0)):
             if 49 in g:
                 st["tool"] = 0.0
             if 68 in g:
-                st["rot"] = (by["X"], by["Y"], np.radians(by["R"]))
+                st["rot"] = (by["X"], by["Y"], np.radians(by["R"] / st["scale"]))
                 continue
             if 69 in g:
                 st["rot"] = None
@@ -443,7 +477,8 @@ def check_lands(text: str, out: str) -> tuple[float, float]:
 
 @pytest.mark.parametrize("name,text,dialect", [("fusion_fanuc", FUSION_FANUC, "auto"), ("haas", HAAS, "haas"),
                                                ("mastercam_sub", MASTERCAM_SUB, "fanuc"),
-                                               ("rotated", ROTATED, "auto"), ("drill", DRILL, "fanuc")])
+                                               ("rotated", ROTATED, "auto"), ("drill", DRILL, "fanuc"),
+                                               ("fanuc_inch", HAAS_INCH, "fanuc")])
 def test_cam_program_lands_within_half_a_micrometre(name, text, dialect, vmc3, tmp_path, capsys):
     machine, values = vmc3
     out = compensate(machine, values, tmp_path, text, name, dialect)
@@ -663,3 +698,40 @@ def test_random_programs_never_crash(vmc3, tmp_path):
             assert re.match(rf"{re.escape(str(src))}:\d+:\d+: ", str(err)), str(err)
 
     run()
+
+
+def test_inch_program_and_fanuc_s_repeat_form(vmc3, tmp_path):
+    """G20: words in inches, the tables in mm; M98 P22003 is O2003 twice (Fanuc's form), refused under Haas."""
+    machine, values = vmc3
+    out = compensate(machine, values, tmp_path, HAAS_INCH, "inch", "fanuc")
+    assert out.count("(O2003 PASS ") == 2 and re.search(r"G53 G0 X\S+ Y\S+ Z-0\.\d{7} \(LINE 19\)\nM30", out), out
+    _, ends, _ = expand(HAAS_INCH, WORK, LENGTHS)
+    assert np.allclose(ends[1], [0.5 * 25.4 - 149.5, 0.5 * 25.4 - 80.25, 0.6 * 25.4 - 380.0 + 99.98])
+    with pytest.raises(MachineDSLError, match=r"inch\.nc:18:5: M98 P22003: program O22003 is not in this file"):
+        compensate(machine, values, tmp_path, HAAS_INCH, "inch", "haas")
+
+
+def test_tables_read_their_units_and_refuse_located(tmp_path):
+    from machinedsl.compensate.gcode.fanuc_tables import read_offsets, read_tool_lengths
+    from machinedsl.compensate.gcode.units import ProgramUnits
+
+    units = ProgramUnits.of(load_machine(MACHINES / "vmc3.machine"))  # axes Y, X, Z (the chain's order)
+    offsets = read_offsets("register,X_in,Y_mm,Z_in\nG154 P7,1.,2.,-10.\nG28,,,0\n", "o.csv", units)
+    y, x, z = (units.axes.index(a) for a in "YXZ")
+    row = offsets.get("G54.1 P7")
+    assert (row[x], row[y], row[z]) == (25.4, 2.0, -254.0)
+    assert np.isnan(offsets.get("G28")[x]) and offsets.get("G28")[z] == 0.0
+    tools = read_tool_lengths("H,length_in,wear_in\n4,4.,0.001\n", "t.csv", units)
+    assert tools.lengths[4] == pytest.approx(4.001 * 25.4)
+    for text, what in (("register,X_mm,Y_mm\n", "o.csv:1: no column for axis Z"),
+                       ("register,X,Y_mm,Z_mm\n", "o.csv:1: column 'X': write the unit, X_mm or _in"),
+                       ("register,X_mm,Y_mm,Z_mm\nG60,1,2,3\n", "o.csv:2: register 'G60'"),
+                       ("register,X_mm,Y_mm,Z_mm\nG54,1,,3\n", "o.csv:2: G54 has no Y_mm"),
+                       ("register,X_mm,Y_mm,Z_mm\nG54,1,2,nan\n", "o.csv:2: Z_mm 'nan' is not a finite number")):
+        with pytest.raises(MachineDSLError, match=re.escape(what)):
+            read_offsets(text, "o.csv", units)
+    for text, what in (("T,length_mm\n", "t.csv:1: the header is H,length_mm[,wear_mm]"),
+                       ("H,length_mm\n1,5\n1,6\n", "t.csv:3: H1 is given twice"),
+                       ("H,length_mm\nx,5\n", "t.csv:2: H 'x' is not a whole number")):
+        with pytest.raises(MachineDSLError, match=re.escape(what)):
+            read_tool_lengths(text, "t.csv", units)
