@@ -252,7 +252,7 @@ def simulate(machine: Machine | str | os.PathLike, plan: str = "grid", noise: fl
         from machinedsl.measure.temperatures import read_profile
 
         profile = read_profile(temperatures, machine)
-    elif machine.used_sensors:
+    elif machine.used_sensors and poses is None:  # a planned file may give them in its sensor columns
         raise MachineDSLError(f"{machine.name}'s terms depend on the sensors {', '.join(machine.used_sensors)}: give "
                               "their values over time with --temperatures PROFILE.csv (t and one column per sensor; "
                               "docs/thermal.md)")
@@ -260,7 +260,8 @@ def simulate(machine: Machine | str | os.PathLike, plan: str = "grid", noise: fl
         from machinedsl.measure.poses import read_poses
         from machinedsl.measure.simulate import fill_poses_csv
 
-        text = fill_poses_csv(machine, read_poses(poses, machine), noise, seed, machine.path, profile)
+        text = fill_poses_csv(machine, read_poses(poses, machine, sensors=profile is None), noise, seed, machine.path,
+                              profile)
         n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
         return SimulateReport(text, n, f"poses of {poses}", noise, seed, noise_per_row=True)
     if plan not in PLAN_REGISTRY:
@@ -389,7 +390,8 @@ def compensate_points(machine: Machine | str | os.PathLike, points: Any, values:
                       orientation: bool = False, model: str = "exact", single_step: bool = False,
                       inverse_errors: bool = False, columns: Sequence[str] | None = None) -> PointsReport:
     """Corrected axis commands for intended positions (``machinedsl compensate --points``): ``points`` a path, CSV
-    text or columns (axis columns, optional ``dir_<AXIS>``, ``t``, params). By default the position through the
+    text or columns (axis columns, optional ``dir_<AXIS>``, ``t``, params; a column per sensor the machine's terms use,
+    its reading at each point: docs/thermal.md). By default the position through the
     linear axes; ``orientation``: position and orientation over all axes; ``inverse_errors``: seed 001's inverse
     error matrices (eq. 11). ``values``: error-parameter values (a mapping or a JSON file) over the file's."""
     from machinedsl.results import PointsReport
@@ -419,13 +421,15 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
                      start: Mapping[str, float] | None = None, g28: Mapping[str, float] | None = None,
                      output: str | os.PathLike | None = None, force: bool = False, interpreter: str = "auto",
                      tool_table: str | os.PathLike | None = None,
-                     parameters: str | os.PathLike | None = None) -> GcodeReport:
+                     parameters: str | os.PathLike | None = None, dialect: str = "auto") -> GcodeReport:
     """A G-code program with every move replaced by straight moves to corrected targets, within ``tol`` µm
     (``machinedsl compensate --gcode``). ``program``: a path or the program's text; ``start``, ``g28``: axis
     positions (mm, degrees) at the start and of G28. With ``output`` the program is streamed into that file
     (memory does not grow with it) and ``GcodeReport.text`` is None. ``interpreter``: ``auto`` (LinuxCNC's where it
     is installed, reading a program file with ``tool_table`` and ``parameters``), ``linuxcnc`` or ``own`` (the plain
-    subset; program text is always read by it): see docs/compensation.md."""
+    subset; program text is always read by it). ``dialect``: ``auto`` (Fanuc/Haas when the program has an O number
+    or M98/M99, else LinuxCNC), ``fanuc``, ``haas`` (read by the own Fanuc/Haas reader, ``tool_table`` and
+    ``parameters`` its CSV files) or ``linuxcnc``: see docs/compensation.md, "Fanuc and Haas programs"."""
     from machinedsl.compensate.gcode import compensate_gcode_file, compensate_program
     from machinedsl.results import GcodeReport
 
@@ -438,7 +442,8 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
         summary: dict = {}
         compensate_gcode_file(machine, program, output, given, tol_um=tol, model=model, force=force, mode=mode,
                               start=start, g28=g28, summary=summary, interpreter=interpreter,
-                              tool_table=_path_or_none(tool_table), parameters=_path_or_none(parameters))
+                              tool_table=_path_or_none(tool_table), parameters=_path_or_none(parameters),
+                              dialect=dialect)
         return GcodeReport(None, summary["moves"], summary["segments"], summary["largest_correction_um"], tol,
                            str(output), summary["beyond_range"], summary["beyond_range_count"])
     if isinstance(program, str) and ("\n" in program or "\r" in program):
@@ -448,7 +453,7 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
 
         text, path = read_text(program, "G-code program"), str(program)
     out, summary = compensate_program(machine, text, given, tol, model, path, mode, start, g28, interpreter,
-                                      _path_or_none(tool_table), _path_or_none(parameters))
+                                      _path_or_none(tool_table), _path_or_none(parameters), dialect=dialect)
     return GcodeReport(out, summary["moves"], summary["segments"], summary["largest_correction_um"], tol, None,
                        summary["beyond_range"], summary["beyond_range_count"])
 

@@ -213,8 +213,11 @@ def test_temperature_profile_refusals(tmp_path, capsys, truth):
         profile.write_text(text)
         err = _refused(capsys, "simulate", truth, "--poses", plan, "--temperatures", profile, "-o", data)
         assert err.startswith(f"machinedsl simulate: {expected}"), (text, err)
+    # without a profile the planned file's own sensor cells are read: empty, they are refused at the first one
     err = _refused(capsys, "simulate", truth, "--poses", plan, "-o", data)
-    assert "vmc3t's terms depend on the sensors T_spindle, T_bed: give their values over time with --temperatures" in err
+    assert err.startswith(f"machinedsl simulate: {plan}:8:"), err
+    assert "column T_spindle: empty — every pose needs the reading of sensor T_spindle (degC)" in err
+    assert "--temperatures" in err
     _profile(profile)
     err = _refused(capsys, "simulate", truth, "--plan", "grid", "--temperatures", profile, "-o", data)
     assert "--temperatures: plan grid has no times" in err

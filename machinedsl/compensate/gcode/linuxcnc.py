@@ -51,18 +51,22 @@ SILENT = frozenset({"SET_G5X_OFFSET", "SET_G92_OFFSET", "SET_XY_ROTATION", "USE_
                     "SET_CUTTER_RADIUS_COMPENSATION", "START_CUTTER_RADIUS_COMPENSATION",
                     "STOP_CUTTER_RADIUS_COMPENSATION", "SET_SPINDLE_MODE", "USE_LENGTH_UNITS", "SELECT_TOOL",
                     "ENABLE_SPEED_OVERRIDE", "DISABLE_SPEED_OVERRIDE", "SET_BLOCK_DELETE", "SET_OPTIONAL_PROGRAM_STOP",
-                    "TURN_PROBE_OFF", "TURN_PROBE_ON", "UNLOCK_ROTARY", "LOCK_ROTARY", "SET_MOTION_OUTPUT_BIT",
+                    "TURN_PROBE_OFF", "TURN_PROBE_ON", "MIST_OFF", "UNLOCK_ROTARY", "LOCK_ROTARY", "SET_MOTION_OUTPUT_BIT",
                     "PROGRAM_END", "FINISH", "ORIENT_SPINDLE", "WAIT_SPINDLE_ORIENT_COMPLETE"})
 WORDS = {"START_SPINDLE_CLOCKWISE": "M3", "START_SPINDLE_COUNTERCLOCKWISE": "M4", "STOP_SPINDLE_TURNING": "M5",
-         "FLOOD_ON": "M8", "MIST_ON": "M7", "FLOOD_OFF": "M9", "MIST_OFF": "M9", "PROGRAM_STOP": "M0",
+         "FLOOD_ON": "M8", "MIST_ON": "M7", "FLOOD_OFF": "M9", "PROGRAM_STOP": "M0",
          "OPTIONAL_PROGRAM_STOP": "M1", "ENABLE_FEED_OVERRIDE": "M48", "DISABLE_FEED_OVERRIDE": "M49"}
 LOGS = {"LOGOPEN": "LOGOPEN", "LOGAPPEND": "LOGAPPEND", "LOGCLOSE": "LOGCLOSE", "LOG": "LOG"}
 MOTIONS = {"STRAIGHT_TRAVERSE": "T", "STRAIGHT_FEED": "F", "ARC_FEED": "A", "STRAIGHT_PROBE": "S", "RIGID_TAP": "K"}
+#: the calls of M2/M30 before PROGRAM_END (from SET_G5X_OFFSET on): the written M2 or M30 makes them again
+_ENDING = frozenset({"SET_G5X_OFFSET", "SET_XY_ROTATION", "SET_FEED_MODE", "SET_FEED_RATE", "STOP_SPINDLE_TURNING",
+                     "SET_SPINDLE_MODE", "PALLET_SHUTTLE"})
 #: splines and NURBS (G5, G5.1, G5.2): the Python module gives them as the straight moves LinuxCNC makes of them,
 #: all on the spline's line
 SPLINES = frozenset({"NURBS_FEED", "SPLINE_FEED", "NURBS_G5_FEED", "NURBS_G6_FEED"})
 #: a program line that reads a probe result (#5061..#5070, outside comments; not an assignment to one)
 _PROBE_READ = re.compile(r"#\s*0*(50(?:6[1-9]|70))(?!\d)")
+_CALLED = re.compile(r"[Oo]\s*<\s*([^>]+?)\s*>\s*call", re.IGNORECASE)
 _PROBE_WORD = re.compile(r"[Gg]\s*0*38\s*\.\s*([2-5])(?!\d)")
 _PROBE_WRITE = re.compile(r"^\s*(?:[Nn]\d+\s*)?#\s*0*50(?:6[1-9]|70)\s*=")
 INSTALL = "LinuxCNC's interpreter is not installed: install the Debian package linuxcnc-uspace"
@@ -195,6 +199,8 @@ class _Merge:
         #: after a probe: (its line, canonical indices of the axes it moves): where it stops is not known
         self.probed: tuple[int, list[int]] | None = None
         self.scanned = False  # the program searched for reads of probe results
+        self.changing = False  # between a tool change's START_CHANGE and its CHANGE_TOOL
+        self.mode_set = False  # the call before was SET_FEED_MODE
 
     # --- the module's stream -----------------------------------------------------------------------------------
 
@@ -257,11 +263,23 @@ class _Merge:
         for k, text in enumerate(header(front.inputs, index, self.frame, front.machine)):
             yield Line(0, text, [], None, False, False, (), frame if k == 0 else None)
         pending = first
+        held: list[Line] | None = None  # the words of what may be a program end's own calls (see _ENDING)
         for raw in self.rs274:
             m = _CALL.match(raw)
             if m is None:
                 continue
             name, args = m.group(1), m.group(2)
+            if held is not None and name not in _ENDING:
+                if name != "PROGRAM_END":  # not an end: its words as they came
+                    yield from held
+                held = None
+            if name == "SET_G5X_OFFSET":
+                held = []
+            if held is not None:
+                words = self._words(name, args)
+                if words:
+                    held.append(_text(self.seq, words))
+                continue
             if name in MOTIONS or name in SPLINES:
                 fields = pending if pending is not None else self._next_motion()
                 pending = None
@@ -290,6 +308,7 @@ class _Merge:
     def _words(self, name: str, args: str) -> str:
         """The G-code words of one canonical call (none for calls that are in the coordinates)."""
         values = [a.strip() for a in args.split(",")] if args else []
+        mode_set, self.mode_set = self.mode_set, name == "SET_FEED_MODE"
         if name == "USE_LENGTH_UNITS":
             self.inch = "INCHES" in args
         per = 25.4 if self.inch else 1.0
@@ -299,6 +318,12 @@ class _Merge:
         if name in ("PROGRAM_STOP", "PROGRAM_END") and self.pallet:
             self.pallet = False
             return "M60" if name == "PROGRAM_STOP" else "M30"
+        if name == "START_CHANGE":
+            self.changing = True
+        if name == "CHANGE_TOOL":
+            self.changing = False
+        if name == "STOP_SPINDLE_TURNING" and self.changing:
+            return ""  # M6 stops the spindle itself: the written T.. M6 does it again
         if name == "PROGRAM_END":
             return "M2"
         if name in WORDS:
@@ -306,6 +331,8 @@ class _Merge:
         if name in SILENT:
             return ""
         if name == "SET_FEED_RATE":
+            if mode_set and float(values[0]) == 0.0:
+                return ""  # G93/G94/G95 sets the feed to 0 itself: the written word does it again
             return f"F{_number(float(values[0]) * per)}"
         if name == "SET_SPINDLE_SPEED":
             return f"S{_number(float(values[-1]))}"
@@ -355,16 +382,33 @@ class _Merge:
 
     def _scan_probe_reads(self) -> None:
         """Refuse a program that reads a probe result: what it does after that depends on where the probe
-        trips, which only the running controller knows."""
+        trips, which only the running controller knows. The program and the subroutine files it calls (beside
+        it, by name) are searched."""
         self.scanned = True
-        for number, text in enumerate(self.text.splitlines(), start=1):
-            code = _COMMENT.sub("", text)
-            m = _PROBE_READ.search(code)
-            if m is not None and not (_PROBE_WRITE.match(code) and len(_PROBE_READ.findall(code)) == 1):
-                raise self.front._error(number, f"the program reads the probe result #{m.group(1)}: what it does "
-                                                "from here depends on where the probe trips, known only when it "
-                                                "runs, so compensate cannot write it out (run the measuring part "
-                                                "as a program of its own, uncompensated)")
+        for path, lines in self._files():
+            for number, line in enumerate(lines, start=1):
+                code = _COMMENT.sub("", line)
+                m = _PROBE_READ.search(code)
+                if m is not None and not (_PROBE_WRITE.match(code) and len(_PROBE_READ.findall(code)) == 1):
+                    raise gcode_error(path, number, 1, f"the program reads the probe result #{m.group(1)}: what it "
+                                                       "does from here depends on where the probe trips, known only "
+                                                       "when it runs, so compensate cannot write it out (run the "
+                                                       "measuring part as a program of its own, uncompensated)")
+
+    def _files(self) -> list[tuple[str, list[str]]]:
+        """The program's lines and those of the subroutine files it calls (``o<name> call``, ``name.ngc`` beside
+        it, as LinuxCNC finds them), each with its path."""
+        folder = Path(self.front.path).parent
+        out, todo, seen = [], [(self.front.path, self.text.splitlines())], set()
+        while todo:
+            path, lines = todo.pop()
+            out.append((path, lines))
+            for name in _CALLED.findall(_COMMENT.sub("", "\n".join(lines))):
+                sub = folder / f"{name.lower()}.ngc"
+                if name.lower() not in seen and sub.is_file():
+                    seen.add(name.lower())
+                    todo.append((str(sub), sub.read_text(errors="replace").splitlines()))
+        return out
 
     def _after_probe(self, fields: list[str]) -> bool:
         """Whether this move, the first after a probe, may follow it: a G0 that gives every axis the probe moves,
@@ -375,7 +419,11 @@ class _Merge:
         letters = self._axes_of_source(self.seq)
         source = self.source[self.seq - 1] if 1 <= self.seq <= len(self.source) else ""
         absolute = not self.incremental and not re.search(r"[Gg]\s*0*91(?![.\d])", _COMMENT.sub("", source))
-        if fields[0] == "T" and absolute and all(GCODE_AXES[i] in letters for i in moved):
+        # each probed axis written on the line and moved by it (the interpreter's probe ends at its target: an
+        # axis the line does not give stays there)
+        target = self.interp
+        moves = [abs(float(fields[1 + i]) - target[i]) > 1e-12 for i in moved] if fields[0] == "T" else []
+        if fields[0] == "T" and absolute and all(GCODE_AXES[i] in letters for i in moved) and all(moves):
             return True
         raise self.front._error(self.seq, f"this move starts where the probe of line {line} stopped, known only "
                                           f"when the program runs: after a probe, compensate writes a G0 that gives "
@@ -448,10 +496,16 @@ class _Merge:
             source = _COMMENT.sub("", self.source[self.seq - 1]) if 1 <= self.seq <= len(self.source) else ""
             word = _PROBE_WORD.search(source)
             if word is None:
+                for path, lines in self._files()[1:]:
+                    if self.seq <= len(lines) and _PROBE_WORD.search(_COMMENT.sub("", lines[self.seq - 1])):
+                        raise gcode_error(path, self.seq, 1, f"a probe in a subroutine's own file (called by "
+                                                             f"{Path(front.path).name}): compensate follows a probe "
+                                                             "and the moves after it on the program's own lines "
+                                                             "(put the subroutine in the program, or run it "
+                                                             "uncompensated)")
                 raise front._error(self.seq, "a probe move whose line in the program has no G38.2 .. G38.5 word "
-                                             "(modal G38, or a probe in a subroutine's own file): compensate writes "
-                                             "the probe's own word, so it needs G38.n on the probe's line of the "
-                                             "program")
+                                             "(modal G38): compensate writes the probe's own word, so it needs "
+                                             "G38.n on the probe's line")
             code = f"G38.{word.group(1)}"
             self.probed = (self.seq, [i for i in range(9) if changed[i]])
             self.position = end
