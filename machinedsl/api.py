@@ -42,19 +42,21 @@ if TYPE_CHECKING:
         GenReport,
         IdentifyAxisReport,
         Iso2302Report,
+        Iso2303Report,
         ModelsReport,
         PlanResult,
         PointsReport,
         ReportPage,
         SensitivityReport,
         SimulateReport,
+        ThermalPlanReport,
         UrdfExport,
         UrdfImport,
     )
 
 __all__ = ["check", "compensate_gcode", "compensate_points", "demo", "derive", "diagnose", "evaluate", "export_urdf",
-           "extend", "fit", "fmt", "gen", "identify_axis", "import_urdf", "iso230_2", "load", "models", "plan", "plans",
-           "poses_gcode", "read_measurements", "report", "sensitivity", "simulate", "targets"]
+           "extend", "fit", "fmt", "gen", "identify_axis", "import_urdf", "iso230_2", "iso230_3", "load", "models", "plan",
+           "plans", "plan_iso230_3", "poses_gcode", "read_measurements", "report", "sensitivity", "simulate", "targets"]
 
 
 # --- inputs -------------------------------------------------------------------------------------------------------
@@ -232,29 +234,41 @@ def plans() -> dict:
 def simulate(machine: Machine | str | os.PathLike, plan: str = "grid", noise: float = 1.0, seed: int = 0, *,
              points: int | None = None, runs: int = 5, duration: float = 3600.0, axis: str | None = None,
              radius: float | None = None, registered: bool = False, poses: str | os.PathLike | None = None,
-             reading: str | None = None) -> SimulateReport:
+             reading: str | None = None, temperatures: str | os.PathLike | None = None) -> SimulateReport:
     """Virtual measurements of a machine whose values are known (``machinedsl simulate``): the exact error chain,
     an unknown instrument offset per line and component (none if ``registered``), Gaussian noise of ``noise`` µm
     (µrad for angles). ``plan``: grid, random, iso230-2, diagonals, circles, runs (``machinedsl simulate --help``);
     ``poses``: instead, the path of a planned measurement file (``machinedsl plan``) whose value cells to fill (each
     row's ``sigma`` its noise, ``noise`` where a row has none). ``reading``: an installed reading kind
-    (``machinedsl.readings``) to simulate at the plan's poses instead of the plan's own readings."""
+    (``machinedsl.readings``) to simulate at the plan's poses instead of the plan's own readings. ``temperatures``: a
+    profile file (``t`` s and one column per sensor; docs/thermal.md) interpolated onto the readings' times, for a
+    truth whose terms use sensors; the data get one column per sensor."""
     from machinedsl.measure.simulate import PLAN_REGISTRY, PlanOptions, simulate_csv
     from machinedsl.results import SimulateReport
 
     machine = load(machine)
+    profile = None
+    if temperatures is not None:
+        from machinedsl.measure.temperatures import read_profile
+
+        profile = read_profile(temperatures, machine)
+    elif machine.used_sensors and poses is None:  # a planned file may give them in its sensor columns
+        raise MachineDSLError(f"{machine.name}'s terms depend on the sensors {', '.join(machine.used_sensors)}: give "
+                              "their values over time with --temperatures PROFILE.csv (t and one column per sensor; "
+                              "docs/thermal.md)")
     if poses is not None:  # a planned file (machinedsl plan -o NEXT.csv): its rows, value cells filled
         from machinedsl.measure.poses import read_poses
         from machinedsl.measure.simulate import fill_poses_csv
 
-        text = fill_poses_csv(machine, read_poses(poses, machine), noise, seed, machine.path)
+        text = fill_poses_csv(machine, read_poses(poses, machine, sensors=profile is None), noise, seed, machine.path,
+                              profile)
         n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
         return SimulateReport(text, n, f"poses of {poses}", noise, seed, noise_per_row=True)
     if plan not in PLAN_REGISTRY:
         raise MachineDSLError(f"unknown plan {plan!r} — one of {', '.join(PLAN_REGISTRY)}")
     options = PlanOptions(points=points, runs=runs, duration=duration, axis=axis, radius=radius, registered=registered,
                           reading=reading)
-    text = simulate_csv(machine, plan, noise, seed, options, truth_name=machine.path)
+    text = simulate_csv(machine, plan, noise, seed, options, truth_name=machine.path, temperatures=profile)
     n = text.count("\n") - sum(1 for line in text.splitlines() if line.startswith("#")) - 1
     return SimulateReport(text, n, plan, noise, seed)
 
@@ -274,6 +288,27 @@ def plan(machine: Machine | str | os.PathLike, data: Any = None, max_tests: int 
     meas = read_measurements(data, machine) if data is not None else []
     return PlanResult(plan_tests(machine, meas if isinstance(meas, list) else [meas], max_tests,
                                  dict(noise or {}), target, seed, kinds=tuple(only) if only else None))
+
+
+def plan_iso230_3(machine: Machine | str | os.PathLike, test: str, *, duration: float | None = None,
+                  interval: float = 300.0, at: Sequence[Mapping[str, float] | str] = (), tracker: bool = False,
+                  axis: str | None = None, noise: Mapping[str, float] | None = None) -> ThermalPlanReport:
+    """An ISO 230-3 thermal test as a planned file (``machinedsl plan --iso230-3 TEST``; docs/thermal.md): ``test``
+    etve, spindle or linear-axes; the fixed poses read every ``interval`` s over ``duration`` s (default 12, 8, 4 h),
+    each row with its time ``t``, value cells and one column per sensor empty. ``at``: the fixed poses (``{"X": 0}``
+    or ``"X=0,Y=0"``; default the middle of the travel, the tracker's box corners, the axis's targets); ``tracker``:
+    a tracker reading ex ey ez instead of the five-point test (a laser along the axis for linear-axes); ``axis``: the
+    moving axis of linear-axes; ``noise``: σ by instrument (five-point, tracker, laser)."""
+    from machinedsl.measure.thermal_plan import TESTS, parse_pose, planned_csv, thermal_plan
+    from machinedsl.results import ThermalPlanReport
+
+    machine = load(machine)
+    poses = tuple(parse_pose(p, machine) if isinstance(p, str) else dict(p) for p in at)
+    found = thermal_plan(machine, test, duration, interval, poses, tracker, axis, noise)
+    n_poses = len(dict.fromkeys(found.line))
+    return ThermalPlanReport(planned_csv(machine, found), test, found.n_rows, n_poses,
+                             float(TESTS[test].duration if duration is None else duration), float(interval),
+                             found.components, found.sigma, machine.sensor_names, found.notes)
 
 
 def poses_gcode(machine: Machine | str | os.PathLike, poses: str | os.PathLike, feed: float = 500.0,
@@ -303,6 +338,7 @@ def gen(machine: Machine | str | os.PathLike, target: str, options: Any = None, 
     keywords (the fields of ``machinedsl.targets()[target].Options``: ``runtime_params=True``, ``float32=True``,
     ``values={...}``, ...). Returns the files as text; ``GenReport.write(folder)`` writes them."""
     from machinedsl.results import GenReport
+    from machinedsl.targets.history import refuse_history
 
     found = targets()
     if target not in found:
@@ -318,6 +354,7 @@ def gen(machine: Machine | str | os.PathLike, target: str, options: Any = None, 
             raise MachineDSLError(f"target {target} takes the options {names}, not "
                                   f"{', '.join(sorted(settings))}") from None
     machine = load(machine)
+    refuse_history(machine, target)  # a lag's state: no target's generated code keeps one (docs/thermal.md)
     return GenReport(machine, target, dict(chosen.render(machine, options)))
 
 
@@ -353,7 +390,8 @@ def compensate_points(machine: Machine | str | os.PathLike, points: Any, values:
                       orientation: bool = False, model: str = "exact", single_step: bool = False,
                       inverse_errors: bool = False, columns: Sequence[str] | None = None) -> PointsReport:
     """Corrected axis commands for intended positions (``machinedsl compensate --points``): ``points`` a path, CSV
-    text or columns (axis columns, optional ``dir_<AXIS>``, ``t``, params). By default the position through the
+    text or columns (axis columns, optional ``dir_<AXIS>``, ``t``, params; a column per sensor the machine's terms use,
+    its reading at each point: docs/thermal.md). By default the position through the
     linear axes; ``orientation``: position and orientation over all axes; ``inverse_errors``: seed 001's inverse
     error matrices (eq. 11). ``values``: error-parameter values (a mapping or a JSON file) over the file's."""
     from machinedsl.results import PointsReport
@@ -383,13 +421,15 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
                      start: Mapping[str, float] | None = None, g28: Mapping[str, float] | None = None,
                      output: str | os.PathLike | None = None, force: bool = False, interpreter: str = "auto",
                      tool_table: str | os.PathLike | None = None,
-                     parameters: str | os.PathLike | None = None) -> GcodeReport:
+                     parameters: str | os.PathLike | None = None, dialect: str = "auto") -> GcodeReport:
     """A G-code program with every move replaced by straight moves to corrected targets, within ``tol`` µm
     (``machinedsl compensate --gcode``). ``program``: a path or the program's text; ``start``, ``g28``: axis
     positions (mm, degrees) at the start and of G28. With ``output`` the program is streamed into that file
     (memory does not grow with it) and ``GcodeReport.text`` is None. ``interpreter``: ``auto`` (LinuxCNC's where it
     is installed, reading a program file with ``tool_table`` and ``parameters``), ``linuxcnc`` or ``own`` (the plain
-    subset; program text is always read by it): see docs/compensation.md."""
+    subset; program text is always read by it). ``dialect``: ``auto`` (Fanuc/Haas when the program has an O number
+    or M98/M99, else LinuxCNC), ``fanuc``, ``haas`` (read by the own Fanuc/Haas reader, ``tool_table`` and
+    ``parameters`` its CSV files) or ``linuxcnc``: see docs/compensation.md, "Fanuc and Haas programs"."""
     from machinedsl.compensate.gcode import compensate_gcode_file, compensate_program
     from machinedsl.results import GcodeReport
 
@@ -402,7 +442,8 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
         summary: dict = {}
         compensate_gcode_file(machine, program, output, given, tol_um=tol, model=model, force=force, mode=mode,
                               start=start, g28=g28, summary=summary, interpreter=interpreter,
-                              tool_table=_path_or_none(tool_table), parameters=_path_or_none(parameters))
+                              tool_table=_path_or_none(tool_table), parameters=_path_or_none(parameters),
+                              dialect=dialect)
         return GcodeReport(None, summary["moves"], summary["segments"], summary["largest_correction_um"], tol,
                            str(output), summary["beyond_range"], summary["beyond_range_count"])
     if isinstance(program, str) and ("\n" in program or "\r" in program):
@@ -412,7 +453,7 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
 
         text, path = read_text(program, "G-code program"), str(program)
     out, summary = compensate_program(machine, text, given, tol, model, path, mode, start, g28, interpreter,
-                                      _path_or_none(tool_table), _path_or_none(parameters))
+                                      _path_or_none(tool_table), _path_or_none(parameters), dialect=dialect)
     return GcodeReport(out, summary["moves"], summary["segments"], summary["largest_correction_um"], tol, None,
                        summary["beyond_range"], summary["beyond_range_count"])
 
@@ -453,6 +494,26 @@ def iso230_2(data: Any, axis: str, component: str | None = None, run_column: str
             raise MachineDSLError(f"tolerance {key!r}: give one of {', '.join(by_name)}")
     decisions = tuple(decide(by_name[k], float(v)) for k, v in limits.items())
     return Iso2302Report.of(result, axis, component, instrument, found, decisions)
+
+
+def iso230_3(data: Any, machine: Machine | str | os.PathLike | None = None, *,
+             columns: Sequence[str] | None = None) -> Iso2303Report:
+    """ISO 230-3:2020 figures of a thermal test file (``machinedsl iso230-3``; docs/thermal.md): ``data`` a path, CSV
+    text or columns with the time ``t`` (s), the measured directions (ex ey ez µm, ea eb ec µrad, converted from the
+    file's ``# units:`` line), the pose columns and the temperature columns. Per pose and direction the drift over the
+    test (range, largest drift, drift at the end), the ETVE (largest range of each direction) and the least-squares
+    slope (per K) and correlation against each temperature.
+
+    Which columns are temperatures: ``machine``'s sensors when given; else the file's ``# sensor: NAME ["label"]
+    [unit degC|K]`` lines; else the columns named ``T_*``. A disagreement is refused at its line."""
+    from machinedsl.compensate.iso230_3 import from_table, units_of
+    from machinedsl.model.columns import LABELS
+    from machinedsl.results import Iso2303Report
+
+    model = load(machine) if machine is not None else None
+    table, name = _table(data, columns, LABELS, empty=True)
+    units = units_of(table.numbered_comments(), name)
+    return Iso2303Report(name, from_table(table, name, model, units))
 
 
 def sensitivity(machine: Machine | str | os.PathLike, values: Any = None, over: Any = None,

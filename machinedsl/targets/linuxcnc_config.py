@@ -5,11 +5,15 @@ Written: ``<name>.ini`` (trivkins, one joint per axis in XYZABCUVW order, the ma
 soft limits, external offsets on every compensated axis), ``<name>_sim.hal`` (motion controller, joints looped
 back, estop and tool-change loopbacks), ``<name>_comp.hal`` and ``<name>_comp.comp`` (the ``linuxcnc-hal``
 target's files), ``<name>.tbl`` (tool table) and ``README.md`` (how to run it, and how to drop the component
-into an existing configuration instead).
+into an existing configuration instead). A machine with sensors also gets ``<name>_sensors.hal``: a simulated
+temperature per sensor (``siggen``: a slow sine about the middle of the sensor's range, or its reference temperature
+without one) driving the signal the component's sensor pin is netted to; a real machine nets its sensors there.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from machinedsl.errors import MachineDSLError
@@ -17,6 +21,7 @@ from machinedsl.escape import html_comment, line_comment
 from machinedsl.model import Machine
 from machinedsl.targets.code import CodeTarget
 from machinedsl.targets.hal import HalOptions, HalTarget
+from machinedsl.targets.history import refuse_history
 from machinedsl.targets.options import option
 from machinedsl.targets.printers import float_literal
 
@@ -38,6 +43,9 @@ class ConfigOptions(HalOptions):
     offset_av_ratio: float = option(0.1, "share of velocity and acceleration reserved for the external offsets")
     limit_margin: float = option(1.0, "soft limits of linear axes beyond the machine's range (room for the "
                                       "offsets at the ends), length unit")
+    sim_sensors: Mapping[str, float] | None = option(None, "simulated sensors held at these values (each in its "
+                                                           "unit) instead of a slow sine, e.g. --sim-sensors "
+                                                           "T_spindle=31.5,T_bed=22", metavar="NAME=X,..")
 
     def check(self) -> None:
         super().check()
@@ -51,6 +59,53 @@ class ConfigOptions(HalOptions):
             raise MachineDSLError(f"--offset-av-ratio {self.offset_av_ratio}: must be between 0 and 1 (exclusive)")
         if not 0 <= self.limit_margin < float("inf"):
             raise MachineDSLError(f"--limit-margin {self.limit_margin}: must be a finite number >= 0")
+        for name, value in (self.sim_sensors or {}).items():
+            if not math.isfinite(value):
+                raise MachineDSLError(f"--sim-sensors {name}={value}: a temperature is a finite number")
+
+
+#: the period of a simulated temperature, s (a slow warm-up and cool-down)
+SIM_PERIOD = 600.0
+
+
+@dataclass(frozen=True)
+class SimSensor:
+    """A simulated sensor: ``siggen`` instance ``name`` whose sine (``offset`` ± ``amplitude``, the sensor's unit,
+    ``frequency`` Hz) drives ``signal``, the signal of the component's pin ``pin``."""
+
+    sensor: str
+    unit: str
+    name: str
+    signal: str
+    pin: str
+    offset: str
+    amplitude: str
+    frequency: str
+
+
+def sim_sensors(machine: Machine, ctx: dict, held: Mapping[str, float] | None = None) -> list[SimSensor]:
+    """One ``siggen`` per sensor pin of the component: the middle of the sensor's range ± a quarter of it, else its
+    reference temperature (20 °C) ± 2 K, one period every ``SIM_PERIOD`` s; a sensor in ``held`` stays at that value
+    (``--sim-sensors``; a name that is no sensor the component reads is refused)."""
+    held = dict(held or {})
+    pins = {p.sensor.name for p in ctx["sensor_pins"]}
+    unknown = sorted(set(held) - pins)
+    if unknown:
+        raise MachineDSLError(f"--sim-sensors: {', '.join(unknown)} is not a sensor the compensation of "
+                              f"{machine.name} reads (it reads: {', '.join(sorted(pins)) or 'none'})")
+    out = []
+    for p in ctx["sensor_pins"]:
+        sensor = machine.sensor(p.sensor.name)
+        if sensor.name in held:
+            offset, amplitude = float(held[sensor.name]), 0.0
+        elif sensor.range is not None:
+            low, high = (float(v) for v in sensor.range)
+            offset, amplitude = (low + high) / 2, (high - low) / 4
+        else:
+            offset, amplitude = float(sensor.reference), 2.0
+        out.append(SimSensor(sensor.name, sensor.unit, f"{ctx['hal_comp']}-sim-{p.pin}", p.signal, p.pin,
+                             float_literal(offset), float_literal(amplitude), float_literal(1.0 / SIM_PERIOD)))
+    return out
 
 
 @dataclass(frozen=True)
@@ -111,9 +166,11 @@ class LinuxCNCConfig(CodeTarget):
     template_folder = "linuxcnc-config"
     identifier_language = "c"
     Options = ConfigOptions
-    files = ("{name}.ini", "{name}_sim.hal", "{name}_comp.hal", "{name}_comp.comp", "{name}.tbl", "README.md")
+    files = ("{name}.ini", "{name}_sim.hal", "{name}_comp.hal", "{name}_comp.comp", "{name}.tbl", "README.md",
+             "{name}_sensors.hal")  # the last only for a machine with sensors
 
     def render(self, machine: Machine, options: ConfigOptions) -> dict[str, str]:
+        refuse_history(machine, self.name)
         hal = HalTarget()
         ctx = hal.hal_context(machine, options)
         linear_units, angular_units = units(machine)
@@ -129,6 +186,7 @@ class LinuxCNCConfig(CodeTarget):
             offset_av_ratio=float_literal(options.offset_av_ratio),
             max_linear_velocity=float_literal(options.linear_velocity),
             limit_margin=float_literal(options.limit_margin),
+            sim_sensors=sim_sensors(machine, ctx, options.sim_sensors),
         )
         files = hal.component_files(ctx)  # the eoffset INI settings are in the INI itself
         env = self.environment()
@@ -136,4 +194,6 @@ class LinuxCNCConfig(CodeTarget):
         files[f"{machine.name}_sim.hal"] = env.get_template("sim.hal.j2").render(ctx)
         files[f"{machine.name}.tbl"] = env.get_template("tool.tbl.j2").render(ctx)
         files["README.md"] = env.get_template("README.md.j2").render(ctx)
+        if ctx["sim_sensors"]:
+            files[f"{machine.name}_sensors.hal"] = env.get_template("sensors.hal.j2").render(ctx)
         return files
