@@ -29,7 +29,8 @@ VALUES = {"EXX_a1": 6.0, "EXX_a2": -4.0, "EXX_a3": 2.5, "EYX_a1": 3.0, "EYX_a2":
 WORK = {"G54": (-150.0, -80.0, -380.0), "G55": (120.0, 60.0, -395.0), "G54.1 P2": (-60.0, 110.0, -372.5),
         "EXT": (0.5, -0.25, 0.0)}
 OFFSETS = ("# work offsets of the shop's machine\nregister,X_mm,Y_mm,Z_mm\n"
-           + "".join(f"{k},{x},{y},{z}\n" for k, (x, y, z) in WORK.items()) + "G28,0,0,0\nM6,,,0\n")
+           + "".join(f"{k},{x},{y},{z}\n" for k, (x, y, z) in WORK.items()) + "G28,0,0,0\nM6,,,0\nG73,,,0.2\nG83,,,0.5\n")
+PECK_D = {73: 0.2, 83: 0.5}  # the retract d of G73 and G83 (Fanuc parameters 5114, 5115), mm
 LENGTHS = {1: 100.0 - 0.02, 2: 120.5, 3: 87.25 + 0.013}
 TOOLS = "H,length_mm,wear_mm\n1,100.,-0.02\n2,120.5,0\n3,87.25,0.013\n"
 START = {"X": 0.0, "Y": 0.0, "Z": 0.0}
@@ -231,6 +232,33 @@ M99
 %
 """
 
+PECK = """%
+O06001 (DEEP HOLES)
+(T3 D=6.8 - ZMIN=-12. - DRILL)
+N10 G90 G94 G17 G49 G40 G80
+N15 G21
+N20 G28 G91 Z0.
+N25 G90
+N30 T3 M6
+N35 S2500 M3
+N40 G54
+N45 M8
+N50 G0 X15. Y5.
+N55 G43 Z20. H3
+N60 G0 Z5.
+N65 G98 G83 X15. Y5. Z-12. R2. Q3.5 F120.
+N70 X35.
+N75 G80
+N80 G99 G73 X50. Y25. Z-7. R1. Q2. F150.
+N85 Y40.
+N90 G80
+N95 G0 Z20.
+N100 M5 M9
+N105 G28 G91 Z0.
+N110 M30
+%
+"""
+
 # --- the independent expansion ---------------------------------------------------------------------------------
 
 WORD = re.compile(r"([A-Z])\s*([-+]?\d*\.?\d*)")
@@ -331,15 +359,26 @@ def expand(program: str, work: dict, lengths: dict, start=(0.0, 0.0, 0.0)):
                 st["back"] = 98 if 98 in g else 99
             if 80 in g:
                 st["cycle"] = None
-            if 81 in g or 82 in g:  # Fanuc's drilling cycle: Z bottom, R level, initial level = Z where it starts
-                st["cycle"] = (by["Z"], by["R"], to_program(pos)[2])
+            for code in (73, 81, 82, 83):  # Fanuc's drilling cycles: Z bottom, R level, initial level = Z at the start
+                if code in g:
+                    st["cycle"] = (code, by["Z"], by["R"], to_program(pos)[2], by.get("Q", 0.0))
             if st["cycle"] is not None and ("X" in by or "Y" in by):
-                bottom, r_level, initial = st["cycle"]
+                code, bottom, r_level, initial, q = st["cycle"]
                 p = to_program(pos)
                 hole = [by.get("X", p[0]), by.get("Y", p[1])]
-                for target in ([*hole, p[2]], [*hole, r_level], [*hole, bottom],
-                               [*hole, initial if st["back"] == 98 else r_level]):
-                    end = to_machine(target)
+                levels = [p[2], r_level]
+                if code in (81, 82):
+                    levels.append(bottom)
+                else:  # pecks of Q; G83 back to R after each, G73 back by d; then down to d above the last depth
+                    reached = r_level
+                    while reached > bottom + 1e-9:
+                        if reached < r_level:
+                            levels += [r_level, reached + PECK_D[code]] if code == 83 else [reached + PECK_D[code]]
+                        reached = max(reached - q, bottom)
+                        levels.append(reached)
+                levels.append(initial if st["back"] == 98 else r_level)
+                for level in levels:
+                    end = to_machine([*hole, level])
                     segments.append(("L", pos, end, number))
                     ends.append(end)
                     pos = end
@@ -478,7 +517,7 @@ def check_lands(text: str, out: str) -> tuple[float, float]:
 @pytest.mark.parametrize("name,text,dialect", [("fusion_fanuc", FUSION_FANUC, "auto"), ("haas", HAAS, "haas"),
                                                ("mastercam_sub", MASTERCAM_SUB, "fanuc"),
                                                ("rotated", ROTATED, "auto"), ("drill", DRILL, "fanuc"),
-                                               ("fanuc_inch", HAAS_INCH, "fanuc")])
+                                               ("fanuc_inch", HAAS_INCH, "fanuc"), ("peck", PECK, "fanuc")])
 def test_cam_program_lands_within_half_a_micrometre(name, text, dialect, vmc3, tmp_path, capsys):
     machine, values = vmc3
     out = compensate(machine, values, tmp_path, text, name, dialect)
@@ -570,10 +609,11 @@ HEAD = "%\nO1 (T)\nG90 G94 G17 G49 G40 G80\nG21\nG28 G91 Z0.\nG90\nT1 M6\nG54\nG
     ("G81 X1. Y1. Z-3. R2. F100.", 1, "G81 before the program says G98 or G99"),
     ("G98 G81 X1. Y1. Z-3. F100.", 5, "G81 without R"),
     ("G98 G82 X1. Y1. Z-3. R2. F100.", 5, "G82 without P"),
-    ("G98 G81 X1. Y1. Z-3. R2. K3 F100.", 26, "K3 in G81: repeats and pecks are not expanded"),
+    ("G98 G81 X1. Y1. Z-3. R2. K3 F100.", 26, "K3 in G81: repeats and shifts are not expanded"),
     ("G91 G98 G81 X1. Y1. Z-3. R2. F100.", 9, "G81 in G91"),
-    ("G83 X1. Y1. Z-3. R2. Q1. F100.", 1, "G83 canned cycle is not expanded"),
-    ("G73 X1. Y1. Z-3. R2. Q1. F100.", 1, "G73 canned cycle is not expanded"),
+    ("G98 G83 X1. Y1. Z-3. R2. F100.", 5, "G83 without Q"),
+    ("G98 G83 X1. Y1. Z-3. R2. Q1 F100.", 26, "Q1: the peck depth Q is a positive length with a decimal point"),
+    ("G98 G73 X1. Y1. Z-3. R2. Q0.0001 F100.", 26, "more than 10000 pecks per hole"),
     ("G84 X1. Y1. Z-3. R2. F100.", 1, "G84 canned cycle is not expanded"),
     ("G41 D1 G1 X5. F100.", 1, "G41 cutter compensation"),
     ("G92 X0. Y0.", 1, "G92 coordinate system setting"),
@@ -735,3 +775,16 @@ def test_tables_read_their_units_and_refuse_located(tmp_path):
                        ("H,length_mm\nx,5\n", "t.csv:2: H 'x' is not a whole number")):
         with pytest.raises(MachineDSLError, match=re.escape(what)):
             read_tool_lengths(text, "t.csv", units)
+
+
+def test_pecking_cycles_need_their_retract(vmc3, tmp_path):
+    """G83's d is the controller's parameter: without the offset file's G83 row the program is refused there."""
+    machine, values = vmc3
+    (tmp_path / "nod.csv").write_text(OFFSETS.replace("G83,,,0.5\n", ""))
+    with pytest.raises(MachineDSLError, match=r"peck\.nc:15:9: G83: its retract distance d is the controller's "
+                                              r"\(Fanuc parameter 5115, Haas setting 22\)"):
+        compensate(*vmc3, tmp_path, PECK, "peck", "fanuc", parameters=str(tmp_path / "nod.csv"))
+    out = compensate(machine, values, tmp_path, PECK, "peck", "fanuc")
+    # hole 1: R 2, pecks to -1.5, -5, -8.5, -12 (each after R and 0.5 above the last): 4 feeds down, 4 rapids up
+    first = [line for line in out.splitlines() if line.endswith("(LINE 15)")]
+    assert sum(line.startswith("G1 ") for line in first) == 4 and len(first) == 2 + 4 + 3 * 2 + 1, first

@@ -71,7 +71,7 @@ def register(sub) -> None:
     p.add_argument("--parameters", metavar="FILE",
                    help="G-code: LinuxCNC's parameter file for the interpreter (work offsets, G28/G30 positions); "
                         "without it every parameter is 0. fanuc/haas: a CSV register,X_mm,Y_mm,Z_mm with rows G54.., "
-                        "G54.1 P<n>, EXT, G28 (reference position), M6 (tool-change position)")
+                        "G54.1 P<n>, EXT, G28 (reference position), M6 (tool-change position), G73/G83 (peck retract d)")
     p.add_argument("--force", action="store_true", help="overwrite the output file")
     p.set_defaults(run=run)
 

@@ -11,7 +11,7 @@ What the output keeps and what it expands (docs/compensation.md, "Fanuc and Haas
 tool lengths stay the controller's — every G54…/G43 H word is written as it came and the coordinates are written in
 them, so the controller applies its own table, and each such line says the value it was compensated for; what the
 program itself says is expanded: subprograms (the calls become comments), the G68 rotation (written into the
-coordinates; G68/G69 become comments) and the G81/G82 drilling cycles (moves). Every other word stays in its order.
+coordinates; G68/G69 become comments) and the G81/G82/G83/G73 drilling cycles (moves). Every other word stays in its order.
 What it cannot follow — macro B (``#``, ``[ ]``, IF/WHILE/GOTO, G65/G66), the other canned cycles, cutter
 compensation, G92/G52/G10, scaling and mirroring,
 polar coordinates, a state the program has not set — is refused with FILE:LINE:COL.
@@ -52,9 +52,12 @@ REFUSED_G = {
     47.0: "G47 engraving (Haas)", 150.0: "G150 pocket milling (Haas)", 141.0: "G141 3D cutter compensation",
     268.0: "G268 feature coordinates (Haas)", 254.0: "G254 dynamic work offset (Haas)", 234.0: "G234 tool centre "
     "point control (Haas)", 7.0: "G7", 5.2: "G5.2", 2.2: "G2.2 involute", 3.2: "G3.2 involute"}
-REFUSED_G.update({float(g): f"G{g} canned cycle" for g in (73, 74, 76, *range(83, 90))})
-#: canned cycles expanded into moves, as Fanuc and Haas define them: G81 drilling, G82 drilling with a dwell
-CYCLES = (81.0, 82.0)
+REFUSED_G.update({float(g): f"G{g} canned cycle" for g in (74, 76, *range(84, 90))})
+#: canned cycles expanded into moves, as Fanuc and Haas define them: G81 drilling, G82 with a dwell, G83 peck
+#: drilling (back to R after each peck), G73 high-speed peck drilling (back by d after each peck)
+CYCLES = (73.0, 81.0, 82.0, 83.0)
+#: the most pecks of one hole expanded
+MAX_PECKS = 10000
 #: G-codes that move nothing and change nothing the path depends on: passed through as written
 PASS_G = frozenset({4.0, 9.0, 61.0, 62.0, 63.0, 64.0, 5.1, 8.0, 40.0, 80.0, 94.0, 95.0, 98.0, 99.0, 187.0, 103.0})
 _MOTION = (0.0, 1.0, 2.0, 3.0)
@@ -92,8 +95,9 @@ class _State:
     tool_word: str = ""
     rotation: tuple[float, float, float] | None = None  # centre X, Y (work coordinates, file units), angle (rad)
     retract: float | None = None  # G98 (to the initial level) or G99 (to the R level)
-    #: the canned cycle in force: (code, Z bottom, R level, initial level (program units), P dwell as written)
-    cycle: tuple[float, float, float, float, str] | None = None
+    #: the canned cycle in force: (code, Z bottom, R level, initial level, P dwell as written, Q peck, d retract),
+    #: lengths in program units
+    cycle: tuple[float, float, float, float, str, float, float] | None = None
 
 
 def iso(text: str) -> str:
@@ -109,7 +113,7 @@ def header(machine: Machine, dialect: str, why: str, tables: Tables) -> list[str
     return [f"({iso(f'compensated for machine {machine.name} - {dialect} dialect: {why}')})",
             "(WORK OFFSETS AND TOOL LENGTHS STAY THE CONTROLLERS: THE CODES ARE KEPT AND THE COORDINATES ARE IN "
             "THEM - EACH G54 TO G59 AND G43 LINE SAYS THE VALUE COMPENSATED FOR: THE CONTROLLER MUST HOLD IT)",
-            f"({iso(f'{offsets} - {tools} - subprograms and g68 and g81/g82 expanded - docs/compensation.md')})"]
+            f"({iso(f'{offsets} - {tools} - subprograms and g68 and drilling cycles expanded - docs/compensation.md')})"]
 
 
 class Front:
@@ -501,19 +505,20 @@ class Front:
         return self._attach(self._text(number, _commented(tokens, ids, "WRITTEN INTO THE COORDINATES")), self._frame())
 
     def _cycle(self, s: Source, tokens: list[Token], by: dict, g: Token | None, notes: list[str]) -> Iterator[Line]:
-        """G81/G82 as Fanuc and Haas define them: at rapid to the hole's X Y, at rapid to the R level, at feed to
-        Z (G82: dwell P), at rapid back to the initial level (G98) or the R level (G99); later lines with X/Y
-        drill again, until G80 or a motion code. The cycle words become a comment; the moves are compensated."""
+        """G81/G82/G83/G73 as Fanuc and Haas define them: at rapid to the hole's X Y, at rapid to the R level, at
+        feed to Z (G82: dwell P; G83/G73: in pecks, ``_drill``), at rapid back to the initial level (G98) or the R
+        level (G99); later lines with X/Y drill again, until G80 or a motion code. The cycle words become a
+        comment; the moves are compensated."""
         st = self.state
         number = s.number
         column = (g or next(t for t in tokens if t.kind == "word" and t.letter in "XY")).column
         if g is not None:
             code = round(g.value, 1)
-            for letter in "KLQ":
+            for letter in "KL" + ("Q" if code in (81.0, 82.0) else ""):
                 if letter in by:
                     raise self._error(number, by[letter].column, f"{by[letter].text} in G{code:g}: repeats and "
-                                                                 "pecks are not expanded")
-            for letter in ("Z", "R", *("P" if code == 82.0 else "")):
+                                                                 "shifts are not expanded")
+            for letter in ("Z", "R", *("P" if code == 82.0 else ""), *("Q" if code in (73.0, 83.0) else "")):
                 if letter not in by:
                     raise self._error(number, g.column, f"G{code:g} without {letter}: the controller's previous "
                                                         "cycle data is not known; write it on the line")
@@ -533,9 +538,10 @@ class Front:
             if math.isnan(initial):
                 raise self._error(number, g.column, f"G{code:g}: the initial level (Z here) is not known")
             initial = self.units.to_program(self.z, initial, st.inch)
-            st.cycle = (code, by["Z"].value, by["R"].value, initial, by["P"].text if "P" in by else "")
-        code, bottom, r_level, initial, dwell = st.cycle
-        ids = {id(t) for t in tokens if t is g or (t.kind == "word" and t.letter in "ZRP" and g is not None)}
+            q, d = self._peck(number, g, code, by) if code in (73.0, 83.0) else (0.0, 0.0)
+            st.cycle = (code, by["Z"].value, by["R"].value, initial, by["P"].text if "P" in by else "", q, d)
+        code, bottom, r_level, initial, dwell, q, d = st.cycle
+        ids = {id(t) for t in tokens if t is g or (t.kind == "word" and t.letter in "ZRPQ" and g is not None)}
         said = " ".join(t.text for t in tokens if id(t) in ids)
         base = [t for t in tokens if id(t) not in ids]
         base += [Token("comment", f"({n})", len(s.text) + 2) for n in notes]
@@ -546,7 +552,7 @@ class Front:
         plan = [(0.0, base, xy)] if xy else [(0.0, base + z(r_level), z(r_level)[:1])]
         if xy:
             plan.append((0.0, z(r_level), None))
-        plan.append((1.0, z(bottom), None))
+        plan += [(mode, z(level), None) for mode, level in _drill(code, bottom, r_level, q, d)]
         motion = st.motion
         try:
             for k, (mode, toks, words) in enumerate(plan):
@@ -564,6 +570,23 @@ class Front:
                                     False), self._frame())
         finally:
             st.motion = motion
+
+    def _peck(self, number: int, g: Token, code: float, by: dict) -> tuple[float, float]:
+        """(Q, d) of a pecking cycle in program units: Q from the line, d from the offset file's G73/G83 row."""
+        q = by["Q"]
+        if "." not in q.text or not q.value > 0:
+            raise self._error(number, q.column, f"{q.text}: the peck depth Q is a positive length with a decimal "
+                                                "point")
+        bottom, r_level = by["Z"].value, by["R"].value
+        if (r_level - bottom) / q.value > MAX_PECKS:
+            raise self._error(number, q.column, f"{q.text}: more than {MAX_PECKS} pecks per hole")
+        name = f"G{code:g}"
+        row = self.tables.offsets.get(name) if self.tables.offsets else None
+        if row is None or math.isnan(row[self.z]) or not row[self.z] > 0:
+            raise self._error(number, g.column, f"{name}: its retract distance d is the controller's (Fanuc "
+                                                f"parameter {5114 if code == 73.0 else 5115}, Haas setting 22); "
+                                                f"give it in the offset file, a row {name} with d in the Z cell")
+        return q.value, self.units.to_program(self.z, row[self.z], bool(self.state.inch))
 
     # --- coordinates ---------------------------------------------------------------------------------------------
 
@@ -711,6 +734,24 @@ class Front:
         c = self._machine(centre)
         machine_words = ArcWords(c[i1], c[i2], None, 0.0, 1, st.motion == 2.0, False)
         return make_arc(machine_words, i1, i2, start, end, fail, self.units.length_per_mm)
+
+
+def _drill(code: float, bottom: float, r_level: float, q: float, d: float) -> list[tuple[float, float]]:
+    """The Z moves of one hole after it reaches the R level: (0 rapid or 1 feed, Z level), program units. G81/G82:
+    feed to the bottom. G83: each peck feeds Q deeper (the last one to the bottom), then rapid back to R and rapid
+    down to d above where it was. G73: each peck feeds Q deeper, then rapid back up by d."""
+    if code in (81.0, 82.0):
+        return [(1.0, bottom)]
+    out: list[tuple[float, float]] = []
+    depth = max(r_level - q, bottom)
+    out.append((1.0, depth))
+    while depth > bottom:
+        if code == 83.0:
+            out.append((0.0, r_level))
+        out.append((0.0, depth + d))
+        depth = max(depth - q, bottom)
+        out.append((1.0, depth))
+    return out
 
 
 def _commented(tokens: list[Token], ids: set[int], why: str) -> str:

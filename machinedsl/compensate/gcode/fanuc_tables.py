@@ -5,7 +5,8 @@ Work offsets (machine coordinates of each work system's origin), a header ``regi
 the machine's axes, ``_mm``/``_in`` for linear, ``_deg`` for rotary axes), one row per register: ``G54`` … ``G59``,
 ``G54.1 P1`` … (Haas also ``G154 P1`` …, the same registers), ``EXT`` (Fanuc's external offset, added to every work
 system; zero where the row is absent), ``G28`` (the reference position, machine coordinates; an empty cell: not
-known) and ``M6`` (where a tool change leaves each axis; an empty cell: that axis does not move).
+known), ``M6`` (where a tool change leaves each axis; an empty cell: that axis does not move), ``G73`` and ``G83``
+(the pecking cycles' retract distance d in the Z cell: Fanuc's parameters 5114 and 5115, Haas's setting 22).
 
 Tool lengths: a header ``H,length_mm[,wear_mm]`` (or ``_in``), one row per offset number; G43 H uses length + wear.
 """
@@ -21,7 +22,9 @@ from dataclasses import dataclass, field
 from machinedsl.compensate.gcode.units import ProgramUnits
 from machinedsl.errors import MachineDSLError
 
-_REGISTER = re.compile(r"^(G5[4-9]|G54\.1\s*P(\d+)|G154\s*P(\d+)|EXT|G28|M6)$", re.IGNORECASE)
+_REGISTER = re.compile(r"^(G5[4-9]|G54\.1\s*P(\d+)|G154\s*P(\d+)|EXT|G28|M6|G73|G83)$", re.IGNORECASE)
+#: rows that give a position or a distance, not a work system: an empty cell is allowed
+_PARTIAL = ("G28", "M6", "G73", "G83")
 _UNIT = {"mm": 1.0, "in": 25.4}
 
 
@@ -105,7 +108,7 @@ def read_offsets(text: str, path: str, units: ProgramUnits) -> Offsets:
             name = register_name(cells[0])
         except ValueError:
             raise MachineDSLError(f"{path}:{number}: register {cells[0]!r}: one of G54..G59, G54.1 P<n>, G154 P<n>, "
-                                  "EXT, G28, M6") from None
+                                  "EXT, G28, M6, G73, G83") from None
         if name in out:
             raise MachineDSLError(f"{path}:{number}: register {name} is given twice")
         if len(cells) != len(header):
@@ -113,7 +116,7 @@ def read_offsets(text: str, path: str, units: ProgramUnits) -> Offsets:
         values = [math.nan] * len(units.axes)
         for c, (k, per) in columns.items():
             if cells[c] == "":
-                if name not in ("G28", "M6"):
+                if name not in _PARTIAL:
                     raise MachineDSLError(f"{path}:{number}: {name} has no {header[c]} (a work offset gives every "
                                           "axis)")
                 continue
