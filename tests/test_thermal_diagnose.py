@@ -137,3 +137,15 @@ def test_temperatures_that_explain_nothing_are_not_proposed(files, tmp_path):
     assert d["verdict"] == "consistent with noise", [m["name"] for m in d["missing"]]
     assert all(f["explains"] == [] for f in d["sensors"])
     assert "T_spindle (spindle housing): explains none of the missing effects" in "\n".join(report.lines())
+
+
+def test_plan_after_data_with_sensors_seeks_no_geometric_test_for_a_sensor_effect(files, tmp_path):
+    """On this first day (seed 1) a 36 s lag of the spindle's sensor and its linear effect are one group; the
+    catalogue's tests hold the temperatures still and tell them from nothing, so plan leaves the group out (it used
+    to fail on the lag's input)."""
+    path = tmp_path / "day1_seed1.csv"
+    rt.write_day(path, rt.DAY_ONE, None, seed=1)
+    d = api.diagnose(files["machine"], str(path)).to_dict()
+    assert any(m["model"] == "poly(1) of=T_spindle" and any("lag(" in g for g in m["group"]) for m in d["missing"])
+    planned = api.plan(files["machine"], str(path)).to_dict()
+    assert not any("of=T_spindle" in str(g) for g in planned["groups"])

@@ -329,8 +329,10 @@ def plan(machine: Machine, data: list[Measurements] | tuple[Measurements, ...] =
         d = diagnosis if diagnosis is not None else diagnose(
             planned, data, fit_problem(Problem(planned, data, first_order)))
         by_label = {s.candidate.label: s.candidate for s in d.candidates}
-        heads = [s for s in d.missing if s.group]
-        group_cands = [[s.candidate] + [by_label[m] for m in s.group if m in by_label] for s in heads]
+        # a sensor's effect: the catalogue's tests, at a constant temperature, tell it from nothing
+        heads = [s for s in d.missing if s.group and s.candidate.sensor is None]
+        group_cands = [[s.candidate] + [by_label[m] for m in s.group if m in by_label and by_label[m].sensor is None]
+                       for s in heads]
         ident = d.fit.identifiability
         unidentified = list(dict.fromkeys([names[0] for names in ident["aliased"]] + list(ident["not_observable"])))
         sigma = d.noise if np.isfinite(d.noise) and d.noise > 0 else d.fit.sigma
