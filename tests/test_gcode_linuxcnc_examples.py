@@ -364,3 +364,33 @@ def test_cam_posted_programs_compensated_with_every_word_kept(tmp_path, capsys):
                       f"{len(runs[0])} word calls in order")
     with capsys.disabled():
         print("\nCAM programs: " + "; ".join(report))
+
+
+def test_a_programs_own_words_before_its_end_are_kept(tmp_path):
+    """M2 makes its own G94, F0 and M5 (not written again); the program's own G95, M9, G94 and M5 before it are
+    (the M5 right after a G10 L2's new offset, as M2's own calls come after the offset M2 sets).
+    G93's inverse time comes out as the feed per minute LinuxCNC's interpreter gives the move (F0.5 over 10 mm:
+    F5 in G94), G95 as G95."""
+    rs274 = require_tool("rs274")
+    program = tmp_path / "end.ngc"
+    program.write_text("G21 G90 G0 X10 Y10 Z-5\nM3 S1000\nM8\nG93\nG1 Y20 F0.5\nG94\nG1 X20 F300\nG54\nG95\nM9\n"
+                       "G94\nG10 L2 P1 Z0\nM5\nM2\n")
+    vmc3 = load_machine(MACHINES / "vmc3.machine")
+    out = tmp_path / "end.comp.ngc"
+    compensate_gcode_file(vmc3, program, out, {p.symbol: 0.0 for p in vmc3.parameters} | VALUES, tol_um=0.5,
+                          force=True, interpreter="linuxcnc", start={a: 0.0 for a in vmc3.axis_names})
+    runs = []
+    for text in (program, out):
+        (tmp_path / "end.var").write_text("")
+        (tmp_path / "none.tbl").write_text("")
+        run = subprocess.run([rs274, "-t", str(tmp_path / "none.tbl"), "-v", str(tmp_path / "end.var"), "-g",
+                              str(text)], capture_output=True, text=True, cwd=tmp_path, timeout=300,
+                             env={**os.environ, "HOME": str(tmp_path)})
+        assert run.returncode == 0, run.stderr[-300:]
+        # (F0 aside: G93 is written as the G94 it is to the interpreter, and G94 says F0 of its own)
+        runs.append([w for w in words_in_order(run.stdout) if w[0] != "COMMENT" and w != ("SET_FEED_RATE", "0.0000")])
+    text = out.read_text()
+    assert re.search(r"\nG94\nF5\nG1 [^\n]*\(line 5\)\nG94\nF300\nG1 ", text), text
+    written = text.split("F300\nG1 X")[1].splitlines()[1:]
+    assert written == ["G95", "M9", "G94", "M5", "M2", "%"], written
+    assert runs[1] == runs[0]  # the input's calls in order

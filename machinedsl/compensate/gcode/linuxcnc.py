@@ -274,6 +274,7 @@ class _Merge:
                     yield from held
                 held = None
             if name == "SET_G5X_OFFSET":
+                yield from held or []  # what came before is not the end's
                 held = []
             if held is not None:
                 words = self._words(name, args)
@@ -363,12 +364,9 @@ class _Merge:
                 return "G61"
             tolerance = float(values[1]) if len(values) > 1 else 0.0
             return f"G64 P{_number(tolerance * per)}" if tolerance > 0 else "G64"
-        if name == "SET_FEED_MODE":
-            mode = int(values[-1])
-            if mode == 1:
-                raise self.front._error(self.seq, "G93 inverse-time feed is not supported by compensate (each "
-                                                  "move is split into several, whose times would change)")
-            return "G95" if mode == 2 else "G94"
+        if name == "SET_FEED_MODE":  # 0 per minute (G94, and G93: the interpreter gives each move its feed per
+            # minute), 1 per revolution (G95)
+            return "G95" if int(values[-1]) == 1 else "G94"
         raise self.front._error(self.seq, f"LinuxCNC's interpreter gave {name}({args}), which compensate does "
                                           "not rewrite")
 
