@@ -354,7 +354,8 @@ def gen(machine: Machine | str | os.PathLike, target: str, options: Any = None, 
             raise MachineDSLError(f"target {target} takes the options {names}, not "
                                   f"{', '.join(sorted(settings))}") from None
     machine = load(machine)
-    refuse_history(machine, target)  # a lag's state: no target's generated code keeps one (docs/thermal.md)
+    if not getattr(chosen, "keeps_state", False):  # a lag's state: only a target called every period keeps one
+        refuse_history(machine, target)  # (docs/codegen.md, "Compensation from sensors")
     return GenReport(machine, target, dict(chosen.render(machine, options)))
 
 

@@ -522,11 +522,11 @@ def test_linuxcnc_runs_the_compensation_from_simulated_sensors():
     assert np.abs(moved - predicted).max() < TOL_MM * 1000
 
 
-@pytest.mark.parametrize("target", ["python", "c", "linuxcnc-hal", "linuxcnc-config", "linuxcnc", "fanuc", "isg",
-                                    "rt-buffer"])
-def test_a_lag_is_refused_by_each_target_at_the_model(target):
-    """A lag's value needs the sensor's history: every target refuses it itself (also called from Python,
-    ``target.render``), at the model, naming the target; a table target as a sensor-driven term."""
+@pytest.mark.parametrize("target", ["python", "c", "linuxcnc", "fanuc", "isg", "rt-buffer"])
+def test_a_lag_is_refused_by_each_target_that_keeps_no_state(target):
+    """A lag's value needs the sensor's history: every target but the HAL component (below) refuses it itself (also
+    called from Python, ``target.render``), at the model, naming the target; a table target as a sensor-driven
+    term."""
     text = TEXT.replace(f"EZZ = poly(1) of=T_spindle [{SPINDLE_UM_PER_K}]",
                         f"EZZ = lag(tau=2400) of=T_spindle [{SPINDLE_UM_PER_K}]")
     m = parse_machine(text, f"{NAME}.machine")
@@ -536,3 +536,51 @@ def test_a_lag_is_refused_by_each_target_at_the_model(target):
     found = [d.headline() for d in caught.value.diagnostics]
     assert any(h.startswith(f"{NAME}.machine:17:15: cannot generate {target}") and "EZZ" in h and "T_spindle" in h
                for h in found), found
+
+
+LAG_TAU = 0.25  # s: short, so that halrun sees the whole response in seconds
+
+
+def test_hal_component_keeps_a_lag_per_servo_period():
+    """``lag(tau=T) of=T_spindle`` in the HAL component: the lagged temperature is the component's state, updated every
+    servo period from the sensor pin. In halrun: it starts in equilibrium with the sensor, after a 10 K step it lies
+    strictly between and rises, after 20 time constants it has arrived; at every reading the errors are the
+    reference's with the Z growth following the lagged temperature (1.2 um/K)."""
+    require_tool("halcompile")
+    require_tool("halrun")
+    rtapi_user.require_root()
+    text = TEXT.replace(f"machine {NAME} ", "machine lagged3 ", 1).replace(
+        f"EZZ = poly(1) of=T_spindle [{SPINDLE_UM_PER_K}]", f"EZZ = lag(tau={LAG_TAU}) of=T_spindle [{SPINDLE_UM_PER_K}]")
+    m = parse_machine(text, "lagged3.machine")
+    files = render(m, "linuxcnc-hal")
+    comp = files["lagged3_comp.comp"]
+    assert 'pin out float lag_t_spindle_0p25 "T_spindle lagged by 0.25 s, degC";' in comp
+    nets = [line for line in files["lagged3_comp.hal"].splitlines() if line.startswith("net lagged3-comp-t-")]
+    assert len(nets) == 2
+    inst = "lagged3-comp.0"
+    pose = {"Y": 120.0, "X": -310.0, "Z": -200.0}
+    cold, hot, bed = 20.0, 30.0, 24.0
+    read = [f"getp {inst}.lag-t-spindle-0p25", f"getp {inst}.ex", f"getp {inst}.ez"]
+    with rtapi_user.user_folder() as folder, rtapi_user.realtime_lock():
+        write(files, folder)
+        built = subprocess.run(["halcompile", "--install", "lagged3_comp.comp"], cwd=folder, capture_output=True,
+                               text=True)
+        assert built.returncode == 0, built.stdout + built.stderr
+        lines = ["loadrt threads name1=servo-thread period1=1000000", "loadrt lagged3_comp",
+                 f"addf {inst} servo-thread", *nets, f"sets lagged3-comp-t-spindle {cold!r}",
+                 f"sets lagged3-comp-t-bed {bed!r}"]
+        lines += [f"setp {inst}.{a.lower()} {v!r}" for a, v in pose.items()]
+        lines += ["start", "loadusr -w sleep 0.3", *read, f"sets lagged3-comp-t-spindle {hot!r}"]
+        lines += ["loadusr -w sleep 0.1", *read, "loadusr -w sleep 0.1", *read, "loadusr -w sleep 5", *read, "stop"]
+        result = _halrun(folder, lines)
+    numbers = _numbers(result.stdout)
+    assert len(numbers) == 12, result.stdout[-3000:] + result.stderr[-3000:]
+    rows = np.array(numbers).reshape(4, 3)
+    lagged = rows[:, 0]
+    print(f"lag of T_spindle in HAL after a {cold} -> {hot} degC step: {np.array2string(lagged, precision=5)}")
+    assert lagged[0] == pytest.approx(cold, abs=1e-5)  # in equilibrium at the start
+    assert cold < lagged[1] < lagged[2] < hot  # on its way
+    assert lagged[3] == pytest.approx(hot, abs=1e-3)  # arrived
+    for value, ex, ez in rows:
+        want = ref.error(ref.vmc3(120.0), pose, truth(value, bed))
+        assert ex == pytest.approx(want[0], abs=1e-4) and ez == pytest.approx(want[2], abs=1e-4)

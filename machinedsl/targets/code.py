@@ -122,8 +122,13 @@ class CodeTarget(Target):
     #: value uses (``TermModel.definitions``), else generating is refused at the model (None: it prints all)
     functions: frozenset[str] | None = None
 
+    #: True: the generated code keeps a state through time (the HAL component, called every servo period), so a lag
+    #: of a sensor is generated; else it is refused at the model (``targets.history``)
+    keeps_state = False
+
     def lowered(self, machine: Machine, options: CodeOptions) -> Lowered:
-        refuse_history(machine, self.name)  # a lag's state: the generated functions read the present inputs only
+        if not self.keeps_state:
+            refuse_history(machine, self.name)  # a lag's state: the generated functions read the present inputs only
         self.check_names(machine)
         return lower(machine, options, degrees=self.degrees, functions=self.functions, target=self.name)
 

@@ -18,6 +18,7 @@ import re
 from dataclasses import dataclass
 
 from machinedsl.escape import c_comment, line_comment
+from machinedsl.kinematics.lags import lag_inputs
 from machinedsl.model import Machine
 from machinedsl.targets.c import COMPONENT_NAMES, CTarget
 from machinedsl.targets.code import SensorInput
@@ -72,10 +73,13 @@ def hal_names(machine: Machine, low: Lowered) -> Names:
     claims = [Claim(f"pin:{c}", c) for c in COMPONENT_NAMES]
     claims += [Claim(f"pin:cmd:{a}", f"cmd_{a.lower()}") for a in machine.axis_names]
     claims += [Claim("pin:load", "load"), Claim("pin:commits", "commits")]
-    claims += [Claim(f"pin:in:{n}", pin_spelling(n)) for n in low.inputs]
+    lagged = {lag.name for lag in low.lags}
+    claims += [Claim(f"pin:in:{n}", pin_spelling(n)) for n in low.inputs if n not in lagged]
+    claims += [Claim(f"pin:lag:{lag.name}", pin_spelling(lag.name.lstrip("_"))) for lag in low.lags]
     claims += [Claim(f"pin:param:{p}", pin_spelling(p)) for p in low.runtime_params]
     claims += [Claim(f"array:{a}", a) for a in ("in", "params", "out", "cmd")]
-    claims += [Claim(f"own:{o}", o) for o in ("in_", "out_", "cmd_", "k_", "active_", "ready_")]
+    claims += [Claim(f"own:{o}", o) for o in ("in_", "out_", "cmd_", "k_", "active_", "ready_", "lag_", "last_",
+                                              "slope_")]
     claims += [Claim(f"own:{o}", f"{machine.name}_{o}") for o in ("real", "file_params", "error", "compensate")]
     functions = (low.error, low.nominal, low.compensate)
     statements = [n for f in functions for n in (*f.inputs, *(st.name for st in f.temporaries))]
@@ -94,6 +98,18 @@ class SensorPin:
 
 
 @dataclass(frozen=True)
+class LagState:
+    """A lagged sensor the component keeps per servo period: its output pin (the lagged value), the sensor's pin, name
+    and unit, and the time constant (s, a C literal)."""
+
+    pin: str
+    sensor_pin: str
+    sensor: str
+    unit: str
+    tau: str
+
+
+@dataclass(frozen=True)
 class HalOptions(Options):
     """The component always takes its parameters as HAL parameters (runtime) and computes in double."""
 
@@ -106,6 +122,7 @@ class HalOptions(Options):
 
 class HalTarget(CTarget):
     name = "linuxcnc-hal"
+    keeps_state = True  # called every servo period: a lag of a sensor is its state (docs/codegen.md)
     summary = "LinuxCNC HAL component <name>_comp (.comp for halcompile) + HAL/INI wiring to external offsets"
     template_folder = "linuxcnc-hal"
     Options = HalOptions
@@ -116,12 +133,15 @@ class HalTarget(CTarget):
         options = COptions(values=options.values, order=options.order, runtime_params=True, float32=False)
         ctx = self.c_context(machine, options, naming=lambda low: hal_names(machine, low))
         spelled = ctx["spelled"]
-        pin = {n: spelled[f"pin:in:{n}"] for n in ctx["inputs"]}
+        lags = lag_inputs(machine)
+        lagged = {lag.name for lag in lags}
+        pinned = [n for n in ctx["inputs"] if n not in lagged]  # the lags come last in in[], from the state
+        pin = {n: spelled[f"pin:in:{n}"] for n in pinned}
         comp = f"{machine.name}_comp"
         hal_comp = comp.replace("_", "-")
         defaults = ctx["input_defaults"]
         axes = ctx["axes"]
-        directions = [(n[4:], hal_name(pin[n])) for n in ctx["inputs"] if n.startswith("dir_") and n[4:] in axes]
+        directions = [(n[4:], hal_name(pin[n])) for n in pinned if n.startswith("dir_") and n[4:] in axes]
         linear = [a for a in axes if a in ctx["compensated_axes"]]
         sensors = [s.name for s in ctx["sensors"]]
         ctx.update(
@@ -131,8 +151,10 @@ class HalTarget(CTarget):
             banner_hal=self.banner(machine, "# ", escape=line_comment),
             # an axis or a sensor (docs/thermal.md) has no default: its pin is read, never assumed
             input_pins=[(pin[n], n, None if n in axes or n in sensors else float_literal(defaults.get(n, 0.0)))
-                        for n in ctx["inputs"]],
-            defaulted_pins=[(hal_name(pin[n]), n, float_literal(defaults[n])) for n in ctx["inputs"]
+                        for n in pinned],
+            lag_states=[LagState(spelled[f"pin:lag:{lag.name}"], pin[lag.sensor], lag.sensor,
+                                 machine.sensor(lag.sensor).unit, float_literal(lag.tau)) for lag in lags],
+            defaulted_pins=[(hal_name(pin[n]), n, float_literal(defaults[n])) for n in pinned
                             if n not in axes and n not in sensors and not n.startswith("dir_")],
             sensor_doc={s.name: f"sensor {s.name}, {s.unit}" for s in ctx["sensors"]},
             sensor_pins=[SensorPin(s, hal_name(pin[s.name]), f"{hal_comp}-{hal_name(pin[s.name])}")
@@ -144,7 +166,7 @@ class HalTarget(CTarget):
             arrays={k[len("array:"):]: v for k, v in spelled.spelling.items() if k.startswith("array:")},
             load=spelled["pin:load"],
             commits=spelled["pin:commits"],
-            pin_names={n: hal_name(pin[n]) for n in ctx["inputs"]},
+            pin_names={n: hal_name(pin[n]) for n in pinned},
             command_hal={a: hal_name(spelled[f"pin:cmd:{a}"]) for a in axes},
             linear=linear,
             direction_axes=directions,

@@ -21,7 +21,6 @@ from machinedsl.escape import html_comment, line_comment
 from machinedsl.model import Machine
 from machinedsl.targets.code import CodeTarget
 from machinedsl.targets.hal import HalOptions, HalTarget
-from machinedsl.targets.history import refuse_history
 from machinedsl.targets.options import option
 from machinedsl.targets.printers import float_literal
 
@@ -165,12 +164,12 @@ class LinuxCNCConfig(CodeTarget):
                "live through external offsets; README on dropping it into an existing configuration")
     template_folder = "linuxcnc-config"
     identifier_language = "c"
+    keeps_state = True  # the linuxcnc-hal component: a lag of a sensor is its state
     Options = ConfigOptions
     files = ("{name}.ini", "{name}_sim.hal", "{name}_comp.hal", "{name}_comp.comp", "{name}.tbl", "README.md",
              "{name}_sensors.hal")  # the last only for a machine with sensors
 
     def render(self, machine: Machine, options: ConfigOptions) -> dict[str, str]:
-        refuse_history(machine, self.name)
         hal = HalTarget()
         ctx = hal.hal_context(machine, options)
         linear_units, angular_units = units(machine)

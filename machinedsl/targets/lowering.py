@@ -49,6 +49,7 @@ from machinedsl.kinematics.derive import (
     term_symbol,
     tidy,
 )
+from machinedsl.kinematics.lags import LagInput, lag_inputs
 from machinedsl.model import Machine
 from machinedsl.targets.functions import term_values_for
 from machinedsl.targets.operations import operation_count
@@ -139,11 +140,16 @@ class Lowered:
     plan: CompensationPlan
     #: the sensors some term depends on (``machine.used_sensors``): inputs without a default, in ``inputs`` order
     sensors: tuple[str, ...] = ()
+    #: the lagged sensors some term uses (``lag(tau=T) of=SENSOR``): inputs (``_lag_...``, last in ``inputs``) whose
+    #: values a target that keeps state computes from the sensor (only the HAL component does)
+    lags: tuple[LagInput, ...] = ()
 
     @property
     def positional(self) -> tuple[str, ...]:
-        """The inputs that are not sensors, in order (what targets that read sensors elsewhere take as arguments)."""
-        return tuple(n for n in self.inputs if n not in self.sensors)
+        """The inputs that are not sensors (nor lags), in order (what targets that read sensors elsewhere take as
+        arguments)."""
+        lagged = {lag.name for lag in self.lags}
+        return tuple(n for n in self.inputs if n not in self.sensors and n not in lagged)
 
 
 def input_symbols(machine: Machine) -> dict[str, sp.Symbol]:
@@ -473,7 +479,8 @@ def lower(machine: Machine, options: CodeOptions, degrees: bool = False, functio
     """The three functions of every code target: error, nominal_position, compensate (``functions``, ``target``:
     see ``model_expressions``)."""
     exprs, runtime, defaults = model_expressions(machine, options, functions, target)
-    inputs = tuple(machine.inputs) + runtime
+    lags = lag_inputs(machine)  # a lagged sensor: an input the target keeps as a state (docs/codegen.md)
+    inputs = tuple(machine.inputs) + tuple(lag.name for lag in lags) + runtime
     # splines with runtime parameters are piecewise cubics in symbols: the CSE spends seconds on them and gains
     # little (their branches share nothing with the rest), so their terms' values are written whole
     whole = [n for n, e in {**exprs.values, **exprs.stages}.items() if runtime and e.has(sp.Piecewise)]
@@ -487,8 +494,8 @@ def lower(machine: Machine, options: CodeOptions, degrees: bool = False, functio
                              degrees, memo=memo)
     compensate = lower_function("compensate", dict(zip([f"cmd_{a}" for a in machine.axis_names], exprs.command)), inputs, degrees,
                                 stages=exprs.stages, whole=whole, memo=memo)
-    return Lowered(machine, tuple(machine.inputs), input_defaults(machine), runtime, defaults,
-                   error, nominal, compensate, exprs.plan, sensors)
+    return Lowered(machine, tuple(machine.inputs) + tuple(lag.name for lag in lags), input_defaults(machine), runtime,
+                   defaults, error, nominal, compensate, exprs.plan, sensors, lags)
 
 
 __all__ = ["CompensationPlan", "IRFunction", "Lowered", "ModelExpressions", "Statement", "TEMP_PREFIX", "cosd",
