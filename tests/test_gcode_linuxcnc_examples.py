@@ -35,10 +35,11 @@ TOOLS = "".join(f"T{n} P{n} Z0 D0 ;\n" for n in range(0, 21))
 VALUES = {"EXX_a1": 6.0, "EXX_a2": -4.0, "EXX_a3": 2.5, "EYX_a1": 3.0, "EYX_a2": -2.0, "EYY_a1": -5.0,
           "EYY_a2": 3.5, "EYY_a3": 1.5, "EZY_a1": 2.0, "EZY_a2": -3.0, "EZZ_a1": 4.0, "EZZ_a2": 2.0, "EZZ_a3": -1.0,
           "EAX_c1": 0.02, "EA0Z_v": 25.0, "EB0Z_v": -20.0, "EC0X_v": 30.0}
-#: the programs whose moves depend on where a probe trips (known only when they run): the line and the reason
-PROBE_DEPENDENT = {"smartprobe.ngc": (38, "reads the probe result #5070"),
-                   "tool-length-probe.ngc": (20, "reads the probe result #5063"),
-                   "x-trim.ngc": (5, "has no G38.2 .. G38.5 word (modal G38, or a probe in a subroutine's own file)")}
+#: the programs whose moves depend on where a probe trips (known only when they run): the file and line refused,
+#: and why (x-trim probes in its subroutine touchoff.ngc, then sets G92 where the probe stopped)
+PROBE_DEPENDENT = {"smartprobe.ngc": ("smartprobe.ngc", 38, "reads the probe result #5070"),
+                   "tool-length-probe.ngc": ("tool-length-probe.ngc", 20, "reads the probe result #5063"),
+                   "x-trim.ngc": ("touchoff.ngc", 5, "a probe in a subroutine's own file (called by x-trim.ngc)")}
 SEGMENTS = 400  # output moves checked per program, at most (nodes and midpoints)
 CALL = re.compile(r"^\s*\d+ N\S*\s+(STRAIGHT_TRAVERSE|STRAIGHT_FEED|STRAIGHT_PROBE|ARC_FEED|RIGID_TAP|SELECT_PLANE)"
                   r"\(([^)]*)\)")
@@ -228,9 +229,9 @@ def test_every_accepted_mill_example_is_compensated_within_half_a_micrometre(tmp
                                   start={a: 0.0 for a in machine.axis_names})
         except MachineDSLError as err:
             message = str(err)
-            line, why = PROBE_DEPENDENT.get(program.name, (None, None))
+            file, line, why = PROBE_DEPENDENT.get(program.name, (None, None, None))
             assert why is not None, message  # every other accepted program is compensated
-            assert message.startswith(f"{program}:{line}:") and why in message, message
+            assert message.startswith(f"{program.parent / file}:{line}:") and why in message, message
             refused.append(f"{program.name}: {message.split(': ', 1)[1][:90]}")
             continue
         assert program.name not in PROBE_DEPENDENT
@@ -363,3 +364,33 @@ def test_cam_posted_programs_compensated_with_every_word_kept(tmp_path, capsys):
                       f"{len(runs[0])} word calls in order")
     with capsys.disabled():
         print("\nCAM programs: " + "; ".join(report))
+
+
+def test_a_programs_own_words_before_its_end_are_kept(tmp_path):
+    """M2 makes its own G94, F0 and M5 (not written again); the program's own G95, M9, G94 and M5 before it are
+    (the M5 right after a G10 L2's new offset, as M2's own calls come after the offset M2 sets).
+    G93's inverse time comes out as the feed per minute LinuxCNC's interpreter gives the move (F0.5 over 10 mm:
+    F5 in G94), G95 as G95."""
+    rs274 = require_tool("rs274")
+    program = tmp_path / "end.ngc"
+    program.write_text("G21 G90 G0 X10 Y10 Z-5\nM3 S1000\nM8\nG93\nG1 Y20 F0.5\nG94\nG1 X20 F300\nG54\nG95\nM9\n"
+                       "G94\nG10 L2 P1 Z0\nM5\nM2\n")
+    vmc3 = load_machine(MACHINES / "vmc3.machine")
+    out = tmp_path / "end.comp.ngc"
+    compensate_gcode_file(vmc3, program, out, {p.symbol: 0.0 for p in vmc3.parameters} | VALUES, tol_um=0.5,
+                          force=True, interpreter="linuxcnc", start={a: 0.0 for a in vmc3.axis_names})
+    runs = []
+    for text in (program, out):
+        (tmp_path / "end.var").write_text("")
+        (tmp_path / "none.tbl").write_text("")
+        run = subprocess.run([rs274, "-t", str(tmp_path / "none.tbl"), "-v", str(tmp_path / "end.var"), "-g",
+                              str(text)], capture_output=True, text=True, cwd=tmp_path, timeout=300,
+                             env={**os.environ, "HOME": str(tmp_path)})
+        assert run.returncode == 0, run.stderr[-300:]
+        # (F0 aside: G93 is written as the G94 it is to the interpreter, and G94 says F0 of its own)
+        runs.append([w for w in words_in_order(run.stdout) if w[0] != "COMMENT" and w != ("SET_FEED_RATE", "0.0000")])
+    text = out.read_text()
+    assert re.search(r"\nG94\nF5\nG1 [^\n]*\(line 5\)\nG94\nF300\nG1 ", text), text
+    written = text.split("F300\nG1 X")[1].splitlines()[1:]
+    assert written == ["G95", "M9", "G94", "M5", "M2", "%"], written
+    assert runs[1] == runs[0]  # the input's calls in order
