@@ -8,8 +8,8 @@ child processes): the CPU time is the rewrite's plus its children's, the peak RS
 Each measurement runs in a fresh Python process (peak RSS is that process's ru_maxrss). The baseline is the code
 before the streaming rewrite (commit f59a087, read from git into a temporary folder), on a smaller program in
 the same run, so the ratio is against today's machine load. ``--baseline DIR``: a checkout of another commit
-(``git archive COMMIT | tar -x -C DIR``) rewrites the big program too, before and after this one's run, and the
-ratio of CPU times is printed.
+(``git archive COMMIT | tar -x -C DIR``) rewrites the big program too (with ``--interpreter``, read by LinuxCNC's
+interpreter too), before and after this one's run, and the ratio of CPU times is printed.
 """
 
 from __future__ import annotations
@@ -89,7 +89,7 @@ def main() -> None:
         runs = []
         if baseline is not None:
             runs.append(("baseline", measure(baseline.resolve(), "machinedsl.compensate.gcode", "compensate_gcode_file",
-                                             big)))
+                                             big, interpreter)))
         t_big, c_big, rss_big, report = measure(folder, "machinedsl.compensate.gcode", "compensate_gcode_file", big,
                                                 interpreter)
         front = " with LinuxCNC's interpreter in front (CPU and RSS include its two processes)" if interpreter else ""
@@ -97,7 +97,7 @@ def main() -> None:
               f"({report})")
         if baseline is not None:
             runs.append(("baseline", measure(baseline.resolve(), "machinedsl.compensate.gcode", "compensate_gcode_file",
-                                             big)))
+                                             big, interpreter)))
             t_b = sum(r[1][0] for r in runs) / 2
             c_b = sum(r[1][1] for r in runs) / 2
             rss_b = max(r[1][2] for r in runs)
