@@ -144,6 +144,9 @@ class Front:
             self.position[self.index[a]] = self.units.to_file(self.index[a], float(v), False)
         self.reference = self._reference(g28)
         self.written_frame: tuple[float, ...] | None = None
+        self._zero = tuple([0.0] * self.n)
+        self._frame_key: tuple | None = None  # (work system, tool length) of the frame last computed
+        self._frame_value = self._zero
 
     def _reference(self, g28: Mapping[str, float] | None) -> list[float]:
         """The G28 reference position (machine coordinates, file units; nan where not known)."""
@@ -166,12 +169,12 @@ class Front:
 
     def lines(self, text: str) -> Iterator[Line]:
         tape, main, _subs, run = steps(text, self.path, self.dialect)
-        first_program_line = main.lines[0].number if main.lines else 1
+        first_program_line = main.first
         opening = [t for t in tape if t.number < first_program_line]
         closing = [t for t in tape if t.number > first_program_line]
         if opening:
             yield self._text(opening[0].number, "%")
-        o_line = next((s.number for s in main.lines if s.tokens and s.tokens[0].letter == "O"), None)
+        o_line = main.o_line
         if o_line is None:
             yield from self._header()
         for step in run:
@@ -210,11 +213,14 @@ class Front:
         along Z; zero on a G53 line (or before the program selects a work system)."""
         st = self.state
         if machine or st.work is None:
-            return tuple([0.0] * self.n)
-        origin = list(self._work_origin(st.work))
-        if self.z is not None and st.tool:
-            origin[self.z] += st.tool
-        return tuple(origin)
+            return self._zero
+        key = (st.work, st.tool)
+        if key != self._frame_key:
+            origin = list(self._work_origin(st.work))
+            if self.z is not None and st.tool:
+                origin[self.z] += st.tool
+            self._frame_key, self._frame_value = key, tuple(origin)
+        return self._frame_value
 
     def _work_origin(self, name: str) -> tuple[float, ...]:
         offsets = self.tables.offsets

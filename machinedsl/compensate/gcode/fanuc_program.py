@@ -11,7 +11,7 @@ refused with FILE:LINE:COL (see docs/compensation.md, "Fanuc and Haas programs")
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 from machinedsl.compensate.gcode.tokens import Token, gcode_error, tokenize
@@ -22,7 +22,7 @@ _O_LINE = re.compile(r"^\s*[Oo]\s*(\d+)\s*(\(.*\))?\s*$")
 _TAPE = re.compile(r"^\s*%")
 _FANUC_HINT = re.compile(r"(?<![A-Za-z#<_])M\s*0*9[89](?![\d.])", re.IGNORECASE)
 DIALECTS = ("auto", "fanuc", "haas", "linuxcnc")
-_UNSET = object()
+_EOL = re.compile("\r\n|[\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029]")
 
 
 def detect_dialect(text: str) -> tuple[str, str]:
@@ -49,10 +49,15 @@ class Source:
 
 @dataclass(frozen=True)
 class Program:
-    """One O-numbered program (``number`` None: the main program without an O line): its lines, the O line first."""
+    """One O-numbered program (``number`` None: the main program without an O line): its lines ``first`` ..
+    ``last`` (1-based), its O line's number (or None), and — for a subprogram — the lines themselves, the O line
+    first (the main program's are read again from the text as it runs, so that memory does not grow with it)."""
 
     number: int | None
-    lines: tuple[Source, ...]
+    first: int
+    last: int
+    o_line: int | None = None
+    lines: tuple[Source, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -78,16 +83,43 @@ def _returns(tokens) -> bool:
     return any(t.value == 99.0 for t in _words(tokens, "M"))
 
 
+def _numbered(text: str, path: str, first: int = 1, last: int | None = None) -> Iterator[Source]:
+    """The lines ``first`` .. ``last`` of ``text`` with their tokens, one at a time."""
+    for number, raw in enumerate(_split(text), start=1):
+        if number < first:
+            continue
+        if last is not None and number > last:
+            return
+        yield Source(number, raw, tuple(tokenize(raw, path, number)))
+
+
+def _split(text: str) -> Iterator[str]:
+    """The lines of ``text`` as ``str.splitlines`` gives them, one at a time."""
+    start = 0
+    for m in _EOL.finditer(text):
+        yield text[start:m.start()]
+        start = m.end()
+    if start < len(text):
+        yield text[start:]
+
+
 def split_programs(text: str, path: str) -> tuple[list[Source], Program, dict[int, Program]]:
-    """The file's tape-mark lines, its main program and its subprograms by number."""
-    sources = [Source(n, raw, tuple(tokenize(raw, path, n))) for n, raw in enumerate(text.splitlines(), start=1)]
+    """The file's tape-mark lines, its main program and its subprograms by number (one pass; only the
+    subprograms' lines are kept)."""
     tape: list[Source] = []
     programs: list[Program] = []
-    current: list[Source] | None = None  # the lines of the program being read
+    lines: list[Source] = []  # the lines of the subprogram being read
+    first = last = 0  # the line numbers of the program being read (0: none yet)
     number: int | None = None
-    ended = False  # the program being read has ended (M30/M02/M99): only comments until the next O number
-    main_number: object = _UNSET  # the main program's number (None: it has no O line)
-    for s in sources:
+    o_line: int | None = None
+    code_seen = False  # the program being read has a line with words
+    ended = False  # it has ended (M30/M02 in the main program, M99 in a subprogram): only comments until an O line
+    main_ends = False
+
+    def close():
+        programs.append(Program(number, first, last, o_line, tuple(lines) if programs else ()))
+
+    for s in _numbered(text, path):
         m = _O_LINE.match(s.text)
         if _TAPE.match(s.text):
             if s.text.strip() != "%":
@@ -95,17 +127,17 @@ def split_programs(text: str, path: str) -> tuple[list[Source], Program, dict[in
             tape.append(s)
             continue
         if m:
-            if main_number is _UNSET:
-                main_number = int(m.group(1))
-            if current is not None and not ended and any(t.kind == "word" for x in current for t in x.tokens):
+            if first and code_seen and not ended:
                 raise gcode_error(path, s.number, 1, f"program O{m.group(1)} starts before the program above ends "
                                                      "(M30 or M02 for the main program, M99 for a subprogram)")
-            if current is not None and any(t.kind == "word" for x in current for t in x.tokens):
-                programs.append(Program(number, tuple(current)))
-                current = [s]
-            else:  # comments before the first O number stay in front of it
-                current = [*(current or []), s]
-            number, ended = int(m.group(1)), False
+            if first and code_seen:
+                close()
+                lines, first = [], s.number
+            elif not first:
+                first = s.number
+            # (comments before the first O number stay in front of it, in the main program)
+            lines.append(s)
+            last, number, o_line, ended, code_seen = s.number, int(m.group(1)), s.number, False, False
             continue
         code = any(t.kind != "comment" for t in s.tokens)
         if ended:
@@ -115,14 +147,19 @@ def split_programs(text: str, path: str) -> tuple[list[Source], Program, dict[in
                                   "the controller runs it in no program (start a subprogram with its O number, or "
                                   "remove it)")
             continue  # comments between programs: in no program, not written
-        if current is None:
-            current = []
-            main_number = None if main_number is _UNSET else main_number
-        current.append(s)
+        if not first:
+            first = s.number
+        if programs:  # a subprogram's lines are kept; the main program's are read again as it runs
+            lines.append(s)
+        else:
+            lines = lines[:1]
+        last = s.number
+        code_seen = code_seen or code
         # the main program ends at M30/M02 (an M99 there is refused as it runs), a subprogram at M99
-        ended = code and (_ends_main(s.tokens) if not programs and number == main_number else _returns(s.tokens))
-    if current is not None:
-        programs.append(Program(number, tuple(current)))
+        ended = code and (_ends_main(s.tokens) if not programs else _returns(s.tokens))
+        main_ends = main_ends or (not programs and code and _ends_main(s.tokens))
+    if first:
+        close()
     if not programs:
         raise gcode_error(path, 1, 1, "the file holds no program")
     main, subs = programs[0], {}
@@ -130,12 +167,11 @@ def split_programs(text: str, path: str) -> tuple[list[Source], Program, dict[in
         if p.number is None:
             continue
         if p.number in subs or p.number == main.number:
-            raise gcode_error(path, p.lines[0].number, 1, f"program O{p.number} is in the file twice")
+            raise gcode_error(path, p.first, 1, f"program O{p.number} is in the file twice")
         subs[p.number] = p
-    if not any(_ends_main(s.tokens) for s in main.lines):
-        at = main.lines[-1].number if main.lines else 1
-        raise gcode_error(path, at, 1, "the main program has no end (M30 or M02): where the controller stops is "
-                                       "not written")
+    if not main_ends:
+        raise gcode_error(path, main.last, 1, "the main program has no end (M30 or M02): where the controller "
+                                              "stops is not written")
     return tape, main, subs
 
 
@@ -169,13 +205,14 @@ def _call(s: Source, path: str, subs: dict[int, Program], dialect: str) -> tuple
 def steps(text: str, path: str, dialect: str) -> tuple[list[Source], Program, dict[int, Program], Iterator[Step]]:
     """The file's parts and the lines it runs, in order."""
     tape, main, subs = split_programs(text, path)
-    return tape, main, subs, _run(main, subs, path, dialect, ())
+    return tape, main, subs, _run(_numbered(text, path, main.first, main.last), main.last, subs, path, dialect, ())
 
 
-def _run(program: Program, subs: dict[int, Program], path: str, dialect: str, open_calls: tuple[int, ...]
-         ) -> Iterator[Step]:
+def _run(lines: Iterable[Source], last: int, subs: dict[int, Program], path: str, dialect: str,
+         open_calls: tuple[int, ...]) -> Iterator[Step]:
+    """The steps of one program's ``lines`` (its last line numbered ``last``)."""
     depth = len(open_calls)
-    for s in program.lines:
+    for s in lines:
         ms = [t for t in _words(s.tokens, "M")]
         if any(t.value == 97.0 for t in ms):
             t = next(t for t in ms if t.value == 97.0)
@@ -203,7 +240,7 @@ def _run(program: Program, subs: dict[int, Program], path: str, dialect: str, op
             sub = subs[number]
             for k in range(times):
                 yield Step(sub.lines[0], "enter", f"O{number} pass {k + 1} of {times}", depth + 1)
-                yield from _run(Program(number, sub.lines[1:]), subs, path, dialect, (*open_calls, number))
+                yield from _run(sub.lines[1:], sub.last, subs, path, dialect, (*open_calls, number))
             continue
         if _returns(s.tokens):
             t = next(t for t in ms if t.value == 99.0)
@@ -225,5 +262,4 @@ def _run(program: Program, subs: dict[int, Program], path: str, dialect: str, op
         if not open_calls and _ends_main(s.tokens):
             return
     if open_calls:
-        last = program.lines[-1].number if program.lines else 1
         raise gcode_error(path, last, 1, f"program O{open_calls[-1]} has no M99: where it returns is not written")
