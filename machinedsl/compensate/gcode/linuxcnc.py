@@ -510,7 +510,7 @@ class _Merge:
             every = frozenset(range(len(units.axes)))
             return [Line(self.seq, "", [], Move(self.seq, [], False, start, end, None, True, every, code=code),
                          False, False)]
-        if kind == "K" or self.sync is not None:
+        if kind == "K" or (self.sync is not None and kind == "F"):
             if self.sync is None:
                 raise front._error(self.seq, "a rigid tap without its pitch (START_SPEED_FEED_SYNC)")
             pitch = units.length_to_file(self.sync, self.inch)
