@@ -22,6 +22,7 @@ _O_LINE = re.compile(r"^\s*[Oo]\s*(\d+)\s*(\(.*\))?\s*$")
 _TAPE = re.compile(r"^\s*%")
 _FANUC_HINT = re.compile(r"(?<![A-Za-z#<_])M\s*0*9[89](?![\d.])", re.IGNORECASE)
 DIALECTS = ("auto", "fanuc", "haas", "linuxcnc")
+_SPECIAL = re.compile(r"[MmOo%(;]")
 _EOL = re.compile("\r\n|[\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029]")
 
 
@@ -119,7 +120,14 @@ def split_programs(text: str, path: str) -> tuple[list[Source], Program, dict[in
     def close():
         programs.append(Program(number, first, last, o_line, tuple(lines) if programs else ()))
 
-    for s in _numbered(text, path):
+    for number_, raw in enumerate(_split(text), start=1):
+        if first and not programs and not ended and not _SPECIAL.search(raw):
+            # a line of the main program without M, O, %, comments: it neither ends nor starts a program (most
+            # lines of a long program: not tokenized here, but when it runs)
+            code_seen = code_seen or bool(raw.strip())
+            last = number_
+            continue
+        s = Source(number_, raw, tuple(tokenize(raw, path, number_)))
         m = _O_LINE.match(s.text)
         if _TAPE.match(s.text):
             if s.text.strip() != "%":
