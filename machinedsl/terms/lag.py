@@ -5,9 +5,9 @@ sensor. ``EZZ += lag(tau=2400) of=T_spindle`` is ``g (L − T_ref)``, L the firs
 constant τ (s) over the time-ordered rows of each file, starting in equilibrium with the sensor at the file's first
 row, T_ref the reference (20 °C), g the gain (the term's unit per K). docs/thermal.md, "The lag".
 
-The value depends on the history, so the language binds it to a derived input (``machinedsl.kinematics.lags``), and a
-code target, which reads the sensors' present values only, refuses it. ``diagnose`` proposes it with τ estimated from
-the data (``machinedsl.identify.sensor_candidates``).
+The value depends on the history, so the language binds it to a derived input (``machinedsl.kinematics.lags``); a code
+target that reads the sensors' present values only refuses it (``machinedsl.targets.history``). ``diagnose`` proposes
+it with τ estimated from the data (``machinedsl.identify.sensor_lags``).
 """
 
 from __future__ import annotations
