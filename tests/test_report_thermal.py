@@ -148,3 +148,24 @@ def test_a_machine_without_sensors_has_no_section(tmp_path, capsys):
     html = _report(tmp_path, (MACHINES / "vmc3.machine").read_text(), data)
     capsys.readouterr()
     assert "Temperatures (ISO 230-3)" not in html and "thermal-drift" not in html
+
+
+def test_the_section_renders_in_headless_chromium(tmp_path, capsys):
+    """The report with the temperature section in a real browser: every image decodes (the drift chart among them)
+    and the section's tables are in the page it renders."""
+    from conftest import require_tool
+    from test_report import PROBE, _chromium
+
+    chromium = require_tool("chromium")
+    data = tmp_path / "warmup.csv"
+    thermal_csv(data)
+    html = _report(tmp_path, THERMAL, data)
+    capsys.readouterr()
+    probe = tmp_path / "probe.html"
+    probe.write_text(html.replace("</body>", PROBE + "\n</body>"))
+    dom = _chromium(chromium, "--virtual-time-budget=5000", "--dump-dom", probe.as_uri())
+    found = re.search(r"IMAGES (\d+) DECODED (\d+)", dom.stdout)
+    assert found, dom.stderr[-2000:]
+    n_images = len(re.findall(r"<img ", html))
+    assert int(found.group(1)) == n_images == int(found.group(2)) and 'alt="thermal_drift.png"' in dom.stdout
+    assert "Temperatures (ISO 230-3)" in dom.stdout and 'data-table="thermal-poses"' in dom.stdout
