@@ -522,9 +522,9 @@ def test_linuxcnc_runs_the_compensation_from_simulated_sensors():
     assert np.abs(moved - predicted).max() < TOL_MM * 1000
 
 
-@pytest.mark.parametrize("target", ["python", "c", "linuxcnc", "fanuc", "isg", "rt-buffer"])
+@pytest.mark.parametrize("target", ["python", "linuxcnc", "fanuc", "isg", "rt-buffer"])
 def test_a_lag_is_refused_by_each_target_that_keeps_no_state(target):
-    """A lag's value needs the sensor's history: every target but the HAL component (below) refuses it itself (also
+    """A lag's value needs the sensor's history: every target but C and the HAL component (below) refuses it itself (also
     called from Python, ``target.render``), at the model, naming the target; a table target as a sensor-driven
     term."""
     text = TEXT.replace(f"EZZ = poly(1) of=T_spindle [{SPINDLE_UM_PER_K}]",
@@ -584,3 +584,78 @@ def test_hal_component_keeps_a_lag_per_servo_period():
     for value, ex, ez in rows:
         want = ref.error(ref.vmc3(120.0), pose, truth(value, bed))
         assert ex == pytest.approx(want[0], abs=1e-4) and ez == pytest.approx(want[2], abs=1e-4)
+
+
+LAG_DRIVER = r"""
+#include <stdio.h>
+#include "lagc3_error.h"
+
+int main(void)
+{
+    double t, y, x, z, spindle, bed, last = 0.0;
+    struct lagc3_state state;
+    int first = 1;
+    while (scanf("%lf %lf %lf %lf %lf %lf", &t, &y, &x, &z, &spindle, &bed) == 6) {
+        lagc3_real in[LAGC3_N_INPUTS] = LAGC3_INPUTS_DEFAULT;
+        const struct lagc3_sensors sensors = { .T_spindle = spindle, .T_bed = bed };
+        lagc3_real out[6];
+        int k;
+        if (first) {
+            lagc3_state_init(&state, &sensors);
+            first = 0;
+        } else {
+            lagc3_state_update(&state, &sensors, t - last);
+        }
+        last = t;
+        in[LAGC3_IN_Y] = y;
+        in[LAGC3_IN_X] = x;
+        in[LAGC3_IN_Z] = z;
+        lagc3_error(in, &sensors, &state, out);
+        printf("%.17g ", state.lag_T_spindle_2400);
+        for (k = 0; k < 6; k++) printf("%.17g ", out[k]);
+        printf("\n");
+    }
+    return 0;
+}
+"""
+
+
+def test_c_keeps_a_lag_in_a_state_struct(tmp_path):
+    """``lag(tau=2400) of=T_spindle`` in C: ``struct lagc3_state``, ``lagc3_state_init`` and ``lagc3_state_update``
+    driven by a spindle warm-up and cool-down read every 10 s over 8 h (tests/reference_thermal.py's lag day, the bed
+    drifting); the lagged temperature against that file's own integration of the lag (Runge-Kutta on the continuous
+    profile), the errors against the reference with Z following the lagged housing."""
+    from tests import reference_thermal as rt
+
+    require_tool("gcc")
+    tau = 2400.0
+    text = TEXT.replace(f"machine {NAME} ", "machine lagc3 ", 1).replace(
+        f"EZZ = poly(1) of=T_spindle [{SPINDLE_UM_PER_K}]", f"EZZ = lag(tau={tau:g}) of=T_spindle [{SPINDLE_UM_PER_K}]")
+    m = parse_machine(text, "lagc3.machine")
+    files = render(m, "c")
+    assert "struct lagc3_state {" in files["lagc3_error.h"]
+    folder = write(files, tmp_path / "c")
+    (folder / "driver.c").write_text(LAG_DRIVER)
+    built = subprocess.run(["gcc", *STRICT, "driver.c", "lagc3_error.c", "-o", "driver", "-lm"], cwd=folder,
+                           capture_output=True, text=True)
+    assert built.returncode == 0, built.stdout + built.stderr
+    day = rt.LAG_DAY_ONE
+    times = np.arange(0.0, 8 * 3600 + 1, 10.0)
+    spindle, bed = day.spindle(times), day.bed(times)
+    poses = [dict(zip(("X", "Y", "Z"), p)) for p in rt.POSES]
+    rows = [(float(t), poses[k % len(poses)], float(s), float(b)) for k, (t, s, b) in enumerate(zip(times, spindle, bed))]
+    text_in = "".join(f"{t!r} {p['Y']!r} {p['X']!r} {p['Z']!r} {s!r} {b!r}\n" for t, p, s, b in rows)
+    ran = subprocess.run([str(folder / "driver")], input=text_in, capture_output=True, text=True, check=True)
+    got = np.array([[float(v) for v in line.split()] for line in ran.stdout.splitlines()])
+    assert got.shape == (len(rows), 7)
+    housing = rt.lagged(day.spindle, tau, float(times[-1]))(times)
+    lag_gap = np.abs(got[:, 0] - housing).max()
+    check = range(0, len(rows), 37)
+    want = np.array([ref.error(ref.vmc3(120.0), rows[k][1], truth(float(housing[k]), rows[k][3])) for k in check])
+    error_gap = np.abs(got[list(check), 1:] - want).max()
+    behind = np.abs(spindle - housing).max()
+    print(f"C lag over 8 h every 10 s: |L - reference lag| max {lag_gap:.2e} K (the housing up to {behind:.1f} K behind "
+          f"the spindle's sensor); errors vs reference {error_gap:.2e} um/urad")
+    assert behind > 3.0  # the lag matters here
+    assert lag_gap < 2e-3
+    assert error_gap < 3e-3

@@ -12,6 +12,7 @@ machine's name, every macro with its upper-case name.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 from machinedsl.model import Machine
 from machinedsl.targets.code import CodeTarget, Printed, input_location, reads
@@ -76,9 +77,13 @@ COMPONENT_NAMES = ("ex", "ey", "ez", "ea", "eb", "ec")
 HEADER_MACROS = ("ERROR_H", "REAL", "C", "MATH", "PASTE", "PASTE_", "IS_double", "IS_float", "INPUTS", "N_INPUTS",
                  "INPUTS_DEFAULT", "AXES", "N_AXES", "OUTPUTS", "PARAMS", "N_PARAMS", "PARAMS_DEFAULT", "SENSORS",
                  "N_SENSORS")
-HEADER_NAMES = ("real", "input", "param", "output", "axis", "sensors", "error", "nominal_position", "compensate")
+HEADER_NAMES = ("real", "input", "param", "output", "axis", "sensors", "state", "state_init", "state_update", "error",
+                "nominal_position", "compensate")
 #: the argument of error() and compensate() that holds the sensor values (``const struct <name>_sensors *sensors``)
 SENSORS_ARGUMENT = "sensors"
+#: the argument that holds the lags of sensors (``struct <name>_state``, kept by the caller through
+#: ``<name>_state_init`` and ``<name>_state_update``)
+STATE_ARGUMENT = "state"
 
 
 def c_names(machine: Machine, low: Lowered, strict: bool = False) -> Names:
@@ -99,8 +104,23 @@ def c_names(machine: Machine, low: Lowered, strict: bool = False) -> Names:
     return assign(rules, claims, "c")
 
 
+@dataclass(frozen=True)
+class StateMember:
+    """A lag of a sensor in ``struct <name>_state``: the member holding it (``lag_T_spindle_2400``), the member holding
+    the sensor's value at the last update (``last_T_spindle_2400``), the sensor and its unit, tau (s) as text and as
+    a C constant."""
+
+    lag: str
+    last: str
+    sensor: str
+    unit: str
+    tau: str
+    tau_c: str
+
+
 class CTarget(CodeTarget):
     name = "c"
+    keeps_state = True  # a lag of a sensor: struct <name>_state, kept by the caller (<name>_state_update)
     identifier_language = "c"
     functions = printed_functions(CPrinter())
     summary = "C99 <name>_error.h/.c: error, nominal position, compensated command; no malloc, only <math.h>"
@@ -118,6 +138,8 @@ class CTarget(CodeTarget):
         low = self.lowered(machine, options)
         ctx = self.context(machine, options, low)
         sensors = {s: f"{SENSORS_ARGUMENT}->{s}" for s in low.sensors} if sensor_struct else {}
+        if sensor_struct:
+            sensors.update({lag.name: f"{STATE_ARGUMENT}->{lag.name.lstrip('_')}" for lag in low.lags})
         ctx["inputs"] = [n for n in ctx["inputs"] if n not in sensors]
         names = arrays = None
         if naming is not None:
@@ -140,7 +162,14 @@ class CTarget(CodeTarget):
                                   names, arrays, sensors),
             defaults=[literal(v) for v in low.param_defaults],
             input_default_list=[literal(low.input_defaults.get(n, 0.0)) for n in ctx["inputs"]],
-            sensor_argument=SENSORS_ARGUMENT if sensors else None,
+            sensor_argument=SENSORS_ARGUMENT if low.sensors and sensor_struct else None,
+            state_argument=STATE_ARGUMENT if low.lags and sensor_struct else None,
+            struct_inputs=list(sensors),
+            lag_names=[lag.name for lag in low.lags],
+            math_exp="expf" if options.float32 else (f"{macro}_MATH(exp)" if macro else "exp"),
+            state_members=[StateMember(lag.name.lstrip("_"), "last" + lag.name.lstrip("_")[3:], lag.sensor,
+                                       machine.sensor(lag.sensor).unit, float_literal(lag.tau), literal(lag.tau))
+                           for lag in low.lags],
             generic=macro is not None,
             output_slots=[n.upper() for n in COMPONENT_NAMES],
         )
