@@ -522,9 +522,9 @@ def test_linuxcnc_runs_the_compensation_from_simulated_sensors():
     assert np.abs(moved - predicted).max() < TOL_MM * 1000
 
 
-@pytest.mark.parametrize("target", ["python", "linuxcnc", "fanuc", "isg", "rt-buffer"])
+@pytest.mark.parametrize("target", ["linuxcnc", "fanuc", "isg", "rt-buffer"])
 def test_a_lag_is_refused_by_each_target_that_keeps_no_state(target):
-    """A lag's value needs the sensor's history: every target but C and the HAL component (below) refuses it itself (also
+    """A lag's value needs the sensor's history: every target but python, C and the HAL component (below) refuses it itself (also
     called from Python, ``target.render``), at the model, naming the target; a table target as a sensor-driven
     term."""
     text = TEXT.replace(f"EZZ = poly(1) of=T_spindle [{SPINDLE_UM_PER_K}]",
@@ -620,8 +620,9 @@ int main(void)
 """
 
 
-def test_c_keeps_a_lag_in_a_state_struct(tmp_path):
-    """``lag(tau=2400) of=T_spindle`` in C: ``struct lagc3_state``, ``lagc3_state_init`` and ``lagc3_state_update``
+def test_c_and_python_keep_a_lag_as_a_state(tmp_path):
+    """``lag(tau=2400) of=T_spindle`` in C (``struct lagc3_state``, ``lagc3_state_init``, ``lagc3_state_update``) and in
+    Python (the class ``Lags``, ``update(dt, ...)``, the functions' ``lags=`` argument),
     driven by a spindle warm-up and cool-down read every 10 s over 8 h (tests/reference_thermal.py's lag day, the bed
     drifting); the lagged temperature against that file's own integration of the lag (Runge-Kutta on the continuous
     profile), the errors against the reference with Z following the lagged housing."""
@@ -654,8 +655,23 @@ def test_c_keeps_a_lag_in_a_state_struct(tmp_path):
     want = np.array([ref.error(ref.vmc3(120.0), rows[k][1], truth(float(housing[k]), rows[k][3])) for k in check])
     error_gap = np.abs(got[list(check), 1:] - want).max()
     behind = np.abs(spindle - housing).max()
+    # the python target's Lags over the same readings: the same lag and errors as the C
+    py = python_module(m)
+    lags = None
+    py_rows = []
+    for k, (t, pose, s, b) in enumerate(rows):
+        if lags is None:
+            lags = py.Lags(T_spindle=s)
+        else:
+            lags.update(t - rows[k - 1][0], T_spindle=s)
+        if k in check:
+            py_rows.append([float(lags.lag_T_spindle_2400), *py.error(**pose, T_spindle=s, T_bed=b, lags=lags)])
+    py_gap = np.abs(np.array(py_rows) - got[list(check)]).max()
+    with pytest.raises(TypeError, match="lags"):
+        py.error(**rows[0][1], T_spindle=20.0, T_bed=20.0)
     print(f"C lag over 8 h every 10 s: |L - reference lag| max {lag_gap:.2e} K (the housing up to {behind:.1f} K behind "
-          f"the spindle's sensor); errors vs reference {error_gap:.2e} um/urad")
+          f"the spindle's sensor); errors vs reference {error_gap:.2e} um/urad; python vs C {py_gap:.2e}")
+    assert py_gap < 1e-9
     assert behind > 3.0  # the lag matters here
     assert lag_gap < 2e-3
     assert error_gap < 3e-3

@@ -48,7 +48,11 @@ def python_names(machine: Machine, low: Lowered) -> Names:
     claims = [Claim(f"in:{n}", n, True, f"input '{n}'", input_location(machine, n)) for n in machine.inputs]
     if low.runtime_params:
         claims.append(Claim("own:params", "params", True, "the argument 'params' of the generated functions"))
+    if low.lags:
+        claims.append(Claim("own:lags", "lags", True, "the argument 'lags' of the generated functions"))
+        claims.append(Claim("own:Lags", "Lags"))
     claims += [Claim(f"own:{n}", n) for n in OWN_NAMES]
+    claims += [Claim(f"var:{lag.name}", lag.name.lstrip("_")) for lag in low.lags]
     functions = (low.error, low.nominal, low.compensate)
     claims += [Claim(f"out:{st.name}", st.name) for f in functions for st in f.outputs]
     claims += [Claim(f"var:{p}", p) for p in low.runtime_params]
@@ -90,13 +94,15 @@ def print_function(function: IRFunction, runtime: tuple[str, ...], printed: dict
 
 
 def signature(inputs: tuple[str, ...], defaults: dict[str, float], runtime: bool, sensors: tuple[str, ...] = (),
-              with_params: bool = True) -> str:
+              with_params: bool = True, required: tuple[str, ...] = ()) -> str:
     """``X, Y, Z, dir_Y=1.0, L=120.0[, params=PARAMS_DEFAULT]``: axes required, the rest with defaults; from the first
-    sensor on the arguments are keyword-only (``*, T_spindle, L=120.0``): a sensor is required, it has no default."""
+    sensor on the arguments are keyword-only (``*, T_spindle, L=120.0``): a sensor is required, it has no default;
+    ``required``: more keyword-only arguments without a default (``lags``)."""
     args = [n if n not in defaults else f"{n}={float_literal(defaults[n])}" for n in inputs]
     if sensors:
         first = min(inputs.index(s) for s in sensors)
         args.insert(first, "*")
+    args += list(required)
     if runtime and with_params:
         args.append("params=PARAMS_DEFAULT")
     return ", ".join(args)
@@ -104,6 +110,7 @@ def signature(inputs: tuple[str, ...], defaults: dict[str, float], runtime: bool
 
 class PythonTarget(CodeTarget):
     name = "python"
+    keeps_state = True  # a lag of a sensor: the class Lags, kept by the caller
     identifier_language = "python"
     functions = printed_functions(NumpyPrinter())
     summary = "numpy module <name>_error.py: error(), nominal_position(), compensate(), vectorised"
@@ -119,20 +126,30 @@ class PythonTarget(CodeTarget):
         names = variable_names(spelled)
         outs = output_names(spelled)
         params = spelled.get("own:params", "params")
+        lags = spelled.get("own:lags", "lags")
+        members = [lag.name.lstrip("_") for lag in low.lags]
+        lag_sensors = list(dict.fromkeys(lag.sensor for lag in low.lags))
         ctx.update(
+            lag_argument=lags if low.lags else None,
+            lag_class=spelled.get("own:Lags", "Lags"),
+            lag_states=[(member, lag.sensor, float_literal(lag.tau), machine.sensor(lag.sensor).unit)
+                        for member, lag in zip(members, low.lags)],
+            lag_sensors=lag_sensors,
             banner=self.banner(machine, "# ", escape=python_comment),
             error=print_function(low.error, runtime, printed, names, params, outs),
             nominal=print_function(low.nominal, (), printed, names, params, outs),
             compensate=print_function(low.compensate, runtime, printed, names, params, outs),
             own={n: spelled[f"own:{n}"] for n in OWN_NAMES},
             returns={f.name: [outs[st.name] for st in f.outputs] for f in (low.error, low.nominal, low.compensate)},
-            signature=signature(low.inputs, low.input_defaults, bool(runtime), low.sensors),
+            signature=signature(tuple(machine.inputs), low.input_defaults, bool(runtime), low.sensors,
+                                required=(lags,) if low.lags else ()),
             nominal_signature=signature(low.nominal.inputs, low.input_defaults, bool(runtime), with_params=False),
             defaults=[float_literal(v) for v in low.param_defaults],
             block=BLOCK,
-            arguments="".join(f"{n}, " for n in machine.inputs),
+            arguments="".join(f"{n}, " for n in machine.inputs) + "".join(f"{lags}.{m}, " for m in members),
             params_argument=", params" if runtime else "",
-            block_signature=", ".join(list(machine.inputs) + (["params"] if runtime else [])),
+            block_signature=", ".join(list(machine.inputs) + [names.get(lag.name, lag.name) for lag in low.lags]
+                                      + (["params"] if runtime else [])),
             nominal_arguments="".join(f"{n}, " for n in low.nominal.inputs),
             nominal_block_signature=", ".join(low.nominal.inputs),
         )
