@@ -1,6 +1,6 @@
 """Generated code reads the present inputs only: a term model whose value needs its variable's history
 (``TermModel.history``: ``lag(tau=T) of=SENSOR``, a state through time) is refused at the model's place in the file,
-except by a target that keeps a state (``CodeTarget.keeps_state``: the HAL component, called every servo period).
+except by a target that keeps a state (``CodeTarget.keeps_state``: c, python, the HAL component).
 
 docs/thermal.md, "The lag": compensate from a sensor on the lagging body itself (``poly(1) of=T_housing``), or keep
 the lag's state in the controller and give it as that sensor.
@@ -26,6 +26,6 @@ def refuse_history(machine: Machine, target: str) -> None:
             raise MachineFileError([Diagnostic(
                 where, f"cannot generate {target} code: {term.name} uses {use.text}, whose value needs the history of "
                        f"{use.variable} (a state through time), and generated code reads the present inputs only",
-                "generate the linuxcnc-hal component (it keeps the lag per servo period), compensate from a sensor on "
+                "generate c, python or linuxcnc-hal (they keep the lag as a state), compensate from a sensor on "
                 "the lagging body itself (e.g. `poly(1) of=T_housing`), or keep the lag in the controller and give it "
                 "as that sensor (docs/thermal.md, \"The lag\")")])
