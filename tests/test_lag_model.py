@@ -32,10 +32,11 @@ def test_lag_of_an_axis_is_refused_at_the_model():
     assert "m.machine:20:" in str(err.value) and "lag is a model of a sensor" in str(err.value)
 
 
-def test_code_targets_refuse_a_lag_at_the_model():
+def test_code_targets_without_a_state_refuse_a_lag_at_the_model():
+    """rs274ngc and Macro B keep no state (c, python and linuxcnc-hal keep the lag: tests/test_thermal_codegen.py)."""
     text = rt.MACHINE_TEXT.replace("EA0Z = const\n", "EA0Z = const\n        EZZ = lag(tau=2400) of=T_spindle [1.2]\n")
     machine = parse_machine(text, "m.machine")
-    for target in ("python", "c"):
+    for target in ("linuxcnc", "fanuc"):
         with pytest.raises(MachineDSLError) as err:
             api.gen(machine, target)
         message = str(err.value)
