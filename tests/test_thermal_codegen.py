@@ -297,11 +297,9 @@ def test_configuration_simulates_the_sensors_in_halrun(machine):
         lines = ["loadrt threads name1=servo-thread period1=1000000", f"loadrt {NAME}_comp",
                  f"addf {inst} servo-thread", *nets, f"source {folder / (NAME + '_sensors.hal')}"]
         lines += [f"setp {inst}.{a.lower()} {v!r}" for a, v in pose.items()]
-        lines += ["start"]
-        for _ in range(3):
-            lines += ["loadusr -w sleep 0.3", "getp thermo3-comp-sim-t-spindle.sine", "getp thermo3-comp-sim-t-bed.sine",
-                      f"getp {inst}.ex", f"getp {inst}.ez"]
-        lines.append("stop")
+        for _ in range(3):  # each reading with the thread stopped: the temperatures and errors of one period
+            lines += ["start", "loadusr -w sleep 0.3", "stop", "getp thermo3-comp-sim-t-spindle.sine",
+                      "getp thermo3-comp-sim-t-bed.sine", f"getp {inst}.ex", f"getp {inst}.ez"]
         result = _halrun(folder, lines)
     numbers = _numbers(result.stdout)
     assert len(numbers) == 12, sensors_hal + result.stdout[-3000:] + result.stderr[-3000:]
@@ -570,8 +568,10 @@ def test_hal_component_keeps_a_lag_per_servo_period():
                  f"addf {inst} servo-thread", *nets, f"sets lagged3-comp-t-spindle {cold!r}",
                  f"sets lagged3-comp-t-bed {bed!r}"]
         lines += [f"setp {inst}.{a.lower()} {v!r}" for a, v in pose.items()]
-        lines += ["start", "loadusr -w sleep 0.3", *read, f"sets lagged3-comp-t-spindle {hot!r}"]
-        lines += ["loadusr -w sleep 0.1", *read, "loadusr -w sleep 0.1", *read, "loadusr -w sleep 5", *read, "stop"]
+        # each reading with the thread stopped, so that the lag and the errors are of one period
+        lines += ["start", "loadusr -w sleep 0.3", "stop", *read, f"sets lagged3-comp-t-spindle {hot!r}"]
+        for wait in (0.1, 0.1, 5):
+            lines += ["start", f"loadusr -w sleep {wait}", "stop", *read]
         result = _halrun(folder, lines)
     numbers = _numbers(result.stdout)
     assert len(numbers) == 12, result.stdout[-3000:] + result.stderr[-3000:]
