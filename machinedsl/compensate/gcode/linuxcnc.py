@@ -410,8 +410,10 @@ class _Merge:
                 if m is not None and not (_PROBE_WRITE.match(code) and len(_PROBE_READ.findall(code)) == 1):
                     raise gcode_error(path, number, 1, f"the program reads the probe result #{m.group(1)}: what it "
                                                        "does from here depends on where the probe trips, known only "
-                                                       "when it runs, so compensate cannot write it out (run the "
-                                                       "measuring part as a program of its own, uncompensated)")
+                                                       "when it runs, so compensate cannot write it out (compensate "
+                                                       "it at run time with the HAL component, machinedsl gen "
+                                                       "--target linuxcnc-hal; or run the measuring part as a "
+                                                       "program of its own, uncompensated)")
 
     def _files(self) -> list[tuple[str, list[str]]]:
         """The program's lines and those of the subroutine files it calls (``o<name> call``, ``name.ngc`` beside
@@ -445,7 +447,8 @@ class _Merge:
             return True
         raise self.front._error(self.seq, f"this move starts where the probe of line {line} stopped, known only "
                                           f"when the program runs: after a probe, compensate writes a G0 that gives "
-                                          f"{names} absolutely (then only its end is compensated)")
+                                          f"{names} absolutely (then only its end is compensated); or "
+                                          f"compensate at run time with machinedsl gen --target linuxcnc-hal")
 
     def _move(self, fields: list[str]) -> list[Line]:
         front = self.front
