@@ -85,6 +85,30 @@ def test_basis_declares_what_it_is():
     assert parse_machine(text, "again.machine") == m
 
 
+def test_basis_states_the_unit_of_each_coefficient():
+    """The term's unit per the function's: a sensor counted by its deviation in K, a variable inside cos a number,
+    functions whose terms' units differ left in the term's unit."""
+    m = parse_machine("""machine bu {
+        units length mm, angle deg, error um, tilt urad
+        sensor T_bed "bed" unit degC
+        sensor T_k unit K
+        base b
+        linear X: x on b along +x range -400 .. 400
+        linear Y: y on x along +y range -400 .. 400
+        rotary A2: a on y about +x range -90 .. 90
+        tool t on a at (0, 0, -100)
+        workpiece w on b
+        errors {
+            EXX += basis(X * (T_bed - 20), X * Y / 1000, cos(A2), T_k - 293.15, X + T_bed, A2^2)
+            EAA2 += basis(cos(A2), Y * (T_bed - 20))
+        }
+    }""", "bu.machine")
+    assert [p.unit for p in m.parameters] == ["um/mm/K", "um/mm^2", "um", "um/K", "um", "um/deg^2",
+                                              "urad", "urad/mm/K"]
+    kr5 = parse_machine(_text(), "kr5b.machine")
+    assert [p.unit for p in kr5.parameters if p.term == "ECA2"] == ["urad"] * 2
+
+
 @pytest.mark.parametrize(("statement", "message"), [
     ("ECA2 = basis(3)", "function 1 depends on no axis"),
     ("ECA2 = basis(cos(A2), A9)", "unknown name 'A9'"),

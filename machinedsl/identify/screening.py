@@ -35,7 +35,7 @@ from machinedsl.kinematics.chain import axis_symbol
 from machinedsl.kinematics.evaluate import compile_groups
 from machinedsl.language.expressions import axis_expression
 from machinedsl.terms import DIRECTION, TIME, Q, available_models, param_symbol
-from machinedsl.terms.context import AxisInfo, axis_info
+from machinedsl.terms.context import AxisInfo, axis_info, variable_units
 
 #: a direction of a candidate (columns scaled to norm 1) shorter than this outside the model is aliased
 ALIAS_TOL = 1e-6
@@ -97,6 +97,7 @@ def candidate_expressions(problem: Problem, cand: Candidate) -> tuple[sp.Expr, .
         info = replace(info, references=references)
     args = call.args
     if available_models()[call.name].axis_expressions:  # syntax nodes of axis expressions (basis)
+        info = replace(info, variable_units=variable_units(machine.axes, machine.sensor_names, machine.units))
         params = {p.name: p.value for p in machine.params}
         args = tuple(axis_expression(a, params, machine.axis_names + machine.sensor_names,
                                      machine.units.angle_to_rad) for a in args)

@@ -77,6 +77,4 @@ def _effect(candidate, refit) -> SensorEffect:
             gain, unit = float(found[0].value), found[0].parameter.unit
             if found[0].status != "fitted":
                 gain = None
-    if call.name == "basis" and unit and unit == refit.machine.units.error:
-        unit = f"{unit}/mm/K" if refit.machine.units.length == "mm" else f"{unit}/{refit.machine.units.length}/K"
     return SensorEffect(candidate.label, candidate.term, candidate.kind, gain, unit, call.keyword("tau"))

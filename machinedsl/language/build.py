@@ -9,6 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Iterable, Mapping, MutableMapping
+from dataclasses import replace
 
 import sympy as sp
 
@@ -28,6 +29,7 @@ from machinedsl.model.columns import reserved_reason
 from machinedsl.model.iso import split_iso_name
 from machinedsl.model.units import DEFAULTS, FACTORS, REFERENCE_TEMPERATURE
 from machinedsl.terms import AxisInfo, Basis, ModelArgumentError, TermModel, available_models
+from machinedsl.terms.context import variable_units
 
 _AXIS_VECTORS = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
 RESERVED = {"t", "pi", "sqrt", "abs", "q", "dir"}
@@ -623,6 +625,8 @@ class _Builder:
         else:
             info = AxisInfo(variable.axis, variable.kind, variable.range, units.position_unit(variable.kind),
                             term_unit, references=references)
+        if models[name].axis_expressions:
+            info = replace(info, variable_units=variable_units(axes.values(), sensors, units))
         try:
             basis = models[name].bind(tuple(args), kwargs, info)
         except ModelArgumentError as err:

@@ -64,5 +64,35 @@ class BasisModel(TermModel):
         expr = sp.Add(*[param_symbol(i) * g for i, g in enumerate(shifted)])
         names = tuple(f"c{k}" for k in range(1, len(args) + 1))
         axes = sorted({s.name for f in shifted for s in f.free_symbols})
-        return Basis(self.name, names, (axis.term_unit,) * len(names), expr,
+        units = tuple(coefficient_unit(g, axis) for g in shifted)
+        return Basis(self.name, names, units, expr,
                      description=f"sum_k c_k (f_k - f_k(0)) of {', '.join(axes)}")
+
+
+def coefficient_unit(g: sp.Expr, axis: AxisInfo) -> str:
+    """The unit of a function's coefficient: the term's unit per the function's unit (``um/mm/K`` for
+    ``X * (T_bed - 20)``, a sensor counted by its deviation in K). A function's unit is read off its terms in the
+    deviations of the sensors (each a product of powers of variables; a variable inside a function such as ``cos`` is
+    taken as a number); where its terms' units differ, or a variable's unit is unknown, the term's unit is given, as
+    for a function that is a pure number (``cos(A2) - 1``)."""
+    known = dict(axis.variable_units)
+    order = list(dict.fromkeys(known.values()))  # lengths and angles before K, as the machine lists them
+    deviations = {s: s + sp.Rational(repr(v)) for s in g.free_symbols for n, v in axis.references if s.name == n}
+    found = set()
+    for term in sp.Add.make_args(sp.expand(g.xreplace(deviations))):
+        powers: dict[str, sp.Expr] = {}
+        for factor in sp.Mul.make_args(term):
+            base, exponent = factor.as_base_exp()
+            if isinstance(base, sp.Symbol) and exponent.is_number:
+                if base.name not in known:
+                    return axis.term_unit
+                powers[known[base.name]] = powers.get(known[base.name], 0) + exponent
+        if powers or not term.is_number:
+            found.add(tuple(sorted(((u, p) for u, p in powers.items() if p != 0), key=lambda up: order.index(up[0]))))
+    if len(found) != 1:
+        return axis.term_unit
+    text = axis.term_unit
+    for unit, power in next(iter(found)):
+        p = f"^{power}" if power not in (1, -1) else ""
+        text += f"/{unit}{p}" if power > 0 else f"*{unit}{p.replace('-', '')}"
+    return text

@@ -24,7 +24,9 @@ class AxisInfo:
     sensor, 293.15 for a K one) what the language subtracts from the sensor's value to make ``Q``.
     ``references``: (name, value) of every sensor of the machine at its reference, for a model whose arguments are
     expressions of several variables (``basis(X * (T_bed - 20))``: it vanishes with every axis at 0 and every sensor
-    at its reference); axes are 0 there.
+    at its reference); axes are 0 there. ``variable_units``: (name, unit) of every variable such a model may use: an
+    axis's position unit, "K" for a sensor (its deviation from the reference), so that it can state its
+    coefficients' units (``basis(X * (T_bed - 20))``: um/mm/K).
     """
 
     name: str
@@ -34,6 +36,7 @@ class AxisInfo:
     term_unit: str  # e.g. "um" or "urad"
     reference: float = 0.0
     references: tuple[tuple[str, float], ...] = ()
+    variable_units: tuple[tuple[str, str], ...] = ()
 
     @property
     def is_sensor(self) -> bool:
@@ -54,6 +57,13 @@ def own_component(joint: Joint) -> str:
 def axis_info(machine: Machine, joint: Joint, component: str) -> AxisInfo:
     return AxisInfo(joint.axis, joint.kind, joint.range, machine.units.position_unit(joint.kind),
                     machine.units.term_unit(component in "XYZ"))
+
+
+def variable_units(joints, sensor_names, units) -> tuple[tuple[str, str], ...]:
+    """(name, unit) of every axis (its position unit in the file) and sensor ("K": a model sees its deviation from
+    the reference) of a machine: ``AxisInfo.variable_units``."""
+    return (tuple((j.axis, units.position_unit(j.kind)) for j in joints)
+            + tuple((name, "K") for name in sensor_names))
 
 
 def _fmt(value: float) -> str:
