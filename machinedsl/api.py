@@ -422,7 +422,8 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
                      start: Mapping[str, float] | None = None, g28: Mapping[str, float] | None = None,
                      output: str | os.PathLike | None = None, force: bool = False, interpreter: str = "auto",
                      tool_table: str | os.PathLike | None = None,
-                     parameters: str | os.PathLike | None = None, dialect: str = "auto") -> GcodeReport:
+                     parameters: str | os.PathLike | None = None, dialect: str = "auto",
+                     sensors: Mapping[str, float] | None = None) -> GcodeReport:
     """A G-code program with every move replaced by straight moves to corrected targets, within ``tol`` µm
     (``machinedsl compensate --gcode``). ``program``: a path or the program's text; ``start``, ``g28``: axis
     positions (mm, degrees) at the start and of G28. With ``output`` the program is streamed into that file
@@ -430,7 +431,9 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
     is installed, reading a program file with ``tool_table`` and ``parameters``), ``linuxcnc`` or ``own`` (the plain
     subset; program text is always read by it). ``dialect``: ``auto`` (Fanuc/Haas when the program has an O number
     or M98/M99, else LinuxCNC), ``fanuc``, ``haas`` (read by the own Fanuc/Haas reader, ``tool_table`` and
-    ``parameters`` its CSV files) or ``linuxcnc``: see docs/compensation.md, "Fanuc and Haas programs"."""
+    ``parameters`` its CSV files) or ``linuxcnc``: see docs/compensation.md, "Fanuc and Haas programs".
+    ``sensors``: the temperatures the program runs at (by sensor name, its unit) for a machine whose terms depend on
+    sensors, held for the whole program and said before its first move (docs/thermal.md)."""
     from machinedsl.compensate.gcode import compensate_gcode_file, compensate_program
     from machinedsl.results import GcodeReport
 
@@ -444,7 +447,7 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
         compensate_gcode_file(machine, program, output, given, tol_um=tol, model=model, force=force, mode=mode,
                               start=start, g28=g28, summary=summary, interpreter=interpreter,
                               tool_table=_path_or_none(tool_table), parameters=_path_or_none(parameters),
-                              dialect=dialect)
+                              dialect=dialect, sensors=sensors)
         return GcodeReport(None, summary["moves"], summary["segments"], summary["largest_correction_um"], tol,
                            str(output), summary["beyond_range"], summary["beyond_range_count"])
     if isinstance(program, str) and ("\n" in program or "\r" in program):
@@ -454,7 +457,8 @@ def compensate_gcode(machine: Machine | str | os.PathLike, program: str | os.Pat
 
         text, path = read_text(program, "G-code program"), str(program)
     out, summary = compensate_program(machine, text, given, tol, model, path, mode, start, g28, interpreter,
-                                      _path_or_none(tool_table), _path_or_none(parameters), dialect=dialect)
+                                      _path_or_none(tool_table), _path_or_none(parameters), dialect=dialect,
+                                      sensors=sensors)
     return GcodeReport(out, summary["moves"], summary["segments"], summary["largest_correction_um"], tol, None,
                        summary["beyond_range"], summary["beyond_range_count"])
 

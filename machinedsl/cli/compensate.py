@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 ORDER = 60
@@ -15,6 +16,7 @@ EPILOG = """examples:
   machinedsl compensate fitted.machine --gcode part.ngc -o part_comp.ngc --g28 X=0,Y=0,Z=0
   machinedsl compensate fitted.machine --gcode part.ngc -o part_comp.ngc --tool-table tool.tbl --parameters sim.var
   machinedsl compensate fitted.machine --gcode part.ngc -o part_comp.ngc --interpreter own --start X=0,Y=0,Z=0
+  machinedsl compensate vmc3t.fitted.machine --gcode part.ngc -o part_comp.ngc --sensors T_spindle=31.5,T_bed=20.4
   machinedsl compensate fitted.machine --gcode O1001.nc -o O1001c.nc --dialect fanuc --parameters offsets.csv --tool-table t.csv
 
 The error values come from the machine file (known values, e.g. a file written by `machinedsl fit -o`)
@@ -72,6 +74,10 @@ def register(sub) -> None:
                    help="G-code: LinuxCNC's parameter file for the interpreter (work offsets, G28/G30 positions); "
                         "without it every parameter is 0. fanuc/haas: a CSV register,X_mm,Y_mm,Z_mm with rows G54.., "
                         "G54.1 P<n>, EXT, G28 (reference position), M6 (tool-change position), G73/G83 (peck retract d)")
+    p.add_argument("--sensors", metavar="NAME=..,NAME=..", type=_sensor_values, default={},
+                   help="G-code, a machine whose terms depend on sensors: the temperatures the program will run at "
+                        "(each sensor's unit), held for the whole program and said before its first move, e.g. "
+                        "T_spindle=31.5,T_bed=20.4 (docs/thermal.md)")
     p.add_argument("--force", action="store_true", help="overwrite the output file")
     p.set_defaults(run=run)
 
@@ -96,8 +102,25 @@ def _axis_values(option: str):
     return parse
 
 
+def _sensor_values(text: str) -> dict[str, float]:
+    """An argparse type: ``T_spindle=31.5,T_bed=20.4`` -> {"T_spindle": 31.5, "T_bed": 20.4} (finite numbers;
+    names as declared, case kept)."""
+    out = {}
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        name, sep, value = item.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = float("nan")
+        if not sep or not name.strip().isidentifier() or not math.isfinite(number) or name.strip() in out:
+            raise argparse.ArgumentTypeError(f"{item!r}: write SENSOR=NUMBER once each, e.g. T_spindle=31.5,T_bed=20.4")
+        out[name.strip()] = number
+    return out
+
+
 def run(args) -> int:
     from machinedsl import api
+    from machinedsl.errors import MachineDSLError
     from machinedsl.io import check_writable
 
     if args.gcode:
@@ -105,11 +128,14 @@ def run(args) -> int:
                                       orientation=args.orientation, start=args.start, g28=args.g28,
                                       output=args.output, force=args.force, interpreter=args.interpreter,
                                       tool_table=args.tool_table, parameters=args.parameters,
-                                      dialect=args.dialect)
+                                      dialect=args.dialect, sensors=args.sensors)
         for warning in result.warnings():
             print(f"warning: {warning}", file=sys.stderr)
         print("\n".join(result.lines()))
         return 0
+    if args.sensors:
+        raise MachineDSLError("--sensors is for --gcode: with --points give each point's temperatures as columns "
+                              "named after the sensors (docs/thermal.md)")
     check_writable(args.output, args.force)
     result = api.compensate_points(args.file, args.points, args.values, orientation=args.orientation,
                                    model=args.model, single_step=args.single_step, inverse_errors=args.inverse_errors)

@@ -53,19 +53,21 @@ def compensate_program(machine: Machine, text: str, values: Mapping[str, float] 
                        start: Mapping[str, float] | None = None,
                        g28: Mapping[str, float] | None = None, interpreter: str = "own",
                        tool_table: str | None = None, parameters: str | None = None,
-                       keep_arcs: bool = True, dialect: str = "linuxcnc") -> tuple[str, dict]:
+                       keep_arcs: bool = True, dialect: str = "linuxcnc",
+                       sensors: Mapping[str, float] | None = None) -> tuple[str, dict]:
     """Rewrite a G-code program (text) for ``machine``; returns (text, summary).
 
     ``start``: axis positions at the start of the program (mm, degrees), ``g28``: the G28 reference position (own
     reader). ``interpreter``: one of ``INTERPRETERS``; LinuxCNC's reads the file ``path`` (it must hold ``text``),
     with ``tool_table`` and ``parameters`` (LinuxCNC's formats). ``keep_arcs``: arcs written as arcs where they
-    stay within tol (else always as straight moves)."""
+    stay within tol (else always as straight moves). ``sensors``: the temperatures the program runs at, by sensor
+    name (the sensor's unit), held for the whole program (``temperatures.held_temperatures``)."""
     if not tol_um > 0:
         raise MachineDSLError("the tolerance must be positive (um)")
     summary: dict = {}
     front = front_for(machine, interpreter, path, start, tool_table, parameters, dialect, text, g28)
     chunks = _chunks(Rewriter(machine, values, tol_um, model, mode, start, g28, keep_arcs,
-                              getattr(front, "LINE_TAG", "line")), text, path, summary, front)
+                              getattr(front, "LINE_TAG", "line"), sensors), text, path, summary, front)
     with _cycles_not_collected():
         out = "".join(chunks)
     return out, summary
@@ -165,7 +167,8 @@ def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str,
                           tol_um: float = 0.5, model: str = "exact", force: bool = False, mode: str = "position",
                           start: Mapping[str, float] | None = None, g28: Mapping[str, float] | None = None,
                           summary: dict | None = None, interpreter: str = "own", tool_table: str | None = None,
-                          parameters: str | None = None, dialect: str = "linuxcnc") -> str:
+                          parameters: str | None = None, dialect: str = "linuxcnc",
+                          sensors: Mapping[str, float] | None = None) -> str:
     """Rewrite the program in ``source`` into ``output``; returns a one-paragraph summary (``summary``, if given,
     receives the numbers: moves, segments, largest_correction_um)."""
 
@@ -178,7 +181,8 @@ def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str,
     summary = {} if summary is None else summary
     front = front_for(machine, interpreter, str(source), start, tool_table, parameters, dialect, text, g28)
     with _cycles_not_collected():
-        rewriter = Rewriter(machine, values, tol_um, model, mode, start, g28, tag=getattr(front, "LINE_TAG", "line"))
+        rewriter = Rewriter(machine, values, tol_um, model, mode, start, g28, tag=getattr(front, "LINE_TAG", "line"),
+                            sensors=sensors)
         atomic_write(output, _chunks(rewriter, text, str(source), summary, front), force)
     return (f"{summary['moves']} moves -> {summary['segments']} moves (lines and arcs) within {tol_um:g} um "
             f"(largest correction {summary['largest_correction_um']:.2f} um)\nwrote {output}")

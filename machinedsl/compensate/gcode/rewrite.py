@@ -16,6 +16,7 @@ from machinedsl.compensate.gcode.geometry import Paths, pieces
 from machinedsl.compensate.gcode.interpret import STOP_M, Interpreter, Line
 from machinedsl.compensate.gcode.output import Writer, first_line, fixed
 from machinedsl.compensate.gcode.subdivide import MoveError, NodeModel, Nodes, subdivide
+from machinedsl.compensate.gcode.temperatures import held_temperatures, temperature_note
 from machinedsl.compensate.gcode.tokens import gcode_error
 from machinedsl.compensate.gcode.units import GCODE_AXES
 from machinedsl.model import Machine
@@ -34,12 +35,16 @@ class Rewriter:
 
     def __init__(self, machine: Machine, values: Mapping[str, float] | None = None, tol_um: float = 0.5,
                  model: str = "exact", mode: str = "position", start: Mapping[str, float] | None = None,
-                 g28: Mapping[str, float] | None = None, keep_arcs: bool = True, tag: str = "line"):
+                 g28: Mapping[str, float] | None = None, keep_arcs: bool = True, tag: str = "line",
+                 sensors: Mapping[str, float] | None = None):
         self.machine = machine
         self.tol_um = tol_um
         self.keep_arcs = keep_arcs  # arcs written as arcs where they stay within tol (``arcs``), or always as lines
         self.tag = tag  # each written move says ``(<tag> N)``, N its source line (Fanuc: upper case, ISO 840)
-        self.model = NodeModel(machine, dict(values or {}), model, mode)
+        held = held_temperatures(machine, sensors)
+        self.model = NodeModel(machine, dict(values or {}), model, mode, held)
+        given = {name: float(value) for name, value in (sensors or {}).items()}
+        self.note = temperature_note(machine, given, upper=tag.isupper()) if given else None
         self.start = dict(start or {})
         self.g28 = dict(g28 or {})
 
@@ -79,6 +84,7 @@ class _Run:
     def __init__(self, rewriter: Rewriter, path: str):
         self.rewriter = rewriter
         self.tag = rewriter.tag
+        self.note = rewriter.note  # said once, before the first move (what the program is compensated for)
         self.path = path
         self.interpreter = Interpreter(rewriter.machine, path, rewriter.start, rewriter.g28)
         self.writer = Writer(self.interpreter.units, self.interpreter.position)
@@ -182,6 +188,9 @@ class _Run:
             if move is None:
                 emit(line.text)
                 continue
+            if self.note is not None:
+                emit(self.note)
+                self.note = None
             if move.code is not None or move.silent:
                 for text in self._single(move, nodes, bounds[index], bounds[index + 1] - 1, ticks[line.inch], q):
                     emit(text)

@@ -49,10 +49,12 @@ class Nodes:
 class NodeModel:
     """Corrected commands and path deviation of one machine at given error values (file units, µm)."""
 
-    def __init__(self, machine: Machine, values: Mapping[str, float], model: str, mode: str):
+    def __init__(self, machine: Machine, values: Mapping[str, float], model: str, mode: str,
+                 held: Mapping[str, float] | None = None):
         self.machine = machine
         self.values = dict(values)
         self.mode = mode
+        self.held = dict(held or {})  # inputs the program runs at (sensors' values), the same at every command
         self.solver = PoseSolver(machine, self.values, model)
         self.axes = list(machine.axis_names)
         self.direction = [(k, f"dir_{a}") for k, a in enumerate(self.axes) if a in machine.direction_axes]
@@ -63,6 +65,8 @@ class NodeModel:
         inputs = {a: q[:, k] for k, a in enumerate(self.axes)}
         for k, name in self.direction:
             inputs[name] = directions[:, k]
+        for name, value in self.held.items():
+            inputs[name] = np.full(len(q), value)
         return inputs
 
     def correct(self, q0: np.ndarray, directions: np.ndarray) -> np.ndarray:
