@@ -52,10 +52,10 @@ def register(sub) -> None:
                    help="model of the actual pose (default: exact)")
     p.add_argument("--values", metavar="FILE.json", help="error-parameter values by symbol (override the file's)")
     p.add_argument("--tol", type=float, default=0.5, help="G-code: path tolerance, um (default 0.5)")
-    p.add_argument("--start", metavar="X=..,Y=..", type=_axis_values("--start"), default={},
+    p.add_argument("--start", metavar="X=..,Y=..", type=_name_values("--start", axes=True), default={},
                    help="G-code: axis positions where the program starts, mm and degrees (an axis is unknown "
                         "until the program or this option gives it; a move that needs an unknown one is refused)")
-    p.add_argument("--g28", metavar="X=..,Y=..", type=_axis_values("--g28"), default={},
+    p.add_argument("--g28", metavar="X=..,Y=..", type=_name_values("--g28", axes=True), default={},
                    help="G-code: the G28 reference position, mm and degrees (LinuxCNC parameters 5161..5169); "
                         "without it an axis is unknown after G28")
     p.add_argument("--interpreter", choices=("auto", "linuxcnc", "own"), default="auto",
@@ -74,7 +74,7 @@ def register(sub) -> None:
                    help="G-code: LinuxCNC's parameter file for the interpreter (work offsets, G28/G30 positions); "
                         "without it every parameter is 0. fanuc/haas: a CSV register,X_mm,Y_mm,Z_mm with rows G54.., "
                         "G54.1 P<n>, EXT, G28 (reference position), M6 (tool-change position), G73/G83 (peck retract d)")
-    p.add_argument("--sensors", metavar="NAME=..,NAME=..", type=_sensor_values, default={},
+    p.add_argument("--sensors", metavar="NAME=..,NAME=..", type=_name_values("--sensors", axes=False), default={},
                    help="G-code, a machine whose terms depend on sensors: the temperatures the program will run at "
                         "(each sensor's unit), held for the whole program and said before its first move, e.g. "
                         "T_spindle=31.5,T_bed=20.4 (docs/thermal.md)")
@@ -82,40 +82,29 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
-def _axis_values(option: str):
-    """An argparse type: ``X=10,Y=0,A=90`` -> {"X": 10.0, "Y": 0.0, "A": 90.0} (finite numbers)."""
+def _name_values(option: str, axes: bool):
+    """An argparse type: ``X=10,Y=0`` -> {"X": 10.0, "Y": 0.0} (axes: letters, upper-cased) or
+    ``T_spindle=31.5,T_bed=20.4`` (sensors: names as declared); finite numbers, each name once."""
+    example = "X=0,Y=0,Z=-300" if axes else "T_spindle=31.5,T_bed=20.4"
 
     def parse(text: str) -> dict[str, float]:
         out = {}
         for item in filter(None, (part.strip() for part in text.split(","))):
-            axis, sep, value = item.partition("=")
+            name, sep, value = item.partition("=")
+            name = name.strip().upper() if axes else name.strip()
             try:
                 number = float(value)
             except ValueError:
                 number = float("nan")
-            if not sep or not axis.strip().isalpha() or number != number or abs(number) == float("inf"):
-                raise argparse.ArgumentTypeError(f"{item!r}: write AXIS=NUMBER, e.g. X=0,Y=0,Z=-300")
-            out[axis.strip().upper()] = number
+            if not sep or not (name.isalpha() if axes else name.isidentifier()) or not math.isfinite(number) \
+                    or name in out:
+                raise argparse.ArgumentTypeError(f"{item!r}: write {'AXIS' if axes else 'SENSOR'}=NUMBER once "
+                                                 f"each, e.g. {example}")
+            out[name] = number
         return out
 
     parse.__name__ = option
     return parse
-
-
-def _sensor_values(text: str) -> dict[str, float]:
-    """An argparse type: ``T_spindle=31.5,T_bed=20.4`` -> {"T_spindle": 31.5, "T_bed": 20.4} (finite numbers;
-    names as declared, case kept)."""
-    out = {}
-    for item in filter(None, (part.strip() for part in text.split(","))):
-        name, sep, value = item.partition("=")
-        try:
-            number = float(value)
-        except ValueError:
-            number = float("nan")
-        if not sep or not name.strip().isidentifier() or not math.isfinite(number) or name.strip() in out:
-            raise argparse.ArgumentTypeError(f"{item!r}: write SENSOR=NUMBER once each, e.g. T_spindle=31.5,T_bed=20.4")
-        out[name.strip()] = number
-    return out
 
 
 def run(args) -> int:

@@ -31,11 +31,11 @@ move) → ``geometry`` (``Arc``, paths, pieces) → ``subdivide`` (corrected nod
 from __future__ import annotations
 
 import gc
-import re
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 
 from machinedsl.compensate.gcode.rewrite import Rewriter
+from machinedsl.compensate.gcode.tokens import source_lines
 from machinedsl.errors import MachineDSLError
 from machinedsl.model import Machine
 
@@ -44,8 +44,6 @@ __all__ = ["Rewriter", "compensate_gcode_file", "compensate_program", "front_for
 #: who reads the program: LinuxCNC's interpreter where it is installed ("auto"), or always ("linuxcnc"), or the own
 #: reader of the plain subset ("own")
 INTERPRETERS = ("auto", "linuxcnc", "own")
-
-_EOL = re.compile("\r\n|[\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029]")
 
 
 def compensate_program(machine: Machine, text: str, values: Mapping[str, float] | None = None, tol_um: float = 0.5,
@@ -143,7 +141,7 @@ def _chunks(rewriter: Rewriter, text: str, path: str, summary: dict, front=None)
     """The rewritten program as text chunks, one per block (lines joined by newlines; a final newline where the
     input has one, or is empty)."""
     first = True
-    blocks = (rewriter.rewrite(_lines(text), path, summary) if front is None
+    blocks = (rewriter.rewrite(source_lines(text), path, summary) if front is None
               else rewriter.rewrite_read(front.lines(text), path, summary))
     for block in blocks:
         if block:
@@ -151,16 +149,6 @@ def _chunks(rewriter: Rewriter, text: str, path: str, summary: dict, front=None)
             first = False
     if text.endswith("\n") or not text:
         yield "\n"
-
-
-def _lines(text: str):
-    """The lines of ``text`` as ``str.splitlines`` gives them, one at a time."""
-    start = 0
-    for m in _EOL.finditer(text):
-        yield text[start:m.start()]
-        start = m.end()
-    if start < len(text):
-        yield text[start:]
 
 
 def compensate_gcode_file(machine: Machine, source, output, values: Mapping[str, float] | None = None,

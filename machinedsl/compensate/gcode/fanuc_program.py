@@ -14,7 +14,7 @@ import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
-from machinedsl.compensate.gcode.tokens import Token, gcode_error, tokenize
+from machinedsl.compensate.gcode.tokens import Token, gcode_error, source_lines, tokenize
 
 #: Fanuc and Haas: how many calls may be open at once (the controllers' limit is 4 to 10 by model; deeper is refused)
 MAX_DEPTH = 10
@@ -23,7 +23,6 @@ _TAPE = re.compile(r"^\s*%")
 _FANUC_HINT = re.compile(r"(?<![A-Za-z#<_])M\s*0*9[89](?![\d.])", re.IGNORECASE)
 DIALECTS = ("auto", "fanuc", "haas", "linuxcnc")
 _SPECIAL = re.compile(r"[MmOo%(;]")
-_EOL = re.compile("\r\n|[\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029]")
 
 
 def detect_dialect(text: str) -> tuple[str, str]:
@@ -86,22 +85,12 @@ def _returns(tokens) -> bool:
 
 def _numbered(text: str, path: str, first: int = 1, last: int | None = None) -> Iterator[Source]:
     """The lines ``first`` .. ``last`` of ``text`` with their tokens, one at a time."""
-    for number, raw in enumerate(_split(text), start=1):
+    for number, raw in enumerate(source_lines(text), start=1):
         if number < first:
             continue
         if last is not None and number > last:
             return
         yield Source(number, raw, tuple(tokenize(raw, path, number)))
-
-
-def _split(text: str) -> Iterator[str]:
-    """The lines of ``text`` as ``str.splitlines`` gives them, one at a time."""
-    start = 0
-    for m in _EOL.finditer(text):
-        yield text[start:m.start()]
-        start = m.end()
-    if start < len(text):
-        yield text[start:]
 
 
 def split_programs(text: str, path: str) -> tuple[list[Source], Program, dict[int, Program]]:
@@ -120,7 +109,7 @@ def split_programs(text: str, path: str) -> tuple[list[Source], Program, dict[in
     def close():
         programs.append(Program(number, first, last, o_line, tuple(lines) if programs else ()))
 
-    for number_, raw in enumerate(_split(text), start=1):
+    for number_, raw in enumerate(source_lines(text), start=1):
         if first and not programs and not ended and not _SPECIAL.search(raw):
             # a line of the main program without M, O, %, comments: it neither ends nor starts a program (most
             # lines of a long program: not tokenized here, but when it runs)

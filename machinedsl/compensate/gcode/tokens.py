@@ -11,6 +11,7 @@ comments before parsing, so ``G 0 X 10`` is ``G0 X10``, ``G1 X 2 0`` is ``G1 X20
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from typing import NamedTuple
 
 from machinedsl.errors import MachineDSLError
@@ -82,3 +83,17 @@ def tokenize(text: str, path: str, line: int) -> list[Token]:
 def is_flow_control(text: str) -> bool:
     """An o-word control-flow line (sub, call, while, if, ...)."""
     return bool(_OWORD_FLOW.match(text))
+
+
+#: the line ends of ``str.splitlines``
+_EOL = re.compile("\r\n|[\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029]")
+
+
+def source_lines(text: str) -> Iterator[str]:
+    """The lines of ``text`` as ``str.splitlines`` gives them, one at a time (a long program is never split whole)."""
+    start = 0
+    for m in _EOL.finditer(text):
+        yield text[start:m.start()]
+        start = m.end()
+    if start < len(text):
+        yield text[start:]
