@@ -10,22 +10,12 @@ import json
 import numpy as np
 import pytest
 import reference as ref
+from test_sensors_language import HEAD
 
 from machinedsl.cli import main
 from machinedsl.measure.table import read_table
 
-TRUTH = """machine vmc3t "vmc3 with temperatures" {
-    units length mm, angle deg, error um, tilt urad
-    param L = 120
-    sensor T_spindle "spindle housing" unit degC range 15 .. 60
-    sensor T_bed "bed" unit degC
-    base bed
-    linear Y: saddle on bed    along -y  range -250 .. 250
-    linear X: table  on saddle along -x  range -400 .. 400
-    linear Z: head   on bed    along +z  at (0, 0, 450) range -350 .. 0
-    workpiece part on table at (0, 0, 80)
-    tool tip on head at (0, 0, -L)
-    errors {
+TRUTH = HEAD + """    errors {
         EZZ += poly(1) of=T_spindle [1.2]
         EXX += basis(X * (T_bed - 20)) [0.0115]
     }

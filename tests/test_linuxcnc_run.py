@@ -71,6 +71,35 @@ def _dwells(samples: list[list[float]]) -> list[np.ndarray]:
     return out
 
 
+def run_headless(folder: Path, ini: Path, job: dict) -> tuple[dict, str]:
+    """Run LinuxCNC headless on ``ini`` as the unprivileged user with ``job`` (the program, the pins to set, the
+    settle time: job.json, read by the display in the ini), everything stopped after it; the display's result and
+    LinuxCNC's log."""
+    (folder / "job.json").write_text(json.dumps(job))
+    rtapi_user.give_to_user(folder)
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    with rtapi_user.realtime_lock():
+        Path("/tmp/linuxcnc.lock").unlink(missing_ok=True)
+        proc = subprocess.Popen(["su", rtapi_user.user(), "-c",
+                                 f"unset DISPLAY; cd {folder} && script -qfec 'linuxcnc {ini.name}' log.txt"],
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                start_new_session=True)
+        try:
+            out, _ = proc.communicate(timeout=240)
+        except subprocess.TimeoutExpired:
+            out = "(timed out)"
+        finally:
+            _stop(proc)
+            time.sleep(0.5)
+            left = rtapi_user.live_processes()
+    log = (folder / "log.txt").read_text(errors="replace") if (folder / "log.txt").exists() else ""
+    assert not left, f"processes left running after the LinuxCNC run: {left}"
+    assert (folder / "result.json").exists(), out[-3000:] + log[-3000:]
+    run = json.loads((folder / "result.json").read_text())
+    assert "failure" not in run, run.get("failure", "") + log[-3000:]
+    return run, log
+
+
 def _stop(proc: subprocess.Popen) -> None:
     """Stop the linuxcnc script and everything the user still runs; unload rtapi; drop a stale lock."""
     if proc.poll() is None:
@@ -122,28 +151,7 @@ def _run(m, name, values, folder):
     pin = param.lower().replace("_", "-")
     job = {"joints": len(letters), "program": str(folder / "prog.ngc"), "settle": 0.6, "timeout": 120,
            "setp": [[f"{hal}.{pin}", values[param] + change]], "commit": f"{hal}.load"}
-    (folder / "job.json").write_text(json.dumps(job))
-    rtapi_user.give_to_user(folder)
-    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
-    with rtapi_user.realtime_lock():
-        Path("/tmp/linuxcnc.lock").unlink(missing_ok=True)
-        proc = subprocess.Popen(["su", rtapi_user.user(), "-c",
-                                 f"unset DISPLAY; cd {folder} && script -qfec 'linuxcnc {ini.name}' log.txt"],
-                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                start_new_session=True)
-        try:
-            out, _ = proc.communicate(timeout=240)
-        except subprocess.TimeoutExpired:
-            out = "(timed out)"
-        finally:
-            _stop(proc)
-            time.sleep(0.5)
-            left = rtapi_user.live_processes()
-    log = (folder / "log.txt").read_text(errors="replace") if (folder / "log.txt").exists() else ""
-    assert not left, f"processes left running after the LinuxCNC run: {left}"
-    assert (folder / "result.json").exists(), out[-3000:] + log[-3000:]
-    run = json.loads((folder / "result.json").read_text())
-    assert "failure" not in run, run.get("failure", "") + log[-3000:]
+    run, log = run_headless(folder, ini, job)
 
     py = python_module(m, values=values)
     changed = dict(values, **{param: values[param] + change})

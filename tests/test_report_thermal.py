@@ -14,27 +14,10 @@ from pathlib import Path
 import numpy as np
 import reference as ref
 from matplotlib.image import imread
+from test_sensors_language import HEAD, THERMAL
 
 from machinedsl.cli import main
 
-HEAD = """machine vmc3t "vmc3 with temperatures" {
-    units length mm, angle deg, error um, tilt urad
-    param L = 120
-    sensor T_spindle "spindle housing" unit degC range 15 .. 60
-    sensor T_bed "bed" unit degC
-    base bed
-    linear Y: saddle on bed    along -y  range -250 .. 250
-    linear X: table  on saddle along -x  range -400 .. 400
-    linear Z: head   on bed    along +z  at (0, 0, 450) range -350 .. 0
-    workpiece part on table at (0, 0, 80)
-    tool tip on head at (0, 0, -L)
-"""
-THERMAL = HEAD + """    errors {
-        EZZ += poly(1) of=T_spindle
-        EXX += basis(X * (T_bed - 20))
-    }
-}
-"""
 GEOMETRIC = HEAD + """    errors X { EXX = legendre(2) }
 }
 """

@@ -17,6 +17,7 @@ import reference as ref
 import rtapi_user
 from conftest import require_tool
 from test_gen_common import STRICT, render, write
+from test_gen_hal import _halrun, _numbers
 
 from machinedsl.errors import MachineFileError
 from machinedsl.language import parse_machine
@@ -210,27 +211,6 @@ def test_c_takes_the_sensors_and_matches_python_and_the_reference(machine, tmp_p
     refused = subprocess.run(["gcc", *STRICT, "-c", "forgets.c", "-o", "forgets.o"], cwd=folder, capture_output=True,
                              text=True)
     assert refused.returncode != 0 and "thermo3_error" in refused.stderr
-
-
-def _halrun(folder, lines: list[str]) -> subprocess.CompletedProcess:
-    """A HAL script run as the unprivileged user, then everything unloaded (call it holding the realtime lock)."""
-    script = folder / "test.hal"
-    script.write_text("\n".join(lines) + "\n")
-    rtapi_user.give_to_user(folder)
-    user = rtapi_user.user()
-    result = subprocess.run(["su", user, "-c", f"halrun -f {script}"], capture_output=True, text=True, timeout=300)
-    subprocess.run(["su", user, "-c", "halrun -U"], capture_output=True, text=True)
-    return result
-
-
-def _numbers(text: str) -> list[float]:
-    out = []
-    for line in text.splitlines():
-        try:
-            out.append(float(line.strip()))
-        except ValueError:
-            continue
-    return out
 
 
 def test_hal_component_reads_sensor_pins_in_halrun(machine):
@@ -442,12 +422,9 @@ def test_linuxcnc_runs_the_compensation_from_simulated_sensors():
     compensated commands at those temperatures, and by the reference the tool is where the nominal machine puts it;
     then the simulated spindle housing is set to 50 degC while LinuxCNC runs, and the joints move by the predicted
     amount (Z: 1.2 um/K), no commit needed."""
-    import json
-    import os
-    import time
     from pathlib import Path
 
-    from test_linuxcnc_run import DISPLAY, TOL_MM, _dwells, _program, _stop
+    from test_linuxcnc_run import DISPLAY, TOL_MM, _dwells, _program, run_headless
 
     for tool in ("linuxcnc", "halcompile", "halcmd", "script"):
         require_tool(tool)
@@ -472,28 +449,7 @@ def test_linuxcnc_runs_the_compensation_from_simulated_sensors():
         (folder / "prog.ngc").write_text(_program(points))
         job = {"joints": 3, "program": str(folder / "prog.ngc"), "settle": 0.6, "timeout": 120,
                "setp": [["lcnc-thermo3-comp-sim-t-spindle.offset", warm]], "commit": f"{hal}.load"}
-        (folder / "job.json").write_text(json.dumps(job))
-        rtapi_user.give_to_user(folder)
-        env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
-        with rtapi_user.realtime_lock():
-            Path("/tmp/linuxcnc.lock").unlink(missing_ok=True)
-            proc = subprocess.Popen(["su", rtapi_user.user(), "-c",
-                                     f"unset DISPLAY; cd {folder} && script -qfec 'linuxcnc {ini.name}' log.txt"],
-                                    env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                    start_new_session=True)
-            try:
-                out, _ = proc.communicate(timeout=240)
-            except subprocess.TimeoutExpired:
-                out = "(timed out)"
-            finally:
-                _stop(proc)
-                time.sleep(0.5)
-                left = rtapi_user.live_processes()
-        log = (folder / "log.txt").read_text(errors="replace") if (folder / "log.txt").exists() else ""
-        assert not left, f"processes left running after the LinuxCNC run: {left}"
-        assert (folder / "result.json").exists(), out[-3000:] + log[-3000:]
-        run = json.loads((folder / "result.json").read_text())
-    assert "failure" not in run, run.get("failure", "") + log[-3000:]
+        run, log = run_headless(folder, ini, job)
     py = python_module(m)
     letters = "XYZ"  # trivkins joints in XYZ order
 
